@@ -1,0 +1,66 @@
+// Shared declarations for every simulation stage. Keep in sync with src/sim/params.rs.
+// Units are reduced: length a, energy E, mass m (all particles have m = 1), time tau.
+
+struct SimParams {
+    n_particles: u32,
+    n_cells: u32,
+    dim_x: u32,
+    dim_y: u32,
+    dim_z: u32,
+    n_blocks: u32,
+    n_hist: u32,
+    n_log: u32,
+    origin_x: f32,
+    origin_y: f32,
+    origin_z: f32,
+    inv_cell: f32,
+    rc2: f32,
+    energy_shift: f32,
+    max_displacement: f32,
+    tau_cap: f32,
+    column_r2: f32,
+    hist_z0: f32,
+    hist_inv_dz: f32,
+    _pad0: f32,
+}
+
+// Particle flags live in pos.w as a small integer stored in a float.
+const FLAG_BALL: u32 = 1u;
+const FLAG_SURFACE_REF: u32 = 2u;
+const FLAG_ESCAPED: u32 = 4u;
+const FLAG_NONFINITE: u32 = 8u;
+
+const INVALID: u32 = 0xffffffffu;
+
+// Threads per workgroup for per-particle kernels; dispatches are 2-D so that more than
+// 65535 workgroups fit (see src/sim/kernel.rs, dispatch_1d).
+const WG: u32 = 64u;
+
+fn flags_of(p: vec4<f32>) -> u32 {
+    return u32(p.w);
+}
+
+fn global_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
+    return (wid.y * nwg.x + wid.x) * WG + lid;
+}
+
+// Cell coordinates of a position; the outer shell of cells is never occupied (a particle
+// that reaches it is escaped), so neighbours of an occupied cell are always in the grid.
+fn cell_coords(p: vec3<f32>, params: SimParams) -> vec3<i32> {
+    let o = vec3<f32>(params.origin_x, params.origin_y, params.origin_z);
+    return vec3<i32>(floor((p - o) * params.inv_cell));
+}
+
+fn in_interior(c: vec3<i32>, params: SimParams) -> bool {
+    return c.x >= 1 && c.y >= 1 && c.z >= 1 &&
+        c.x < i32(params.dim_x) - 1 && c.y < i32(params.dim_y) - 1 && c.z < i32(params.dim_z) - 1;
+}
+
+fn cell_index(c: vec3<i32>, params: SimParams) -> u32 {
+    return (u32(c.z) * params.dim_y + u32(c.y)) * params.dim_x + u32(c.x);
+}
+
+fn is_finite3(v: vec3<f32>) -> bool {
+    let e = vec3<u32>(0x7f800000u);
+    return all((bitcast<vec3<u32>>(v) & e) != e);
+}

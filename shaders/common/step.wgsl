@@ -1,0 +1,9 @@
+// The time-step state on the GPU. Keep in sync with src/sim/params.rs (StepState).
+// `vmax2_bits` and `amax2_bits` hold non-negative f32 values as their bit patterns, which
+// order like u32, so atomicMax finds the largest; `count` is the number of steps taken.
+struct StepState {
+    tau: f32,
+    vmax2_bits: u32,
+    amax2_bits: u32,
+    count: u32,
+}

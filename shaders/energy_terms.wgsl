@@ -1,0 +1,53 @@
+// Energy effect, stage 1 (on sample steps only): per workgroup, the kinetic energy of
+// particles t (every particle, escaped ones too) and the potential energy of sorted slot t
+// (half of each pair, minus params.energy_shift per pair for the shifted potential).
+//#include common/params.wgsl
+
+@group(0) @binding(0) var<uniform> params: SimParams;
+@group(0) @binding(1) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(2) var<storage, read> pos_sorted: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> vel: array<vec4<f32>>;
+@group(0) @binding(4) var<storage, read_write> energy_partials: array<vec2<f32>>;
+
+var<workgroup> acc: array<vec2<f32>, 64>;
+
+@compute @workgroup_size(64)
+fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
+        @builtin(local_invocation_index) lid: u32) {
+    let t = global_index(wid, nwg, lid);
+    var ke = 0.0;
+    var pe = 0.0;
+    if t < params.n_particles {
+        let v = vel[t].xyz;
+        ke = 0.5 * dot(v, v);
+    }
+    if t < cell_start[params.n_cells] {
+        let pi = pos_sorted[t].xyz;
+        let c = cell_coords(pi, params);
+        for (var dz = -1; dz <= 1; dz++) {
+            for (var dy = -1; dy <= 1; dy++) {
+                let row = cell_index(vec3<i32>(c.x, c.y + dy, c.z + dz), params);
+                let s1 = cell_start[row + 2u];
+                for (var s = cell_start[row - 1u]; s < s1; s++) {
+                    let d = pi - pos_sorted[s].xyz;
+                    let r2 = dot(d, d);
+                    if r2 < params.rc2 && s != t {
+                        let s6 = 1.0 / (r2 * r2 * r2);
+                        pe += 0.5 * (s6 * (s6 - 2.0) - params.energy_shift);
+                    }
+                }
+            }
+        }
+    }
+    acc[lid] = vec2<f32>(ke, pe);
+    workgroupBarrier();
+    for (var off = 32u; off > 0u; off >>= 1u) {
+        if lid < off {
+            acc[lid] += acc[lid + off];
+        }
+        workgroupBarrier();
+    }
+    if lid == 0u {
+        energy_partials[wid.y * nwg.x + wid.x] = acc[0];
+    }
+}

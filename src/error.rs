@@ -1,0 +1,76 @@
+//! The library's one error type. Each variant says what to fix; `main.rs` maps them to exit
+//! codes (2 for bad input, 1 for everything else).
+
+use std::path::PathBuf;
+
+/// A problem with a scene file or a `--set` override: where it is and what is allowed.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneError {
+    /// The scene file (or `--set` for an override, `<inline>` for a string).
+    pub origin: String,
+    /// 1-based line and column of the offending key or value, where known.
+    pub line_col: Option<(usize, usize)>,
+    /// Dotted key path, e.g. `projectile.speed_m_s`, where known.
+    pub key: Option<String>,
+    /// What is wrong and what is allowed.
+    pub message: String,
+}
+
+impl std::fmt::Display for SceneError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", self.origin)?;
+        if let Some((l, c)) = self.line_col {
+            write!(f, ":{l}:{c}")?;
+        }
+        write!(f, ": ")?;
+        if let Some(k) = &self.key {
+            write!(f, "`{k}`: ")?;
+        }
+        write!(f, "{}", self.message)
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    #[error("{0}")]
+    Scene(#[from] SceneError),
+
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
+    #[error(
+        "no usable GPU adapter found{detail}.\n  On Debian/Ubuntu without a GPU, install the software Vulkan driver:\n    apt-get install mesa-vulkan-drivers libvulkan1\n  (or the GL fallback: libegl1 libgl1-mesa-dri). WGPU_BACKEND and WGPU_ADAPTER_NAME select an adapter."
+    )]
+    NoAdapter { detail: String },
+
+    #[error("could not open a device on adapter `{adapter}`: {reason}")]
+    Device { adapter: String, reason: String },
+
+    #[error(
+        "the run does not fit the adapter `{adapter}`: {what} needs {needed} but the adapter allows {allowed}.\n  Lower projectile.particles or the plate size (target.width_*, target.thickness_*)."
+    )]
+    TooLarge {
+        adapter: String,
+        what: String,
+        needed: String,
+        allowed: String,
+    },
+
+    #[error("GPU error: {0}")]
+    Gpu(String),
+
+    #[error("the run became unstable at step {step} (t = {time_us:.4} µs): {reason}")]
+    Unstable {
+        step: u64,
+        time_us: f64,
+        reason: String,
+    },
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;

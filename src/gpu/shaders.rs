@@ -1,0 +1,44 @@
+//! The shader registry: every WGSL stage, embedded at build time. A stage file pulls shared
+//! declarations from `shaders/common/` with `//#include common/NAME.wgsl` lines, resolved
+//! here (WGSL has no include of its own).
+
+const COMMON: &[(&str, &str)] = &[
+    ("common/params.wgsl", include_str!("../../shaders/common/params.wgsl")),
+    ("common/step.wgsl", include_str!("../../shaders/common/step.wgsl")),
+];
+
+/// Every stage: (label = file stem, source). One entry point (`main`) per file.
+pub const STAGES: &[(&str, &str)] = &[
+    ("bin_clear", include_str!("../../shaders/bin_clear.wgsl")),
+    ("bin_count", include_str!("../../shaders/bin_count.wgsl")),
+    ("scan_blocks", include_str!("../../shaders/scan_blocks.wgsl")),
+    ("scan_block_sums", include_str!("../../shaders/scan_block_sums.wgsl")),
+    ("scan_add", include_str!("../../shaders/scan_add.wgsl")),
+    ("bin_scatter", include_str!("../../shaders/bin_scatter.wgsl")),
+    ("bin_order", include_str!("../../shaders/bin_order.wgsl")),
+    ("lj_force", include_str!("../../shaders/lj_force.wgsl")),
+    ("verlet_kick_drift", include_str!("../../shaders/verlet_kick_drift.wgsl")),
+    ("verlet_kick", include_str!("../../shaders/verlet_kick.wgsl")),
+    ("motion_max", include_str!("../../shaders/motion_max.wgsl")),
+    ("step_size", include_str!("../../shaders/step_size.wgsl")),
+    ("depth_histogram", include_str!("../../shaders/depth_histogram.wgsl")),
+    ("sum_partials", include_str!("../../shaders/sum_partials.wgsl")),
+    ("energy_terms", include_str!("../../shaders/energy_terms.wgsl")),
+];
+
+/// The complete WGSL of a stage with its includes expanded, or `None` for an unknown name.
+pub fn source(name: &str) -> Option<String> {
+    let (_, text) = STAGES.iter().find(|(n, _)| *n == name)?;
+    let mut out = String::with_capacity(text.len() + 4096);
+    for line in text.lines() {
+        if let Some(inc) = line.trim().strip_prefix("//#include ") {
+            let inc = inc.trim();
+            let (_, body) = COMMON.iter().find(|(n, _)| *n == inc)?;
+            out.push_str(body);
+        } else {
+            out.push_str(line);
+        }
+        out.push('\n');
+    }
+    Some(out)
+}

@@ -1,0 +1,13 @@
+//! crater: a GPU discrete-element simulator of a metal ball penetrating a massive metal plate.
+//!
+//! Data flows Scene (TOML, physical units) -> `sim::setup` (lattice, grid, reduced units via
+//! `units`) -> `sim::Simulation` (GPU passes on one wgpu device, scheduled by `sim::plan`)
+//! -> depth samples -> `run` (settling, summary) -> `report` (files).
+
+pub mod error;
+pub mod gpu;
+pub mod scene;
+pub mod sim;
+pub mod units;
+
+pub use error::{Error, Result, SceneError};

@@ -1,0 +1,1 @@
+fn main(){ let _ = wgpu::Instance::default(); let _: toml::Table = toml::from_str("").unwrap(); }

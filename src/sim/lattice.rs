@@ -1,0 +1,63 @@
+//! FCC lattices in reduced units (length a): the ball carved from a lattice by a sphere and
+//! the plate as a box of lattice sites. Both use the same nearest-neighbour distance and
+//! orientation (cube axes along x, y, z). Plain f64; the GPU gets f32 copies.
+
+use glam::DVec3;
+
+/// Volume per particle of an FCC packing with unit nearest-neighbour distance.
+pub const V0: f64 = std::f64::consts::SQRT_2 / 2.0;
+
+/// Sites of an FCC lattice with nearest-neighbour distance `nn` within `radius` of the
+/// origin (a site sits at the origin). Sorted by (z, y, x) so that memory order is spatial.
+pub fn ball(radius: f64, nn: f64) -> Vec<DVec3> {
+    let h = nn / std::f64::consts::SQRT_2; // half the cube edge
+    let k = (radius / h).ceil() as i64 + 1;
+    let r2 = radius * radius * (1.0 + 1e-12);
+    let mut out = Vec::new();
+    for iz in -k..=k {
+        for iy in -k..=k {
+            for ix in -k..=k {
+                if (ix + iy + iz).rem_euclid(2) != 0 {
+                    continue;
+                }
+                let p = DVec3::new(ix as f64, iy as f64, iz as f64) * h;
+                if p.length_squared() <= r2 {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A plate of FCC sites: x, y in [-half_width, half_width] (rounded to whole half-cells, the
+/// axis x = y = 0 passing through a column of sites), z from 0 (the top layer) down to
+/// -thickness. Returns the sites and, for each, whether it is in the top layer.
+pub fn plate(half_width: f64, thickness: f64, nn: f64) -> (Vec<DVec3>, Vec<bool>) {
+    let h = nn / std::f64::consts::SQRT_2;
+    let nw = (half_width / h).round().max(1.0) as i64;
+    let nt = (thickness / h).round().max(1.0) as i64;
+    let mut sites = Vec::new();
+    let mut top = Vec::new();
+    for kz in 0..=nt {
+        let iz = -kz;
+        for iy in -nw..=nw {
+            for ix in -nw..=nw {
+                if (ix + iy + iz).rem_euclid(2) != 0 {
+                    continue;
+                }
+                sites.push(DVec3::new(ix as f64 * h, iy as f64 * h, iz as f64 * h));
+                top.push(kz == 0);
+            }
+        }
+    }
+    // Bottom layer first, so that memory order follows z like the ball's.
+    sites.reverse();
+    top.reverse();
+    (sites, top)
+}
+
+/// Number density of an FCC lattice with nearest-neighbour distance `nn`, 1/a^3.
+pub fn density(nn: f64) -> f64 {
+    1.0 / (V0 * nn * nn * nn)
+}

@@ -1,0 +1,387 @@
+//! The simulation on the GPU: particle buffers, the passes of the plan, the host's clock.
+//! Owns its buffers; the renderer (later) borrows `pos` as its instance buffer. Knows
+//! nothing of scene files or output formats.
+
+pub mod depth;
+pub mod lattice;
+pub mod params;
+pub mod plan;
+pub mod reference;
+pub mod setup;
+
+use std::collections::HashMap;
+use std::sync::Arc;
+
+use crate::error::{Error, Result};
+use crate::gpu::{readback, shaders, GpuContext};
+use depth::ProbeData;
+use params::{SimParams, StepState, SCAN_BLOCK, WG};
+use plan::{dispatch_1d, human_bytes, BufferKind, Dispatch, Op, Plan};
+use setup::{StepPolicy, System};
+
+/// A compiled pass: its pipeline, bind group and dispatch size.
+struct Kernel {
+    label: &'static str,
+    pipeline: wgpu::ComputePipeline,
+    bind_group: wgpu::BindGroup,
+    groups: [u32; 3],
+}
+
+/// What a sample step read back.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    /// Steps taken and simulated time, tau.
+    pub steps: u64,
+    pub time: f64,
+    /// Depth probe, if the plan has one.
+    pub probe: Option<ProbeData>,
+    /// Kinetic and potential energy, E, if the `energy` effect is on.
+    pub energy: Option<(f64, f64)>,
+}
+
+pub struct Simulation {
+    ctx: Arc<GpuContext>,
+    plan: Plan,
+    buffers: HashMap<&'static str, wgpu::Buffer>,
+    kernels: Vec<Kernel>,
+    n: usize,
+    step: StepPolicy,
+    n_log: u32,
+    steps: u64,
+    time: f64,
+    /// Steps whose adaptive tau has not yet been added to `time`.
+    unclocked: u32,
+}
+
+/// Checks the plan against the adapter's limits before anything is allocated.
+pub fn check_fits(ctx: &GpuContext, plan: &Plan, n: usize) -> Result<()> {
+    let lim = &ctx.limits;
+    let adapter = ctx.adapter_name();
+    if let Some(big) = plan.largest_storage() {
+        let allowed = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
+        if big.size > allowed {
+            return Err(Error::TooLarge {
+                adapter,
+                what: format!(
+                    "{} particles (buffer `{}`; {} in all, {:.0} B/particle)",
+                    n,
+                    big.name,
+                    human_bytes(plan.total_bytes()),
+                    plan.bytes_per_particle(n)
+                ),
+                needed: human_bytes(big.size),
+                allowed: format!("{} per storage buffer", human_bytes(allowed)),
+            });
+        }
+    }
+    let max_dim = lim.max_compute_workgroups_per_dimension as u64;
+    let groups = (n as u64).div_ceil(WG as u64);
+    if groups > max_dim * max_dim {
+        return Err(Error::TooLarge {
+            adapter,
+            what: format!("{n} particles"),
+            needed: format!("{groups} workgroups"),
+            allowed: format!("{} workgroups", max_dim * max_dim),
+        });
+    }
+    Ok(())
+}
+
+impl Simulation {
+    pub fn new(ctx: Arc<GpuContext>, sys: &System) -> Result<Self> {
+        let plan = Plan::new(sys);
+        let n = sys.n();
+        check_fits(&ctx, &plan, n)?;
+        let device = &ctx.device;
+
+        let mut buffers = HashMap::new();
+        for spec in &plan.buffers {
+            let usage = match spec.kind {
+                BufferKind::Uniform => wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                BufferKind::Storage => {
+                    wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC
+                }
+            };
+            let buf = device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(spec.name),
+                size: spec.size,
+                usage,
+                mapped_at_creation: false,
+            });
+            buffers.insert(spec.name, buf);
+        }
+
+        let n_cells = sys.grid.n_cells();
+        let n_blocks = n_cells.div_ceil(SCAN_BLOCK as u64);
+        let (max_disp, tau_cap, tau0) = match sys.step {
+            StepPolicy::Fixed { tau } => (0.0, tau, tau),
+            StepPolicy::Adaptive { max_displacement, tau_cap } => (max_displacement, tau_cap, 0.0),
+        };
+        let probe = sys.probe;
+        let params = SimParams {
+            n_particles: n as u32,
+            n_cells: n_cells as u32,
+            dim_x: sys.grid.dims[0],
+            dim_y: sys.grid.dims[1],
+            dim_z: sys.grid.dims[2],
+            n_blocks: n_blocks as u32,
+            n_hist: probe.map(|p| p.n_hist).unwrap_or(0),
+            n_log: sys.sample_every.max(1),
+            origin_x: sys.grid.origin[0] as f32,
+            origin_y: sys.grid.origin[1] as f32,
+            origin_z: sys.grid.origin[2] as f32,
+            inv_cell: (1.0 / sys.grid.cell) as f32,
+            rc2: (sys.cutoff * sys.cutoff) as f32,
+            energy_shift: sys.energy_shift() as f32,
+            max_displacement: max_disp as f32,
+            tau_cap: tau_cap as f32,
+            column_r2: probe.map(|p| p.column_radius * p.column_radius).unwrap_or(0.0) as f32,
+            hist_z0: probe.map(|p| p.hist_z0).unwrap_or(0.0) as f32,
+            hist_inv_dz: probe.map(|p| 1.0 / p.hist_dz).unwrap_or(0.0) as f32,
+            _pad0: 0.0,
+        };
+        let q = &ctx.queue;
+        q.write_buffer(&buffers["params"], 0, bytemuck::bytes_of(&params));
+        q.write_buffer(&buffers["pos"], 0, bytemuck::cast_slice(&sys.pos));
+        q.write_buffer(&buffers["vel"], 0, bytemuck::cast_slice(&sys.vel));
+        let step0 = StepState { tau: tau0 as f32, ..Default::default() };
+        q.write_buffer(&buffers["step"], 0, bytemuck::bytes_of(&step0));
+
+        let max_dim = ctx.limits.max_compute_workgroups_per_dimension;
+        let mut kernels = Vec::with_capacity(plan.passes.len());
+        for spec in &plan.passes {
+            let src = shaders::source(spec.shader)
+                .ok_or_else(|| Error::Gpu(format!("no shader named `{}`", spec.shader)))?;
+            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+                label: Some(spec.shader),
+                source: wgpu::ShaderSource::Wgsl(src.into()),
+            });
+            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(spec.label),
+                layout: None,
+                module: &module,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                cache: None,
+            });
+            let entries: Vec<_> = spec
+                .bindings
+                .iter()
+                .enumerate()
+                .map(|(i, name)| wgpu::BindGroupEntry {
+                    binding: i as u32,
+                    resource: buffers[name].as_entire_binding(),
+                })
+                .collect();
+            let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(spec.label),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            });
+            let groups = match spec.dispatch {
+                Dispatch::Particles => dispatch_1d(n as u64, WG as u64, max_dim),
+                Dispatch::Cells => dispatch_1d(n_cells, WG as u64, max_dim),
+                Dispatch::ScanBlocks => dispatch_1d(n_blocks, 1, max_dim),
+                Dispatch::Single => [1, 1, 1],
+            };
+            kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups });
+        }
+
+        let mut sim = Self {
+            ctx,
+            plan,
+            buffers,
+            kernels,
+            n,
+            step: sys.step,
+            n_log: params.n_log,
+            steps: 0,
+            time: 0.0,
+            unclocked: 0,
+        };
+        let setup = sim.plan.setup.clone();
+        sim.submit(|s, enc| s.encode(enc, &setup))?;
+        Ok(sim)
+    }
+
+    pub fn plan(&self) -> &Plan {
+        &self.plan
+    }
+    pub fn context(&self) -> &Arc<GpuContext> {
+        &self.ctx
+    }
+    pub fn n_particles(&self) -> usize {
+        self.n
+    }
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    /// Simulated time, tau (up to date after `advance` returns).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+    /// A buffer of the plan, e.g. `pos` for the renderer.
+    pub fn buffer(&self, name: &str) -> Option<&wgpu::Buffer> {
+        self.buffers.get(name)
+    }
+
+    fn encode(&self, enc: &mut wgpu::CommandEncoder, ops: &[Op]) {
+        let mut cpass: Option<wgpu::ComputePass<'static>> = None;
+        for op in ops {
+            match op {
+                Op::Pass(i) => {
+                    let k = &self.kernels[*i];
+                    let p = cpass.get_or_insert_with(|| {
+                        enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sim"), timestamp_writes: None })
+                            .forget_lifetime()
+                    });
+                    p.set_pipeline(&k.pipeline);
+                    p.set_bind_group(0, &k.bind_group, &[]);
+                    p.dispatch_workgroups(k.groups[0], k.groups[1], k.groups[2]);
+                }
+                Op::Clear(name) => {
+                    drop(cpass.take());
+                    enc.clear_buffer(&self.buffers[name], 0, None);
+                }
+            }
+        }
+    }
+
+    fn submit(&mut self, f: impl FnOnce(&Self, &mut wgpu::CommandEncoder)) -> Result<()> {
+        let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sim") });
+        f(self, &mut enc);
+        self.ctx.queue.submit([enc.finish()]);
+        Ok(())
+    }
+
+    /// Advances `n` steps. With the adaptive step the host's clock is read every
+    /// `sample_every` steps at most (the GPU logs each tau_k), so `time()` is exact.
+    pub fn advance(&mut self, n: u64) -> Result<()> {
+        let mut left = n;
+        while left > 0 {
+            let chunk = match self.step {
+                StepPolicy::Fixed { .. } => left.min(256),
+                StepPolicy::Adaptive { .. } => left.min((self.n_log - self.unclocked) as u64),
+            };
+            let ops = self.plan.step.clone();
+            self.submit(|s, enc| {
+                for _ in 0..chunk {
+                    s.encode(enc, &ops);
+                }
+            })?;
+            self.steps += chunk;
+            left -= chunk;
+            match self.step {
+                StepPolicy::Fixed { tau } => {
+                    self.time += chunk as f64 * (tau as f32) as f64;
+                }
+                StepPolicy::Adaptive { .. } => {
+                    self.unclocked += chunk as u32;
+                    if self.unclocked == self.n_log || left == 0 {
+                        self.read_clock()?;
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Adds the logged adaptive steps to the host's clock (in f64).
+    fn read_clock(&mut self) -> Result<()> {
+        if self.unclocked == 0 {
+            return Ok(());
+        }
+        let parts = readback::read_buffers(
+            &self.ctx,
+            &[(&self.buffers["step"], 16), (&self.buffers["tau_log"], 4 * self.n_log as u64)],
+        )?;
+        let st: StepState = bytemuck::pod_read_unaligned(&parts[0]);
+        let log: Vec<f32> = bytemuck::pod_collect_to_vec(&parts[1]);
+        let end = st.count as u64; // steps logged so far; the last is at (end - 1) % n_log
+        for k in 0..self.unclocked as u64 {
+            let idx = ((end - 1 - k) % self.n_log as u64) as usize;
+            self.time += log[idx] as f64;
+        }
+        self.unclocked = 0;
+        Ok(())
+    }
+
+    /// The current step state (tau and the step counter).
+    pub fn step_state(&self) -> Result<StepState> {
+        let parts = readback::read_buffers(&self.ctx, &[(&self.buffers["step"], 16)])?;
+        Ok(bytemuck::pod_read_unaligned(&parts[0]))
+    }
+
+    /// Runs the sample passes (depth probe, energy) and reads their results back.
+    pub fn sample(&mut self) -> Result<Sample> {
+        if self.plan.sample.is_empty() {
+            return Ok(Sample { steps: self.steps, time: self.time, probe: None, energy: None });
+        }
+        let ops = self.plan.sample.clone();
+        self.submit(|s, enc| s.encode(enc, &ops))?;
+        let sources: Vec<(&wgpu::Buffer, u64)> = self
+            .plan
+            .sample_reads
+            .iter()
+            .map(|name| (&self.buffers[name], self.plan.buffer(name).map(|b| b.size).unwrap_or(0)))
+            .collect();
+        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        let mut probe = None;
+        let mut energy = None;
+        for (name, bytes) in self.plan.sample_reads.iter().zip(parts) {
+            match *name {
+                "column_hist" => {
+                    probe.get_or_insert_with(empty_probe).column_hist = bytemuck::pod_collect_to_vec(&bytes)
+                }
+                "ball_hist" => probe.get_or_insert_with(empty_probe).ball_hist = bytemuck::pod_collect_to_vec(&bytes),
+                "counters" => {
+                    let c: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
+                    let p = probe.get_or_insert_with(empty_probe);
+                    p.escaped = c[0];
+                    p.nonfinite = c[1];
+                    p.ball_active = c[2];
+                }
+                "surface_total" => {
+                    let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
+                    let p = probe.get_or_insert_with(empty_probe);
+                    p.surface_sum = v[0] as f64;
+                    p.surface_count = v[1] as f64;
+                }
+                "energy_total" => {
+                    let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
+                    energy = Some((v[0] as f64, v[1] as f64));
+                }
+                _ => {}
+            }
+        }
+        Ok(Sample { steps: self.steps, time: self.time, probe, energy })
+    }
+
+    /// Full read-backs of particle state: for tests and small checks, never in a run's loop.
+    pub fn read_positions(&self) -> Result<Vec<[f32; 4]>> {
+        readback::read_vec(&self.ctx, &self.buffers["pos"], self.n)
+    }
+    pub fn read_velocities(&self) -> Result<Vec<[f32; 4]>> {
+        readback::read_vec(&self.ctx, &self.buffers["vel"], self.n)
+    }
+    pub fn read_forces(&self) -> Result<Vec<[f32; 4]>> {
+        readback::read_vec(&self.ctx, &self.buffers["force"], self.n)
+    }
+
+    /// Labels of the compiled passes, in plan order.
+    pub fn pass_labels(&self) -> Vec<&'static str> {
+        self.kernels.iter().map(|k| k.label).collect()
+    }
+}
+
+fn empty_probe() -> ProbeData {
+    ProbeData {
+        column_hist: Vec::new(),
+        ball_hist: Vec::new(),
+        escaped: 0,
+        nonfinite: 0,
+        ball_active: 0,
+        surface_sum: 0.0,
+        surface_count: 0.0,
+    }
+}

@@ -1,0 +1,81 @@
+//! The one place that converts between physical units (SI, mm, µs, kgf/mm²) and the reduced
+//! units of the simulation: length a (the LJ bond length), energy E (the binding energy),
+//! mass m (one particle), time tau = a sqrt(m/E). Nothing else in the crate converts.
+
+use crate::scene::{Binding, Scene};
+use crate::sim::lattice::V0;
+
+/// Period of one nearest-neighbour bond's oscillation, T0 = 2 pi / sqrt(Phi''(a)) with
+/// Phi''(a) = 72 E/a^2, in tau.
+pub fn lj_period() -> f64 {
+    2.0 * std::f64::consts::PI / 72f64.sqrt()
+}
+
+/// Longitudinal sound speed along [100] of the lattice at the paper's gamma (METHOD.md), a/tau.
+pub const SOUND_SPEED: f64 = 9.30;
+
+/// The scale of each reduced unit in SI, fixed by a scene.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Units {
+    /// a in metres.
+    pub a_m: f64,
+    /// E in joules.
+    pub energy_j: f64,
+    /// m in kilograms.
+    pub mass_kg: f64,
+    /// tau in seconds.
+    pub tau_s: f64,
+    /// V_p = V_s / N, the ball's volume per requested particle, m^3.
+    pub particle_volume_m3: f64,
+}
+
+impl Units {
+    /// The paper's rule: a = (1/gamma) (V_s / (beta V0 N))^(1/3); m = rho V_s / N;
+    /// E = kappa H V_p (V_p = V_s / N) or the scene's explicit energy.
+    pub fn from_scene(scene: &Scene) -> Self {
+        let p = &scene.projectile;
+        let d = p.diameter_mm * 1e-3;
+        let vs = std::f64::consts::PI * d * d * d / 6.0;
+        let n = p.particles as f64;
+        let a_m = (vs / (scene.model.beta * V0 * n)).cbrt() / scene.model.gamma;
+        let vp = vs / n;
+        let mass_kg = p.metal.density * vp;
+        let energy_j = match scene.model.binding {
+            Binding::Kappa(k) => k * scene.target.metal.hardness_pa * vp,
+            Binding::EnergyJ(e) => e,
+        };
+        let tau_s = a_m * (mass_kg / energy_j).sqrt();
+        Self { a_m, energy_j, mass_kg, tau_s, particle_volume_m3: vp }
+    }
+
+    pub fn length_mm(&self, x: f64) -> f64 {
+        x * self.a_m * 1e3
+    }
+    pub fn from_mm(&self, mm: f64) -> f64 {
+        mm * 1e-3 / self.a_m
+    }
+    pub fn time_us(&self, t: f64) -> f64 {
+        t * self.tau_s * 1e6
+    }
+    pub fn from_us(&self, us: f64) -> f64 {
+        us * 1e-6 / self.tau_s
+    }
+    /// a/tau in m/s.
+    pub fn speed_unit_m_s(&self) -> f64 {
+        self.a_m / self.tau_s
+    }
+    pub fn speed_m_s(&self, v: f64) -> f64 {
+        v * self.speed_unit_m_s()
+    }
+    pub fn from_m_s(&self, v: f64) -> f64 {
+        v / self.speed_unit_m_s()
+    }
+    pub fn energy_j(&self, e: f64) -> f64 {
+        e * self.energy_j
+    }
+}
+
+/// The dimensionless impact parameter B = rho v^2 / H.
+pub fn impact_parameter(density: f64, speed_m_s: f64, hardness_pa: f64) -> f64 {
+    density * speed_m_s * speed_m_s / hardness_pa
+}

@@ -1,0 +1,68 @@
+//! Shared helpers of the integration tests.
+#![allow(dead_code)]
+
+use std::sync::{Arc, Mutex, OnceLock};
+
+use crater::gpu::GpuContext;
+use glam::DVec3;
+
+/// The test device. A test that finds no adapter fails (it never skips): CI has lavapipe.
+pub fn gpu() -> Arc<GpuContext> {
+    static CTX: OnceLock<Arc<GpuContext>> = OnceLock::new();
+    CTX.get_or_init(|| match GpuContext::new() {
+        Ok(c) => {
+            eprintln!("test adapter: {}", c.adapter_name());
+            Arc::new(c)
+        }
+        Err(e) => panic!("GPU tests need an adapter (install mesa-vulkan-drivers): {e}"),
+    })
+    .clone()
+}
+
+/// GPU tests share one device; running them one at a time keeps lavapipe's threads from
+/// fighting over the 2 cores and keeps per-test memory low.
+pub fn gpu_lock() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: Mutex<()> = Mutex::new(());
+    LOCK.lock().unwrap_or_else(|e| e.into_inner())
+}
+
+/// A small deterministic pseudo-random generator (xorshift64*), so tests need no crate.
+pub struct Rng(u64);
+impl Rng {
+    pub fn new(seed: u64) -> Self {
+        Self(seed.wrapping_mul(0x9E3779B97F4A7C15) | 1)
+    }
+    pub fn next_f64(&mut self) -> f64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        (self.0.wrapping_mul(0x2545F4914F6CDD1D) >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Uniform in [-1, 1).
+    pub fn sym(&mut self) -> f64 {
+        2.0 * self.next_f64() - 1.0
+    }
+    pub fn vec(&mut self, amp: f64) -> DVec3 {
+        DVec3::new(self.sym(), self.sym(), self.sym()) * amp
+    }
+}
+
+/// A block of FCC lattice (nearest-neighbour distance `nn`) with `k` half-cells per side.
+pub fn fcc_block(k: i64, nn: f64) -> Vec<DVec3> {
+    let h = nn / std::f64::consts::SQRT_2;
+    let mut out = Vec::new();
+    for z in 0..k {
+        for y in 0..k {
+            for x in 0..k {
+                if (x + y + z) % 2 == 0 {
+                    out.push(DVec3::new(x as f64, y as f64, z as f64) * h);
+                }
+            }
+        }
+    }
+    out
+}
+
+pub fn to_f64(v: &[[f32; 4]]) -> Vec<DVec3> {
+    v.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect()
+}
