@@ -4,8 +4,11 @@
 //! `units`) -> `sim::Simulation` (GPU passes on one wgpu device, scheduled by `sim::plan`)
 //! -> depth samples -> `run` (settling, summary) -> `report` (files).
 
+pub mod bench;
 pub mod error;
 pub mod gpu;
+pub mod report;
+pub mod run;
 pub mod scene;
 pub mod sim;
 pub mod units;

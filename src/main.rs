@@ -1,1 +1,238 @@
-fn main(){ let _ = wgpu::Instance::default(); let _: toml::Table = toml::from_str("").unwrap(); }
+//! The `crater` command line: argument parsing, progress bars, exit codes. Everything else
+//! lives in the library.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::sync::Arc;
+
+use anyhow::Context;
+use clap::{Parser, Subcommand};
+use crater::gpu::{self, GpuContext};
+use crater::scene::Scene;
+use crater::sim::plan::Plan;
+use crater::sim::setup;
+use crater::{bench, report, run, Error};
+
+#[derive(Parser)]
+#[command(name = "crater", version, about = "GPU discrete-element simulation of a ball penetrating a plate")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Run a scene to its end and write summary.json and depth.csv.
+    Run {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Output folder (default: the scene's output.dir, else out/<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a scene key: --set projectile.speed_m_s=1500 (value parsed as TOML).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Print the passes and buffers the run would create, then exit.
+        #[arg(long)]
+        dry_run: bool,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
+    /// Particle-steps per second of the standard impact scene at several sizes.
+    Bench {
+        /// Base scene (its metal, speed and model; sizes are set by the benchmark).
+        #[arg(long, default_value = "scenes/copper-1046.toml")]
+        scene: PathBuf,
+        /// Total particle counts to time.
+        #[arg(long, value_delimiter = ',')]
+        sizes: Option<Vec<u64>>,
+        /// Timed steps per size.
+        #[arg(long, default_value_t = 200)]
+        steps: u64,
+        /// Untimed steps before timing.
+        #[arg(long, default_value_t = 20)]
+        warmup: u64,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Also time each pass of a step on its own.
+        #[arg(long)]
+        passes: bool,
+    },
+    /// List the adapters and their limits.
+    Info,
+}
+
+/// Mesa's drivers complain unless XDG_RUNTIME_DIR names a private directory.
+fn ensure_runtime_dir() {
+    let ok = std::env::var_os("XDG_RUNTIME_DIR").map(|d| Path::new(&d).is_dir()).unwrap_or(false);
+    if !ok {
+        let dir = std::env::temp_dir().join(format!("crater-runtime-{}", std::process::id()));
+        if std::fs::create_dir_all(&dir).is_ok() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+            }
+            // Single-threaded here: nothing else reads the environment yet.
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    ensure_runtime_dir();
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            let code = match e.downcast_ref::<Error>() {
+                Some(Error::Scene(_)) => 2,
+                _ => 1,
+            };
+            eprintln!("error: {e:#}");
+            ExitCode::from(code)
+        }
+    }
+}
+
+fn load_scene(path: &Path, set: &[String]) -> anyhow::Result<Scene> {
+    let scene = Scene::load(path, set).map_err(Error::Scene)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(scene)
+}
+
+fn dispatch(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Run { scene, out, set, dry_run, quiet } => cmd_run(&scene, out, &set, dry_run, quiet),
+        Command::Bench { scene, sizes, steps, warmup, set, passes } => cmd_bench(&scene, sizes, steps, warmup, &set, passes),
+        Command::Info => cmd_info(),
+    }
+}
+
+fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, quiet: bool) -> anyhow::Result<()> {
+    let scene = load_scene(path, set)?;
+    let st = setup::build(&scene).map_err(Error::Scene)?;
+    let plan = Plan::new(&st.system);
+    if dry_run {
+        println!(
+            "scene {}: {} particles ({} ball, {} plate), grid {}x{}x{} cells",
+            scene.name,
+            st.system.n(),
+            st.info.ball_particles,
+            st.info.plate_particles,
+            st.system.grid.dims[0],
+            st.system.grid.dims[1],
+            st.system.grid.dims[2]
+        );
+        print!("{}", plan.describe());
+        return Ok(());
+    }
+    let out_dir = out
+        .or_else(|| scene.output.dir.clone())
+        .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    let ctx = Arc::new(GpuContext::new()?);
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
+    eprintln!("adapter: {}", ctx.adapter_name());
+    let outcome = run::run(ctx, &scene, &st, |p| {
+        let s = &p.sample;
+        if let Some(end) = p.end_us {
+            bar.set_position((s.time_us / end * 1000.0).min(1000.0) as u64);
+        }
+        bar.set_message(format!(
+            "t = {:.2} µs  {:.0} steps/s  depth {:.2} mm (h/d {:.3}), front {:.2} mm",
+            s.time_us, p.steps_per_s, s.depth_mm, s.h_over_d, s.front_mm
+        ));
+    });
+    bar.finish_and_clear();
+    let outcome = outcome?;
+    for w in outcome.summary.warnings.iter().skip(scene.warnings.len()) {
+        eprintln!("warning: {w}");
+    }
+    print!("{}", report::summary_table(&outcome.summary));
+    let files = report::write_run(&out_dir, &outcome).with_context(|| "writing the results")?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn progress_bar(end_us: Option<f64>) -> indicatif::ProgressBar {
+    let bar = match end_us {
+        Some(_) => indicatif::ProgressBar::new(1000),
+        None => indicatif::ProgressBar::new_spinner(),
+    };
+    let style = indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {msg}")
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    bar
+}
+
+fn cmd_bench(
+    path: &Path,
+    sizes: Option<Vec<u64>>,
+    steps: u64,
+    warmup: u64,
+    set: &[String],
+    passes: bool,
+) -> anyhow::Result<()> {
+    let base = load_scene(path, set)?;
+    let ctx = Arc::new(GpuContext::new()?);
+    let sizes = sizes.unwrap_or_else(|| bench::DEFAULT_SIZES.to_vec());
+    let mut rows = Vec::new();
+    for &total in &sizes {
+        let scene = bench::scene_for(&base, total);
+        eprintln!("timing ~{total} particles ...");
+        rows.push(bench::bench_scene(ctx.clone(), &scene, warmup, steps)?);
+    }
+    println!("scene: {} (ball + 4d x 4d x 2d plate), {}", base.name, run_policy(&base));
+    print!("{}", bench::table(&ctx.adapter_name(), &rows));
+    if passes {
+        for (total, row) in sizes.iter().zip(&rows) {
+            let scene = bench::scene_for(&base, *total);
+            let prof = bench::profile_scene(ctx.clone(), &scene, warmup, 20)?;
+            let sum: f64 = prof.iter().map(|p| p.1).sum();
+            println!("\npasses of one step, {} particles (each dispatched alone):", row.particles);
+            println!("| pass | ms | share |\n|---|---:|---:|");
+            for (label, ms) in prof {
+                println!("| {label} | {ms:.3} | {:.1}% |", 100.0 * ms / sum);
+            }
+        }
+    }
+    Ok(())
+}
+
+fn run_policy(s: &Scene) -> String {
+    format!("{:?}", s.integrator)
+}
+
+fn cmd_info() -> anyhow::Result<()> {
+    let instance = gpu::new_instance();
+    let adapters = gpu::list_adapters(&instance);
+    if adapters.is_empty() {
+        return Err(Error::NoAdapter { detail: String::new() }.into());
+    }
+    for (k, a) in adapters.iter().enumerate() {
+        let info = a.get_info();
+        let l = a.limits();
+        let f = a.features();
+        println!("{}{}", if k == 0 { "* " } else { "  " }, gpu::describe(&info));
+        println!("    driver: {} {}", info.driver, info.driver_info);
+        println!("    max storage buffer binding: {}", crater::sim::plan::human_bytes(l.max_storage_buffer_binding_size as u64));
+        println!("    max buffer size: {}", crater::sim::plan::human_bytes(l.max_buffer_size));
+        println!("    storage buffers per stage: {}", l.max_storage_buffers_per_shader_stage);
+        println!("    workgroups per dimension: {}", l.max_compute_workgroups_per_dimension);
+        println!("    invocations per workgroup: {}", l.max_compute_invocations_per_workgroup);
+        println!(
+            "    f64: {}  subgroups: {}  timestamps: {}",
+            f.contains(wgpu::Features::SHADER_F64),
+            f.contains(wgpu::Features::SUBGROUP),
+            f.contains(wgpu::Features::TIMESTAMP_QUERY)
+        );
+    }
+    println!("(* = the adapter runs use; WGPU_BACKEND and WGPU_ADAPTER_NAME select another)");
+    Ok(())
+}

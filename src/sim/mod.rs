@@ -152,10 +152,11 @@ impl Simulation {
         for spec in &plan.passes {
             let src = shaders::source(spec.shader)
                 .ok_or_else(|| Error::Gpu(format!("no shader named `{}`", spec.shader)))?;
-            let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            let desc = wgpu::ShaderModuleDescriptor {
                 label: Some(spec.shader),
                 source: wgpu::ShaderSource::Wgsl(src.into()),
-            });
+            };
+            let module = device.create_shader_module(desc);
             let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(spec.label),
                 layout: None,
@@ -183,6 +184,8 @@ impl Simulation {
                 Dispatch::Cells => dispatch_1d(n_cells, WG as u64, max_dim),
                 Dispatch::ScanBlocks => dispatch_1d(n_blocks, 1, max_dim),
                 Dispatch::Single => [1, 1, 1],
+                Dispatch::PerCell => dispatch_1d(n_cells, 1, max_dim),
+                Dispatch::PerRow => dispatch_1d(sys.grid.dims[1] as u64 * sys.grid.dims[2] as u64, 1, max_dim),
             };
             kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups });
         }
@@ -366,6 +369,31 @@ impl Simulation {
     }
     pub fn read_forces(&self) -> Result<Vec<[f32; 4]>> {
         readback::read_vec(&self.ctx, &self.buffers["force"], self.n)
+    }
+
+    /// Wall time of each pass of the step sequence, ms per step: the step's first k ops are
+    /// run `reps` times for every k, and each pass is charged the difference. Prefixes of the
+    /// step are consistent sequences (binning restarts from its clear), but the run's state
+    /// afterwards is not a valid trajectory: for benchmarks only.
+    pub fn profile_step_passes(&mut self, reps: u32) -> Result<Vec<(&'static str, f64)>> {
+        let ops = self.plan.step.clone();
+        let mut out = Vec::new();
+        let mut prev = 0.0;
+        for k in 1..=ops.len() {
+            let Op::Pass(i) = ops[k - 1] else { continue };
+            self.ctx.wait()?;
+            let t0 = std::time::Instant::now();
+            self.submit(|s, enc| {
+                for _ in 0..reps {
+                    s.encode(enc, &ops[..k]);
+                }
+            })?;
+            self.ctx.wait()?;
+            let t = t0.elapsed().as_secs_f64() * 1e3 / reps as f64;
+            out.push((self.kernels[i].label, (t - prev).max(0.0)));
+            prev = t;
+        }
+        Ok(out)
     }
 
     /// Labels of the compiled passes, in plan order.

@@ -19,6 +19,10 @@ pub enum Dispatch {
     ScanBlocks,
     /// A single workgroup.
     Single,
+    /// One workgroup per cell.
+    PerCell,
+    /// One workgroup per row of cells along x.
+    PerRow,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -103,7 +107,7 @@ impl Plan {
         add("pos", 16 * n, Storage, Some(16));
         add("vel", 16 * n, Storage, Some(16));
         add("force", 16 * n, Storage, Some(16));
-        add("pos_sorted", 16 * n, Storage, Some(16));
+        add("pos_sorted", 16 * (n + 4), Storage, Some(16));
         add("cell_of", 4 * n, Storage, Some(4));
         add("rank", 4 * n, Storage, Some(4));
         add("sorted", 4 * n, Storage, Some(4));

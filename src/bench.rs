@@ -1,0 +1,96 @@
+//! `crater bench`: particle-steps per second of the standard impact scene at several sizes,
+//! with the adapter and the GPU memory per particle. Timings only; never used by tests.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::error::Result;
+use crate::gpu::GpuContext;
+use crate::scene::Scene;
+use crate::sim::plan::Plan;
+use crate::sim::setup;
+use crate::sim::Simulation;
+
+/// Total particles of the standard sizes.
+pub const DEFAULT_SIZES: &[u64] = &[25_000, 100_000, 400_000];
+
+/// Plate particles per ball particle in the standard scene (4 d x 4 d x 2 d plate).
+const PLATE_PER_BALL: f64 = 32.0 / (std::f64::consts::PI / 6.0);
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct BenchRow {
+    pub particles: usize,
+    pub ball: usize,
+    pub plate: usize,
+    pub cells: u64,
+    pub gpu_bytes: u64,
+    pub bytes_per_particle: f64,
+    pub steps: u64,
+    pub seconds: f64,
+    pub particle_steps_per_s: f64,
+}
+
+/// The standard scene for `total` particles: `base` with its ball particle count scaled so
+/// that ball plus a 4 d x 4 d x 2 d plate hold about `total`.
+pub fn scene_for(base: &Scene, total: u64) -> Scene {
+    let mut s = base.clone();
+    s.projectile.particles = ((total as f64 / (1.0 + PLATE_PER_BALL)).round() as u32).max(13);
+    let d = s.projectile.diameter_mm;
+    s.target.width_mm = 4.0 * d;
+    s.target.thickness_mm = 2.0 * d;
+    s
+}
+
+/// Milliseconds per dispatch of each pass of a step of `scene` (after `warmup` steps).
+pub fn profile_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, reps: u32) -> Result<Vec<(&'static str, f64)>> {
+    let st = setup::build(scene)?;
+    let mut sim = Simulation::new(ctx, &st.system)?;
+    sim.advance(warmup)?;
+    sim.profile_step_passes(reps)
+}
+
+/// Times `steps` steps (after `warmup`) of `scene`.
+pub fn bench_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u64) -> Result<BenchRow> {
+    let st = setup::build(scene)?;
+    let plan = Plan::new(&st.system);
+    let mut sim = Simulation::new(ctx.clone(), &st.system)?;
+    sim.advance(warmup)?;
+    ctx.wait()?;
+    let t0 = Instant::now();
+    sim.advance(steps)?;
+    ctx.wait()?;
+    let seconds = t0.elapsed().as_secs_f64();
+    let n = st.system.n();
+    Ok(BenchRow {
+        particles: n,
+        ball: st.info.ball_particles,
+        plate: st.info.plate_particles,
+        cells: st.system.grid.n_cells(),
+        gpu_bytes: plan.total_bytes(),
+        bytes_per_particle: plan.bytes_per_particle(n),
+        steps,
+        seconds,
+        particle_steps_per_s: (n as f64 * steps as f64) / seconds,
+    })
+}
+
+pub fn table(adapter: &str, rows: &[BenchRow]) -> String {
+    let mut t = format!("adapter: {adapter}\n");
+    t += "| particles | ball | plate | cells | GPU MiB | B/particle | steps | seconds | particle-steps/s |\n";
+    t += "|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    for r in rows {
+        t += &format!(
+            "| {} | {} | {} | {} | {:.1} | {:.0} | {} | {:.3} | {:.3e} |\n",
+            r.particles,
+            r.ball,
+            r.plate,
+            r.cells,
+            r.gpu_bytes as f64 / (1024.0 * 1024.0),
+            r.bytes_per_particle,
+            r.steps,
+            r.seconds,
+            r.particle_steps_per_s
+        );
+    }
+    t
+}

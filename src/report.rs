@@ -1,0 +1,112 @@
+//! Output files: summary.json, depth.csv, energy.csv, and the summary table printed by the
+//! CLI. Every file is written atomically (a temporary file in the same folder, then a rename),
+//! so a failed run never leaves a half-written file.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::run::{RunOutcome, Summary};
+
+/// Writes `bytes` to `path` through a temporary file and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let io = |source| Error::Io { path: path.to_path_buf(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(io)?;
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+pub fn depth_csv(out: &RunOutcome) -> String {
+    let mut s = String::from("time_us,depth_mm,h_over_d,front_depth_mm,front_over_d,surface_z_mm,escaped,steps\n");
+    for d in &out.samples {
+        s += &format!(
+            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}\n",
+            d.time_us, d.depth_mm, d.h_over_d, d.front_mm, d.front_over_d, d.surface_z_mm, d.escaped, d.steps
+        );
+    }
+    s
+}
+
+pub fn energy_csv(out: &RunOutcome) -> Option<String> {
+    if out.samples.first()?.kinetic_j.is_none() {
+        return None;
+    }
+    let mut s = String::from("time_us,kinetic_j,potential_j,total_j\n");
+    for d in &out.samples {
+        let (k, p) = (d.kinetic_j.unwrap_or(f64::NAN), d.potential_j.unwrap_or(f64::NAN));
+        s += &format!("{:.6},{:.9e},{:.9e},{:.9e}\n", d.time_us, k, p, k + p);
+    }
+    Some(s)
+}
+
+/// Writes summary.json, depth.csv (and energy.csv with the energy effect) to `dir`;
+/// returns the paths written.
+pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    let json = serde_json::to_string_pretty(&out.summary).map_err(|e| Error::Gpu(e.to_string()))?;
+    let mut put = |name: &str, text: String| -> Result<()> {
+        let p = dir.join(name);
+        write_atomic(&p, text.as_bytes())?;
+        written.push(p);
+        Ok(())
+    };
+    put("depth.csv", depth_csv(out))?;
+    if let Some(e) = energy_csv(out) {
+        put("energy.csv", e)?;
+    }
+    put("summary.json", json + "\n")?;
+    Ok(written)
+}
+
+/// The summary as an aligned two-column table.
+pub fn summary_table(s: &Summary) -> String {
+    let rows: Vec<(&str, String)> = vec![
+        ("scene", s.scene.clone()),
+        ("metal", s.metal.clone()),
+        ("speed", format!("{} m/s", s.speed_m_s)),
+        ("B = rho v^2 / H", format!("{:.3}", s.b)),
+        ("ball particles", format!("{} (requested {})", s.ball_particles, s.ball_particles_requested)),
+        ("plate particles", format!("{}", s.plate_particles)),
+        ("ball diameter d", format!("{} mm", s.ball_diameter_mm)),
+        ("a (bond length)", format!("{:.5} mm", s.a_mm)),
+        (
+            "E (binding energy)",
+            match s.kappa {
+                Some(k) => format!("{:.4e} J (kappa = {k})", s.energy_j),
+                None => format!("{:.4e} J", s.energy_j),
+            },
+        ),
+        ("m (particle mass)", format!("{:.4e} kg", s.mass_kg)),
+        ("tau = a sqrt(m/E)", format!("{:.4} µs", s.tau_us)),
+        ("potential", format!("LJ 12-6, {}, cutoff {} a", s.potential, s.cutoff_a)),
+        ("time step", s.time_step.clone()),
+        ("steps", format!("{}", s.steps)),
+        ("simulated time", format!("{:.3} µs", s.simulated_us)),
+        ("stopped by", format!("{:?}{}", s.stop_reason, if s.settled { " (depth settled)" } else { "" })),
+        ("final depth h", format!("{:.3} mm", s.depth_mm)),
+        ("h/d", format!("{:.4}", s.h_over_d)),
+        ("projectile front", format!("{:.3} mm ({:.4} d)", s.front_mm, s.front_over_d)),
+        ("escaped particles", format!("{}", s.escaped)),
+        ("wall time", format!("{:.2} s", s.wall_s)),
+        ("particle-steps/s", format!("{:.3e}", s.particle_steps_per_s)),
+        ("GPU memory", crate::sim::plan::human_bytes(s.gpu_bytes)),
+        ("adapter", s.adapter.clone()),
+    ];
+    let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
+    let mut t = String::new();
+    for (k, v) in rows {
+        t += &format!("  {k:<w$}  {v}\n");
+    }
+    t
+}

@@ -1,0 +1,243 @@
+//! Running a scene to its end: the sample loop, the stop rules (settled depth, end time, step
+//! limit), the stability guard, and the summary. Reports progress through a callback so the
+//! CLI can draw a progress bar; writes no files (see `report`).
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::scene::{Integrator, Potential, Scene, StopRule};
+use crate::sim::depth::{self, Depths};
+use crate::sim::setup::Setup;
+use crate::sim::Simulation;
+use crate::units::impact_parameter;
+
+/// Share of the run over which the settled criterion looks back (at least the window).
+pub const SETTLE_SHARE: f64 = 0.2;
+/// Default settle window, in ball transit times d/v.
+pub const DEFAULT_SETTLE_TRANSITS: f64 = 2.0;
+
+/// One depth sample, in physical units (and h/d).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct DepthSample {
+    pub steps: u64,
+    pub time_us: f64,
+    /// Crater floor depth below the plate's surface, mm, and over the ball diameter.
+    pub depth_mm: f64,
+    pub h_over_d: f64,
+    /// Projectile-front depth below the surface, mm (negative before contact), and over d.
+    pub front_mm: f64,
+    pub front_over_d: f64,
+    /// Height of the plate's undisturbed surface (it recoils), mm.
+    pub surface_z_mm: f64,
+    pub escaped: u32,
+    /// Kinetic and potential energy, J (the `energy` effect only).
+    pub kinetic_j: Option<f64>,
+    pub potential_j: Option<f64>,
+}
+
+/// What the run's loop reports after each sample.
+#[derive(Debug, Clone)]
+pub struct Progress {
+    pub sample: DepthSample,
+    pub end_us: Option<f64>,
+    pub steps_per_s: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum StopReason {
+    Settled,
+    EndTime,
+    MaxSteps,
+}
+
+/// The run's summary (also written as summary.json).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Summary {
+    pub scene: String,
+    pub metal: String,
+    pub speed_m_s: f64,
+    /// B = rho v^2 / H.
+    pub b: f64,
+    pub ball_particles_requested: u32,
+    pub ball_particles: usize,
+    pub plate_particles: usize,
+    pub ball_diameter_mm: f64,
+    pub a_mm: f64,
+    pub energy_j: f64,
+    pub mass_kg: f64,
+    pub tau_us: f64,
+    pub kappa: Option<f64>,
+    pub cutoff_a: f64,
+    pub potential: String,
+    pub time_step: String,
+    pub steps: u64,
+    pub simulated_us: f64,
+    pub stop_reason: StopReason,
+    pub settled: bool,
+    /// Final crater floor depth, mm, and h/d.
+    pub depth_mm: f64,
+    pub h_over_d: f64,
+    /// Final projectile-front depth, mm, and over d.
+    pub front_mm: f64,
+    pub front_over_d: f64,
+    pub escaped: u32,
+    pub wall_s: f64,
+    pub particle_steps_per_s: f64,
+    pub adapter: String,
+    pub gpu_bytes: u64,
+    pub warnings: Vec<String>,
+}
+
+pub struct RunOutcome {
+    pub summary: Summary,
+    pub samples: Vec<DepthSample>,
+}
+
+fn describe_step(scene: &Scene) -> String {
+    match scene.integrator {
+        Integrator::Fixed { step_fraction } => format!("fixed, {step_fraction} T0"),
+        Integrator::Adaptive { max_displacement, max_step_fraction } => {
+            format!("adaptive, max displacement {max_displacement} a, cap {max_step_fraction} T0")
+        }
+    }
+}
+
+/// Runs a scene from its set-up until its stop rule is met.
+pub fn run(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    setup: &Setup,
+    mut on_progress: impl FnMut(&Progress),
+) -> Result<RunOutcome> {
+    let units = &setup.units;
+    let sys = &setup.system;
+    let probe = sys.probe.ok_or_else(|| Error::Gpu("a scene run needs the depth probe".into()))?;
+    let d_mm = scene.projectile.diameter_mm;
+    let to_sample = |s: &crate::sim::Sample, dep: &Depths, escaped: u32| DepthSample {
+        steps: s.steps,
+        time_us: units.time_us(s.time),
+        depth_mm: units.length_mm(dep.floor),
+        h_over_d: units.length_mm(dep.floor) / d_mm,
+        front_mm: units.length_mm(dep.front),
+        front_over_d: units.length_mm(dep.front) / d_mm,
+        surface_z_mm: units.length_mm(dep.surface_z),
+        escaped,
+        kinetic_j: s.energy.map(|e| units.energy_j(e.0)),
+        potential_j: s.energy.map(|e| units.energy_j(e.1)),
+    };
+
+    let start = Instant::now();
+    let mut sim = Simulation::new(ctx.clone(), sys)?;
+    let end = scene.run.end_us.map(|us| units.from_us(us));
+    let transit = setup.info.ball_diameter / setup.info.speed;
+    let (tolerance, window) = match scene.run.stop {
+        StopRule::Settled { tolerance, window_us } => {
+            (Some(tolerance), window_us.map(|w| units.from_us(w)).unwrap_or(DEFAULT_SETTLE_TRANSITS * transit))
+        }
+        StopRule::EndTime => (None, 0.0),
+    };
+    let mut samples = Vec::new();
+    let mut curve: Vec<(f64, f64)> = Vec::new();
+    let mut contact: Option<f64> = None;
+    let reason;
+    loop {
+        let s = sim.sample()?;
+        let data = s.probe.as_ref().ok_or_else(|| Error::Gpu("depth probe returned nothing".into()))?;
+        if data.nonfinite > 0 {
+            return Err(Error::Unstable {
+                step: s.steps,
+                time_us: units.time_us(s.time),
+                reason: format!(
+                    "{} particles have non-finite positions or velocities; use a smaller time step",
+                    data.nonfinite
+                ),
+            });
+        }
+        let dep = depth::analyse(&probe, data);
+        let ds = to_sample(&s, &dep, data.escaped);
+        if contact.is_none() && dep.front > 0.0 {
+            contact = Some(s.time);
+        }
+        curve.push((s.time, dep.floor));
+        let elapsed = start.elapsed().as_secs_f64();
+        on_progress(&Progress { sample: ds.clone(), end_us: scene.run.end_us, steps_per_s: s.steps as f64 / elapsed });
+        samples.push(ds);
+
+        if let (Some(tol), Some(tc)) = (tolerance, contact) {
+            // Only after the ball has had time to dig: the floor is 0 until the ball is used up.
+            if s.time >= tc + 2.0 * transit && depth::settled(&curve, tol, window, SETTLE_SHARE) {
+                reason = StopReason::Settled;
+                break;
+            }
+        }
+        if end.is_some_and(|e| s.time >= e) {
+            reason = StopReason::EndTime;
+            break;
+        }
+        if s.steps >= scene.run.max_steps {
+            reason = StopReason::MaxSteps;
+            break;
+        }
+        let n = (sys.sample_every as u64).min(scene.run.max_steps - s.steps);
+        sim.advance(n)?;
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let last = samples.last().cloned().expect("at least one sample");
+    let mut warnings = scene.warnings.clone();
+    let settled = reason == StopReason::Settled;
+    if tolerance.is_some() && !settled {
+        warnings.push(format!(
+            "the depth did not settle within {} (stopped by {:?}); the final depth is the last sample",
+            match reason {
+                StopReason::MaxSteps => format!("run.max_steps = {}", scene.run.max_steps),
+                _ => format!("run.end_us = {}", scene.run.end_us.unwrap_or(0.0)),
+            },
+            reason
+        ));
+    }
+    if last.escaped > 0 {
+        warnings.push(format!("{} particles left the grid (escaped ejecta); they fly free and are counted", last.escaped));
+    }
+    let p = &scene.projectile;
+    let summary = Summary {
+        scene: scene.name.clone(),
+        metal: p.metal.name.clone(),
+        speed_m_s: p.speed_m_s,
+        b: impact_parameter(p.metal.density, p.speed_m_s, scene.target.metal.hardness_pa),
+        ball_particles_requested: p.particles,
+        ball_particles: setup.info.ball_particles,
+        plate_particles: setup.info.plate_particles,
+        ball_diameter_mm: d_mm,
+        a_mm: units.a_m * 1e3,
+        energy_j: units.energy_j,
+        mass_kg: units.mass_kg,
+        tau_us: units.tau_s * 1e6,
+        kappa: match scene.model.binding {
+            crate::scene::Binding::Kappa(k) => Some(k),
+            crate::scene::Binding::EnergyJ(_) => None,
+        },
+        cutoff_a: scene.model.cutoff,
+        potential: match scene.model.potential {
+            Potential::Truncated => "truncated".into(),
+            Potential::Shifted => "shifted".into(),
+        },
+        time_step: describe_step(scene),
+        steps: last.steps,
+        simulated_us: last.time_us,
+        stop_reason: reason,
+        settled,
+        depth_mm: last.depth_mm,
+        h_over_d: last.h_over_d,
+        front_mm: last.front_mm,
+        front_over_d: last.front_over_d,
+        escaped: last.escaped,
+        wall_s,
+        particle_steps_per_s: last.steps as f64 * sys.n() as f64 / wall_s,
+        adapter: ctx.adapter_name(),
+        gpu_bytes: sim.plan().total_bytes(),
+        warnings,
+    };
+    Ok(RunOutcome { summary, samples })
+}

@@ -1,0 +1,268 @@
+//! Scene files: what to simulate, in physical units (mm, m/s, µs, kg/m³, Pa).
+//!
+//! A scene is a TOML file (see `scenes/*.toml` for commented examples). [`Scene::load`] parses
+//! it, applies `--set key.path=value` overrides, checks every key against the schema in
+//! [`schema`] and returns a fully resolved [`Scene`] (all defaults filled in) or a
+//! [`SceneError`] that names the file, line, column, dotted key and what is allowed.
+//! Non-fatal findings (a supersonic impact, ...) go to [`Scene::warnings`].
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::SceneError;
+
+mod metals;
+mod overrides;
+pub mod schema;
+mod suggest;
+mod tree;
+mod validate;
+
+pub use metals::{builtin_metals, KGF_MM2_TO_PA};
+
+/// A fully resolved scene: every default filled in, every value range-checked.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Scene {
+    /// Short name for reports and output folders (`name`); default: the file stem.
+    pub name: String,
+    /// Free text (`description`); default "".
+    pub description: String,
+    /// Where the scene came from: the path as given to [`Scene::load`], or the origin passed
+    /// to [`Scene::from_toml_str`] (conventionally `<inline>`).
+    pub origin: String,
+    /// The ball (`[projectile]`).
+    pub projectile: Projectile,
+    /// The plate (`[target]`).
+    pub target: Target,
+    /// The interaction model (`[model]`).
+    pub model: Model,
+    /// Time stepping (`[integrator]`).
+    pub integrator: Integrator,
+    /// When to stop (`[run]`).
+    pub run: Run,
+    /// How the crater depth is measured (`[measure]`).
+    pub measure: Measure,
+    /// Optional extra physics or diagnostics (`effects = [...]`); default none.
+    pub effects: Vec<Effect>,
+    /// Where results go (`[output]`).
+    pub output: Output,
+    /// Non-fatal findings, each a full sentence naming the key concerned (e.g. a projectile
+    /// faster than the model's sound speed).
+    pub warnings: Vec<String>,
+}
+
+/// A metal's bulk properties.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metal {
+    /// Name as used in scene files (canonical: `steel`, not the alias `mild_steel`).
+    pub name: String,
+    /// Density in kg/m³ (`density_kg_m3`), range (0, 30000].
+    pub density: f64,
+    /// Hardness in Pa (`hardness_pa`, or `hardness_kgf_mm2` × 9.80665e6), > 0.
+    pub hardness_pa: f64,
+}
+
+/// The ball.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Projectile {
+    /// The ball's metal (`metal`: a built-in name or a key of `[metals]`); required.
+    pub metal: Metal,
+    /// Ball diameter in mm (`diameter_mm`), range (0, 1000], default 9.4.
+    pub diameter_mm: f64,
+    /// Requested number of ball particles (`particles`), range [13, 5e7], required. The lattice
+    /// builder may end up with a slightly different count.
+    pub particles: u32,
+    /// Impact speed in m/s (`speed_m_s`), range (0, 20000], required.
+    pub speed_m_s: f64,
+}
+
+/// The plate, sizes resolved to mm.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Target {
+    /// The plate's metal (`metal`); default: the projectile's metal.
+    pub metal: Metal,
+    /// Plate width in mm (`width_mm`, or `width_diameters` × ball diameter); default 4 ball
+    /// diameters; at least 2 ball diameters.
+    pub width_mm: f64,
+    /// Plate thickness in mm (`thickness_mm`, or `thickness_diameters` × ball diameter);
+    /// default 2 ball diameters; at least 1 ball diameter.
+    pub thickness_mm: f64,
+}
+
+/// How strong a bond is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Binding {
+    /// `kappa`: bond energy E = kappa · H_target · V_s / N (dimensionless), range (0, 100];
+    /// the default, with kappa = [`schema::DEFAULT_KAPPA`].
+    Kappa(f64),
+    /// `energy_j`: bond energy E in joules, > 0.
+    EnergyJ(f64),
+}
+
+/// The pair potential's form at the cutoff.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Potential {
+    /// `"truncated"` (default, as in the paper): the potential is cut off at the cutoff radius.
+    Truncated,
+    /// `"shifted"`: the potential energy is shifted so that it is 0 at the cutoff radius.
+    Shifted,
+}
+
+/// The interaction model, in reduced units of the lattice spacing a.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Model {
+    /// Interaction cutoff radius in units of a (`cutoff`), range [1.2, 4.0], default 2.1.
+    pub cutoff: f64,
+    /// `gamma`, dimensionless, range (0.8, 1.0], default 0.98.
+    pub gamma: f64,
+    /// `beta`, dimensionless, range (0.5, 1.5], default 1.0.
+    pub beta: f64,
+    /// The bond energy (`kappa` or `energy_j`); default `Kappa(DEFAULT_KAPPA)`.
+    pub binding: Binding,
+    /// `potential`: `"truncated"` (default) or `"shifted"`.
+    pub potential: Potential,
+}
+
+/// Time stepping (`[integrator]`, `kind` default `"adaptive"`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum Integrator {
+    /// `kind = "fixed"`: a constant step.
+    Fixed {
+        /// Step as a fraction of the LJ oscillation period T0 (`step_fraction`), range (0, 0.5],
+        /// default 0.02.
+        step_fraction: f64,
+    },
+    /// `kind = "adaptive"` (default): the step shrinks so no particle moves too far.
+    Adaptive {
+        /// Bound on the largest displacement per step, in units of a (`max_displacement`),
+        /// range (0, 0.5], default 0.02.
+        max_displacement: f64,
+        /// Cap on the step as a fraction of T0 (`max_step_fraction`), range (0, 0.5],
+        /// default 0.05.
+        max_step_fraction: f64,
+    },
+}
+
+/// When a run ends (`stop`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum StopRule {
+    /// `stop = "settled"` (default): stop when the crater depth stops changing.
+    Settled {
+        /// Relative change of the depth allowed over the window (`settle_tolerance`), range
+        /// (0, 0.5], default 0.02.
+        tolerance: f64,
+        /// Length of the window in µs (`settle_window_us`), range (0, 1e6], optional (the
+        /// simulation picks one when absent); never longer than `end_us`.
+        window_us: Option<f64>,
+    },
+    /// `stop = "end_time"`: run until `end_us`.
+    EndTime,
+}
+
+/// How long to run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Run {
+    /// Simulated end time in µs (`end_us`), range (0, 1e6]; required for `EndTime`, an optional
+    /// upper bound for `Settled`.
+    pub end_us: Option<f64>,
+    /// The stop rule (`stop`); default `Settled`.
+    pub stop: StopRule,
+    /// Hard limit on the number of steps (`max_steps`), range [1, 1e9], default 200000.
+    pub max_steps: u64,
+}
+
+/// How the crater depth is measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Measure {
+    /// Steps between depth samples (`sample_every`), range [1, 100000], default 50.
+    pub sample_every: u32,
+    /// Radius of the axial column used for the crater floor, in units of a (`column_radius`),
+    /// range [0.5, 20], default 2.0.
+    pub column_radius: f64,
+    /// Share of the intact lattice density that counts as "filled" (`fill_fraction`), range
+    /// (0, 1], default 0.5.
+    pub fill_fraction: f64,
+    /// Share of ball particles ignored below the projectile front (`front_quantile`), range
+    /// [0, 0.2], default 0.01.
+    pub front_quantile: f64,
+}
+
+/// Optional extras listed in `effects`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Effect {
+    /// `"energy"`: track the energy budget.
+    Energy,
+}
+
+impl Effect {
+    /// Every effect there is.
+    pub const ALL: &'static [Effect] = &[Effect::Energy];
+
+    /// The name used in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Effect::Energy => "energy",
+        }
+    }
+}
+
+/// Where results go.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Output {
+    /// Output folder (`[output] dir`), as written (relative paths are relative to the working
+    /// directory); default none (the caller decides).
+    pub dir: Option<PathBuf>,
+}
+
+impl Scene {
+    /// Reads, overrides and validates the scene file at `path`. `overrides` are
+    /// `key.path=value` strings (`--set`), applied in order before validation.
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
+            origin: origin.clone(),
+            line_col: None,
+            key: None,
+            message: format!("cannot read the scene file: {e}"),
+        })?;
+        Scene::from_toml_str(&text, &origin, overrides)
+    }
+
+    /// Like [`Scene::load`] for TOML text; `origin` names it in errors (e.g. `<inline>`) and
+    /// its file stem is the default name.
+    pub fn from_toml_str(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+    ) -> Result<Scene, SceneError> {
+        let doc = toml::de::DeTable::parse(text).map_err(|e| {
+            let message = e.message().trim().to_string();
+            SceneError {
+                origin: origin.to_string(),
+                line_col: e.span().map(|s| tree::line_col(text, s.start)),
+                key: None,
+                message: format!("TOML syntax error: {message}"),
+            }
+        })?;
+        let mut root = tree::from_document(doc.get_ref());
+        overrides::apply(&mut root, overrides)?;
+        let default_name = Path::new(origin)
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .filter(|s| !s.is_empty())
+            .unwrap_or_else(|| "scene".to_string());
+        let ctx = validate::Ctx { origin, text };
+        validate::scene(&ctx, &root, default_name)
+    }
+
+    /// The model's longitudinal sound speed in m/s: c_l = 9.30 · sqrt(E / m) with
+    /// m = rho_projectile · V_s / N and E the bond energy (kappa · H_target · V_s / N, or
+    /// `energy_j`), V_s = pi d³ / 6.
+    pub fn sound_speed_m_s(&self) -> f64 {
+        validate::sound_speed_m_s(&self.projectile, &self.target, &self.model)
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,263 @@
+//! The scene file's schema in one place: the keys each table allows, every default and every
+//! allowed range. `validate.rs` reads these; the docs on the public types in `mod.rs` repeat
+//! them for readers.
+
+use std::fmt;
+
+/// Default binding parameter kappa = E / (H V_s / N): the bond energy in units of the target's
+/// hardness times the volume per particle. Placeholder value; the one place to change it.
+pub const DEFAULT_KAPPA: f64 = 0.3;
+
+/// c_l = SOUND_SPEED_FACTOR * sqrt(E / m): the longitudinal sound speed of the model's FCC
+/// lattice with the given bond energy E and particle mass m.
+pub const SOUND_SPEED_FACTOR: f64 = 9.30;
+
+/// Fewest ball particles: a centre particle and its 12 FCC neighbours (one full shell).
+pub const MIN_PARTICLES: u64 = 13;
+
+// ---- defaults ---------------------------------------------------------------------------------
+
+pub const DEFAULT_DIAMETER_MM: f64 = 9.4;
+pub const DEFAULT_WIDTH_DIAMETERS: f64 = 4.0;
+pub const DEFAULT_THICKNESS_DIAMETERS: f64 = 2.0;
+pub const DEFAULT_CUTOFF: f64 = 2.1;
+pub const DEFAULT_GAMMA: f64 = 0.98;
+pub const DEFAULT_BETA: f64 = 1.0;
+pub const DEFAULT_STEP_FRACTION: f64 = 0.02;
+pub const DEFAULT_MAX_DISPLACEMENT: f64 = 0.02;
+pub const DEFAULT_MAX_STEP_FRACTION: f64 = 0.05;
+pub const DEFAULT_SETTLE_TOLERANCE: f64 = 0.02;
+pub const DEFAULT_MAX_STEPS: u64 = 200_000;
+pub const DEFAULT_SAMPLE_EVERY: u64 = 50;
+pub const DEFAULT_COLUMN_RADIUS: f64 = 2.0;
+pub const DEFAULT_FILL_FRACTION: f64 = 0.5;
+pub const DEFAULT_FRONT_QUANTILE: f64 = 0.01;
+
+// ---- allowed keys per table -------------------------------------------------------------------
+
+pub(crate) const ROOT_KEYS: &[&str] = &[
+    "name",
+    "description",
+    "effects",
+    "projectile",
+    "target",
+    "model",
+    "integrator",
+    "run",
+    "measure",
+    "output",
+    "metals",
+];
+pub(crate) const PROJECTILE_KEYS: &[&str] = &["metal", "diameter_mm", "particles", "speed_m_s"];
+pub(crate) const TARGET_KEYS: &[&str] = &[
+    "metal",
+    "width_mm",
+    "width_diameters",
+    "thickness_mm",
+    "thickness_diameters",
+];
+pub(crate) const MODEL_KEYS: &[&str] =
+    &["cutoff", "gamma", "beta", "kappa", "energy_j", "potential"];
+pub(crate) const INTEGRATOR_KEYS: &[&str] = &[
+    "kind",
+    "step_fraction",
+    "max_displacement",
+    "max_step_fraction",
+];
+pub(crate) const RUN_KEYS: &[&str] = &[
+    "stop",
+    "end_us",
+    "settle_tolerance",
+    "settle_window_us",
+    "max_steps",
+];
+pub(crate) const MEASURE_KEYS: &[&str] = &[
+    "sample_every",
+    "column_radius",
+    "fill_fraction",
+    "front_quantile",
+];
+pub(crate) const OUTPUT_KEYS: &[&str] = &["dir"];
+pub(crate) const METAL_KEYS: &[&str] = &["density_kg_m3", "hardness_kgf_mm2", "hardness_pa"];
+
+// ---- enumerated values ------------------------------------------------------------------------
+
+pub(crate) const INTEGRATOR_KINDS: &[&str] = &["fixed", "adaptive"];
+pub(crate) const STOP_RULES: &[&str] = &["settled", "end_time"];
+pub(crate) const POTENTIALS: &[&str] = &["truncated", "shifted"];
+pub(crate) const EFFECTS: &[&str] = &["energy"];
+
+// ---- ranges -----------------------------------------------------------------------------------
+
+/// One end of an allowed interval.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Bound {
+    /// The end value itself is excluded.
+    Open(f64),
+    /// The end value itself is allowed.
+    Closed(f64),
+    /// No limit on this side.
+    None,
+}
+
+/// An allowed interval of numbers, with its unit for messages.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Range {
+    pub lo: Bound,
+    pub hi: Bound,
+    pub unit: &'static str,
+}
+
+impl Range {
+    const fn new(lo: Bound, hi: Bound, unit: &'static str) -> Range {
+        Range { lo, hi, unit }
+    }
+
+    /// Whether `x` lies in the interval (NaN never does).
+    pub fn contains(&self, x: f64) -> bool {
+        let lo_ok = match self.lo {
+            Bound::Open(l) => x > l,
+            Bound::Closed(l) => x >= l,
+            Bound::None => !x.is_nan(),
+        };
+        let hi_ok = match self.hi {
+            Bound::Open(h) => x < h,
+            Bound::Closed(h) => x <= h,
+            Bound::None => !x.is_nan(),
+        };
+        lo_ok && hi_ok
+    }
+
+    /// "in (0, 20000] m/s" for intervals, "> 0 J" for half-lines: reads after "a number".
+    pub fn phrase(&self) -> String {
+        match (self.lo, self.hi) {
+            (Bound::None, _) | (_, Bound::None) => self.to_string(),
+            _ => format!("in {self}"),
+        }
+    }
+}
+
+impl fmt::Display for Range {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match (self.lo, self.hi) {
+            (Bound::None, Bound::None) => write!(f, "any finite number")?,
+            (lo, Bound::None) => match lo {
+                Bound::Open(l) => write!(f, "> {}", fmt_num(l))?,
+                Bound::Closed(l) => write!(f, ">= {}", fmt_num(l))?,
+                Bound::None => {}
+            },
+            (Bound::None, hi) => match hi {
+                Bound::Open(h) => write!(f, "< {}", fmt_num(h))?,
+                Bound::Closed(h) => write!(f, "<= {}", fmt_num(h))?,
+                Bound::None => {}
+            },
+            (lo, hi) => {
+                match lo {
+                    Bound::Open(l) => write!(f, "({}, ", fmt_num(l))?,
+                    Bound::Closed(l) => write!(f, "[{}, ", fmt_num(l))?,
+                    Bound::None => {}
+                }
+                match hi {
+                    Bound::Open(h) => write!(f, "{})", fmt_num(h))?,
+                    Bound::Closed(h) => write!(f, "{}]", fmt_num(h))?,
+                    Bound::None => {}
+                }
+            }
+        }
+        if !self.unit.is_empty() {
+            write!(f, " {}", self.unit)?;
+        }
+        Ok(())
+    }
+}
+
+/// A number as a person would write it: `1046`, `0.02`, `1e9`, `2.5e-5`.
+pub(crate) fn fmt_num(x: f64) -> String {
+    if x.is_nan() {
+        return "nan".to_string();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 {
+            "inf".to_string()
+        } else {
+            "-inf".to_string()
+        };
+    }
+    // Round to 12 significant digits so that 1.5 * 9.4 prints as 14.1, not 14.100000000000001.
+    let x: f64 = format!("{x:.11e}").parse().unwrap_or(x);
+    let a = x.abs();
+    if x.fract() == 0.0 && a < 1e6 {
+        format!("{}", x as i64)
+    } else if a >= 1e6 || (a != 0.0 && a < 1e-4) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+use Bound::{Closed, Open};
+
+pub(crate) const DIAMETER_MM: Range = Range::new(Open(0.0), Closed(1000.0), "mm");
+pub(crate) const PARTICLES: Range = Range::new(Closed(13.0), Closed(50_000_000.0), "particles");
+pub(crate) const SPEED_M_S: Range = Range::new(Open(0.0), Closed(20_000.0), "m/s");
+pub(crate) const PLATE_MM: Range = Range::new(Open(0.0), Closed(1e6), "mm");
+pub(crate) const PLATE_DIAMETERS: Range = Range::new(Open(0.0), Closed(1000.0), "ball diameters");
+pub(crate) const CUTOFF: Range = Range::new(Closed(1.2), Closed(4.0), "a (lattice spacings)");
+pub(crate) const GAMMA: Range = Range::new(Open(0.8), Closed(1.0), "");
+pub(crate) const BETA: Range = Range::new(Open(0.5), Closed(1.5), "");
+pub(crate) const KAPPA: Range = Range::new(Open(0.0), Closed(100.0), "");
+pub(crate) const ENERGY_J: Range = Range::new(Open(0.0), Bound::None, "J");
+pub(crate) const STEP_FRACTION: Range = Range::new(Open(0.0), Closed(0.5), "of the period T0");
+pub(crate) const MAX_DISPLACEMENT: Range =
+    Range::new(Open(0.0), Closed(0.5), "a (lattice spacings)");
+pub(crate) const MAX_STEP_FRACTION: Range = Range::new(Open(0.0), Closed(0.5), "of the period T0");
+pub(crate) const END_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
+pub(crate) const SETTLE_TOLERANCE: Range = Range::new(Open(0.0), Closed(0.5), "(relative)");
+pub(crate) const SETTLE_WINDOW_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
+pub(crate) const MAX_STEPS: Range = Range::new(Closed(1.0), Closed(1e9), "steps");
+pub(crate) const SAMPLE_EVERY: Range = Range::new(Closed(1.0), Closed(100_000.0), "steps");
+pub(crate) const COLUMN_RADIUS: Range =
+    Range::new(Closed(0.5), Closed(20.0), "a (lattice spacings)");
+pub(crate) const FILL_FRACTION: Range = Range::new(Open(0.0), Closed(1.0), "");
+pub(crate) const FRONT_QUANTILE: Range = Range::new(Closed(0.0), Closed(0.2), "");
+pub(crate) const DENSITY_KG_M3: Range = Range::new(Open(0.0), Closed(30_000.0), "kg/m³");
+pub(crate) const HARDNESS_KGF_MM2: Range = Range::new(Open(0.0), Bound::None, "kgf/mm²");
+pub(crate) const HARDNESS_PA: Range = Range::new(Open(0.0), Bound::None, "Pa");
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_display_like_intervals() {
+        assert_eq!(SPEED_M_S.to_string(), "(0, 20000] m/s");
+        assert_eq!(MAX_STEPS.to_string(), "[1, 1e9] steps");
+        assert_eq!(GAMMA.to_string(), "(0.8, 1]");
+        assert_eq!(ENERGY_J.to_string(), "> 0 J");
+        assert_eq!(PARTICLES.to_string(), "[13, 5e7] particles");
+        assert_eq!(SPEED_M_S.phrase(), "in (0, 20000] m/s");
+        assert_eq!(ENERGY_J.phrase(), "> 0 J");
+    }
+
+    #[test]
+    fn ranges_contain() {
+        assert!(SPEED_M_S.contains(20_000.0));
+        assert!(!SPEED_M_S.contains(0.0));
+        assert!(!SPEED_M_S.contains(f64::NAN));
+        assert!(!ENERGY_J.contains(f64::NAN));
+        assert!(ENERGY_J.contains(1e-30));
+        assert!(FRONT_QUANTILE.contains(0.0));
+    }
+
+    #[test]
+    fn numbers_print_plainly() {
+        assert_eq!(fmt_num(1046.0), "1046");
+        assert_eq!(fmt_num(0.02), "0.02");
+        assert_eq!(fmt_num(1e9), "1e9");
+        assert_eq!(fmt_num(-3.0), "-3");
+        assert_eq!(fmt_num(2.5e-5), "2.5e-5");
+        assert_eq!(fmt_num(1.5 * 9.4), "14.1");
+        assert_eq!(fmt_num(1e6), "1e6");
+        assert_eq!(fmt_num(200_000.0), "200000");
+    }
+}

@@ -1,0 +1,790 @@
+//! Walks the parsed tree, checks every key against [`super::schema`] and builds the [`Scene`].
+
+use std::ops::Range as ByteRange;
+use std::path::PathBuf;
+
+use super::metals::{self, KGF_MM2_TO_PA};
+use super::overrides::SET_ORIGIN;
+use super::schema::{self as s, fmt_num, Range};
+use super::suggest::{closest, did_you_mean, list};
+use super::tree::{line_col, Node, Val};
+use super::*;
+
+/// Where errors point: the file's name and text (for line and column).
+pub(crate) struct Ctx<'a> {
+    pub origin: &'a str,
+    pub text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn error(
+        &self,
+        from_set: bool,
+        span: Option<&ByteRange<usize>>,
+        key: &str,
+        message: String,
+    ) -> SceneError {
+        if from_set {
+            SceneError {
+                origin: SET_ORIGIN.to_string(),
+                line_col: None,
+                key: Some(key.to_string()),
+                message,
+            }
+        } else {
+            SceneError {
+                origin: self.origin.to_string(),
+                line_col: span.map(|s| line_col(self.text, s.start)),
+                key: Some(key.to_string()),
+                message,
+            }
+        }
+    }
+
+    /// An error about `node`'s value.
+    fn at(&self, node: &Node, key: &str, message: String) -> SceneError {
+        self.error(
+            node.from_set,
+            node.span.as_ref().or(node.key_span.as_ref()),
+            key,
+            message,
+        )
+    }
+
+    /// An error about `node`'s key (unknown, not allowed here, ...).
+    fn at_key(&self, node: &Node, key: &str, message: String) -> SceneError {
+        self.error(
+            node.from_set,
+            node.key_span.as_ref().or(node.span.as_ref()),
+            key,
+            message,
+        )
+    }
+}
+
+/// One table of the scene, with its dotted path.
+struct Sec<'a> {
+    ctx: &'a Ctx<'a>,
+    /// `projectile`, `metals.foo`; "" for the root.
+    path: String,
+    /// The table's node (None when the table is absent).
+    node: Option<&'a Node>,
+    entries: &'a [(String, Node)],
+}
+
+impl<'a> Sec<'a> {
+    fn full(&self, key: &str) -> String {
+        if self.path.is_empty() {
+            key.to_string()
+        } else {
+            format!("{}.{key}", self.path)
+        }
+    }
+
+    fn header(&self) -> String {
+        if self.path.is_empty() {
+            "at the top level".to_string()
+        } else {
+            format!("in [{}]", self.path)
+        }
+    }
+
+    fn get(&self, key: &str) -> Option<&'a Node> {
+        self.entries.iter().find(|(k, _)| k == key).map(|(_, n)| n)
+    }
+
+    /// The sub-table `key` (empty when absent).
+    fn sub(&self, key: &str) -> Result<Sec<'a>, SceneError> {
+        let path = self.full(key);
+        match self.get(key) {
+            None => Ok(Sec {
+                ctx: self.ctx,
+                path,
+                node: None,
+                entries: &[],
+            }),
+            Some(node) => match node.entries() {
+                Some(entries) => Ok(Sec {
+                    ctx: self.ctx,
+                    path,
+                    node: Some(node),
+                    entries,
+                }),
+                None => Err(self.ctx.at(
+                    node,
+                    &path,
+                    format!(
+                        "expected a table ([{path}]), found {} {}",
+                        node.type_name(),
+                        node.show()
+                    ),
+                )),
+            },
+        }
+    }
+
+    /// Refuses keys not in `allowed`, suggesting the closest allowed one.
+    fn check_keys(&self, allowed: &[&str]) -> Result<(), SceneError> {
+        for (key, node) in self.entries {
+            if !allowed.contains(&key.as_str()) {
+                return Err(self.ctx.at_key(
+                    node,
+                    &self.full(key),
+                    format!(
+                        "unknown key `{key}` {}{} (allowed: {})",
+                        self.header(),
+                        did_you_mean(key, allowed, "`"),
+                        list(allowed, "`")
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// A missing required key: points at the table's header when there is one.
+    fn missing(&self, key: &str, hint: &str) -> SceneError {
+        let message = if self.node.is_none() && !self.path.is_empty() {
+            format!(
+                "missing required key `{key}`: the [{}] table is missing ({hint})",
+                self.path
+            )
+        } else {
+            format!("missing required key `{key}` {} ({hint})", self.header())
+        };
+        match self.node {
+            Some(n) => self.ctx.at_key(n, &self.full(key), message),
+            None => self.ctx.error(false, None, &self.full(key), message),
+        }
+    }
+
+    fn required<T>(&self, value: Option<T>, key: &str, hint: &str) -> Result<T, SceneError> {
+        value.ok_or_else(|| self.missing(key, hint))
+    }
+
+    /// A number in `range` (integers accepted for floats).
+    fn num(&self, key: &str, range: &Range) -> Result<Option<f64>, SceneError> {
+        let Some(node) = self.get(key) else {
+            return Ok(None);
+        };
+        let Some(x) = node.as_f64() else {
+            return Err(self.ctx.at(
+                node,
+                &self.full(key),
+                format!(
+                    "expected a number {}, found {} {}",
+                    range.phrase(),
+                    node.type_name(),
+                    node.show()
+                ),
+            ));
+        };
+        if !x.is_finite() || !range.contains(x) {
+            return Err(self.ctx.at(
+                node,
+                &self.full(key),
+                format!("{} is out of range: allowed {range}", node.show()),
+            ));
+        }
+        Ok(Some(x))
+    }
+
+    /// A whole number in `range` (a float with no fractional part, like `1e6`, is accepted).
+    fn int(&self, key: &str, range: &Range) -> Result<Option<u64>, SceneError> {
+        let Some(node) = self.get(key) else {
+            return Ok(None);
+        };
+        let whole = match node.val {
+            Val::Int(_) => true,
+            Val::Float(x) => x.is_finite() && x.fract() == 0.0,
+            _ => false,
+        };
+        if !whole {
+            return Err(self.ctx.at(
+                node,
+                &self.full(key),
+                format!(
+                    "expected a whole number {}, found {} {}",
+                    range.phrase(),
+                    node.type_name(),
+                    node.show()
+                ),
+            ));
+        }
+        let x = self.num(key, range)?.unwrap_or(0.0);
+        Ok(Some(x as u64))
+    }
+
+    fn string(&self, key: &str) -> Result<Option<(&'a str, &'a Node)>, SceneError> {
+        let Some(node) = self.get(key) else {
+            return Ok(None);
+        };
+        match &node.val {
+            Val::Str(v) => Ok(Some((v.as_str(), node))),
+            _ => Err(self.ctx.at(
+                node,
+                &self.full(key),
+                format!(
+                    "expected a string, found {} {}",
+                    node.type_name(),
+                    node.show()
+                ),
+            )),
+        }
+    }
+
+    /// One of `allowed`; `what` names it in the message ("integrator kind").
+    fn choice(
+        &self,
+        key: &str,
+        allowed: &[&'static str],
+        what: &str,
+    ) -> Result<Option<(&'static str, &'a Node)>, SceneError> {
+        let Some((v, node)) = self.string(key)? else {
+            return Ok(None);
+        };
+        match allowed.iter().find(|&&a| a == v) {
+            Some(&a) => Ok(Some((a, node))),
+            None => Err(self.ctx.at(
+                node,
+                &self.full(key),
+                format!(
+                    "unknown {what} {v:?}{} (allowed: {})",
+                    did_you_mean(v, allowed, "\""),
+                    list(allowed, "\"")
+                ),
+            )),
+        }
+    }
+
+    /// Refuses giving both `a` and `b`; points at the one written later.
+    fn at_most_one(&self, a: &str, b: &str) -> Result<(), SceneError> {
+        if let (Some(na), Some(nb)) = (self.get(a), self.get(b)) {
+            let later_is_b = match (&na.key_span, &nb.key_span) {
+                (Some(sa), Some(sb)) => sb.start >= sa.start,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                (None, None) => true,
+            };
+            let (key, node) = if later_is_b { (b, nb) } else { (a, na) };
+            return Err(self.ctx.at_key(
+                node,
+                &self.full(key),
+                format!(
+                    "give either `{}` or `{}`, not both",
+                    self.full(a),
+                    self.full(b)
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Refuses `key` when present, with `why`.
+    fn forbid(&self, key: &str, why: &str) -> Result<(), SceneError> {
+        match self.get(key) {
+            Some(node) => Err(self.ctx.at_key(node, &self.full(key), why.to_string())),
+            None => Ok(()),
+        }
+    }
+}
+
+/// Builds and checks the whole scene.
+pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<Scene, SceneError> {
+    let root = Sec {
+        ctx,
+        path: String::new(),
+        node: Some(root),
+        entries: root.entries().unwrap_or(&[]),
+    };
+    root.check_keys(s::ROOT_KEYS)?;
+
+    let name = match root.string("name")? {
+        Some((n, node)) if n.trim().is_empty() => {
+            return Err(ctx.at(
+                node,
+                "name",
+                "must not be empty (it names reports and output folders)".into(),
+            ));
+        }
+        Some((n, _)) => n.to_string(),
+        None => default_name,
+    };
+    let description = root
+        .string("description")?
+        .map_or(String::new(), |(d, _)| d.to_string());
+
+    let user_metals = user_metals(&root)?;
+    let projectile = projectile(&root, &user_metals)?;
+    let target = target(&root, &user_metals, &projectile)?;
+    let model = model(&root)?;
+    let integrator = integrator(&root)?;
+    let run = run(&root)?;
+    let measure = measure(&root)?;
+    let effects = effects(&root)?;
+    let output = output(&root)?;
+
+    let mut warnings = Vec::new();
+    let c_l = sound_speed_m_s(&projectile, &target, &model);
+    if projectile.speed_m_s > c_l {
+        let advice = match integrator {
+            Integrator::Fixed { .. } => {
+                "use the adaptive integrator (integrator.kind = \"adaptive\")"
+            }
+            Integrator::Adaptive { .. } => "keep the adaptive integrator",
+        };
+        warnings.push(format!(
+            "projectile.speed_m_s = {} m/s is above the model's longitudinal sound speed c_l = {:.0} m/s (Mach {:.2}): the impact is supersonic in the model; {advice}.",
+            fmt_num(projectile.speed_m_s),
+            c_l,
+            projectile.speed_m_s / c_l
+        ));
+    }
+    if u64::from(measure.sample_every) > run.max_steps {
+        warnings.push(format!(
+            "measure.sample_every = {} is larger than run.max_steps = {}: no depth sample will be taken before the step limit.",
+            measure.sample_every, run.max_steps
+        ));
+    }
+
+    Ok(Scene {
+        name,
+        description,
+        origin: ctx.origin.to_string(),
+        projectile,
+        target,
+        model,
+        integrator,
+        run,
+        measure,
+        effects,
+        output,
+        warnings,
+    })
+}
+
+/// c_l = 9.30 · sqrt(E / m); see [`Scene::sound_speed_m_s`].
+pub(crate) fn sound_speed_m_s(p: &Projectile, t: &Target, m: &Model) -> f64 {
+    let e_over_m = match m.binding {
+        // E / m = kappa H V_s / N / (rho V_s / N)
+        Binding::Kappa(kappa) => kappa * t.metal.hardness_pa / p.metal.density,
+        Binding::EnergyJ(e) => {
+            let d = p.diameter_mm * 1e-3;
+            let v_s = std::f64::consts::PI * d * d * d / 6.0;
+            let mass = p.metal.density * v_s / f64::from(p.particles);
+            e / mass
+        }
+    };
+    s::SOUND_SPEED_FACTOR * e_over_m.sqrt()
+}
+
+fn user_metals(root: &Sec<'_>) -> Result<Vec<Metal>, SceneError> {
+    let table = root.sub("metals")?;
+    let builtins = metals::builtin_names();
+    let mut out = Vec::new();
+    for (name, node) in table.entries {
+        let path = table.full(name);
+        if name.trim().is_empty() {
+            return Err(table
+                .ctx
+                .at_key(node, &path, "a metal name must not be empty".into()));
+        }
+        if builtins.iter().any(|b| b.eq_ignore_ascii_case(name)) {
+            return Err(table.ctx.at_key(
+                node,
+                &path,
+                format!(
+                    "`{name}` is a built-in metal; a user metal needs a name of its own (built-in: {})",
+                    list(&builtins, "")
+                ),
+            ));
+        }
+        let m = table.sub(name)?;
+        m.check_keys(s::METAL_KEYS)?;
+        let density = m.num("density_kg_m3", &s::DENSITY_KG_M3)?;
+        let density = m.required(
+            density,
+            "density_kg_m3",
+            &format!("allowed {}", s::DENSITY_KG_M3),
+        )?;
+        m.at_most_one("hardness_kgf_mm2", "hardness_pa")?;
+        let kgf = m.num("hardness_kgf_mm2", &s::HARDNESS_KGF_MM2)?;
+        let pa = m.num("hardness_pa", &s::HARDNESS_PA)?;
+        let hardness_pa = match (kgf, pa) {
+            (Some(h), _) => h * KGF_MM2_TO_PA,
+            (None, Some(h)) => h,
+            (None, None) => {
+                return Err(m.missing(
+                    "hardness_kgf_mm2",
+                    &format!(
+                        "give `hardness_kgf_mm2` ({}) or `hardness_pa` ({})",
+                        s::HARDNESS_KGF_MM2,
+                        s::HARDNESS_PA
+                    ),
+                ))
+            }
+        };
+        out.push(Metal {
+            name: name.clone(),
+            density,
+            hardness_pa,
+        });
+    }
+    Ok(out)
+}
+
+/// The metal named by `sec.key`, built in or user-defined.
+fn metal(sec: &Sec<'_>, key: &str, user: &[Metal]) -> Result<Option<Metal>, SceneError> {
+    let Some((name, node)) = sec.string(key)? else {
+        return Ok(None);
+    };
+    if let Some(m) = metals::builtin(name) {
+        return Ok(Some(m));
+    }
+    if let Some(m) = user.iter().find(|m| m.name == name) {
+        return Ok(Some(m.clone()));
+    }
+    let mut known = metals::builtin_names();
+    known.extend(user.iter().map(|m| m.name.as_str()));
+    Err(sec.ctx.at(
+        node,
+        &sec.full(key),
+        format!(
+            "unknown metal {name:?}{} (known: {}; define others under [metals.NAME])",
+            did_you_mean(name, &known, "\""),
+            list(&known, "\"")
+        ),
+    ))
+}
+
+fn known_metals_hint(user: &[Metal]) -> String {
+    let mut known = metals::builtin_names();
+    known.extend(user.iter().map(|m| m.name.as_str()));
+    format!("a metal name: {}", list(&known, "\""))
+}
+
+fn projectile(root: &Sec<'_>, user: &[Metal]) -> Result<Projectile, SceneError> {
+    let p = root.sub("projectile")?;
+    p.check_keys(s::PROJECTILE_KEYS)?;
+    let metal = metal(&p, "metal", user)?;
+    let metal = p.required(metal, "metal", &known_metals_hint(user))?;
+    let diameter_mm = p
+        .num("diameter_mm", &s::DIAMETER_MM)?
+        .unwrap_or(s::DEFAULT_DIAMETER_MM);
+    if let Some(node) = p.get("particles") {
+        if node.as_f64().is_some_and(|n| n < s::MIN_PARTICLES as f64) {
+            return Err(p.ctx.at(
+                node,
+                &p.full("particles"),
+                format!(
+                    "{} is too few: fewer than 13 particles cannot form an FCC ball with one full shell (allowed {})",
+                    node.show(),
+                    s::PARTICLES
+                ),
+            ));
+        }
+    }
+    let particles = p.int("particles", &s::PARTICLES)?;
+    let particles = p.required(particles, "particles", &format!("allowed {}", s::PARTICLES))?;
+    let speed_m_s = p.num("speed_m_s", &s::SPEED_M_S)?;
+    let speed_m_s = p.required(speed_m_s, "speed_m_s", &format!("allowed {}", s::SPEED_M_S))?;
+    Ok(Projectile {
+        metal,
+        diameter_mm,
+        // The range check keeps it within u32.
+        particles: u32::try_from(particles).unwrap_or(u32::MAX),
+        speed_m_s,
+    })
+}
+
+fn target(root: &Sec<'_>, user: &[Metal], p: &Projectile) -> Result<Target, SceneError> {
+    let t = root.sub("target")?;
+    t.check_keys(s::TARGET_KEYS)?;
+    let metal = metal(&t, "metal", user)?.unwrap_or_else(|| p.metal.clone());
+    let d = p.diameter_mm;
+
+    t.at_most_one("width_mm", "width_diameters")?;
+    let width_mm = match (
+        t.num("width_mm", &s::PLATE_MM)?,
+        t.num("width_diameters", &s::PLATE_DIAMETERS)?,
+    ) {
+        (Some(w), _) => w,
+        (None, Some(k)) => k * d,
+        (None, None) => s::DEFAULT_WIDTH_DIAMETERS * d,
+    };
+    if width_mm < 2.0 * d {
+        let (key, node) = given(&t, &["width_mm", "width_diameters"]);
+        let message = format!(
+            "the plate is narrower than 2 ball diameters: width {} mm < 2 × {} mm = {} mm; allowed: width_diameters >= 2 (width_mm >= {})",
+            fmt_num(width_mm),
+            fmt_num(d),
+            fmt_num(2.0 * d),
+            fmt_num(2.0 * d)
+        );
+        return Err(position(&t, key, node, message));
+    }
+
+    t.at_most_one("thickness_mm", "thickness_diameters")?;
+    let thickness_mm = match (
+        t.num("thickness_mm", &s::PLATE_MM)?,
+        t.num("thickness_diameters", &s::PLATE_DIAMETERS)?,
+    ) {
+        (Some(h), _) => h,
+        (None, Some(k)) => k * d,
+        (None, None) => s::DEFAULT_THICKNESS_DIAMETERS * d,
+    };
+    if thickness_mm < d {
+        let (key, node) = given(&t, &["thickness_mm", "thickness_diameters"]);
+        let message = format!(
+            "the plate is thinner than the ball: thickness {} mm < projectile.diameter_mm = {} mm; allowed: thickness_diameters >= 1 (thickness_mm >= {})",
+            fmt_num(thickness_mm),
+            fmt_num(d),
+            fmt_num(d)
+        );
+        return Err(position(&t, key, node, message));
+    }
+    Ok(Target {
+        metal,
+        width_mm,
+        thickness_mm,
+    })
+}
+
+/// The first of `keys` present in `sec` (or the first key when none is).
+fn given<'a>(sec: &Sec<'a>, keys: &[&'static str]) -> (&'static str, Option<&'a Node>) {
+    for &k in keys {
+        if let Some(n) = sec.get(k) {
+            return (k, Some(n));
+        }
+    }
+    (keys.first().copied().unwrap_or(""), None)
+}
+
+fn position(sec: &Sec<'_>, key: &str, node: Option<&Node>, message: String) -> SceneError {
+    match node {
+        Some(n) => sec.ctx.at(n, &sec.full(key), message),
+        None => sec.ctx.error(false, None, &sec.full(key), message),
+    }
+}
+
+fn model(root: &Sec<'_>) -> Result<Model, SceneError> {
+    let m = root.sub("model")?;
+    m.check_keys(s::MODEL_KEYS)?;
+    let cutoff = m.num("cutoff", &s::CUTOFF)?.unwrap_or(s::DEFAULT_CUTOFF);
+    let gamma = m.num("gamma", &s::GAMMA)?.unwrap_or(s::DEFAULT_GAMMA);
+    let beta = m.num("beta", &s::BETA)?.unwrap_or(s::DEFAULT_BETA);
+    m.at_most_one("kappa", "energy_j")?;
+    let binding = match (m.num("kappa", &s::KAPPA)?, m.num("energy_j", &s::ENERGY_J)?) {
+        (Some(k), _) => Binding::Kappa(k),
+        (None, Some(e)) => Binding::EnergyJ(e),
+        (None, None) => Binding::Kappa(s::DEFAULT_KAPPA),
+    };
+    let potential = match m.choice("potential", s::POTENTIALS, "potential")? {
+        Some(("shifted", _)) => Potential::Shifted,
+        _ => Potential::Truncated,
+    };
+    Ok(Model {
+        cutoff,
+        gamma,
+        beta,
+        binding,
+        potential,
+    })
+}
+
+fn integrator(root: &Sec<'_>) -> Result<Integrator, SceneError> {
+    let i = root.sub("integrator")?;
+    i.check_keys(s::INTEGRATOR_KEYS)?;
+    let kind = i.choice("kind", s::INTEGRATOR_KINDS, "integrator kind")?;
+    let default_note = if kind.is_none() { " (the default)" } else { "" };
+    match kind {
+        Some(("fixed", _)) => {
+            for key in ["max_displacement", "max_step_fraction"] {
+                i.forbid(
+                    key,
+                    &format!(
+                        "`{key}` applies only to the adaptive integrator, but integrator.kind is \"fixed\"; the fixed integrator takes `step_fraction` {}",
+                        s::STEP_FRACTION.phrase()
+                    ),
+                )?;
+            }
+            let step_fraction = i
+                .num("step_fraction", &s::STEP_FRACTION)?
+                .unwrap_or(s::DEFAULT_STEP_FRACTION);
+            Ok(Integrator::Fixed { step_fraction })
+        }
+        _ => {
+            i.forbid(
+                "step_fraction",
+                &format!(
+                    "`step_fraction` applies only to the fixed integrator, but integrator.kind is \"adaptive\"{default_note}; the adaptive integrator takes `max_displacement` and `max_step_fraction` (or set kind = \"fixed\")"
+                ),
+            )?;
+            let max_displacement = i
+                .num("max_displacement", &s::MAX_DISPLACEMENT)?
+                .unwrap_or(s::DEFAULT_MAX_DISPLACEMENT);
+            let max_step_fraction = i
+                .num("max_step_fraction", &s::MAX_STEP_FRACTION)?
+                .unwrap_or(s::DEFAULT_MAX_STEP_FRACTION);
+            Ok(Integrator::Adaptive {
+                max_displacement,
+                max_step_fraction,
+            })
+        }
+    }
+}
+
+fn run(root: &Sec<'_>) -> Result<Run, SceneError> {
+    let r = root.sub("run")?;
+    r.check_keys(s::RUN_KEYS)?;
+    let stop_choice = r.choice("stop", s::STOP_RULES, "stop rule")?;
+    let end_us = r.num("end_us", &s::END_US)?;
+    let max_steps = r
+        .int("max_steps", &s::MAX_STEPS)?
+        .unwrap_or(s::DEFAULT_MAX_STEPS);
+    let stop = match stop_choice {
+        Some(("end_time", stop_node)) => {
+            for key in ["settle_tolerance", "settle_window_us"] {
+                r.forbid(
+                    key,
+                    &format!(
+                        "`{key}` applies only to stop = \"settled\", but run.stop is \"end_time\""
+                    ),
+                )?;
+            }
+            if end_us.is_none() {
+                return Err(r.ctx.at(
+                    stop_node,
+                    &r.full("end_us"),
+                    format!(
+                        "stop = \"end_time\" needs `run.end_us` (the simulated end time, {})",
+                        s::END_US.phrase()
+                    ),
+                ));
+            }
+            StopRule::EndTime
+        }
+        _ => {
+            let tolerance = r
+                .num("settle_tolerance", &s::SETTLE_TOLERANCE)?
+                .unwrap_or(s::DEFAULT_SETTLE_TOLERANCE);
+            let window_us = r.num("settle_window_us", &s::SETTLE_WINDOW_US)?;
+            if let (Some(w), Some(end)) = (window_us, end_us) {
+                if w > end {
+                    if let Some(node) = r.get("settle_window_us") {
+                        return Err(r.ctx.at(
+                            node,
+                            &r.full("settle_window_us"),
+                            format!(
+                                "the settle window ({} µs) is longer than run.end_us = {} µs, so the run would end before it could settle; allowed: settle_window_us <= end_us",
+                                fmt_num(w),
+                                fmt_num(end)
+                            ),
+                        ));
+                    }
+                }
+            }
+            StopRule::Settled {
+                tolerance,
+                window_us,
+            }
+        }
+    };
+    Ok(Run {
+        end_us,
+        stop,
+        max_steps,
+    })
+}
+
+fn measure(root: &Sec<'_>) -> Result<Measure, SceneError> {
+    let m = root.sub("measure")?;
+    m.check_keys(s::MEASURE_KEYS)?;
+    let sample_every = m
+        .int("sample_every", &s::SAMPLE_EVERY)?
+        .unwrap_or(s::DEFAULT_SAMPLE_EVERY);
+    Ok(Measure {
+        // The range check keeps it within u32.
+        sample_every: u32::try_from(sample_every).unwrap_or(u32::MAX),
+        column_radius: m
+            .num("column_radius", &s::COLUMN_RADIUS)?
+            .unwrap_or(s::DEFAULT_COLUMN_RADIUS),
+        fill_fraction: m
+            .num("fill_fraction", &s::FILL_FRACTION)?
+            .unwrap_or(s::DEFAULT_FILL_FRACTION),
+        front_quantile: m
+            .num("front_quantile", &s::FRONT_QUANTILE)?
+            .unwrap_or(s::DEFAULT_FRONT_QUANTILE),
+    })
+}
+
+fn effects(root: &Sec<'_>) -> Result<Vec<Effect>, SceneError> {
+    let Some(node) = root.get("effects") else {
+        return Ok(Vec::new());
+    };
+    let Val::Array(items) = &node.val else {
+        return Err(root.ctx.at(
+            node,
+            "effects",
+            format!(
+                "expected a list of effect names like [\"energy\"], found {} {} (known: {})",
+                node.type_name(),
+                node.show(),
+                list(s::EFFECTS, "\"")
+            ),
+        ));
+    };
+    let mut out: Vec<Effect> = Vec::new();
+    for item in items {
+        let Val::Str(name) = &item.val else {
+            return Err(root.ctx.at(
+                item,
+                "effects",
+                format!(
+                    "expected an effect name (a string), found {} {} (known: {})",
+                    item.type_name(),
+                    item.show(),
+                    list(s::EFFECTS, "\"")
+                ),
+            ));
+        };
+        let Some(effect) = Effect::ALL.iter().copied().find(|e| e.name() == name) else {
+            let dym = match closest(name, s::EFFECTS) {
+                Some(c) => format!("; did you mean \"{c}\"?"),
+                None => String::new(),
+            };
+            return Err(root.ctx.at(
+                item,
+                "effects",
+                format!(
+                    "unknown effect {name:?}{dym} (known: {})",
+                    list(s::EFFECTS, "\"")
+                ),
+            ));
+        };
+        if out.contains(&effect) {
+            return Err(root
+                .ctx
+                .at(item, "effects", format!("effect {name:?} is listed twice")));
+        }
+        out.push(effect);
+    }
+    Ok(out)
+}
+
+fn output(root: &Sec<'_>) -> Result<Output, SceneError> {
+    let o = root.sub("output")?;
+    o.check_keys(s::OUTPUT_KEYS)?;
+    let dir = match o.string("dir")? {
+        Some((d, node)) if d.trim().is_empty() => {
+            return Err(o.ctx.at(
+                node,
+                "output.dir",
+                "must not be empty; leave the key out for the default".into(),
+            ));
+        }
+        Some((d, _)) => Some(PathBuf::from(d)),
+        None => None,
+    };
+    Ok(Output { dir })
+}
