@@ -34,7 +34,7 @@ impl std::error::Error for SceneError {}
 
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
-    #[error("{0}")]
+    #[error(transparent)]
     Scene(#[from] SceneError),
 
     #[error("cannot read {path}: {source}")]

@@ -28,11 +28,20 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 pub fn depth_csv(out: &RunOutcome) -> String {
-    let mut s = String::from("time_us,depth_mm,h_over_d,front_depth_mm,front_over_d,surface_z_mm,escaped,steps\n");
+    let mut s =
+        String::from("time_us,depth_mm,h_over_d,depth_raw_mm,front_depth_mm,front_over_d,surface_z_mm,escaped,steps\n");
     for d in &out.samples {
         s += &format!(
-            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}\n",
-            d.time_us, d.depth_mm, d.h_over_d, d.front_mm, d.front_over_d, d.surface_z_mm, d.escaped, d.steps
+            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}\n",
+            d.time_us,
+            d.depth_mm,
+            d.h_over_d,
+            d.depth_raw_mm,
+            d.front_mm,
+            d.front_over_d,
+            d.surface_z_mm,
+            d.escaped,
+            d.steps
         );
     }
     s

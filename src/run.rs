@@ -15,17 +15,22 @@ use crate::units::impact_parameter;
 
 /// Share of the run over which the settled criterion looks back (at least the window).
 pub const SETTLE_SHARE: f64 = 0.2;
+/// Samples in the running median of the crater floor depth (see `depth::running_median`).
+pub const MEDIAN_SAMPLES: usize = 5;
 /// Default settle window, in ball transit times d/v.
-pub const DEFAULT_SETTLE_TRANSITS: f64 = 2.0;
+pub const DEFAULT_SETTLE_TRANSITS: f64 = 8.0;
 
 /// One depth sample, in physical units (and h/d).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct DepthSample {
     pub steps: u64,
     pub time_us: f64,
-    /// Crater floor depth below the plate's surface, mm, and over the ball diameter.
+    /// Crater floor depth below the plate's surface, mm, and over the ball diameter: the
+    /// running median of the last MEDIAN_SAMPLES raw values.
     pub depth_mm: f64,
     pub h_over_d: f64,
+    /// The raw crater floor depth of this sample alone, mm.
+    pub depth_raw_mm: f64,
     /// Projectile-front depth below the surface, mm (negative before contact), and over d.
     pub front_mm: f64,
     pub front_over_d: f64,
@@ -120,6 +125,7 @@ pub fn run(
         time_us: units.time_us(s.time),
         depth_mm: units.length_mm(dep.floor),
         h_over_d: units.length_mm(dep.floor) / d_mm,
+        depth_raw_mm: units.length_mm(dep.floor),
         front_mm: units.length_mm(dep.front),
         front_over_d: units.length_mm(dep.front) / d_mm,
         surface_z_mm: units.length_mm(dep.surface_z),
@@ -139,6 +145,7 @@ pub fn run(
         StopRule::EndTime => (None, 0.0),
     };
     let mut samples = Vec::new();
+    let mut raw: Vec<f64> = Vec::new();
     let mut curve: Vec<(f64, f64)> = Vec::new();
     let mut contact: Option<f64> = None;
     let reason;
@@ -156,18 +163,25 @@ pub fn run(
             });
         }
         let dep = depth::analyse(&probe, data);
-        let ds = to_sample(&s, &dep, data.escaped);
+        raw.push(dep.floor);
+        let floor = depth::running_median(&raw[raw.len().saturating_sub(MEDIAN_SAMPLES)..], MEDIAN_SAMPLES)
+            .pop()
+            .unwrap_or(dep.floor);
+        let mut ds = to_sample(&s, &dep, data.escaped);
+        ds.depth_mm = units.length_mm(floor);
+        ds.h_over_d = ds.depth_mm / d_mm;
         if contact.is_none() && dep.front > 0.0 {
             contact = Some(s.time);
         }
-        curve.push((s.time, dep.floor));
+        curve.push((s.time, floor));
         let elapsed = start.elapsed().as_secs_f64();
         on_progress(&Progress { sample: ds.clone(), end_us: scene.run.end_us, steps_per_s: s.steps as f64 / elapsed });
         samples.push(ds);
 
         if let (Some(tol), Some(tc)) = (tolerance, contact) {
-            // Only after the ball has had time to dig: the floor is 0 until the ball is used up.
-            if s.time >= tc + 2.0 * transit && depth::settled(&curve, tol, window, SETTLE_SHARE) {
+            // Only once a whole window has passed since contact: before it, the floor is 0
+            // because the ball fills the crater.
+            if s.time >= tc + window && depth::settled(&curve, tol, window, SETTLE_SHARE) {
                 reason = StopReason::Settled;
                 break;
             }

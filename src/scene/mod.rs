@@ -178,7 +178,7 @@ pub struct Measure {
     /// Steps between depth samples (`sample_every`), range [1, 100000], default 50.
     pub sample_every: u32,
     /// Radius of the axial column used for the crater floor, in units of a (`column_radius`),
-    /// range [0.5, 20], default 2.0.
+    /// range [0.5, 20], default 3.0.
     pub column_radius: f64,
     /// Share of the intact lattice density that counts as "filled" (`fill_fraction`), range
     /// (0, 1], default 0.5.

@@ -6,7 +6,7 @@ use std::fmt;
 
 /// Default binding parameter kappa = E / (H V_s / N): the bond energy in units of the target's
 /// hardness times the volume per particle. Placeholder value; the one place to change it.
-pub const DEFAULT_KAPPA: f64 = 0.3;
+pub const DEFAULT_KAPPA: f64 = 0.07;
 
 /// c_l = SOUND_SPEED_FACTOR * sqrt(E / m): the longitudinal sound speed of the model's FCC
 /// lattice with the given bond energy E and particle mass m.
@@ -29,7 +29,7 @@ pub const DEFAULT_MAX_STEP_FRACTION: f64 = 0.05;
 pub const DEFAULT_SETTLE_TOLERANCE: f64 = 0.02;
 pub const DEFAULT_MAX_STEPS: u64 = 200_000;
 pub const DEFAULT_SAMPLE_EVERY: u64 = 50;
-pub const DEFAULT_COLUMN_RADIUS: f64 = 2.0;
+pub const DEFAULT_COLUMN_RADIUS: f64 = 3.0;
 pub const DEFAULT_FILL_FRACTION: f64 = 0.5;
 pub const DEFAULT_FRONT_QUANTILE: f64 = 0.01;
 

@@ -65,7 +65,7 @@ fn minimal_scene_gets_all_defaults() {
         s.measure,
         Measure {
             sample_every: 50,
-            column_radius: 2.0,
+            column_radius: schema::DEFAULT_COLUMN_RADIUS,
             fill_fraction: 0.5,
             front_quantile: 0.01
         }
@@ -269,7 +269,8 @@ fn overrides() {
 
 #[test]
 fn supersonic_warning() {
-    let s = load(MINIMAL).expect("valid");
+    // kappa = 0.3 makes the model's sound speed (~1.02 km/s) exceed 1046 m/s.
+    let s = load_set(MINIMAL, &["model.kappa=0.3"]).expect("valid");
     let c_l = s.sound_speed_m_s();
     let cu = metals::builtin("copper").expect("copper");
     let expect = 9.30 * (0.3 * cu.hardness_pa / cu.density).sqrt();

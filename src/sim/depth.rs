@@ -76,17 +76,38 @@ fn count_between(cfg: &ProbeConfig, hist: &[u32], z0: f64, z1: f64) -> f64 {
 pub fn floor_depth(cfg: &ProbeConfig, column: &[u32], surface_z: f64) -> f64 {
     let expected = cfg.lattice_density * std::f64::consts::PI * cfg.column_radius.powi(2) * WINDOW;
     let need = cfg.fill_fraction * expected;
-    let filled = |centre: f64| count_between(cfg, column, centre - 0.5 * WINDOW, centre + 0.5 * WINDOW) >= need;
+    let count = |centre: f64| count_between(cfg, column, centre - 0.5 * WINDOW, centre + 0.5 * WINDOW);
     let bottom = cfg.hist_z0 + 0.5 * WINDOW * (1 + 2 * BELOW) as f64;
     let mut centre = surface_z;
+    let mut above: Option<f64> = None; // the window count one position higher
     while centre >= bottom {
-        if (0..=BELOW).all(|k| filled(centre - k as f64 * WINDOW)) {
-            return (surface_z - centre).max(0.0);
+        let n = count(centre);
+        if n >= need && (1..=BELOW).all(|k| count(centre - k as f64 * WINDOW) >= need) {
+            // Interpolate where the count crossed `need` between this position and the one
+            // above, so the floor moves smoothly instead of in whole bins.
+            let z = match above {
+                Some(n_up) if n_up < need && n > n_up => centre + cfg.hist_dz * (n - need) / (n - n_up),
+                _ => centre,
+            };
+            return (surface_z - z).max(0.0);
         }
+        above = Some(n);
         centre -= cfg.hist_dz;
     }
     // No filled column at all: the probe has lost the plate (reported as the full range).
     (surface_z - cfg.hist_z0).max(0.0)
+}
+
+/// Running median of the last `k` values (fewer at the start): the floor signal flickers
+/// when loose debris drifts through the column, and the median ignores single samples.
+pub fn running_median(values: &[f64], k: usize) -> Vec<f64> {
+    (0..values.len())
+        .map(|i| {
+            let mut w: Vec<f64> = values[i.saturating_sub(k - 1)..=i].to_vec();
+            w.sort_by(|a, b| a.total_cmp(b));
+            w[w.len() / 2]
+        })
+        .collect()
 }
 
 /// Height of the projectile's front (see the module docs), a.
@@ -110,26 +131,32 @@ pub fn front_height(cfg: &ProbeConfig, ball: &[u32]) -> f64 {
     cfg.hist_z0
 }
 
-/// Whether a depth curve has settled: over the last `max(window, share * t)` of the run the
-/// depth varied by at most `tolerance` of its current value, the depth is positive, and the
-/// curve spans the whole window. `samples` are (time, depth) in increasing time.
+/// Whether a depth curve has settled: over the last `max(window, share * t)` of the run,
+/// the median depths of the window's three thirds agree within `tolerance` of the last one,
+/// and that level is positive. Medians of thirds measure the trend and ignore the
+/// sample-to-sample flicker of loose debris; three levels rather than two keep a noisy curve
+/// from passing by chance. `samples` are (time, depth) in increasing time; the curve must
+/// span the whole window.
 pub fn settled(samples: &[(f64, f64)], tolerance: f64, window: f64, share: f64) -> bool {
-    let Some(&(t, h)) = samples.last() else { return false };
-    if h <= 0.0 || !h.is_finite() {
-        return false;
-    }
+    let Some(&(t, _)) = samples.last() else { return false };
     let w = window.max(share * t);
     let start = t - w;
     if samples[0].0 > start {
         return false;
     }
-    let (mut lo, mut hi) = (f64::MAX, f64::MIN);
-    for &(ts, hs) in samples.iter().rev() {
-        if ts < start {
-            break;
+    let level = |from: f64, to: f64| -> Option<f64> {
+        let mut v: Vec<f64> = samples.iter().filter(|s| s.0 >= from && s.0 <= to).map(|s| s.1).collect();
+        if v.is_empty() {
+            return None;
         }
-        lo = lo.min(hs);
-        hi = hi.max(hs);
-    }
-    hi - lo <= tolerance * h
+        v.sort_by(|a, b| a.total_cmp(b));
+        Some(v[v.len() / 2])
+    };
+    let levels = [
+        level(start, start + w / 3.0),
+        level(start + w / 3.0, start + 2.0 * w / 3.0),
+        level(start + 2.0 * w / 3.0, t),
+    ];
+    let [Some(a), Some(b), Some(c)] = levels else { return false };
+    c > 0.0 && c.is_finite() && (a - c).abs() <= tolerance * c && (b - c).abs() <= tolerance * c
 }

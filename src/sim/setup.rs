@@ -204,7 +204,7 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
     };
 
     // The free plate recoils: leave room below it for its drift over the longest possible run
-    // (momentum conservation gives its final speed), bounded by a few plate thicknesses.
+    // (momentum conservation gives its final speed), bounded by one plate thickness.
     let thickness = -plate_bottom;
     let n_ball = ball.len();
     let n_plate = plate.len();
@@ -215,7 +215,7 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
         .unwrap_or(f64::INFINITY)
         .min(scene.run.max_steps as f64 * tau_max);
     let drift_speed = speed * n_ball as f64 / (n_ball + n_plate) as f64;
-    let drift = (1.2 * drift_speed * t_bound).min(3.0 * thickness);
+    let drift = (1.2 * drift_speed * t_bound).min(thickness);
     let side = 2.0 * cutoff;
     let lo = DVec3::new(-plate_half_width - side, -plate_half_width - side, plate_bottom - drift - side);
     let hi = DVec3::new(plate_half_width + side, plate_half_width + side, centre_z + ball_high + side);

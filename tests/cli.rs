@@ -1,0 +1,191 @@
+//! The `crater` binary end to end: exit codes and messages for bad scenes, the pass list of
+//! `run --dry-run`, the files of a tiny run, and `info`.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn crater(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_crater"))
+        .args(args)
+        .current_dir(root())
+        .output()
+        .expect("the crater binary runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// A fresh, empty scratch folder for one test (removed by the test when it passes).
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("crater-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+#[test]
+fn a_bad_scene_exits_2_naming_file_line_column_and_key() {
+    let out = crater(&["run", "tests/scenes/bad/speed_out_of_range.toml", "--dry-run"]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "exit status {:?}, stderr:\n{err}", out.status);
+    assert!(err.contains("tests/scenes/bad/speed_out_of_range.toml:5:13:"), "no file:line:col in:\n{err}");
+    assert!(err.contains("`projectile.speed_m_s`"), "no key in:\n{err}");
+    assert!(err.contains("(0, 20000]"), "no allowed range in:\n{err}");
+    assert!(out.stdout.is_empty(), "a failed run printed to stdout: {}", text(&out.stdout));
+
+    // A bad --set override: also exit 2, naming `--set` and the key.
+    let out = crater(&["run", "scenes/quick.toml", "--dry-run", "--set", "projectile.speed_m_s=50000"]);
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "stderr:\n{err}");
+    assert!(err.contains("--set") && err.contains("`projectile.speed_m_s`"), "stderr:\n{err}");
+
+    // A missing file is bad input too.
+    let out = crater(&["run", "tests/scenes/no_such_scene.toml"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("no_such_scene.toml"));
+}
+
+#[test]
+fn a_scene_error_is_printed_once() {
+    // BUG (src/error.rs, `Error::Scene(#[from] SceneError)` with `#[error("{0}")]`): `#[from]`
+    // also makes the SceneError the variant's `source()`, so main.rs's `{e:#}` prints the
+    // message, then ": ", then the same message again as its cause:
+    //   error: <file>:5:13: `projectile.speed_m_s`: ... m/s: <file>:5:13: `projectile.speed_m_s`: ... m/s
+    // (`#[error(transparent)]` would print it once.)
+    let out = crater(&["run", "tests/scenes/bad/speed_out_of_range.toml", "--dry-run"]);
+    let err = text(&out.stderr);
+    let times = err.matches("50000 is out of range").count();
+    assert_eq!(times, 1, "the error message appears {times} times:\n{err}");
+}
+
+fn dry_run(scene: &str, sets: &[&str]) -> String {
+    let mut args = vec!["run", scene, "--dry-run"];
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    let out = crater(&args);
+    assert!(out.status.success(), "dry run {args:?} failed:\n{}", text(&out.stderr));
+    text(&out.stdout)
+}
+
+/// The pass labels of a printed plan (lines `  N. label`), buffers excluded.
+fn passes(plan: &str) -> Vec<String> {
+    plan.lines()
+        .take_while(|l| !l.starts_with("buffers:"))
+        .filter_map(|l| {
+            let (num, rest) = l.trim().split_once(". ")?;
+            num.parse::<u32>().ok().map(|_| rest.to_string())
+        })
+        .collect()
+}
+
+#[test]
+fn dry_run_prints_the_plan_the_scene_asks_for() {
+    let out_dir = scratch("dry");
+    let od = out_dir.to_str().unwrap();
+    // quick.toml: the adaptive step (default) -> its reduction passes; no energy passes.
+    let plan = dry_run("scenes/quick.toml", &[]);
+    let p = passes(&plan);
+    assert!(plan.contains("particles"), "no particle count in:\n{plan}");
+    for want in ["lj_force", "verlet_kick_drift", "verlet_kick", "bin_order", "motion_max", "step_size", "depth_histogram"] {
+        assert!(p.iter().any(|x| x == want), "adaptive plan lacks `{want}`:\n{plan}");
+    }
+    assert!(!plan.contains("energy_terms"), "energy passes without the energy effect:\n{plan}");
+    // A dry run creates nothing.
+    let out = crater(&["run", "scenes/quick.toml", "--dry-run", "--out", od]);
+    assert!(out.status.success());
+    assert!(!out_dir.exists(), "a dry run created {}", out_dir.display());
+
+    // A fixed step: no adaptive reduction. (quick.toml sets adaptive-only keys, which a fixed
+    // integrator rejects, so the override goes on the minimal scene.)
+    let plan = dry_run("tests/scenes/good/minimal.toml", &["integrator.kind=fixed"]);
+    let p = passes(&plan);
+    assert!(p.iter().any(|x| x == "lj_force"), "fixed plan lacks lj_force:\n{plan}");
+    assert!(!plan.contains("motion_max") && !plan.contains("step_size"), "fixed plan has adaptive passes:\n{plan}");
+    assert!(!plan.contains("tau_log"), "fixed plan allocates the adaptive log:\n{plan}");
+    let plan = dry_run("tests/scenes/good/minimal.toml", &[]);
+    assert!(plan.contains("motion_max") && plan.contains("step_size"), "the default step is adaptive:\n{plan}");
+
+    // The energy effect adds its passes (and only then).
+    let plan = dry_run("scenes/quick.toml", &["effects=[\"energy\"]"]);
+    assert!(passes(&plan).iter().any(|x| x == "energy_terms"), "no energy_terms with effects = [\"energy\"]:\n{plan}");
+    assert!(plan.contains("energy_total"));
+}
+
+#[test]
+fn a_tiny_run_writes_summary_and_depth_files() {
+    let _g = common::gpu_lock();
+    let out_dir = scratch("run");
+    let od = out_dir.to_str().unwrap();
+    let t = std::time::Instant::now();
+    let out = crater(&[
+        "run",
+        "scenes/quick.toml",
+        "--quiet",
+        "--out",
+        od,
+        "--set",
+        "projectile.particles=60",
+        "--set",
+        "run.stop=end_time",
+        "--set",
+        "run.end_us=3",
+    ]);
+    let (so, se) = (text(&out.stdout), text(&out.stderr));
+    assert!(out.status.success(), "run failed ({:?}):\n{se}", out.status);
+    eprintln!("tiny run: {:.2} s", t.elapsed().as_secs_f64());
+    assert!(so.contains("h/d") && so.contains("wrote"), "no summary table / file list:\n{so}");
+
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).expect("summary.json written"))
+            .expect("summary.json is JSON");
+    let hd = summary["h_over_d"].as_f64().expect("h_over_d is a number");
+    assert!(hd.is_finite() && hd >= 0.0, "h_over_d = {hd}");
+    let adapter = summary["adapter"].as_str().expect("adapter is a string");
+    assert!(!adapter.is_empty());
+    assert_eq!(summary["ball_particles_requested"].as_u64(), Some(60));
+    assert_eq!(summary["stop_reason"].as_str(), Some("EndTime"));
+    let simulated = summary["simulated_us"].as_f64().unwrap();
+    assert!((3.0..3.0 + 2.0 * summary["tau_us"].as_f64().unwrap()).contains(&simulated), "simulated {simulated} us");
+
+    let csv = std::fs::read_to_string(out_dir.join("depth.csv")).expect("depth.csv written");
+    let mut lines = csv.lines();
+    let header = lines.next().expect("a header");
+    assert!(header.starts_with("time_us,depth_mm,h_over_d,"), "header: {header}");
+    let cols = header.split(',').count();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap_or_else(|_| panic!("bad field {x:?} in {l:?}"))).collect())
+        .collect();
+    assert!(rows.len() >= 2, "only {} samples", rows.len());
+    assert!(rows.iter().all(|r| r.len() == cols), "a row has the wrong number of fields");
+    assert_eq!(rows[0][0], 0.0, "the first sample is at t = 0");
+    assert!(rows.windows(2).all(|w| w[1][0] > w[0][0]), "time not increasing");
+    assert!((rows.last().unwrap()[0] - simulated).abs() < 1e-3, "last sample vs summary time");
+
+    // Written atomically: no temporary files left.
+    for e in std::fs::read_dir(&out_dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.starts_with('.') && !name.ends_with(".tmp"), "left a temporary file {name}");
+    }
+    let _ = std::fs::remove_dir_all(&out_dir);
+}
+
+#[test]
+fn info_lists_the_adapter() {
+    let _g = common::gpu_lock();
+    let out = crater(&["info"]);
+    let so = text(&out.stdout);
+    assert!(out.status.success(), "info failed:\n{}", text(&out.stderr));
+    // The chosen adapter is starred: `* NAME (Backend, DeviceType)`.
+    let line = so.lines().find(|l| l.starts_with("* ")).unwrap_or_else(|| panic!("no chosen adapter in:\n{so}"));
+    let name = line[2..].split(" (").next().unwrap_or("");
+    assert!(!name.trim().is_empty(), "no adapter name in {line:?}");
+    assert!(so.contains("llvmpipe") || ["Vulkan", "Metal", "Dx12", "Gl"].iter().any(|b| line.contains(b)), "{so}");
+    assert!(so.contains("max storage buffer binding"));
+}

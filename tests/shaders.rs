@@ -1,0 +1,76 @@
+//! Every WGSL stage, with its includes expanded, parses and validates with naga (the same
+//! front end wgpu uses), has exactly one entry point, a compute `main`, and every stage file
+//! in shaders/ is registered. No GPU.
+
+use std::collections::BTreeSet;
+use std::path::Path;
+
+use crater::gpu::shaders::{self, STAGES};
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+
+#[test]
+fn every_stage_parses_and_validates() {
+    assert!(!STAGES.is_empty());
+    let mut failures = Vec::new();
+    for (name, _) in STAGES {
+        let src = shaders::source(name).unwrap_or_else(|| panic!("stage `{name}` has an unresolvable include"));
+        assert!(!src.contains("//#include"), "`{name}`: an include was left unexpanded");
+        let module = match naga::front::wgsl::parse_str(&src) {
+            Ok(m) => m,
+            Err(e) => {
+                failures.push(format!("{name}: parse error:\n{}", e.emit_to_string(&src)));
+                continue;
+            }
+        };
+        if let Err(e) = Validator::new(ValidationFlags::all(), Capabilities::all()).validate(&module) {
+            failures.push(format!("{name}: validation error:\n{}", e.emit_to_string(&src)));
+            continue;
+        }
+        let eps: Vec<_> = module.entry_points.iter().map(|e| (e.name.clone(), e.stage)).collect();
+        if eps.len() != 1 || eps[0].0 != "main" || eps[0].1 != naga::ShaderStage::Compute {
+            failures.push(format!("{name}: expected one compute entry point `main`, found {eps:?}"));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+}
+
+#[test]
+fn stage_names_are_unique_and_unknown_names_are_none() {
+    let names: BTreeSet<_> = STAGES.iter().map(|s| s.0).collect();
+    assert_eq!(names.len(), STAGES.len(), "a stage is registered twice");
+    assert!(shaders::source("no_such_stage").is_none());
+}
+
+#[test]
+fn every_shader_file_is_a_registered_stage() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut on_disk = BTreeSet::new();
+    for entry in std::fs::read_dir(&dir).expect("shaders/ readable") {
+        let path = entry.expect("dir entry").path();
+        if path.is_file() && path.extension().is_some_and(|x| x == "wgsl") {
+            on_disk.insert(path.file_stem().unwrap().to_string_lossy().into_owned());
+        }
+    }
+    let registered: BTreeSet<String> = STAGES.iter().map(|s| s.0.to_string()).collect();
+    let missing: Vec<_> = on_disk.difference(&registered).collect();
+    let stale: Vec<_> = registered.difference(&on_disk).collect();
+    assert!(missing.is_empty(), "shader files not in STAGES: {missing:?}");
+    assert!(stale.is_empty(), "STAGES without a file in shaders/: {stale:?}");
+}
+
+#[test]
+fn every_pass_of_every_plan_names_a_stage() {
+    // The passes a plan can contain (adaptive + probe + energy is the superset).
+    use crater::scene::{Effect, Scene};
+    let scene = Scene::load(
+        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick.toml"),
+        &["projectile.particles=100".into(), "effects=[\"energy\"]".into()],
+    )
+    .expect("quick.toml loads");
+    let st = crater::sim::setup::build(&scene).expect("build");
+    assert!(st.system.has_effect(Effect::Energy));
+    let plan = crater::sim::plan::Plan::new(&st.system);
+    for p in &plan.passes {
+        assert!(shaders::source(p.shader).is_some(), "pass `{}` uses unknown stage `{}`", p.label, p.shader);
+    }
+}
