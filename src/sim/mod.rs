@@ -93,6 +93,10 @@ impl Simulation {
         let n = sys.n();
         check_fits(&ctx, &plan, n)?;
         let device = &ctx.device;
+        // Capture validation and allocation errors as typed errors instead of wgpu's default
+        // handler, which panics.
+        let oom_scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+        let validation_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
 
         let mut buffers = HashMap::new();
         for spec in &plan.buffers {
@@ -204,6 +208,12 @@ impl Simulation {
         };
         let setup = sim.plan.setup.clone();
         sim.submit(|s, enc| s.encode(enc, &setup))?;
+        if let Some(e) = pollster::block_on(validation_scope.pop()) {
+            return Err(Error::Gpu(format!("setting up the simulation failed validation: {e}")));
+        }
+        if let Some(e) = pollster::block_on(oom_scope.pop()) {
+            return Err(Error::Gpu(format!("the adapter ran out of memory: {e}")));
+        }
         Ok(sim)
     }
 
