@@ -53,9 +53,11 @@ enum Command {
         /// Untimed steps before timing.
         #[arg(long, default_value_t = 20)]
         warmup: u64,
+        /// Override a key of the base scene (value parsed as TOML).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Also time each pass of a step on its own.
+        /// Also time each pass of a step (growing prefixes of one step; each pass is charged
+        /// the difference).
         #[arg(long)]
         passes: bool,
     },
@@ -67,7 +69,8 @@ enum Command {
 fn ensure_runtime_dir() {
     let ok = std::env::var_os("XDG_RUNTIME_DIR").map(|d| Path::new(&d).is_dir()).unwrap_or(false);
     if !ok {
-        let dir = std::env::temp_dir().join(format!("crater-runtime-{}", std::process::id()));
+        // One private folder reused by every run, so runs leave nothing new behind.
+        let dir = std::env::temp_dir().join("crater-xdg-runtime");
         if std::fs::create_dir_all(&dir).is_ok() {
             #[cfg(unix)]
             {
@@ -195,7 +198,7 @@ fn cmd_bench(
             let scene = bench::scene_for(&base, *total);
             let prof = bench::profile_scene(ctx.clone(), &scene, warmup, 20)?;
             let sum: f64 = prof.iter().map(|p| p.1).sum();
-            println!("\npasses of one step, {} particles (each dispatched alone):", row.particles);
+            println!("\npasses of one step, {} particles (prefix timing):", row.particles);
             println!("| pass | ms | share |\n|---|---:|---:|");
             for (label, ms) in prof {
                 println!("| {label} | {ms:.3} | {:.1}% |", 100.0 * ms / sum);

@@ -233,3 +233,19 @@ fn unreadable_file() {
         "{e}"
     );
 }
+
+#[test]
+fn good_and_bundled_scenes_build_a_setup() {
+    // Loading is not enough: every good scene must also give a lattice, grid and units.
+    let mut files = toml_files("tests/scenes/good");
+    files.extend(toml_files("scenes"));
+    for path in files {
+        let scene = Scene::load(&path, &[]).unwrap_or_else(|e| panic!("{e}"));
+        if scene.projectile.particles > 20_000 {
+            continue; // the paper-scale lattice takes long to carve in a test
+        }
+        let st = crater::sim::setup::build(&scene).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(st.info.ball_particles >= 13, "{}", path.display());
+        assert!(st.info.plate_particles > st.info.ball_particles, "{}", path.display());
+    }
+}

@@ -188,8 +188,6 @@ impl Simulation {
                 Dispatch::Cells => dispatch_1d(n_cells, WG as u64, max_dim),
                 Dispatch::ScanBlocks => dispatch_1d(n_blocks, 1, max_dim),
                 Dispatch::Single => [1, 1, 1],
-                Dispatch::PerCell => dispatch_1d(n_cells, 1, max_dim),
-                Dispatch::PerRow => dispatch_1d(sys.grid.dims[1] as u64 * sys.grid.dims[2] as u64, 1, max_dim),
             };
             kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups });
         }

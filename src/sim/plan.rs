@@ -19,10 +19,6 @@ pub enum Dispatch {
     ScanBlocks,
     /// A single workgroup.
     Single,
-    /// One workgroup per cell.
-    PerCell,
-    /// One workgroup per row of cells along x.
-    PerRow,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
