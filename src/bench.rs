@@ -41,14 +41,6 @@ pub fn scene_for(base: &Scene, total: u64) -> Scene {
     s
 }
 
-/// Milliseconds per dispatch of each pass of a step of `scene` (after `warmup` steps).
-pub fn profile_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, reps: u32) -> Result<Vec<(&'static str, f64)>> {
-    let st = setup::build(scene)?;
-    let mut sim = Simulation::new(ctx, &st.system)?;
-    sim.advance(warmup)?;
-    sim.profile_step_passes(reps)
-}
-
 /// Times `steps` steps (after `warmup`) of `scene`.
 pub fn bench_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u64) -> Result<BenchRow> {
     let st = setup::build(scene)?;

@@ -56,10 +56,6 @@ enum Command {
         /// Override a key of the base scene (value parsed as TOML).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
-        /// Also time each pass of a step (growing prefixes of one step; each pass is charged
-        /// the difference).
-        #[arg(long)]
-        passes: bool,
     },
     /// List the adapters and their limits.
     Info,
@@ -110,7 +106,7 @@ fn load_scene(path: &Path, set: &[String]) -> anyhow::Result<Scene> {
 fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run { scene, out, set, dry_run, quiet } => cmd_run(&scene, out, &set, dry_run, quiet),
-        Command::Bench { scene, sizes, steps, warmup, set, passes } => cmd_bench(&scene, sizes, steps, warmup, &set, passes),
+        Command::Bench { scene, sizes, steps, warmup, set } => cmd_bench(&scene, sizes, steps, warmup, &set),
         Command::Info => cmd_info(),
     }
 }
@@ -180,7 +176,6 @@ fn cmd_bench(
     steps: u64,
     warmup: u64,
     set: &[String],
-    passes: bool,
 ) -> anyhow::Result<()> {
     let base = load_scene(path, set)?;
     let ctx = Arc::new(GpuContext::new()?);
@@ -193,18 +188,6 @@ fn cmd_bench(
     }
     println!("scene: {} (ball + 4d x 4d x 2d plate), {}", base.name, run_policy(&base));
     print!("{}", bench::table(&ctx.adapter_name(), &rows));
-    if passes {
-        for (total, row) in sizes.iter().zip(&rows) {
-            let scene = bench::scene_for(&base, *total);
-            let prof = bench::profile_scene(ctx.clone(), &scene, warmup, 20)?;
-            let sum: f64 = prof.iter().map(|p| p.1).sum();
-            println!("\npasses of one step, {} particles (prefix timing):", row.particles);
-            println!("| pass | ms | share |\n|---|---:|---:|");
-            for (label, ms) in prof {
-                println!("| {label} | {ms:.3} | {:.1}% |", 100.0 * ms / sum);
-            }
-        }
-    }
     Ok(())
 }
 

@@ -379,31 +379,6 @@ impl Simulation {
         readback::read_vec(&self.ctx, &self.buffers["force"], self.n)
     }
 
-    /// Wall time of each pass of the step sequence, ms per step: the step's first k ops are
-    /// run `reps` times for every k, and each pass is charged the difference. Prefixes of the
-    /// step are consistent sequences (binning restarts from its clear), but the run's state
-    /// afterwards is not a valid trajectory: for benchmarks only.
-    pub fn profile_step_passes(&mut self, reps: u32) -> Result<Vec<(&'static str, f64)>> {
-        let ops = self.plan.step.clone();
-        let mut out = Vec::new();
-        let mut prev = 0.0;
-        for k in 1..=ops.len() {
-            let Op::Pass(i) = ops[k - 1] else { continue };
-            self.ctx.wait()?;
-            let t0 = std::time::Instant::now();
-            self.submit(|s, enc| {
-                for _ in 0..reps {
-                    s.encode(enc, &ops[..k]);
-                }
-            })?;
-            self.ctx.wait()?;
-            let t = t0.elapsed().as_secs_f64() * 1e3 / reps as f64;
-            out.push((self.kernels[i].label, (t - prev).max(0.0)));
-            prev = t;
-        }
-        Ok(out)
-    }
-
     /// Labels of the compiled passes, in plan order.
     pub fn pass_labels(&self) -> Vec<&'static str> {
         self.kernels.iter().map(|k| k.label).collect()
