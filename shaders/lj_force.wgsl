@@ -1,9 +1,20 @@
-// Lennard-Jones 12-6 forces, 27-cell gather over the cell-sorted positions. One thread per
-// sorted slot, so neighbouring threads share a cell and walk the same candidates. The three
-// cells of a row (x-1, x, x+1) are adjacent in the sorted order, so each of the 9 rows is one
-// contiguous range, walked 4 candidates per iteration (measured ~8% faster on lavapipe than
-// one; a workgroup per cell or per row of cells, which makes every load uniform, was 2x slower).
+// Lennard-Jones 12-6 forces, 27-cell gather over the cell-sorted positions.
+//
+// Each thread takes PER_THREAD consecutive sorted slots (nearly always one or two adjacent
+// cells of one row) and walks the union of their candidate ranges once, so each candidate
+// position is loaded once for PER_THREAD pair evaluations. On lavapipe the one-slot kernel was
+// bound by these per-lane loads (1.5e6 particle-steps/s at 100k particles; 1.7e6 with the
+// arithmetic removed, 3.6e6 with the loads removed); 4 slots gave 2.4e6, 5 and 6 about 2.8e6,
+// 7 and 8 less (register pressure). Keep PER_THREAD equal to FORCE_SLOTS in src/sim/params.rs.
+//
+// A candidate from a neighbour slot's stencil lies at least one cell (>= the cutoff) away and
+// adds exactly zero, so every particle's force is the same sum, in the same order, as a
+// one-particle-per-thread walk. The cells x-1..x+1 of a row are adjacent in the sorted order,
+// so each of the 9 rows is one contiguous range. When the slots straddle two rows of cells
+// (rare), each walks its own ranges.
 //#include common/params.wgsl
+
+const PER_THREAD: u32 = 5u;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read> cell_start: array<u32>;
@@ -11,39 +22,93 @@
 @group(0) @binding(3) var<storage, read> pos_sorted: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> force: array<vec4<f32>>;
 
-fn pair(pi: vec3<f32>, pj: vec4<f32>, ok: bool, rc2: f32) -> vec3<f32> {
-    let d = pi - pj.xyz;
+fn pair(pi: vec3<f32>, pj: vec3<f32>, rc2: f32) -> vec3<f32> {
+    let d = pi - pj;
     let r2 = dot(d, d);
-    let near = ok && r2 < rc2 && r2 > 0.0;
+    // r2 > 0 skips the particle itself.
+    let near = r2 < rc2 && r2 > 0.0;
     let inv2 = 1.0 / select(1.0, r2, near);
     let s6 = inv2 * inv2 * inv2;
+    // f(r)/r = 12 (r^-14 - r^-8), positive = repulsive.
     return d * select(0.0, 12.0 * inv2 * s6 * (s6 - 1.0), near);
+}
+
+// Force on one particle at p from the 27 cells around cell c.
+fn single(p: vec3<f32>, c: vec3<i32>, rc2: f32) -> vec3<f32> {
+    var f = vec3<f32>(0.0);
+    for (var dz = -1; dz <= 1; dz++) {
+        for (var dy = -1; dy <= 1; dy++) {
+            let row = cell_index(vec3<i32>(c.x, c.y + dy, c.z + dz), params);
+            let s1 = cell_start[row + 2u];
+            for (var s = cell_start[row - 1u]; s < s1; s++) {
+                f += pair(p, pos_sorted[s].xyz, rc2);
+            }
+        }
+    }
+    return f;
 }
 
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
-    let t = global_index(wid, nwg, lid);
-    if t >= cell_start[params.n_cells] {
+    let n_valid = cell_start[params.n_cells];
+    let t0 = global_index(wid, nwg, lid) * PER_THREAD;
+    if t0 >= n_valid {
         return;
     }
-    let pi = pos_sorted[t].xyz;
-    let c = cell_coords(pi, params);
+    let last = n_valid - 1u;
+    // Slots past the end repeat the last one and are not written.
+    let p0 = pos_sorted[t0].xyz;
+    let p1 = pos_sorted[min(t0 + 1u, last)].xyz;
+    let p2 = pos_sorted[min(t0 + 2u, last)].xyz;
+    let p3 = pos_sorted[min(t0 + 3u, last)].xyz;
+    let p4 = pos_sorted[min(t0 + 4u, last)].xyz;
+    let c0 = cell_coords(p0, params);
+    let c1 = cell_coords(p1, params);
+    let c2 = cell_coords(p2, params);
+    let c3 = cell_coords(p3, params);
+    let c4 = cell_coords(p4, params);
     let rc2 = params.rc2;
-    var f = vec3<f32>(0.0);
-    for (var dz = -1; dz <= 1; dz++) {
-        for (var dy = -1; dy <= 1; dy++) {
-            let row = cell_index(vec3<i32>(c.x, c.y + dy, c.z + dz), params);
-            let s0 = cell_start[row - 1u];
-            let s1 = cell_start[row + 2u];
-            for (var s = s0; s < s1; s += 4u) {
-                // pos_sorted has 4 padding entries, so s + 3 is always readable.
-                f += pair(pi, pos_sorted[s], true, rc2);
-                f += pair(pi, pos_sorted[s + 1u], s + 1u < s1, rc2);
-                f += pair(pi, pos_sorted[s + 2u], s + 2u < s1, rc2);
-                f += pair(pi, pos_sorted[s + 3u], s + 3u < s1, rc2);
+    var f0 = vec3<f32>(0.0);
+    var f1 = vec3<f32>(0.0);
+    var f2 = vec3<f32>(0.0);
+    var f3 = vec3<f32>(0.0);
+    var f4 = vec3<f32>(0.0);
+    let same_row = all(c0.yz == c1.yz) && all(c0.yz == c2.yz) && all(c0.yz == c3.yz) && all(c0.yz == c4.yz);
+    if same_row {
+        // Sorted order runs along x, so c0.x <= c1.x <= c2.x <= c3.x.
+        for (var dz = -1; dz <= 1; dz++) {
+            for (var dy = -1; dy <= 1; dy++) {
+                let row = cell_index(vec3<i32>(0, c0.y + dy, c0.z + dz), params);
+                let s1 = cell_start[row + u32(c4.x) + 2u];
+                for (var s = cell_start[row + u32(c0.x) - 1u]; s < s1; s++) {
+                    let pj = pos_sorted[s].xyz;
+                    f0 += pair(p0, pj, rc2);
+                    f1 += pair(p1, pj, rc2);
+                    f2 += pair(p2, pj, rc2);
+                    f3 += pair(p3, pj, rc2);
+                    f4 += pair(p4, pj, rc2);
+                }
             }
         }
+    } else {
+        f0 = single(p0, c0, rc2);
+        f1 = single(p1, c1, rc2);
+        f2 = single(p2, c2, rc2);
+        f3 = single(p3, c3, rc2);
+        f4 = single(p4, c4, rc2);
     }
-    force[sorted[t]] = vec4<f32>(f, 0.0);
+    force[sorted[t0]] = vec4<f32>(f0, 0.0);
+    if t0 + 1u <= last {
+        force[sorted[t0 + 1u]] = vec4<f32>(f1, 0.0);
+    }
+    if t0 + 2u <= last {
+        force[sorted[t0 + 2u]] = vec4<f32>(f2, 0.0);
+    }
+    if t0 + 3u <= last {
+        force[sorted[t0 + 3u]] = vec4<f32>(f3, 0.0);
+    }
+    if t0 + 4u <= last {
+        force[sorted[t0 + 4u]] = vec4<f32>(f4, 0.0);
+    }
 }

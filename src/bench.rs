@@ -7,7 +7,6 @@ use std::time::Instant;
 use crate::error::Result;
 use crate::gpu::GpuContext;
 use crate::scene::Scene;
-use crate::sim::plan::Plan;
 use crate::sim::setup;
 use crate::sim::Simulation;
 
@@ -41,11 +40,20 @@ pub fn scene_for(base: &Scene, total: u64) -> Scene {
     s
 }
 
+/// GPU milliseconds per step of each pass of `scene` (after `warmup` steps), from timestamp
+/// queries; `None` without them.
+pub fn profile_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32) -> Result<Option<Vec<(&'static str, f64)>>> {
+    let st = setup::build(scene)?;
+    let mut sim = Simulation::new(ctx, &st.system)?;
+    sim.advance(warmup)?;
+    sim.profile_steps(steps)
+}
+
 /// Times `steps` steps (after `warmup`) of `scene`.
 pub fn bench_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u64) -> Result<BenchRow> {
     let st = setup::build(scene)?;
-    let plan = Plan::new(&st.system);
     let mut sim = Simulation::new(ctx.clone(), &st.system)?;
+    let plan = sim.plan().clone();
     sim.advance(warmup)?;
     ctx.wait()?;
     let t0 = Instant::now();

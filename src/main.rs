@@ -56,6 +56,9 @@ enum Command {
         /// Override a key of the base scene (value parsed as TOML).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Also print the GPU time of each pass of a step (needs timestamp queries).
+        #[arg(long)]
+        passes: bool,
     },
     /// List the adapters and their limits.
     Info,
@@ -106,7 +109,9 @@ fn load_scene(path: &Path, set: &[String]) -> anyhow::Result<Scene> {
 fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run { scene, out, set, dry_run, quiet } => cmd_run(&scene, out, &set, dry_run, quiet),
-        Command::Bench { scene, sizes, steps, warmup, set } => cmd_bench(&scene, sizes, steps, warmup, &set),
+        Command::Bench { scene, sizes, steps, warmup, set, passes } => {
+            cmd_bench(&scene, sizes, steps, warmup, &set, passes)
+        }
         Command::Info => cmd_info(),
     }
 }
@@ -114,8 +119,16 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
 fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, quiet: bool) -> anyhow::Result<()> {
     let scene = load_scene(path, set)?;
     let st = setup::build(&scene).map_err(Error::Scene)?;
-    let plan = Plan::new(&st.system);
     if dry_run {
+        // The adapter decides pass variants; looking at it opens no device.
+        let instance = gpu::new_instance();
+        let adapter = gpu::list_adapters(&instance).into_iter().next();
+        let caps = adapter.as_ref().map(gpu::Caps::of_adapter).unwrap_or_default();
+        let plan = Plan::for_caps(&st.system, caps);
+        match &adapter {
+            Some(a) => println!("adapter: {}", gpu::describe(&a.get_info())),
+            None => println!("adapter: none found (plan for an adapter without optional features)"),
+        }
         println!(
             "scene {}: {} particles ({} ball, {} plate), grid {}x{}x{} cells",
             scene.name,
@@ -176,6 +189,7 @@ fn cmd_bench(
     steps: u64,
     warmup: u64,
     set: &[String],
+    passes: bool,
 ) -> anyhow::Result<()> {
     let base = load_scene(path, set)?;
     let ctx = Arc::new(GpuContext::new()?);
@@ -188,6 +202,22 @@ fn cmd_bench(
     }
     println!("scene: {} (ball + 4d x 4d x 2d plate), {}", base.name, run_policy(&base));
     print!("{}", bench::table(&ctx.adapter_name(), &rows));
+    if passes {
+        for (total, row) in sizes.iter().zip(&rows) {
+            let scene = bench::scene_for(&base, *total);
+            let Some(prof) = bench::profile_scene(ctx.clone(), &scene, warmup, 20)? else {
+                println!("(the adapter has no timestamp queries: no per-pass times)");
+                break;
+            };
+            let sum: f64 = prof.iter().map(|p| p.1).sum();
+            println!("\nGPU time per pass, {} particles (mean of 20 steps, one compute pass each):", row.particles);
+            println!("| pass | ms | share |\n|---|---:|---:|");
+            for (label, ms) in prof {
+                println!("| {label} | {ms:.3} | {:.1}% |", 100.0 * ms / sum);
+            }
+            println!("| total | {sum:.3} | |");
+        }
+    }
     Ok(())
 }
 

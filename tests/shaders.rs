@@ -74,3 +74,14 @@ fn every_pass_of_every_plan_names_a_stage() {
         assert!(shaders::source(p.shader).is_some(), "pass `{}` uses unknown stage `{}`", p.label, p.shader);
     }
 }
+
+#[test]
+fn per_thread_constants_match_the_dispatch() {
+    // The host sizes the force and motion dispatches from these constants; a mismatch would
+    // silently skip particles.
+    use crater::sim::params::{FORCE_SLOTS, MOTION_CHUNK};
+    let force = crater::gpu::shaders::source("lj_force").unwrap();
+    assert!(force.contains(&format!("const PER_THREAD: u32 = {FORCE_SLOTS}u;")), "lj_force PER_THREAD != FORCE_SLOTS");
+    let motion = crater::gpu::shaders::source("motion_max").unwrap();
+    assert!(motion.contains(&format!("const CHUNK: u32 = {MOTION_CHUNK}u;")), "motion_max CHUNK != MOTION_CHUNK");
+}

@@ -7,6 +7,20 @@ pub mod shaders;
 
 use crate::error::{Error, Result};
 
+/// Optional device capabilities that select pass variants.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Caps {
+    /// Subgroup operations (the force kernel then shares candidate loads across lanes).
+    pub subgroups: bool,
+}
+
+impl Caps {
+    /// The capabilities an adapter would give, without opening a device.
+    pub fn of_adapter(adapter: &wgpu::Adapter) -> Self {
+        Caps { subgroups: adapter.features().contains(wgpu::Features::SUBGROUP) }
+    }
+}
+
 /// The one wgpu device of a run.
 pub struct GpuContext {
     pub instance: wgpu::Instance,
@@ -79,9 +93,11 @@ impl GpuContext {
     pub fn from_adapter(instance: wgpu::Instance, adapter: wgpu::Adapter) -> Result<Self> {
         let info = adapter.get_info();
         let limits = adapter.limits();
+        // Optional features the passes can use; none is required.
+        let wanted = wgpu::Features::SUBGROUP | wgpu::Features::TIMESTAMP_QUERY;
         let desc = wgpu::DeviceDescriptor {
             label: Some("crater"),
-            required_features: wgpu::Features::empty(),
+            required_features: adapter.features() & wanted,
             required_limits: limits.clone(),
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -91,6 +107,16 @@ impl GpuContext {
             Error::Device { adapter: describe(&info), reason: e.to_string() }
         })?;
         Ok(Self { instance, adapter, device, queue, info, limits })
+    }
+
+    /// What the passes may use on this device.
+    pub fn caps(&self) -> Caps {
+        Caps { subgroups: self.device.features().contains(wgpu::Features::SUBGROUP) }
+    }
+
+    /// Whether GPU timestamps are available (for the per-pass benchmark).
+    pub fn has_timestamps(&self) -> bool {
+        self.device.features().contains(wgpu::Features::TIMESTAMP_QUERY)
     }
 
     pub fn adapter_name(&self) -> String {

@@ -15,7 +15,7 @@ use std::sync::Arc;
 use crate::error::{Error, Result};
 use crate::gpu::{readback, shaders, GpuContext};
 use depth::ProbeData;
-use params::{SimParams, StepState, SCAN_BLOCK, WG};
+use params::{SimParams, StepState, FORCE_SLOTS, MOTION_CHUNK, SCAN_BLOCK, WG};
 use plan::{dispatch_1d, human_bytes, BufferKind, Dispatch, Op, Plan};
 use setup::{StepPolicy, System};
 
@@ -89,7 +89,7 @@ pub fn check_fits(ctx: &GpuContext, plan: &Plan, n: usize) -> Result<()> {
 
 impl Simulation {
     pub fn new(ctx: Arc<GpuContext>, sys: &System) -> Result<Self> {
-        let plan = Plan::new(sys);
+        let plan = Plan::for_caps(sys, ctx.caps());
         let n = sys.n();
         check_fits(&ctx, &plan, n)?;
         let device = &ctx.device;
@@ -188,6 +188,8 @@ impl Simulation {
                 Dispatch::Cells => dispatch_1d(n_cells, WG as u64, max_dim),
                 Dispatch::ScanBlocks => dispatch_1d(n_blocks, 1, max_dim),
                 Dispatch::Single => [1, 1, 1],
+                Dispatch::ForceSlots => dispatch_1d(n as u64, (FORCE_SLOTS * WG) as u64, max_dim),
+                Dispatch::MotionChunks => dispatch_1d(n as u64, (MOTION_CHUNK * WG) as u64, max_dim),
             };
             kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups });
         }
@@ -377,6 +379,65 @@ impl Simulation {
     }
     pub fn read_forces(&self) -> Result<Vec<[f32; 4]>> {
         readback::read_vec(&self.ctx, &self.buffers["force"], self.n)
+    }
+
+    /// GPU time of each pass of the step sequence, ms per step averaged over `steps` real
+    /// steps (each dispatch in its own compute pass with timestamps, so the run stays a valid
+    /// trajectory). `None` when the device has no timestamp queries.
+    pub fn profile_steps(&mut self, steps: u32) -> Result<Option<Vec<(&'static str, f64)>>> {
+        if !self.ctx.has_timestamps() || steps == 0 {
+            return Ok(None);
+        }
+        let passes: Vec<usize> =
+            self.plan.step.iter().filter_map(|op| if let Op::Pass(i) = op { Some(*i) } else { None }).collect();
+        let count = 2 * passes.len() as u32;
+        let qs = self.ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("profile"),
+            ty: wgpu::QueryType::Timestamp,
+            count,
+        });
+        let bytes = 8 * count as u64;
+        let resolve = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("profile resolve"),
+            size: bytes,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let period_ns = self.ctx.queue.get_timestamp_period() as f64;
+        let mut total = vec![0.0; passes.len()];
+        for _ in 0..steps {
+            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
+            for (k, &i) in passes.iter().enumerate() {
+                let kern = &self.kernels[i];
+                let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some(kern.label),
+                    timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                        query_set: &qs,
+                        beginning_of_pass_write_index: Some(2 * k as u32),
+                        end_of_pass_write_index: Some(2 * k as u32 + 1),
+                    }),
+                });
+                p.set_pipeline(&kern.pipeline);
+                p.set_bind_group(0, &kern.bind_group, &[]);
+                p.dispatch_workgroups(kern.groups[0], kern.groups[1], kern.groups[2]);
+            }
+            enc.resolve_query_set(&qs, 0..count, &resolve, 0);
+            self.ctx.queue.submit([enc.finish()]);
+            let ticks: Vec<u64> = readback::read_vec(&self.ctx, &resolve, count as usize)?;
+            for k in 0..passes.len() {
+                total[k] += ticks[2 * k + 1].saturating_sub(ticks[2 * k]) as f64 * period_ns * 1e-6;
+            }
+            self.steps += 1;
+            self.unclocked += 1;
+            if let StepPolicy::Fixed { tau } = self.step {
+                self.time += (tau as f32) as f64;
+                self.unclocked = 0;
+            } else if self.unclocked == self.n_log {
+                self.read_clock()?;
+            }
+        }
+        self.read_clock()?;
+        Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.kernels[i].label, t / steps as f64)).collect()))
     }
 
     /// Labels of the compiled passes, in plan order.

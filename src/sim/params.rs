@@ -64,5 +64,9 @@ pub mod flags {
 
 /// Cells per block of the prefix sum (256 threads x 16 cells, see scan_blocks.wgsl).
 pub const SCAN_BLOCK: u32 = 4096;
+/// Sorted slots per thread of the force kernel (PER_THREAD in lj_force.wgsl).
+pub const FORCE_SLOTS: u32 = 5;
+/// Particles per thread of the adaptive step's reduction (CHUNK in motion_max.wgsl).
+pub const MOTION_CHUNK: u32 = 32;
 /// Threads per workgroup of the per-particle kernels (WG in params.wgsl).
 pub const WG: u32 = 64;

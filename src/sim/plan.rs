@@ -4,6 +4,7 @@
 //! names the `energy` effect. `Simulation` creates exactly what the plan lists, so the plan
 //! is what `crater run --dry-run` prints and what tests inspect.
 
+use crate::gpu::Caps;
 use crate::scene::Effect;
 use crate::sim::params::{SimParams, StepState, SCAN_BLOCK, WG};
 use crate::sim::setup::{StepPolicy, System};
@@ -19,6 +20,10 @@ pub enum Dispatch {
     ScanBlocks,
     /// A single workgroup.
     Single,
+    /// One thread per `FORCE_SLOTS` sorted slots (the force kernel), WG per workgroup.
+    ForceSlots,
+    /// One thread per `MOTION_CHUNK` particles (the adaptive step's reduction).
+    MotionChunks,
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -85,7 +90,13 @@ pub fn dispatch_1d(n: u64, per_group: u64, max_dim: u32) -> [u32; 3] {
 pub const MAX_WORKGROUPS_PER_DIM: u32 = 65535;
 
 impl Plan {
+    /// The plan for a device with no optional capabilities.
     pub fn new(sys: &System) -> Self {
+        Self::for_caps(sys, Caps::default())
+    }
+
+    /// The plan for a device with `caps` (pass variants that use optional features).
+    pub fn for_caps(sys: &System, _caps: Caps) -> Self {
         let n = sys.n() as u64;
         let cells = sys.grid.n_cells();
         let blocks = cells.div_ceil(SCAN_BLOCK as u64);
@@ -141,13 +152,13 @@ impl Plan {
             pass("bin_scatter", "bin_scatter", &["params", "cell_of", "rank", "cell_start", "sorted"], Particles),
             pass("bin_order", "bin_order", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Cells),
         ];
-        let force = pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], Particles);
+        let force = pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
         let kick_drift =
             pass("verlet_kick_drift", "verlet_kick_drift", &["params", "step", "force", "pos", "vel"], Particles);
         let kick = pass("verlet_kick", "verlet_kick", &["params", "step", "force", "pos", "vel"], Particles);
         let (motion, step_size) = if adaptive {
             (
-                Some(pass("motion_max", "motion_max", &["params", "pos", "vel", "force", "step"], Particles)),
+                Some(pass("motion_max", "motion_max", &["params", "pos", "vel", "force", "step"], MotionChunks)),
                 Some(pass("step_size", "step_size", &["params", "step", "tau_log"], Single)),
             )
         } else {
@@ -219,7 +230,14 @@ impl Plan {
 
     fn op_name(&self, op: &Op) -> String {
         match op {
-            Op::Pass(i) => self.passes[*i].label.to_string(),
+            Op::Pass(i) => {
+                let p = &self.passes[*i];
+                if p.shader == p.label || p.label.starts_with(&format!("{} ", p.shader)) {
+                    p.label.to_string()
+                } else {
+                    format!("{} ({})", p.label, p.shader)
+                }
+            }
             Op::Clear(b) => format!("clear {b}"),
         }
     }
