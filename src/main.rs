@@ -39,6 +39,45 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Run a scene and write frames of the crater as it forms (PNG sequence + crater.apng).
+    Render {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Output folder for the frames (default: out/<scene name>/frames).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Simulated time between frames, µs (default: about 60 frames over the run).
+        #[arg(long)]
+        every_us: Option<f64>,
+        /// Write only the last frame.
+        #[arg(long = "final")]
+        final_only: bool,
+        /// Frame size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+        size: [u32; 2],
+        /// Colour mode: body, speed or kinetic.
+        #[arg(long, default_value = "body")]
+        color: crater::render::ColorMode,
+        /// Colour-map range LOW:HIGH in m/s (speed) or J (kinetic); default 0 to the impact's value.
+        #[arg(long, value_parser = parse_range)]
+        range: Option<(f64, f64)>,
+        /// Camera preset: section, oblique or top.
+        #[arg(long, default_value = "section")]
+        camera: crater::render::Preset,
+        /// Normal of the cut-away plane through the axis, X,Y,Z (the side it points to is hidden).
+        #[arg(long, default_value = "0,1,0", value_parser = parse_vec3)]
+        cut_normal: [f32; 3],
+        /// Offset of the cut-away plane along its normal, mm.
+        #[arg(long, default_value_t = 0.0)]
+        cut_offset_mm: f64,
+        /// Show the whole scene (no cut-away).
+        #[arg(long)]
+        no_cut: bool,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// Particle-steps per second of the standard impact scene at several sizes.
     Bench {
         /// Base scene (its metal, speed and model; sizes are set by the benchmark).
@@ -113,6 +152,25 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             cmd_bench(&scene, sizes, steps, warmup, &set, passes)
         }
         Command::Info => cmd_info(),
+        Command::Render {
+            scene,
+            out,
+            every_us,
+            final_only,
+            size,
+            color,
+            range,
+            camera,
+            cut_normal,
+            cut_offset_mm,
+            no_cut,
+            set,
+            quiet,
+        } => {
+            let cut = if no_cut { None } else { Some((glam::Vec3::from_array(cut_normal), cut_offset_mm)) };
+            let opts = crater::render::job::FrameOptions { size, color, range, camera, cut };
+            cmd_render(&scene, out, every_us, final_only, &opts, &set, quiet)
+        }
     }
 }
 
@@ -167,6 +225,90 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, qui
     let files = report::write_run(&out_dir, &outcome).with_context(|| "writing the results")?;
     for f in files {
         println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+fn parse_size(s: &str) -> Result<[u32; 2], String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let p = |v: &str| v.trim().parse::<u32>().ok().filter(|&n| (16..=8192).contains(&n));
+    match (p(w), p(h)) {
+        (Some(w), Some(h)) => Ok([w, h]),
+        _ => Err(format!("`{s}`: width and height must be whole numbers in 16..=8192")),
+    }
+}
+
+fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s.split_once(':').ok_or_else(|| format!("`{s}`: expected LOW:HIGH"))?;
+    match (a.trim().parse::<f64>(), b.trim().parse::<f64>()) {
+        (Ok(a), Ok(b)) if a.is_finite() && b.is_finite() && b > a => Ok((a, b)),
+        _ => Err(format!("`{s}`: expected two numbers LOW:HIGH with LOW < HIGH")),
+    }
+}
+
+fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
+    let v: Vec<f32> = s.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+    match v.as_slice() {
+        [x, y, z] if (x * x + y * y + z * z) > 0.0 && [x, y, z].iter().all(|c| c.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(format!("`{s}`: expected a non-zero vector X,Y,Z")),
+    }
+}
+
+fn cmd_render(
+    path: &Path,
+    out: Option<PathBuf>,
+    every_us: Option<f64>,
+    final_only: bool,
+    opts: &crater::render::job::FrameOptions,
+    set: &[String],
+    quiet: bool,
+) -> anyhow::Result<()> {
+    if let Some(e) = every_us {
+        if !(e.is_finite() && e > 0.0) {
+            return Err(Error::Scene(crater::SceneError {
+                origin: "--every-us".into(),
+                line_col: None,
+                key: None,
+                message: format!("{e} is out of range: allowed (0, 1e6] µs"),
+            })
+            .into());
+        }
+    }
+    let scene = load_scene(path, set)?;
+    let st = setup::build(&scene).map_err(Error::Scene)?;
+    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("frames"));
+    // About 60 frames: over end_us if the scene has one, else over 30 ball transits.
+    let span_us = scene.run.end_us.unwrap_or_else(|| 30.0 * scene.projectile.diameter_mm * 1e3 / scene.projectile.speed_m_s);
+    let every = every_us.unwrap_or(span_us / 60.0);
+    let ctx = Arc::new(GpuContext::new()?);
+    eprintln!("adapter: {}", ctx.adapter_name());
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
+    let result = crater::render::job::render_scene(ctx, &scene, &st, opts, &out_dir, every, final_only, |p| {
+        let s = &p.sample;
+        if let Some(end) = p.end_us {
+            bar.set_position((s.time_us / end * 1000.0).min(1000.0) as u64);
+        }
+        bar.set_message(format!("t = {:.2} µs  depth {:.2} mm (h/d {:.3})", s.time_us, s.depth_mm, s.h_over_d));
+    });
+    bar.finish_and_clear();
+    let r = result?;
+    print!("{}", report::summary_table(&r.run.summary));
+    let wall = r.run.summary.wall_s;
+    println!(
+        "  frames              {} ({}x{}), rendering {:.2} s of {:.2} s ({:.0}%), {:.1} ms per frame",
+        r.frames.len(),
+        opts.size[0],
+        opts.size[1],
+        r.render_s,
+        wall,
+        100.0 * r.render_s / wall.max(1e-9),
+        1e3 * r.render_s / (r.frames.len().max(1) as f64)
+    );
+    if let (Some(first), Some(last)) = (r.frames.first(), r.frames.last()) {
+        println!("wrote {} .. {}", first.display(), last.display());
+    }
+    if let Some(a) = r.animation {
+        println!("wrote {}", a.display());
     }
     Ok(())
 }

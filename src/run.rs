@@ -110,11 +110,26 @@ fn describe_step(scene: &Scene) -> String {
 }
 
 /// Runs a scene from its set-up until its stop rule is met.
-pub fn run(
+pub fn run(ctx: Arc<GpuContext>, scene: &Scene, setup: &Setup, on_progress: impl FnMut(&Progress)) -> Result<RunOutcome> {
+    run_observed(ctx, scene, setup, on_progress, None)
+}
+
+/// Something that looks at the simulation between samples (the renderer): called every
+/// `every_steps` steps with the simulation, its time in µs and the latest depth sample, and
+/// once more at the end (with `last = true`). It must not change the simulation.
+pub struct Watcher<'a> {
+    pub every_steps: u64,
+    pub watch: &'a mut dyn FnMut(&Simulation, f64, &DepthSample, bool) -> Result<()>,
+}
+
+/// [`run`], with a [`Watcher`] called between samples. The depth samples and stop rules are
+/// the same with or without it.
+pub fn run_observed(
     ctx: Arc<GpuContext>,
     scene: &Scene,
     setup: &Setup,
     mut on_progress: impl FnMut(&Progress),
+    mut watcher: Option<Watcher<'_>>,
 ) -> Result<RunOutcome> {
     let units = &setup.units;
     let sys = &setup.system;
@@ -195,10 +210,25 @@ pub fn run(
             break;
         }
         let n = (sys.sample_every as u64).min(scene.run.max_steps - s.steps);
-        sim.advance(n)?;
+        match watcher.as_mut() {
+            None => sim.advance(n)?,
+            Some(w) => {
+                let sample = samples.last().cloned().expect("a sample was just pushed");
+                let mut left = n;
+                while left > 0 {
+                    let k = w.every_steps.max(1).min(left);
+                    sim.advance(k)?;
+                    left -= k;
+                    (w.watch)(&sim, units.time_us(sim.time()), &sample, false)?;
+                }
+            }
+        }
+    }
+    let last = samples.last().cloned().expect("at least one sample");
+    if let Some(w) = watcher.as_mut() {
+        (w.watch)(&sim, units.time_us(sim.time()), &last, true)?;
     }
     let wall_s = start.elapsed().as_secs_f64();
-    let last = samples.last().cloned().expect("at least one sample");
     let mut warnings = scene.warnings.clone();
     let settled = reason == StopReason::Settled;
     if tolerance.is_some() && !settled {

@@ -1,6 +1,7 @@
 //! Every WGSL stage, with its includes expanded, parses and validates with naga (the same
-//! front end wgpu uses), has exactly one entry point, a compute `main`, and every stage file
-//! in shaders/ is registered. No GPU.
+//! front end wgpu uses), has exactly one entry point `main` (compute for simulation stages;
+//! vertex or fragment for the renderer's `sphere_*` stages, as their names say), and every
+//! stage file in shaders/ is registered. No GPU.
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -27,8 +28,15 @@ fn every_stage_parses_and_validates() {
             continue;
         }
         let eps: Vec<_> = module.entry_points.iter().map(|e| (e.name.clone(), e.stage)).collect();
-        if eps.len() != 1 || eps[0].0 != "main" || eps[0].1 != naga::ShaderStage::Compute {
-            failures.push(format!("{name}: expected one compute entry point `main`, found {eps:?}"));
+        let want = if name.ends_with("_vertex") {
+            naga::ShaderStage::Vertex
+        } else if name.ends_with("_fragment") {
+            naga::ShaderStage::Fragment
+        } else {
+            naga::ShaderStage::Compute
+        };
+        if eps.len() != 1 || eps[0].0 != "main" || eps[0].1 != want {
+            failures.push(format!("{name}: expected one {want:?} entry point `main`, found {eps:?}"));
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));

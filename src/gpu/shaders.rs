@@ -5,6 +5,7 @@
 const COMMON: &[(&str, &str)] = &[
     ("common/params.wgsl", include_str!("../../shaders/common/params.wgsl")),
     ("common/step.wgsl", include_str!("../../shaders/common/step.wgsl")),
+    ("common/render.wgsl", include_str!("../../shaders/common/render.wgsl")),
 ];
 
 /// Every stage: (label = file stem, source). One entry point (`main`) per file.
@@ -24,6 +25,8 @@ pub const STAGES: &[(&str, &str)] = &[
     ("depth_histogram", include_str!("../../shaders/depth_histogram.wgsl")),
     ("sum_partials", include_str!("../../shaders/sum_partials.wgsl")),
     ("energy_terms", include_str!("../../shaders/energy_terms.wgsl")),
+    ("sphere_vertex", include_str!("../../shaders/sphere_vertex.wgsl")),
+    ("sphere_fragment", include_str!("../../shaders/sphere_fragment.wgsl")),
 ];
 
 /// The complete WGSL of a stage with its includes expanded, or `None` for an unknown name.

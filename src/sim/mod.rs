@@ -106,6 +106,8 @@ impl Simulation {
                     wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC
                 }
             };
+            // Positions and velocities are also the renderer's instance inputs.
+            let usage = if matches!(spec.name, "pos" | "vel") { usage | wgpu::BufferUsages::VERTEX } else { usage };
             let buf = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(spec.name),
                 size: spec.size,

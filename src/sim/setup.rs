@@ -147,6 +147,8 @@ pub struct SetupInfo {
     pub gap: f64,
     /// The LJ bond period T0, tau.
     pub lj_period: f64,
+    /// Nearest-neighbour distance of the lattice (gamma), a.
+    pub nn: f64,
 }
 
 /// Everything a run needs from a scene.
@@ -155,6 +157,13 @@ pub struct Setup {
     pub system: System,
     pub units: Units,
     pub info: SetupInfo,
+}
+
+impl Setup {
+    /// Nearest-neighbour distance of the lattice, a.
+    pub fn system_nn(&self) -> f64 {
+        self.info.nn
+    }
 }
 
 /// Where the plate's surface-reference particles lie: the top layer between these shares of
@@ -270,6 +279,7 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
         plate_thickness: thickness,
         gap,
         lj_period: lj_period(),
+        nn,
     };
     Ok(Setup { system, units, info })
 }

@@ -1,0 +1,182 @@
+//! `crater render`: a scene run that writes frames of the crater as it forms (PNG sequence and
+//! an animated PNG), plus single stills for tests.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use glam::Vec3;
+
+use crate::error::Result;
+use crate::gpu::GpuContext;
+use crate::render::output::{write_apng, FrameReader, PngWriter};
+use crate::render::{Bounds, Camera, ColorMode, OverlayContent, Preset, Renderer, View};
+use crate::run::{self, DepthSample, Progress, RunOutcome, Watcher};
+use crate::scene::Scene;
+use crate::sim::setup::Setup;
+use crate::sim::Simulation;
+use crate::units::impact_parameter;
+
+/// How frames look and when they are taken.
+#[derive(Debug, Clone)]
+pub struct FrameOptions {
+    pub size: [u32; 2],
+    pub color: ColorMode,
+    /// Colour-map range in physical units (m/s for speed, J for kinetic energy); automatic
+    /// (0 to the impact's value) when `None`.
+    pub range: Option<(f64, f64)>,
+    pub camera: Preset,
+    /// Cut-away plane: unit normal and offset in mm (n . p > offset is hidden); `None` shows
+    /// the whole scene.
+    pub cut: Option<(Vec3, f64)>,
+}
+
+impl Default for FrameOptions {
+    fn default() -> Self {
+        Self {
+            size: [1280, 720],
+            color: ColorMode::Body,
+            range: None,
+            camera: Preset::Section,
+            cut: Some((Vec3::Y, 0.0)),
+        }
+    }
+}
+
+/// The box holding the plate and the ball's starting place, a.
+pub fn scene_bounds(setup: &Setup) -> Bounds {
+    let i = &setup.info;
+    let top = i.gap + i.ball_diameter;
+    Bounds {
+        min: Vec3::new(-i.plate_half_width as f32, -i.plate_half_width as f32, -i.plate_thickness as f32),
+        max: Vec3::new(i.plate_half_width as f32, i.plate_half_width as f32, top as f32),
+    }
+}
+
+/// The view of `opts` for a scene.
+pub fn view_for(setup: &Setup, opts: &FrameOptions) -> View {
+    let aspect = opts.size[0] as f32 / opts.size[1] as f32;
+    let u = &setup.units;
+    let v0 = setup.info.speed;
+    let range = match (opts.color, opts.range) {
+        (ColorMode::Body, _) => (0.0, 1.0),
+        (ColorMode::Speed, Some((a, b))) => (u.from_m_s(a) as f32, u.from_m_s(b) as f32),
+        (ColorMode::Kinetic, Some((a, b))) => ((a / u.energy_j) as f32, (b / u.energy_j) as f32),
+        (ColorMode::Speed, None) => (0.0, v0 as f32),
+        (ColorMode::Kinetic, None) => (0.0, (0.5 * v0 * v0) as f32),
+    };
+    View {
+        camera: Camera::fit(opts.camera, scene_bounds(setup), aspect),
+        color: opts.color,
+        range,
+        cut: opts.cut.map(|(n, mm)| (n.normalize(), u.from_mm(mm) as f32)),
+        radius: (0.5 * setup.system_nn()) as f32,
+    }
+}
+
+/// Overlay text, legend and scale bar for one frame.
+pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_us: f64, d: &DepthSample) -> OverlayContent {
+    let p = &scene.projectile;
+    let b = impact_parameter(p.metal.density, p.speed_m_s, scene.target.metal.hardness_pa);
+    let u = &setup.units;
+    let legend = match view.color {
+        ColorMode::Body => None,
+        ColorMode::Speed => Some((
+            "speed, m/s".to_string(),
+            u.speed_m_s(view.range.0 as f64) as f32,
+            u.speed_m_s(view.range.1 as f64) as f32,
+        )),
+        ColorMode::Kinetic => Some((
+            "kinetic energy, µJ".to_string(),
+            (u.energy_j(view.range.0 as f64) * 1e6) as f32,
+            (u.energy_j(view.range.1 as f64) * 1e6) as f32,
+        )),
+    };
+    let a_per_px = view.camera.units_per_pixel(size[1]);
+    OverlayContent {
+        lines: vec![
+            format!("{}: {} ball into {}, {} m/s, B = {:.1}", scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b),
+            format!("t = {t_us:8.2} µs"),
+            format!("crater depth {:.2} mm (h/d {:.3}), projectile front {:.2} mm", d.depth_mm, d.h_over_d, d.front_mm),
+        ],
+        legend,
+        px_per_mm: Some((1.0 / (a_per_px as f64 * u.a_m * 1e3)) as f32),
+    }
+}
+
+pub struct RenderOutcome {
+    pub run: RunOutcome,
+    pub frames: Vec<PathBuf>,
+    pub animation: Option<PathBuf>,
+    /// Wall time spent drawing and reading frames back (encoding runs on another thread).
+    pub render_s: f64,
+}
+
+/// Runs `scene` and writes `frame_NNNNN.png` every `every_us` of simulated time (or only the
+/// last frame with `final_only`) and `crater.apng` into `out`.
+#[allow(clippy::too_many_arguments)]
+pub fn render_scene(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    setup: &Setup,
+    opts: &FrameOptions,
+    out: &Path,
+    every_us: f64,
+    final_only: bool,
+    on_progress: impl FnMut(&Progress),
+) -> Result<RenderOutcome> {
+    let mut renderer = Renderer::new(&ctx, opts.size)?;
+    let mut reader: FrameReader<PathBuf> = FrameReader::new(&ctx, opts.size);
+    let writer = PngWriter::new();
+    let view = view_for(setup, opts);
+    let mut next_us = 0.0;
+    let mut index = 0u32;
+    let mut render_s = 0.0;
+    let size = opts.size;
+    let mut watch = |sim: &Simulation, t_us: f64, d: &DepthSample, last: bool| -> Result<()> {
+        let due = if final_only { last } else { last || t_us >= next_us };
+        if !due {
+            return Ok(());
+        }
+        let t0 = Instant::now();
+        let overlay = overlay_for(scene, setup, &view, size, t_us, d);
+        renderer.draw(&ctx, sim, &view, &overlay)?;
+        let path = out.join(format!("frame_{index:05}.png"));
+        index += 1;
+        if let Some((rgba, p)) = reader.push(&ctx, renderer.target(), path)? {
+            writer.write(p, rgba, size)?;
+        }
+        if last {
+            if let Some((rgba, p)) = reader.take(&ctx)? {
+                writer.write(p, rgba, size)?;
+            }
+        }
+        while next_us <= t_us {
+            next_us += every_us.max(1e-9);
+        }
+        render_s += t0.elapsed().as_secs_f64();
+        Ok(())
+    };
+    let steps = (setup.system.sample_every as u64 / 5).max(1);
+    let run = run::run_observed(ctx.clone(), scene, setup, on_progress, Some(Watcher { every_steps: steps, watch: &mut watch }))?;
+    let frames = writer.finish()?;
+    let animation = if frames.len() > 1 {
+        let p = out.join("crater.apng");
+        write_apng(&frames, &p, 12)?;
+        Some(p)
+    } else {
+        None
+    };
+    Ok(RenderOutcome { run, frames, animation, render_s })
+}
+
+/// One still of the current state of `sim` as RGBA8 (for tests and captures).
+pub fn still(ctx: &GpuContext, sim: &Simulation, scene: &Scene, setup: &Setup, opts: &FrameOptions, sample: &DepthSample) -> Result<Vec<u8>> {
+    let mut renderer = Renderer::new(ctx, opts.size)?;
+    let view = view_for(setup, opts);
+    let overlay = overlay_for(scene, setup, &view, opts.size, 0.0, sample);
+    renderer.draw(ctx, sim, &view, &overlay)?;
+    let mut reader: FrameReader<()> = FrameReader::new(ctx, opts.size);
+    reader.push(ctx, renderer.target(), ())?;
+    Ok(reader.take(ctx)?.map(|(rgba, _)| rgba).unwrap_or_default())
+}

@@ -1,0 +1,275 @@
+//! The renderer: instanced sphere impostors drawn straight from the simulation's position and
+//! velocity buffers on the same device (the buffers are the instance inputs; nothing goes
+//! through the CPU), into an off-screen target with 4x MSAA, then the egui overlay, then an
+//! optional read-back to RGBA8. Knows nothing of windows: the interactive explorer wraps it.
+
+pub mod camera;
+pub mod job;
+pub mod output;
+pub mod overlay;
+
+use bytemuck::{Pod, Zeroable};
+use glam::{Mat4, Vec3};
+
+use crate::error::{Error, Result};
+use crate::gpu::{shaders, GpuContext};
+use crate::sim::Simulation;
+pub use camera::{Bounds, Camera, Preset};
+pub use overlay::{Overlay, OverlayContent};
+
+/// Keep in sync with shaders/common/render.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct RenderParams {
+    pub view: [[f32; 4]; 4],
+    pub proj: [[f32; 4]; 4],
+    pub plane: [f32; 4],
+    pub light: [f32; 4],
+    pub ball_color: [f32; 4],
+    pub plate_color: [f32; 4],
+    pub mode: u32,
+    pub radius: f32,
+    pub range_min: f32,
+    pub range_max: f32,
+    pub cut: u32,
+    pub _pad: [u32; 3],
+}
+const _: () = assert!(std::mem::size_of::<RenderParams>() == 224);
+
+/// How particles are coloured.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+pub enum ColorMode {
+    /// Ball and plate in two colours.
+    Body,
+    /// |v|, with the viridis map.
+    Speed,
+    /// m v^2 / 2, with the viridis map.
+    Kinetic,
+}
+
+impl std::str::FromStr for ColorMode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "body" => Ok(ColorMode::Body),
+            "speed" => Ok(ColorMode::Speed),
+            "kinetic" => Ok(ColorMode::Kinetic),
+            _ => Err(format!("unknown colour mode `{s}` (allowed: body, speed, kinetic)")),
+        }
+    }
+}
+
+/// One frame's view: camera, colours, cut-away.
+#[derive(Debug, Clone, Copy)]
+pub struct View {
+    pub camera: Camera,
+    pub color: ColorMode,
+    /// Colour-map range in reduced units (a/tau for speed, E for kinetic energy).
+    pub range: (f32, f32),
+    /// Cut-away plane n . p = d, hiding n . p > d; `None` shows everything.
+    pub cut: Option<(Vec3, f32)>,
+    /// Sphere radius, a.
+    pub radius: f32,
+}
+
+pub const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+pub const MSAA: u32 = 4;
+const BACKGROUND: wgpu::Color = wgpu::Color { r: 0.035, g: 0.04, b: 0.05, a: 1.0 };
+
+pub struct Renderer {
+    pipeline: wgpu::RenderPipeline,
+    uniform: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    msaa: wgpu::TextureView,
+    depth: wgpu::TextureView,
+    target: wgpu::Texture,
+    target_view: wgpu::TextureView,
+    overlay: Overlay,
+    pub size: [u32; 2],
+}
+
+fn module(ctx: &GpuContext, name: &str) -> Result<wgpu::ShaderModule> {
+    let src = shaders::source(name).ok_or_else(|| Error::Gpu(format!("no shader named `{name}`")))?;
+    Ok(ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(name),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    }))
+}
+
+impl Renderer {
+    pub fn new(ctx: &GpuContext, size: [u32; 2]) -> Result<Self> {
+        let max = ctx.limits.max_texture_dimension_2d;
+        if size[0] == 0 || size[1] == 0 || size[0] > max || size[1] > max {
+            return Err(Error::Gpu(format!("frame size {}x{} is outside 1..={max} pixels", size[0], size[1])));
+        }
+        let d = &ctx.device;
+        let scope = d.push_error_scope(wgpu::ErrorFilter::Validation);
+        let vs = module(ctx, "sphere_vertex")?;
+        let fs = module(ctx, "sphere_fragment")?;
+        let uniform = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("render params"),
+            size: std::mem::size_of::<RenderParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("render params"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Uniform,
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            }],
+        });
+        let bind_group = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("render params"),
+            layout: &layout,
+            entries: &[wgpu::BindGroupEntry { binding: 0, resource: uniform.as_entire_binding() }],
+        });
+        let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("spheres"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let instance = |loc| wgpu::VertexBufferLayout {
+            array_stride: 16,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: Box::leak(Box::new([wgpu::VertexAttribute {
+                format: wgpu::VertexFormat::Float32x4,
+                offset: 0,
+                shader_location: loc,
+            }])),
+        };
+        let pipeline = d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("spheres"),
+            layout: Some(&pl),
+            vertex: wgpu::VertexState {
+                module: &vs,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                buffers: &[Some(instance(0)), Some(instance(1))],
+            },
+            primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleStrip, ..Default::default() },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: DEPTH_FORMAT,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: wgpu::MultisampleState { count: MSAA, ..Default::default() },
+            fragment: Some(wgpu::FragmentState {
+                module: &fs,
+                entry_point: Some("main"),
+                compilation_options: Default::default(),
+                targets: &[Some(wgpu::ColorTargetState {
+                    format: TARGET_FORMAT,
+                    blend: None,
+                    write_mask: wgpu::ColorWrites::ALL,
+                })],
+            }),
+            multiview_mask: None,
+            cache: None,
+        });
+        let tex = |label, format, samples, usage| {
+            d.create_texture(&wgpu::TextureDescriptor {
+                label: Some(label),
+                size: wgpu::Extent3d { width: size[0], height: size[1], depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let msaa = tex("msaa", TARGET_FORMAT, MSAA, wgpu::TextureUsages::RENDER_ATTACHMENT)
+            .create_view(&Default::default());
+        let depth = tex("depth", DEPTH_FORMAT, MSAA, wgpu::TextureUsages::RENDER_ATTACHMENT)
+            .create_view(&Default::default());
+        let target = tex(
+            "frame",
+            TARGET_FORMAT,
+            1,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::TEXTURE_BINDING,
+        );
+        let target_view = target.create_view(&Default::default());
+        let overlay = Overlay::new(ctx, TARGET_FORMAT);
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(Error::Gpu(format!("creating the renderer failed validation: {e}")));
+        }
+        Ok(Self { pipeline, uniform, bind_group, msaa, depth, target, target_view, overlay, size })
+    }
+
+    pub fn target(&self) -> &wgpu::Texture {
+        &self.target
+    }
+
+    /// Draws the particles of `sim` and the overlay into the target.
+    pub fn draw(&mut self, ctx: &GpuContext, sim: &Simulation, view: &View, overlay: &OverlayContent) -> Result<()> {
+        let (pos, vel) = match (sim.buffer("pos"), sim.buffer("vel")) {
+            (Some(p), Some(v)) => (p, v),
+            _ => return Err(Error::Gpu("the simulation has no pos/vel buffers".into())),
+        };
+        let aspect = self.size[0] as f32 / self.size[1] as f32;
+        let v: Mat4 = view.camera.view();
+        let light_world = Vec3::new(-0.4, 0.8, 0.9).normalize();
+        let light = v.transform_vector3(light_world).normalize();
+        let (plane, cut) = match view.cut {
+            Some((n, d)) => ([n.x, n.y, n.z, d], 1),
+            None => ([0.0; 4], 0),
+        };
+        let params = RenderParams {
+            view: v.to_cols_array_2d(),
+            proj: view.camera.proj(aspect).to_cols_array_2d(),
+            plane,
+            light: [light.x, light.y, light.z, 0.0],
+            ball_color: [0.93, 0.55, 0.18, 1.0],
+            plate_color: [0.45, 0.62, 0.80, 1.0],
+            mode: match view.color {
+                ColorMode::Body => 0,
+                ColorMode::Speed => 1,
+                ColorMode::Kinetic => 2,
+            },
+            radius: view.radius,
+            range_min: view.range.0,
+            range_max: view.range.1,
+            cut,
+            _pad: [0; 3],
+        };
+        ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&params));
+        let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        {
+            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("spheres"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &self.msaa,
+                    depth_slice: None,
+                    resolve_target: Some(&self.target_view),
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(BACKGROUND), store: wgpu::StoreOp::Discard },
+                })],
+                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                    view: &self.depth,
+                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                    stencil_ops: None,
+                }),
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(&self.pipeline);
+            pass.set_bind_group(0, &self.bind_group, &[]);
+            pass.set_vertex_buffer(0, pos.slice(..));
+            pass.set_vertex_buffer(1, vel.slice(..));
+            pass.draw(0..4, 0..sim.n_particles() as u32);
+        }
+        self.overlay.paint(ctx, &mut enc, &self.target_view, self.size, overlay);
+        ctx.queue.submit([enc.finish()]);
+        Ok(())
+    }
+}
