@@ -1,13 +1,16 @@
 // Sphere impostors, vertex stage: one camera-facing quad per particle, read straight from the
 // simulation's position and velocity buffers (instance inputs). Particles on the hidden side
-// of the cut-away plane collapse to nothing.
+// of the cut-away plane collapse to nothing. The quad sits at the sphere's front point, so the
+// depth test can run before the fragment stage (which writes no depth): for touching lattice
+// spheres that orders them correctly, and drawing roughly front to back (the lattice's memory
+// order, for the preset cameras) skips most hidden fragments.
 //#include common/params.wgsl
 //#include common/render.wgsl
 
 @group(0) @binding(0) var<uniform> rp: RenderParams;
 
 // The quad is larger than the sphere so that its perspective outline always fits.
-const QUAD_SCALE: f32 = 1.6;
+const QUAD_SCALE: f32 = 1.15;
 
 @vertex
 fn main(@builtin(vertex_index) vi: u32, @location(0) pos: vec4<f32>, @location(1) vel: vec4<f32>) -> VertexOut {
@@ -20,7 +23,8 @@ fn main(@builtin(vertex_index) vi: u32, @location(0) pos: vec4<f32>, @location(1
     let corner = vec2<f32>(f32(vi & 1u), f32((vi >> 1u) & 1u)) * 2.0 - 1.0;
     let centre = (rp.view * vec4<f32>(pos.xyz, 1.0)).xyz;
     let point = centre + vec3<f32>(corner * rp.radius * QUAD_SCALE, 0.0);
-    out.clip = rp.proj * vec4<f32>(point, 1.0);
+    // View space looks down -z: the front of the sphere is at +radius.
+    out.clip = rp.proj * vec4<f32>(point + vec3<f32>(0.0, 0.0, rp.radius), 1.0);
     out.point = point;
     out.centre = centre;
     var color: vec3<f32>;

@@ -94,3 +94,57 @@ pub fn table(adapter: &str, rows: &[BenchRow]) -> String {
     }
     t
 }
+
+/// Frame cost of the renderer at one size, ms per frame.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RenderRow {
+    pub particles: usize,
+    pub size: [u32; 2],
+    /// Draw (spheres + overlay) and read-back to the host, waiting for the GPU.
+    pub draw_readback_ms: f64,
+    /// PNG encoding of one frame on the host.
+    pub encode_ms: f64,
+}
+
+/// Times `frames` section frames of `scene`'s initial state at `size`.
+pub fn bench_render(ctx: Arc<GpuContext>, scene: &Scene, size: [u32; 2], frames: u32) -> Result<RenderRow> {
+    use crate::render::job::{overlay_for, view_for, FrameOptions};
+    use crate::render::output::{encode_png, FrameReader};
+    let st = setup::build(scene)?;
+    let sim = Simulation::new(ctx.clone(), &st.system)?;
+    let opts = FrameOptions { size, ..Default::default() };
+    let view = view_for(&st, &opts);
+    let mut renderer = crate::render::Renderer::new(&ctx, size)?;
+    let mut reader: FrameReader<()> = FrameReader::new(&ctx, size);
+    let sample = crate::run::DepthSample {
+        steps: 0,
+        time_us: 0.0,
+        depth_mm: 0.0,
+        h_over_d: 0.0,
+        depth_raw_mm: 0.0,
+        front_mm: 0.0,
+        front_over_d: 0.0,
+        surface_z_mm: 0.0,
+        escaped: 0,
+        kinetic_j: None,
+        potential_j: None,
+    };
+    let overlay = if std::env::var_os("CRATER_NO_OVERLAY").is_some() { Default::default() } else { overlay_for(scene, &st, &view, size, 0.0, &sample) };
+    // One untimed frame compiles the pipelines and uploads the font atlas.
+    renderer.draw(&ctx, &sim, &view, &overlay)?;
+    reader.push(&ctx, renderer.target(), ())?;
+    let mut rgba = reader.take(&ctx)?.map(|f| f.0).unwrap_or_default();
+    let t0 = Instant::now();
+    for _ in 0..frames {
+        renderer.draw(&ctx, &sim, &view, &overlay)?;
+        reader.push(&ctx, renderer.target(), ())?;
+        rgba = reader.take(&ctx)?.map(|f| f.0).unwrap_or_default();
+    }
+    let draw_readback_ms = t0.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+    let t1 = Instant::now();
+    for _ in 0..frames {
+        encode_png(&rgba, size)?;
+    }
+    let encode_ms = t1.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+    Ok(RenderRow { particles: st.system.n(), size, draw_readback_ms, encode_ms })
+}

@@ -65,7 +65,7 @@ enum Command {
         #[arg(long, default_value = "section")]
         camera: crater::render::Preset,
         /// Normal of the cut-away plane through the axis, X,Y,Z (the side it points to is hidden).
-        #[arg(long, default_value = "0,1,0", value_parser = parse_vec3)]
+        #[arg(long, default_value = "0,-1,0", value_parser = parse_vec3)]
         cut_normal: [f32; 3],
         /// Offset of the cut-away plane along its normal, mm.
         #[arg(long, default_value_t = 0.0)]
@@ -98,6 +98,10 @@ enum Command {
         /// Also print the GPU time of each pass of a step (needs timestamp queries).
         #[arg(long)]
         passes: bool,
+        /// Time the renderer instead: frame time (1280x720 section, read back, PNG-encoded) at
+        /// each size.
+        #[arg(long)]
+        render: bool,
     },
     /// List the adapters and their limits.
     Info,
@@ -148,8 +152,12 @@ fn load_scene(path: &Path, set: &[String]) -> anyhow::Result<Scene> {
 fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run { scene, out, set, dry_run, quiet } => cmd_run(&scene, out, &set, dry_run, quiet),
-        Command::Bench { scene, sizes, steps, warmup, set, passes } => {
-            cmd_bench(&scene, sizes, steps, warmup, &set, passes)
+        Command::Bench { scene, sizes, steps, warmup, set, passes, render } => {
+            if render {
+                cmd_bench_render(&scene, sizes, &set)
+            } else {
+                cmd_bench(&scene, sizes, steps, warmup, &set, passes)
+            }
         }
         Command::Info => cmd_info(),
         Command::Render {
@@ -359,6 +367,29 @@ fn cmd_bench(
             }
             println!("| total | {sum:.3} | |");
         }
+    }
+    Ok(())
+}
+
+fn cmd_bench_render(path: &Path, sizes: Option<Vec<u64>>, set: &[String]) -> anyhow::Result<()> {
+    let base = load_scene(path, set)?;
+    let ctx = Arc::new(GpuContext::new()?);
+    let sizes = sizes.unwrap_or_else(|| vec![32_000, 256_000, 1_000_000]);
+    println!("adapter: {}", ctx.adapter_name());
+    println!("| particles | frame | draw + read-back, ms | PNG encode, ms | total, ms |\n|---:|---|---:|---:|---:|");
+    for total in sizes {
+        let scene = bench::scene_for(&base, total);
+        eprintln!("rendering ~{total} particles ...");
+        let r = bench::bench_render(ctx.clone(), &scene, [1280, 720], 5)?;
+        println!(
+            "| {} | {}x{} | {:.1} | {:.1} | {:.1} |",
+            r.particles,
+            r.size[0],
+            r.size[1],
+            r.draw_readback_ms,
+            r.encode_ms,
+            r.draw_readback_ms + r.encode_ms
+        );
     }
     Ok(())
 }

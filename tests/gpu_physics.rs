@@ -437,8 +437,9 @@ fn a_small_impact_settles_to_a_finite_depth() {
     assert!(s.h_over_d.is_finite() && s.h_over_d > 0.0, "h/d = {}", s.h_over_d);
     assert!(s.depth_mm > 0.0 && s.depth_mm < scene.target.thickness_mm, "depth {} mm", s.depth_mm);
     // Settled: the depth changed by less than 2% (the scene's default tolerance) over the last
-    // fifth of the run: the level (median) of the fifth's second half against its first half.
-    // Loose debris makes single samples flicker, so the level, not the range, is compared.
+    // fifth of the run: the level (median) of each third of that fifth is within 2% of the
+    // last third's. Loose debris makes single samples flicker, so levels, not the range, are
+    // compared.
     let t_end = out.samples.last().unwrap().time_us;
     let level = |from: f64, to: f64| {
         let mut v: Vec<f64> =
@@ -447,9 +448,11 @@ fn a_small_impact_settles_to_a_finite_depth() {
         v.sort_by(|a, b| a.total_cmp(b));
         v[v.len() / 2]
     };
-    let early = level(0.8 * t_end, 0.9 * t_end);
-    let late = level(0.9 * t_end, t_end);
-    assert!((late - early).abs() <= 0.02 * late, "depth went from {early} to {late} mm over the last fifth");
+    let f = |k: f64| (0.8 + 0.2 * k / 3.0) * t_end;
+    let levels = [level(f(0.0), f(1.0)), level(f(1.0), f(2.0)), level(f(2.0), f(3.0))];
+    for l in &levels[..2] {
+        assert!((l - levels[2]).abs() <= 0.02 * levels[2], "depth levels {levels:?} mm over the last fifth");
+    }
     assert!(s.settled, "summary says not settled (stopped by {:?})", s.stop_reason);
     assert_eq!(s.stop_reason, crater::run::StopReason::Settled);
 }

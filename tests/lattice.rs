@@ -203,8 +203,8 @@ fn plate_top_layer_spacing_and_counts() {
         let vol = ((2 * nw + 1) as f64 * h).powi(2) * ((nt + 1) as f64 * h);
         let rel = sites.len() as f64 / vol / lattice::density(nn) - 1.0;
         assert!(rel.abs() < 1e-2, "density off by {rel:e}");
-        // Memory order follows z, bottom first.
-        assert!(sites.windows(2).all(|w| w[0].z <= w[1].z));
+        // Memory order follows z, top layer first (the renderer draws front to back).
+        assert!(sites.windows(2).all(|w| w[0].z >= w[1].z));
     }
 }
 

@@ -1,5 +1,5 @@
-//! Cameras fitted to a scene: `section` looks square-on at the cut face, `oblique` from above
-//! and to the side, `top` straight down. An explicit camera (eye, target, fov) overrides.
+//! Cameras fitted to a scene: `section` looks square-on at the cut face (from -y), `oblique`
+//! from above and to the side, `top` straight down. An explicit camera (eye, target, fov) overrides.
 
 use glam::{Mat4, Vec3};
 
@@ -46,11 +46,12 @@ impl Camera {
         let centre = 0.5 * (b.min + b.max);
         let ext = b.max - b.min;
         let (dir, up, half_w, half_h) = match preset {
-            // The cut plane is y = 0 with y > 0 hidden, so look along -y at the cut face.
-            Preset::Section => (Vec3::new(0.0, 1.0, 0.0), Vec3::Z, 0.5 * ext.x, 0.5 * ext.z),
+            // The cut plane is y = 0 with y < 0 hidden, so look along +y at the cut face (the
+            // lattice's memory order then runs front to back).
+            Preset::Section => (Vec3::new(0.0, -1.0, 0.0), Vec3::Z, 0.5 * ext.x, 0.5 * ext.z),
             Preset::Top => (Vec3::Z, Vec3::Y, 0.5 * ext.x, 0.5 * ext.y),
             Preset::Oblique => {
-                let d = Vec3::new(0.6, 1.0, 0.7).normalize();
+                let d = Vec3::new(0.6, -1.0, 0.7).normalize();
                 (d, Vec3::Z, 0.5 * ext.length() * 0.85, 0.5 * ext.length() * 0.6)
             }
         };

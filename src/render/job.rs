@@ -38,7 +38,7 @@ impl Default for FrameOptions {
             color: ColorMode::Body,
             range: None,
             camera: Preset::Section,
-            cut: Some((Vec3::Y, 0.0)),
+            cut: Some((Vec3::NEG_Y, 0.0)),
         }
     }
 }
@@ -174,7 +174,7 @@ pub fn render_scene(
 pub fn still(ctx: &GpuContext, sim: &Simulation, scene: &Scene, setup: &Setup, opts: &FrameOptions, sample: &DepthSample) -> Result<Vec<u8>> {
     let mut renderer = Renderer::new(ctx, opts.size)?;
     let view = view_for(setup, opts);
-    let overlay = overlay_for(scene, setup, &view, opts.size, 0.0, sample);
+    let overlay = overlay_for(scene, setup, &view, opts.size, sample.time_us, sample);
     renderer.draw(ctx, sim, &view, &overlay)?;
     let mut reader: FrameReader<()> = FrameReader::new(ctx, opts.size);
     reader.push(ctx, renderer.target(), ())?;

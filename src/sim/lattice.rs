@@ -51,9 +51,8 @@ pub fn plate(half_width: f64, thickness: f64, nn: f64) -> (Vec<DVec3>, Vec<bool>
             }
         }
     }
-    // Bottom layer first, so that memory order follows z like the ball's.
-    sites.reverse();
-    top.reverse();
+    // Top layer first and y increasing within a layer: the renderer's preset cameras (above,
+    // and at -y for the section) then draw roughly front to back.
     (sites, top)
 }
 
