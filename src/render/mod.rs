@@ -218,7 +218,7 @@ impl Renderer {
         };
         let aspect = self.size[0] as f32 / self.size[1] as f32;
         let v: Mat4 = view.camera.view();
-        let light_world = Vec3::new(-0.4, 0.8, 0.9).normalize();
+        let light_world = Vec3::new(-0.4, -0.8, 0.9).normalize();
         let light = v.transform_vector3(light_world).normalize();
         let (plane, cut) = match view.cut {
             Some((n, d)) => ([n.x, n.y, n.z, d], 1),
