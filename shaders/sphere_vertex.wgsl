@@ -1,9 +1,7 @@
 // Sphere impostors, vertex stage: one camera-facing quad per particle, read straight from the
 // simulation's position and velocity buffers (instance inputs). Particles on the hidden side
-// of the cut-away plane collapse to nothing. The quad sits at the sphere's front point, so the
-// depth test can run before the fragment stage (which writes no depth): for touching lattice
-// spheres that orders them correctly, and drawing roughly front to back (the lattice's memory
-// order, for the preset cameras) skips most hidden fragments.
+// of the cut-away plane collapse to nothing. The quad sits at the sphere's front point; the
+// fragment stage writes the exact depth.
 //#include common/params.wgsl
 //#include common/render.wgsl
 

@@ -129,7 +129,7 @@ pub fn bench_render(ctx: Arc<GpuContext>, scene: &Scene, size: [u32; 2], frames:
         kinetic_j: None,
         potential_j: None,
     };
-    let overlay = if std::env::var_os("CRATER_NO_OVERLAY").is_some() { Default::default() } else { overlay_for(scene, &st, &view, size, 0.0, &sample) };
+    let overlay = overlay_for(scene, &st, &view, size, 0.0, &sample);
     // One untimed frame compiles the pipelines and uploads the font atlas.
     renderer.draw(&ctx, &sim, &view, &overlay)?;
     reader.push(&ctx, renderer.target(), ())?;

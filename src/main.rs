@@ -73,6 +73,7 @@ enum Command {
         /// Show the whole scene (no cut-away).
         #[arg(long)]
         no_cut: bool,
+
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
         #[arg(long, short)]

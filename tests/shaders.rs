@@ -28,9 +28,9 @@ fn every_stage_parses_and_validates() {
             continue;
         }
         let eps: Vec<_> = module.entry_points.iter().map(|e| (e.name.clone(), e.stage)).collect();
-        let want = if name.ends_with("_vertex") {
+        let want = if name.contains("_vertex") {
             naga::ShaderStage::Vertex
-        } else if name.ends_with("_fragment") {
+        } else if name.contains("_fragment") {
             naga::ShaderStage::Fragment
         } else {
             naga::ShaderStage::Compute

@@ -6,6 +6,7 @@ const COMMON: &[(&str, &str)] = &[
     ("common/params.wgsl", include_str!("../../shaders/common/params.wgsl")),
     ("common/step.wgsl", include_str!("../../shaders/common/step.wgsl")),
     ("common/render.wgsl", include_str!("../../shaders/common/render.wgsl")),
+    ("common/shade.wgsl", include_str!("../../shaders/common/shade.wgsl")),
 ];
 
 /// Every stage: (label = file stem, source). One entry point (`main`) per file.
