@@ -1,5 +1,6 @@
 // Sphere impostors, vertex stage: one camera-facing quad per particle, read straight from the
-// simulation's position and velocity buffers (instance inputs). Particles on the hidden side
+// simulation's position and velocity buffers (instance inputs; initial sites too with the
+// `displacement` effect, else the positions again). Particles on the hidden side
 // of the cut-away plane collapse to nothing. The quad sits at the sphere's front point; the
 // fragment stage writes the exact depth.
 //#include common/params.wgsl
@@ -11,7 +12,8 @@
 const QUAD_SCALE: f32 = 1.15;
 
 @vertex
-fn main(@builtin(vertex_index) vi: u32, @location(0) pos: vec4<f32>, @location(1) vel: vec4<f32>) -> VertexOut {
+fn main(@builtin(vertex_index) vi: u32, @location(0) pos: vec4<f32>, @location(1) vel: vec4<f32>,
+        @location(2) pos0: vec4<f32>) -> VertexOut {
     var out: VertexOut;
     let flags = u32(pos.w);
     if rp.cut != 0u && dot(rp.plane.xyz, pos.xyz) > rp.plane.w {
@@ -32,6 +34,8 @@ fn main(@builtin(vertex_index) vi: u32, @location(0) pos: vec4<f32>, @location(1
         var q = length(vel.xyz);
         if rp.mode == 2u {
             q = 0.5 * q * q;
+        } else if rp.mode == 3u {
+            q = length(pos.xyz - pos0.xyz - vec3<f32>(0.0, 0.0, rp.drift_z));
         }
         color = viridis((q - rp.range_min) / max(rp.range_max - rp.range_min, 1e-12));
     }

@@ -52,28 +52,30 @@ enum Command {
         /// Write only the last frame.
         #[arg(long = "final")]
         final_only: bool,
-        /// Frame size, WIDTHxHEIGHT.
-        #[arg(long, default_value = "1280x720", value_parser = parse_size)]
-        size: [u32; 2],
-        /// Colour mode: body, speed or kinetic.
-        #[arg(long, default_value = "body")]
-        color: crater::render::ColorMode,
-        /// Colour-map range LOW:HIGH in m/s (speed) or J (kinetic); default 0 to the impact's value.
+        /// Frame size, WIDTHxHEIGHT (default: render.size, 1280x720).
+        #[arg(long, value_parser = parse_size)]
+        size: Option<[u32; 2]>,
+        /// Colour mode: body, speed, kinetic or displacement (adds the `displacement` effect);
+        /// default: render.color.
+        #[arg(long)]
+        color: Option<crater::render::ColorMode>,
+        /// Colour-map range LOW:HIGH in m/s (speed), J (kinetic) or mm (displacement).
         #[arg(long, value_parser = parse_range)]
         range: Option<(f64, f64)>,
-        /// Camera preset: section, oblique or top.
-        #[arg(long, default_value = "section")]
-        camera: crater::render::Preset,
-        /// Normal of the cut-away plane through the axis, X,Y,Z (the side it points to is hidden).
-        #[arg(long, default_value = "0,-1,0", value_parser = parse_vec3)]
-        cut_normal: [f32; 3],
-        /// Offset of the cut-away plane along its normal, mm.
-        #[arg(long, default_value_t = 0.0)]
-        cut_offset_mm: f64,
+        /// Camera preset: section, oblique or top (default: render.camera); replaces an
+        /// explicit camera of the scene.
+        #[arg(long)]
+        camera: Option<crater::render::Preset>,
+        /// Normal of the cut-away plane, X,Y,Z (the side it points to is hidden; default:
+        /// render.cut_normal, 0,-1,0).
+        #[arg(long, value_parser = parse_vec3)]
+        cut_normal: Option<[f32; 3]>,
+        /// Offset of the cut-away plane along its normal, mm (default: render.cut_offset_mm).
+        #[arg(long)]
+        cut_offset_mm: Option<f64>,
         /// Show the whole scene (no cut-away).
         #[arg(long)]
         no_cut: bool,
-
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
         #[arg(long, short)]
@@ -176,9 +178,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             set,
             quiet,
         } => {
-            let cut = if no_cut { None } else { Some((glam::Vec3::from_array(cut_normal), cut_offset_mm)) };
-            let opts = crater::render::job::FrameOptions { size, color, range, camera, cut };
-            cmd_render(&scene, out, every_us, final_only, &opts, &set, quiet)
+            let flags = RenderFlags { size, color, range, camera, cut_normal, cut_offset_mm, no_cut };
+            cmd_render(&scene, out, every_us, final_only, &flags, &set, quiet)
         }
     }
 }
@@ -263,12 +264,48 @@ fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
     }
 }
 
+/// `crater render` options given on the command line; each overrides its `[render]` key.
+struct RenderFlags {
+    size: Option<[u32; 2]>,
+    color: Option<crater::render::ColorMode>,
+    range: Option<(f64, f64)>,
+    camera: Option<crater::render::Preset>,
+    cut_normal: Option<[f32; 3]>,
+    cut_offset_mm: Option<f64>,
+    no_cut: bool,
+}
+
+impl RenderFlags {
+    fn apply(&self, mut o: crater::render::job::FrameOptions) -> crater::render::job::FrameOptions {
+        if let Some(s) = self.size {
+            o.size = s;
+        }
+        if let Some(c) = self.color {
+            o.color = c;
+        }
+        if self.range.is_some() {
+            o.range = self.range;
+        }
+        if let Some(c) = self.camera {
+            o.camera = c;
+            o.explicit_camera = None;
+        }
+        if self.no_cut {
+            o.cut = None;
+        } else if self.cut_normal.is_some() || self.cut_offset_mm.is_some() {
+            let (n, d) = o.cut.unwrap_or((glam::Vec3::NEG_Y, 0.0));
+            o.cut = Some((self.cut_normal.map(glam::Vec3::from_array).unwrap_or(n), self.cut_offset_mm.unwrap_or(d)));
+        }
+        o
+    }
+}
+
 fn cmd_render(
     path: &Path,
     out: Option<PathBuf>,
     every_us: Option<f64>,
     final_only: bool,
-    opts: &crater::render::job::FrameOptions,
+    flags: &RenderFlags,
     set: &[String],
     quiet: bool,
 ) -> anyhow::Result<()> {
@@ -283,7 +320,13 @@ fn cmd_render(
             .into());
         }
     }
-    let scene = load_scene(path, set)?;
+    let mut scene = load_scene(path, set)?;
+    let opts = &flags.apply(crater::render::job::FrameOptions::from_scene(&scene.render));
+    let every_us = every_us.or(scene.render.every_us);
+    // A colour mode that needs extra data asks for it through the scene's effects.
+    if opts.color == crater::render::ColorMode::Displacement && !scene.effects.contains(&crater::scene::Effect::Displacement) {
+        scene.effects.push(crater::scene::Effect::Displacement);
+    }
     let st = setup::build(&scene).map_err(Error::Scene)?;
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("frames"));
     // About 60 frames: over end_us if the scene has one, else over 30 ball transits.

@@ -189,3 +189,49 @@ fn info_lists_the_adapter() {
     assert!(so.contains("llvmpipe") || ["Vulkan", "Metal", "Dx12", "Gl"].iter().any(|b| line.contains(b)), "{so}");
     assert!(so.contains("max storage buffer binding"));
 }
+
+#[test]
+fn a_tiny_render_writes_frames_and_an_animation() {
+    let _g = common::gpu_lock();
+    let out_dir = scratch("render");
+    let od = out_dir.to_str().unwrap();
+    let base = [
+        "render",
+        "scenes/quick.toml",
+        "--quiet",
+        "--out",
+        od,
+        "--size",
+        "160x120",
+        "--set",
+        "projectile.particles=60",
+        "--set",
+        "run.stop=end_time",
+        "--set",
+        "run.end_us=3",
+    ];
+    let out = crater(&[&base[..], &["--every-us", "1"]].concat());
+    assert!(out.status.success(), "render failed:\n{}", text(&out.stderr));
+    let mut frames: Vec<String> = std::fs::read_dir(&out_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    frames.sort();
+    // t = 0, 1, 2 µs and the end (3 µs and a little), and the animation; nothing temporary.
+    assert!(frames.iter().all(|f| !f.starts_with('.')), "temporary files left: {frames:?}");
+    let pngs: Vec<_> = frames.iter().filter(|f| f.starts_with("frame_") && f.ends_with(".png")).collect();
+    assert!((4..=5).contains(&pngs.len()), "frames: {frames:?}");
+    assert!(frames.contains(&"crater.apng".to_string()), "no animation: {frames:?}");
+    let (rgba, size) = crater::render::output::decode_png(&out_dir.join(pngs[0])).unwrap();
+    assert_eq!(size, [160, 120]);
+    // Not a blank frame: the plate (blue) and the ball (orange) are both on it.
+    let px: Vec<&[u8]> = rgba.chunks(4).collect();
+    assert!(px.iter().any(|p| p[2] > p[0] + 40), "no blue plate pixels");
+    assert!(px.iter().any(|p| p[0] > p[2] + 60), "no orange ball pixels");
+
+    // A bad size is refused with exit 2 before anything runs.
+    let bad = crater(&["render", "scenes/quick.toml", "--size", "10x10", "--out", od]);
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad.stderr));
+    assert!(text(&bad.stderr).contains("16..=8192"));
+    let _ = std::fs::remove_dir_all(&out_dir);
+}

@@ -249,3 +249,28 @@ fn good_and_bundled_scenes_build_a_setup() {
         assert!(st.info.plate_particles > st.info.ball_particles, "{}", path.display());
     }
 }
+
+#[test]
+fn render_table_defaults_and_values() {
+    let s = Scene::load(&dir("tests/scenes/good/minimal.toml"), &[]).unwrap();
+    assert_eq!(s.render.camera, "section");
+    assert_eq!(s.render.color, "body");
+    assert_eq!(s.render.size, [1280, 720]);
+    assert_eq!(s.render.cut, Some(([0.0, -1.0, 0.0], 0.0)));
+    assert!(s.render.explicit_camera.is_none() && s.render.every_us.is_none() && s.render.range.is_none());
+
+    let s = Scene::load(&dir("tests/scenes/good/every_key.toml"), &[]).unwrap();
+    assert_eq!(s.render.camera, "oblique");
+    assert_eq!(s.render.color, "speed");
+    assert_eq!(s.render.range, Some((0.0, 900.0)));
+    assert_eq!(s.render.every_us, Some(2.5));
+    assert_eq!(s.render.size, [640, 360]);
+    assert_eq!(s.render.cut, Some(([0.0, -1.0, 0.0], 1.5)));
+    let c = s.render.explicit_camera.expect("explicit camera");
+    assert_eq!((c.eye_mm, c.target_mm, c.fov_deg), ([0.0, -120.0, 40.0], [0.0, 0.0, -5.0], 35.0));
+
+    let s = Scene::load(&dir("tests/scenes/good/minimal.toml"), &sets(&["render.cut=false"])).unwrap();
+    assert_eq!(s.render.cut, None);
+    let e = Scene::load(&dir("tests/scenes/good/minimal.toml"), &sets(&["render.size=[10, 720]"])).unwrap_err();
+    assert!(e.to_string().contains("`render.size`") && e.to_string().contains("[16, 8192]"), "{e}");
+}

@@ -10,13 +10,15 @@ struct RenderParams {
     light: vec4<f32>,
     ball_color: vec4<f32>,
     plate_color: vec4<f32>,
-    // 0 body, 1 speed, 2 kinetic energy.
+    // 0 body, 1 speed, 2 kinetic energy, 3 displacement from the initial site.
     mode: u32,
     radius: f32,
     range_min: f32,
     range_max: f32,
     cut: u32,
-    _pad0: u32,
+    // The plate's rigid drift along z since the start (its recoil), a: displacement is
+    // measured in the plate's frame.
+    drift_z: f32,
     _pad1: u32,
     _pad2: u32,
 }

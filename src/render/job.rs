@@ -22,10 +22,12 @@ use crate::units::impact_parameter;
 pub struct FrameOptions {
     pub size: [u32; 2],
     pub color: ColorMode,
-    /// Colour-map range in physical units (m/s for speed, J for kinetic energy); automatic
-    /// (0 to the impact's value) when `None`.
+    /// Colour-map range in physical units (m/s for speed, J for kinetic energy, mm for
+    /// displacement); automatic (0 to the impact's value, or d/4) when `None`.
     pub range: Option<(f64, f64)>,
     pub camera: Preset,
+    /// A camera by eye and target (mm) and field of view (degrees), overriding `camera`.
+    pub explicit_camera: Option<crate::scene::ExplicitCamera>,
     /// Cut-away plane: unit normal and offset in mm (n . p > offset is hidden); `None` shows
     /// the whole scene.
     pub cut: Option<(Vec3, f64)>,
@@ -38,7 +40,23 @@ impl Default for FrameOptions {
             color: ColorMode::Body,
             range: None,
             camera: Preset::Section,
+            explicit_camera: None,
             cut: Some((Vec3::NEG_Y, 0.0)),
+        }
+    }
+}
+
+impl FrameOptions {
+    /// The options a scene's `[render]` table gives (validated there).
+    pub fn from_scene(r: &crate::scene::Render) -> Self {
+        let v = |a: [f64; 3]| Vec3::new(a[0] as f32, a[1] as f32, a[2] as f32);
+        Self {
+            size: r.size,
+            color: r.color.parse().unwrap_or(ColorMode::Body),
+            range: r.range,
+            camera: r.camera.parse().unwrap_or(Preset::Section),
+            explicit_camera: r.explicit_camera,
+            cut: r.cut.map(|(n, d)| (v(n), d)),
         }
     }
 }
@@ -62,15 +80,30 @@ pub fn view_for(setup: &Setup, opts: &FrameOptions) -> View {
         (ColorMode::Body, _) => (0.0, 1.0),
         (ColorMode::Speed, Some((a, b))) => (u.from_m_s(a) as f32, u.from_m_s(b) as f32),
         (ColorMode::Kinetic, Some((a, b))) => ((a / u.energy_j) as f32, (b / u.energy_j) as f32),
+        (ColorMode::Displacement, Some((a, b))) => (u.from_mm(a) as f32, u.from_mm(b) as f32),
+        // Up to a quarter of the ball's diameter: the damaged zone stands out.
+        (ColorMode::Displacement, None) => (0.0, (0.25 * setup.info.ball_diameter) as f32),
         (ColorMode::Speed, None) => (0.0, v0 as f32),
         (ColorMode::Kinetic, None) => (0.0, (0.5 * v0 * v0) as f32),
     };
+    let camera = match opts.explicit_camera {
+        Some(c) => {
+            let p = |a: [f64; 3]| Vec3::new(u.from_mm(a[0]) as f32, u.from_mm(a[1]) as f32, u.from_mm(a[2]) as f32);
+            let (eye, target) = (p(c.eye_mm), p(c.target_mm));
+            // Up is +z unless the camera looks (nearly) straight up or down.
+            let dir = (target - eye).normalize();
+            let up = if dir.z.abs() > 0.99 { Vec3::Y } else { Vec3::Z };
+            Camera { eye, target, up, fov_y: (c.fov_deg as f32).to_radians() }
+        }
+        None => Camera::fit(opts.camera, scene_bounds(setup), aspect),
+    };
     View {
-        camera: Camera::fit(opts.camera, scene_bounds(setup), aspect),
+        camera,
         color: opts.color,
         range,
         cut: opts.cut.map(|(n, mm)| (n.normalize(), u.from_mm(mm) as f32)),
         radius: (0.5 * setup.system_nn()) as f32,
+        drift_z: 0.0,
     }
 }
 
@@ -90,6 +123,11 @@ pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_
             "kinetic energy, µJ".to_string(),
             (u.energy_j(view.range.0 as f64) * 1e6) as f32,
             (u.energy_j(view.range.1 as f64) * 1e6) as f32,
+        )),
+        ColorMode::Displacement => Some((
+            "displacement, mm".to_string(),
+            u.length_mm(view.range.0 as f64) as f32,
+            u.length_mm(view.range.1 as f64) as f32,
         )),
     };
     let a_per_px = view.camera.units_per_pixel(size[1]);
@@ -133,13 +171,22 @@ pub fn render_scene(
     let mut index = 0u32;
     let mut render_s = 0.0;
     let size = opts.size;
+    let mut last_drawn: Option<f64> = None;
     let mut watch = |sim: &Simulation, t_us: f64, d: &DepthSample, last: bool| -> Result<()> {
-        let due = if final_only { last } else { last || t_us >= next_us };
+        // The end of the run gets a frame unless one was just drawn at that very time.
+        let due = if final_only { last } else { (last && last_drawn != Some(t_us)) || t_us >= next_us };
         if !due {
+            if last {
+                if let Some((rgba, p)) = reader.take(&ctx)? {
+                    writer.write(p, rgba, size)?;
+                }
+            }
             return Ok(());
         }
+        last_drawn = Some(t_us);
         let t0 = Instant::now();
         let overlay = overlay_for(scene, setup, &view, size, t_us, d);
+        let view = View { drift_z: setup.units.from_mm(d.surface_z_mm) as f32, ..view };
         renderer.draw(&ctx, sim, &view, &overlay)?;
         let path = out.join(format!("frame_{index:05}.png"));
         index += 1;
@@ -173,7 +220,7 @@ pub fn render_scene(
 /// One still of the current state of `sim` as RGBA8 (for tests and captures).
 pub fn still(ctx: &GpuContext, sim: &Simulation, scene: &Scene, setup: &Setup, opts: &FrameOptions, sample: &DepthSample) -> Result<Vec<u8>> {
     let mut renderer = Renderer::new(ctx, opts.size)?;
-    let view = view_for(setup, opts);
+    let view = View { drift_z: setup.units.from_mm(sample.surface_z_mm) as f32, ..view_for(setup, opts) };
     let overlay = overlay_for(scene, setup, &view, opts.size, sample.time_us, sample);
     renderer.draw(ctx, sim, &view, &overlay)?;
     let mut reader: FrameReader<()> = FrameReader::new(ctx, opts.size);

@@ -32,7 +32,9 @@ pub struct RenderParams {
     pub range_min: f32,
     pub range_max: f32,
     pub cut: u32,
-    pub _pad: [u32; 3],
+    /// The plate's drift along z (recoil), a; displacement is measured in the plate's frame.
+    pub drift_z: f32,
+    pub _pad: [u32; 2],
 }
 const _: () = assert!(std::mem::size_of::<RenderParams>() == 224);
 
@@ -45,6 +47,8 @@ pub enum ColorMode {
     Speed,
     /// m v^2 / 2, with the viridis map.
     Kinetic,
+    /// Distance from the initial site, with the viridis map (needs the `displacement` effect).
+    Displacement,
 }
 
 impl std::str::FromStr for ColorMode {
@@ -54,7 +58,8 @@ impl std::str::FromStr for ColorMode {
             "body" => Ok(ColorMode::Body),
             "speed" => Ok(ColorMode::Speed),
             "kinetic" => Ok(ColorMode::Kinetic),
-            _ => Err(format!("unknown colour mode `{s}` (allowed: body, speed, kinetic)")),
+            "displacement" => Ok(ColorMode::Displacement),
+            _ => Err(format!("unknown colour mode `{s}` (allowed: body, speed, kinetic, displacement)")),
         }
     }
 }
@@ -70,6 +75,8 @@ pub struct View {
     pub cut: Option<(Vec3, f32)>,
     /// Sphere radius, a.
     pub radius: f32,
+    /// The plate's drift along z since the start (from the depth probe's surface), a.
+    pub drift_z: f32,
 }
 
 pub const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
@@ -152,7 +159,7 @@ impl Renderer {
                 module: &vs,
                 entry_point: Some("main"),
                 compilation_options: Default::default(),
-                buffers: &[Some(instance(0)), Some(instance(1))],
+                buffers: &[Some(instance(0)), Some(instance(1)), Some(instance(2))],
             },
             primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleStrip, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -216,6 +223,15 @@ impl Renderer {
             (Some(p), Some(v)) => (p, v),
             _ => return Err(Error::Gpu("the simulation has no pos/vel buffers".into())),
         };
+        let pos0 = match (view.color, sim.buffer("pos0")) {
+            (_, Some(b)) => b,
+            (ColorMode::Displacement, None) => {
+                return Err(Error::Gpu(
+                    "colour mode `displacement` needs the scene's `displacement` effect (initial sites)".into(),
+                ))
+            }
+            (_, None) => pos,
+        };
         let aspect = self.size[0] as f32 / self.size[1] as f32;
         let v: Mat4 = view.camera.view();
         let light_world = Vec3::new(-0.4, -0.8, 0.9).normalize();
@@ -235,12 +251,14 @@ impl Renderer {
                 ColorMode::Body => 0,
                 ColorMode::Speed => 1,
                 ColorMode::Kinetic => 2,
+                ColorMode::Displacement => 3,
             },
             radius: view.radius,
             range_min: view.range.0,
             range_max: view.range.1,
             cut,
-            _pad: [0; 3],
+            drift_z: view.drift_z,
+            _pad: [0; 2],
         };
         ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&params));
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
@@ -266,6 +284,7 @@ impl Renderer {
             pass.set_bind_group(0, &self.bind_group, &[]);
             pass.set_vertex_buffer(0, pos.slice(..));
             pass.set_vertex_buffer(1, vel.slice(..));
+            pass.set_vertex_buffer(2, pos0.slice(..));
             pass.draw(0..4, 0..sim.n_particles() as u32);
         }
         self.overlay.paint(ctx, &mut enc, &self.target_view, self.size, overlay);

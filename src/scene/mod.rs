@@ -47,6 +47,8 @@ pub struct Scene {
     pub effects: Vec<Effect>,
     /// Where results go (`[output]`).
     pub output: Output,
+    /// Frames of `crater render` (`[render]`).
+    pub render: Render,
     /// Non-fatal findings, each a full sentence naming the key concerned (e.g. a projectile
     /// faster than the model's sound speed).
     pub warnings: Vec<String>,
@@ -193,18 +195,50 @@ pub struct Measure {
 pub enum Effect {
     /// `"energy"`: track the energy budget.
     Energy,
+    /// `"displacement"`: keep each particle's initial site, so displacement can be rendered.
+    Displacement,
 }
 
 impl Effect {
     /// Every effect there is.
-    pub const ALL: &'static [Effect] = &[Effect::Energy];
+    pub const ALL: &'static [Effect] = &[Effect::Energy, Effect::Displacement];
 
     /// The name used in scene files.
     pub fn name(self) -> &'static str {
         match self {
             Effect::Energy => "energy",
+            Effect::Displacement => "displacement",
         }
     }
+}
+
+/// How `crater render` draws frames (`[render]`); command-line options override each key.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Render {
+    /// Camera preset (`camera`): `"section"` (default), `"oblique"` or `"top"`.
+    pub camera: String,
+    /// An explicit camera (`camera_eye_mm`, `camera_target_mm`: [x, y, z] in mm, both or
+    /// neither; `fov_deg` in [1, 120], default 30) that overrides the preset.
+    pub explicit_camera: Option<ExplicitCamera>,
+    /// Colour mode (`color`): `"body"` (default), `"speed"`, `"kinetic"`, `"displacement"`.
+    pub color: String,
+    /// Colour-map range (`range = [low, high]`): m/s, J or mm by mode; default automatic.
+    pub range: Option<(f64, f64)>,
+    /// Simulated time between frames (`every_us`), (0, 1e6] µs; default ~60 frames a run.
+    pub every_us: Option<f64>,
+    /// Frame size (`size = [width, height]`), each in [16, 8192] pixels; default [1280, 720].
+    pub size: [u32; 2],
+    /// Cut-away plane (`cut`, default true; `cut_normal` [x, y, z], default [0, -1, 0], the
+    /// side it points to is hidden; `cut_offset_mm`, default 0); `None` when `cut = false`.
+    pub cut: Option<([f64; 3], f64)>,
+}
+
+/// A camera given by position and target, mm, and vertical field of view, degrees.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ExplicitCamera {
+    pub eye_mm: [f64; 3],
+    pub target_mm: [f64; 3],
+    pub fov_deg: f64,
 }
 
 /// Where results go.

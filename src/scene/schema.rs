@@ -46,6 +46,7 @@ pub(crate) const ROOT_KEYS: &[&str] = &[
     "run",
     "measure",
     "output",
+    "render",
     "metals",
 ];
 pub(crate) const PROJECTILE_KEYS: &[&str] = &["metal", "diameter_mm", "particles", "speed_m_s"];
@@ -78,6 +79,19 @@ pub(crate) const MEASURE_KEYS: &[&str] = &[
     "front_quantile",
 ];
 pub(crate) const OUTPUT_KEYS: &[&str] = &["dir"];
+pub(crate) const RENDER_KEYS: &[&str] = &[
+    "camera",
+    "color",
+    "range",
+    "every_us",
+    "size",
+    "cut",
+    "cut_normal",
+    "cut_offset_mm",
+    "camera_eye_mm",
+    "camera_target_mm",
+    "fov_deg",
+];
 pub(crate) const METAL_KEYS: &[&str] = &["density_kg_m3", "hardness_kgf_mm2", "hardness_pa"];
 
 // ---- enumerated values ------------------------------------------------------------------------
@@ -85,7 +99,9 @@ pub(crate) const METAL_KEYS: &[&str] = &["density_kg_m3", "hardness_kgf_mm2", "h
 pub(crate) const INTEGRATOR_KINDS: &[&str] = &["fixed", "adaptive"];
 pub(crate) const STOP_RULES: &[&str] = &["settled", "end_time"];
 pub(crate) const POTENTIALS: &[&str] = &["truncated", "shifted"];
-pub(crate) const EFFECTS: &[&str] = &["energy"];
+pub(crate) const EFFECTS: &[&str] = &["energy", "displacement"];
+pub(crate) const CAMERAS: &[&str] = &["section", "oblique", "top"];
+pub(crate) const COLOR_MODES: &[&str] = &["body", "speed", "kinetic", "displacement"];
 
 // ---- ranges -----------------------------------------------------------------------------------
 
@@ -215,6 +231,14 @@ pub(crate) const END_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
 pub(crate) const SETTLE_TOLERANCE: Range = Range::new(Open(0.0), Closed(0.5), "(relative)");
 pub(crate) const SETTLE_WINDOW_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
 pub(crate) const MAX_STEPS: Range = Range::new(Closed(1.0), Closed(1e9), "steps");
+pub(crate) const EVERY_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
+pub(crate) const FRAME_SIDE: Range = Range::new(Closed(16.0), Closed(8192.0), "pixels");
+pub(crate) const FOV_DEG: Range = Range::new(Closed(1.0), Closed(120.0), "degrees");
+pub(crate) const CUT_OFFSET_MM: Range = Range::new(Closed(-1e6), Closed(1e6), "mm");
+pub(crate) const ANY_MM: Range = Range::new(Closed(-1e6), Closed(1e6), "mm");
+pub(crate) const ANY: Range = Range::new(Closed(-1e12), Closed(1e12), "");
+pub const DEFAULT_FRAME_SIZE: [u32; 2] = [1280, 720];
+pub const DEFAULT_FOV_DEG: f64 = 30.0;
 pub(crate) const SAMPLE_EVERY: Range = Range::new(Closed(1.0), Closed(100_000.0), "steps");
 pub(crate) const COLUMN_RADIUS: Range =
     Range::new(Closed(0.5), Closed(20.0), "a (lattice spacings)");

@@ -106,8 +106,8 @@ impl Simulation {
                     wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC
                 }
             };
-            // Positions and velocities are also the renderer's instance inputs.
-            let usage = if matches!(spec.name, "pos" | "vel") { usage | wgpu::BufferUsages::VERTEX } else { usage };
+            // Positions, velocities and initial sites are also the renderer's instance inputs.
+            let usage = if matches!(spec.name, "pos" | "vel" | "pos0") { usage | wgpu::BufferUsages::VERTEX } else { usage };
             let buf = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(spec.name),
                 size: spec.size,
@@ -150,6 +150,9 @@ impl Simulation {
         q.write_buffer(&buffers["params"], 0, bytemuck::bytes_of(&params));
         q.write_buffer(&buffers["pos"], 0, bytemuck::cast_slice(&sys.pos));
         q.write_buffer(&buffers["vel"], 0, bytemuck::cast_slice(&sys.vel));
+        if let Some(b) = buffers.get("pos0") {
+            q.write_buffer(b, 0, bytemuck::cast_slice(&sys.pos));
+        }
         let step0 = StepState { tau: tau0 as f32, ..Default::default() };
         q.write_buffer(&buffers["step"], 0, bytemuck::bytes_of(&step0));
 

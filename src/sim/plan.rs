@@ -131,6 +131,10 @@ impl Plan {
             add("surface_partials", 8 * partials, Storage, None);
             add("surface_total", 8, Storage, None);
         }
+        if sys.has_effect(Effect::Displacement) {
+            // Initial sites, written once at set-up; read by the renderer. No pass.
+            add("pos0", 16 * n, Storage, Some(16));
+        }
         let energy = sys.has_effect(Effect::Energy);
         if energy {
             add("energy_partials", 8 * partials, Storage, None);
