@@ -116,19 +116,7 @@ pub fn bench_render(ctx: Arc<GpuContext>, scene: &Scene, size: [u32; 2], frames:
     let view = view_for(&st, &opts);
     let mut renderer = crate::render::Renderer::new(&ctx, size)?;
     let mut reader: FrameReader<()> = FrameReader::new(&ctx, size);
-    let sample = crate::run::DepthSample {
-        steps: 0,
-        time_us: 0.0,
-        depth_mm: 0.0,
-        h_over_d: 0.0,
-        depth_raw_mm: 0.0,
-        front_mm: 0.0,
-        front_over_d: 0.0,
-        surface_z_mm: 0.0,
-        escaped: 0,
-        kinetic_j: None,
-        potential_j: None,
-    };
+    let sample = crate::run::DepthSample::default();
     let overlay = overlay_for(scene, &st, &view, size, 0.0, &sample);
     // One untimed frame compiles the pipelines and uploads the font atlas.
     renderer.draw(&ctx, &sim, &view, &overlay)?;

@@ -20,8 +20,9 @@ pub const MEDIAN_SAMPLES: usize = 5;
 /// Default settle window, in ball transit times d/v.
 pub const DEFAULT_SETTLE_TRANSITS: f64 = 8.0;
 
-/// One depth sample, in physical units (and h/d).
-#[derive(Debug, Clone, serde::Serialize)]
+/// One depth sample, in physical units (and h/d). `Default` is the state before any sample: an
+/// intact plate at rest.
+#[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct DepthSample {
     pub steps: u64,
     pub time_us: f64,

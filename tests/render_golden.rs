@@ -86,19 +86,7 @@ fn three_views_match_their_references() {
     let mut sim = Simulation::new(ctx.clone(), &st.system).unwrap();
     // Into the contact: the ball has started to dig.
     sim.advance(300).unwrap();
-    let sample = DepthSample {
-        steps: sim.steps(),
-        time_us: st.units.time_us(sim.time()),
-        depth_mm: 0.0,
-        h_over_d: 0.0,
-        depth_raw_mm: 0.0,
-        front_mm: 0.0,
-        front_over_d: 0.0,
-        surface_z_mm: 0.0,
-        escaped: 0,
-        kinetic_j: None,
-        potential_j: None,
-    };
+    let sample = DepthSample { steps: sim.steps(), time_us: st.units.time_us(sim.time()), ..Default::default() };
     let views = [
         ("section-body", FrameOptions { size: SIZE, color: ColorMode::Body, camera: Preset::Section, ..Default::default() }),
         ("section-speed", FrameOptions { size: SIZE, color: ColorMode::Speed, camera: Preset::Section, ..Default::default() }),

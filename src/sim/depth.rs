@@ -25,7 +25,7 @@ pub const WINDOW: f64 = 1.5;
 pub const BELOW: usize = 2;
 
 /// What one depth probe read back, in reduced units.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct ProbeData {
     pub column_hist: Vec<u32>,
     pub ball_hist: Vec<u32>,

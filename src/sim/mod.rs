@@ -349,19 +349,19 @@ impl Simulation {
         for (name, bytes) in self.plan.sample_reads.iter().zip(parts) {
             match *name {
                 "column_hist" => {
-                    probe.get_or_insert_with(empty_probe).column_hist = bytemuck::pod_collect_to_vec(&bytes)
+                    probe.get_or_insert_with(ProbeData::default).column_hist = bytemuck::pod_collect_to_vec(&bytes)
                 }
-                "ball_hist" => probe.get_or_insert_with(empty_probe).ball_hist = bytemuck::pod_collect_to_vec(&bytes),
+                "ball_hist" => probe.get_or_insert_with(ProbeData::default).ball_hist = bytemuck::pod_collect_to_vec(&bytes),
                 "counters" => {
                     let c: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
-                    let p = probe.get_or_insert_with(empty_probe);
+                    let p = probe.get_or_insert_with(ProbeData::default);
                     p.escaped = c[0];
                     p.nonfinite = c[1];
                     p.ball_active = c[2];
                 }
                 "surface_total" => {
                     let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
-                    let p = probe.get_or_insert_with(empty_probe);
+                    let p = probe.get_or_insert_with(ProbeData::default);
                     p.surface_sum = v[0] as f64;
                     p.surface_count = v[1] as f64;
                 }
@@ -448,17 +448,5 @@ impl Simulation {
     /// Labels of the compiled passes, in plan order.
     pub fn pass_labels(&self) -> Vec<&'static str> {
         self.kernels.iter().map(|k| k.label).collect()
-    }
-}
-
-fn empty_probe() -> ProbeData {
-    ProbeData {
-        column_hist: Vec::new(),
-        ball_hist: Vec::new(),
-        escaped: 0,
-        nonfinite: 0,
-        ball_active: 0,
-        surface_sum: 0.0,
-        surface_count: 0.0,
     }
 }
