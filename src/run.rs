@@ -15,6 +15,10 @@ use crate::units::impact_parameter;
 
 /// Share of the run over which the settled criterion looks back (at least the window).
 pub const SETTLE_SHARE: f64 = 0.2;
+/// The largest displacement per step a fixed step may produce, a: beyond a quarter of the
+/// lattice spacing per step the integration is no longer a trajectory (the adaptive step's
+/// default bound is 0.02 a).
+pub const FIXED_STEP_GUARD: f64 = 0.25;
 /// Samples in the running median of the crater floor depth (see `depth::running_median`).
 pub const MEDIAN_SAMPLES: usize = 5;
 /// Default settle window, in ball transit times d/v.
@@ -173,10 +177,24 @@ pub fn run_observed(
                 step: s.steps,
                 time_us: units.time_us(s.time),
                 reason: format!(
-                    "{} particles have non-finite positions or velocities; use a smaller time step",
-                    data.nonfinite
+                    "{} particles have non-finite positions or velocities (time step: {}); use a smaller time step",
+                    data.nonfinite,
+                    describe_step(scene)
                 ),
             });
+        }
+        if let (Some(disp), crate::sim::setup::StepPolicy::Fixed { tau }) = (s.step_displacement, sys.step) {
+            if !(disp <= FIXED_STEP_GUARD) {
+                return Err(Error::Unstable {
+                    step: s.steps,
+                    time_us: units.time_us(s.time),
+                    reason: format!(
+                        "the fixed step tau = {:.4e} µs ({:.4} T0) moves a particle {disp:.3} a in one step, more than {FIXED_STEP_GUARD} a; use a smaller integrator.step_fraction or the adaptive integrator",
+                        units.time_us(tau),
+                        tau / setup.info.lj_period
+                    ),
+                });
+            }
         }
         let dep = depth::analyse(&probe, data);
         raw.push(dep.floor);

@@ -77,6 +77,11 @@ pub struct Projectile {
     pub particles: u32,
     /// Impact speed in m/s (`speed_m_s`), range (0, 20000], required.
     pub speed_m_s: f64,
+    /// Start gap between the plate's top layer and the ball's lowest layer, in a (`gap_a`),
+    /// range [-50, 50]; default just outside the cutoff (cutoff + 0.1). A gap inside the
+    /// cutoff starts the ball interacting; one that puts particles closer than 0.85 a is
+    /// refused at set-up as an overlap.
+    pub gap_a: Option<f64>,
 }
 
 /// The plate, sizes resolved to mm.

@@ -49,7 +49,7 @@ pub(crate) const ROOT_KEYS: &[&str] = &[
     "render",
     "metals",
 ];
-pub(crate) const PROJECTILE_KEYS: &[&str] = &["metal", "diameter_mm", "particles", "speed_m_s"];
+pub(crate) const PROJECTILE_KEYS: &[&str] = &["metal", "diameter_mm", "particles", "speed_m_s", "gap_a"];
 pub(crate) const TARGET_KEYS: &[&str] = &[
     "metal",
     "width_mm",
@@ -215,6 +215,7 @@ use Bound::{Closed, Open};
 
 pub(crate) const DIAMETER_MM: Range = Range::new(Open(0.0), Closed(1000.0), "mm");
 pub(crate) const PARTICLES: Range = Range::new(Closed(13.0), Closed(50_000_000.0), "particles");
+pub(crate) const GAP_A: Range = Range::new(Closed(-50.0), Closed(50.0), "a (lattice spacings)");
 pub(crate) const SPEED_M_S: Range = Range::new(Open(0.0), Closed(20_000.0), "m/s");
 pub(crate) const PLATE_MM: Range = Range::new(Open(0.0), Closed(1e6), "mm");
 pub(crate) const PLATE_DIAMETERS: Range = Range::new(Open(0.0), Closed(1000.0), "ball diameters");

@@ -490,12 +490,14 @@ fn projectile(root: &Sec<'_>, user: &[Metal]) -> Result<Projectile, SceneError> 
     let particles = p.required(particles, "particles", &format!("allowed {}", s::PARTICLES))?;
     let speed_m_s = p.num("speed_m_s", &s::SPEED_M_S)?;
     let speed_m_s = p.required(speed_m_s, "speed_m_s", &format!("allowed {}", s::SPEED_M_S))?;
+    let gap_a = p.num("gap_a", &s::GAP_A)?;
     Ok(Projectile {
         metal,
         diameter_mm,
         // The range check keeps it within u32.
         particles: u32::try_from(particles).unwrap_or(u32::MAX),
         speed_m_s,
+        gap_a,
     })
 }
 

@@ -37,6 +37,9 @@ pub struct Sample {
     pub probe: Option<ProbeData>,
     /// Kinetic and potential energy, E, if the `energy` effect is on.
     pub energy: Option<(f64, f64)>,
+    /// With a fixed step: the largest displacement a particle makes in one step at this
+    /// state, v tau + a tau^2 / 2, a (the stability guard).
+    pub step_displacement: Option<f64>,
 }
 
 pub struct Simulation {
@@ -333,7 +336,7 @@ impl Simulation {
     /// Runs the sample passes (depth probe, energy) and reads their results back.
     pub fn sample(&mut self) -> Result<Sample> {
         if self.plan.sample.is_empty() {
-            return Ok(Sample { steps: self.steps, time: self.time, probe: None, energy: None });
+            return Ok(Sample { steps: self.steps, time: self.time, probe: None, energy: None, step_displacement: None });
         }
         let ops = self.plan.sample.clone();
         self.submit(|s, enc| s.encode(enc, &ops))?;
@@ -346,6 +349,7 @@ impl Simulation {
         let parts = readback::read_buffers(&self.ctx, &sources)?;
         let mut probe = None;
         let mut energy = None;
+        let mut step_displacement = None;
         for (name, bytes) in self.plan.sample_reads.iter().zip(parts) {
             match *name {
                 "column_hist" => {
@@ -369,10 +373,18 @@ impl Simulation {
                     let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
                     energy = Some((v[0] as f64, v[1] as f64));
                 }
+                "guard" => {
+                    let g: StepState = bytemuck::pod_read_unaligned(&bytes);
+                    if let StepPolicy::Fixed { tau } = self.step {
+                        let v = (f32::from_bits(g.vmax2_bits) as f64).sqrt();
+                        let a = (f32::from_bits(g.amax2_bits) as f64).sqrt();
+                        step_displacement = Some(v * tau + 0.5 * a * tau * tau);
+                    }
+                }
                 _ => {}
             }
         }
-        Ok(Sample { steps: self.steps, time: self.time, probe, energy })
+        Ok(Sample { steps: self.steps, time: self.time, probe, energy, step_displacement })
     }
 
     /// Full read-backs of particle state: for tests and small checks, never in a run's loop.

@@ -123,6 +123,10 @@ impl Plan {
         add("block_sums", 4 * blocks, Storage, None);
         if adaptive {
             add("tau_log", 4 * sys.sample_every as u64, Storage, None);
+        } else {
+            // The fixed step's stability guard: the largest speed and acceleration on sample
+            // steps (same layout as `step`).
+            add("guard", std::mem::size_of::<StepState>() as u64, Storage, None);
         }
         if let Some(p) = &sys.probe {
             add("column_hist", 4 * p.n_hist as u64, Storage, None);
@@ -183,6 +187,11 @@ impl Plan {
 
         let mut sample = Vec::new();
         let mut sample_reads = Vec::new();
+        if !adaptive {
+            sample.push(Op::Clear("guard"));
+            sample.push(pass("motion_max (guard)", "motion_max", &["params", "pos", "vel", "force", "guard"], MotionChunks));
+            sample_reads.push("guard");
+        }
         if sys.probe.is_some() {
             sample.push(Op::Clear("column_hist"));
             sample.push(Op::Clear("ball_hist"));

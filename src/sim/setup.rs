@@ -172,6 +172,25 @@ const SURFACE_REF_BAND: (f64, f64) = (0.7, 0.95);
 /// Height of a depth-histogram bin, a.
 const HIST_DZ: f64 = 0.2;
 
+/// Closest distance at set-up between a ball and a plate particle that is still accepted, a:
+/// closer, the LJ repulsion (62 E/a at 0.85 a, growing as r^-13) would throw particles apart
+/// at once.
+pub const MIN_SEPARATION: f64 = 0.85;
+
+/// The smallest distance between a ball site (shifted up by `dz`) and a plate site, a. Only
+/// the ball's lowest layers and the plate's top layers can be that close.
+fn closest_pair(ball: &[DVec3], dz: f64, plate: &[DVec3]) -> f64 {
+    let low: Vec<DVec3> = ball.iter().map(|p| *p + DVec3::Z * dz).filter(|p| p.z < MIN_SEPARATION + 1.0).collect();
+    let lowest = low.iter().map(|p| p.z).fold(f64::MAX, f64::min);
+    let mut best = f64::MAX;
+    for q in plate.iter().filter(|q| q.z > lowest - MIN_SEPARATION - 1.0) {
+        for p in &low {
+            best = best.min((*p - *q).length());
+        }
+    }
+    best
+}
+
 /// Builds the lattice, grid and policies of a scene.
 pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
     if scene.projectile.metal.name != scene.target.metal.name {
@@ -197,9 +216,23 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
     let plate_bottom = plate.iter().map(|p| p.z).fold(0.0, f64::min);
     let ball_low = ball.iter().map(|p| p.z).fold(0.0, f64::min);
     let ball_high = ball.iter().map(|p| p.z).fold(0.0, f64::max);
-    // Just outside the cutoff: no pair interacts before the ball moves.
-    let gap = cutoff + 0.1;
+    // By default just outside the cutoff: no pair interacts before the ball moves.
+    let gap = scene.projectile.gap_a.unwrap_or(cutoff + 0.1);
     let centre_z = gap - ball_low;
+    if gap < MIN_SEPARATION {
+        let closest = closest_pair(&ball, centre_z, &plate);
+        if closest < MIN_SEPARATION {
+            return Err(SceneError {
+                origin: scene.origin.clone(),
+                line_col: None,
+                key: Some("projectile.gap_a".into()),
+                message: format!(
+                    "the ball overlaps the plate: with gap_a = {gap} a the closest ball and plate particles are {closest:.3} a apart (< {MIN_SEPARATION} a, where the repulsion exceeds {:.0} E/a); use gap_a >= {MIN_SEPARATION}",
+                    reference::lj(MIN_SEPARATION * MIN_SEPARATION).1 * MIN_SEPARATION
+                ),
+            });
+        }
+    }
 
     let step = match scene.integrator {
         Integrator::Fixed { step_fraction } => StepPolicy::Fixed { tau: step_fraction * lj_period() },
