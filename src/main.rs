@@ -188,15 +188,7 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, qui
     let scene = load_scene(path, set)?;
     let st = setup::build(&scene).map_err(Error::Scene)?;
     if dry_run {
-        // The adapter decides pass variants; looking at it opens no device.
-        let instance = gpu::new_instance();
-        let adapter = gpu::list_adapters(&instance).into_iter().next();
-        let caps = adapter.as_ref().map(gpu::Caps::of_adapter).unwrap_or_default();
-        let plan = Plan::for_caps(&st.system, caps);
-        match &adapter {
-            Some(a) => println!("adapter: {}", gpu::describe(&a.get_info())),
-            None => println!("adapter: none found (plan for an adapter without optional features)"),
-        }
+        let plan = Plan::new(&st.system);
         println!(
             "scene {}: {} particles ({} ball, {} plate), grid {}x{}x{} cells",
             scene.name,

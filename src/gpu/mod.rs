@@ -7,20 +7,6 @@ pub mod shaders;
 
 use crate::error::{Error, Result};
 
-/// Optional device capabilities that select pass variants.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
-pub struct Caps {
-    /// Subgroup operations (the force kernel then shares candidate loads across lanes).
-    pub subgroups: bool,
-}
-
-impl Caps {
-    /// The capabilities an adapter would give, without opening a device.
-    pub fn of_adapter(adapter: &wgpu::Adapter) -> Self {
-        Caps { subgroups: adapter.features().contains(wgpu::Features::SUBGROUP) }
-    }
-}
-
 /// The one wgpu device of a run.
 pub struct GpuContext {
     pub instance: wgpu::Instance,
@@ -94,7 +80,7 @@ impl GpuContext {
         let info = adapter.get_info();
         let limits = adapter.limits();
         // Optional features the passes can use; none is required.
-        let wanted = wgpu::Features::SUBGROUP | wgpu::Features::TIMESTAMP_QUERY;
+        let wanted = wgpu::Features::TIMESTAMP_QUERY;
         let desc = wgpu::DeviceDescriptor {
             label: Some("crater"),
             required_features: adapter.features() & wanted,
@@ -107,11 +93,6 @@ impl GpuContext {
             Error::Device { adapter: describe(&info), reason: e.to_string() }
         })?;
         Ok(Self { instance, adapter, device, queue, info, limits })
-    }
-
-    /// What the passes may use on this device.
-    pub fn caps(&self) -> Caps {
-        Caps { subgroups: self.device.features().contains(wgpu::Features::SUBGROUP) }
     }
 
     /// Whether GPU timestamps are available (for the per-pass benchmark).

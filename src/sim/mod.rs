@@ -92,7 +92,7 @@ pub fn check_fits(ctx: &GpuContext, plan: &Plan, n: usize) -> Result<()> {
 
 impl Simulation {
     pub fn new(ctx: Arc<GpuContext>, sys: &System) -> Result<Self> {
-        let plan = Plan::for_caps(sys, ctx.caps());
+        let plan = Plan::new(sys);
         let n = sys.n();
         check_fits(&ctx, &plan, n)?;
         let device = &ctx.device;

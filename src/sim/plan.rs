@@ -4,7 +4,6 @@
 //! names the `energy` effect. `Simulation` creates exactly what the plan lists, so the plan
 //! is what `crater run --dry-run` prints and what tests inspect.
 
-use crate::gpu::Caps;
 use crate::scene::Effect;
 use crate::sim::params::{SimParams, StepState, SCAN_BLOCK, WG};
 use crate::sim::setup::{StepPolicy, System};
@@ -90,13 +89,7 @@ pub fn dispatch_1d(n: u64, per_group: u64, max_dim: u32) -> [u32; 3] {
 pub const MAX_WORKGROUPS_PER_DIM: u32 = 65535;
 
 impl Plan {
-    /// The plan for a device with no optional capabilities.
     pub fn new(sys: &System) -> Self {
-        Self::for_caps(sys, Caps::default())
-    }
-
-    /// The plan for a device with `caps` (pass variants that use optional features).
-    pub fn for_caps(sys: &System, _caps: Caps) -> Self {
         let n = sys.n() as u64;
         let cells = sys.grid.n_cells();
         let blocks = cells.div_ceil(SCAN_BLOCK as u64);
