@@ -74,6 +74,16 @@ fn dry_run(scene: &str, sets: &[&str]) -> String {
     text(&out.stdout)
 }
 
+/// The pass labels listed under one heading of a printed plan.
+fn section(plan: &str, heading: &str) -> Vec<String> {
+    plan.lines()
+        .skip_while(|l| l.trim() != heading)
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.trim().split_once(". ").map(|(_, rest)| rest.to_string()))
+        .collect()
+}
+
 /// The pass labels of a printed plan (lines `  N. label`), buffers excluded.
 fn passes(plan: &str) -> Vec<String> {
     plan.lines()
@@ -107,7 +117,15 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
     let plan = dry_run("tests/scenes/good/minimal.toml", &["integrator.kind=fixed"]);
     let p = passes(&plan);
     assert!(p.iter().any(|x| x == "lj_force"), "fixed plan lacks lj_force:\n{plan}");
-    assert!(!plan.contains("motion_max") && !plan.contains("step_size"), "fixed plan has adaptive passes:\n{plan}");
+    let every = section(&plan, "passes every step:");
+    assert!(
+        !every.iter().any(|x| x == "motion_max" || x == "step_size"),
+        "fixed plan has adaptive passes every step:\n{plan}"
+    );
+    assert!(!plan.contains("step_size"), "fixed plan has the step-size pass:\n{plan}");
+    // The fixed step keeps its displacement guard, on sample steps only.
+    let sample = section(&plan, "passes on sample steps:");
+    assert!(sample.iter().any(|x| x == "motion_max (guard)"), "fixed plan lacks the guard:\n{plan}");
     assert!(!plan.contains("tau_log"), "fixed plan allocates the adaptive log:\n{plan}");
     let plan = dry_run("tests/scenes/good/minimal.toml", &[]);
     assert!(plan.contains("motion_max") && plan.contains("step_size"), "the default step is adaptive:\n{plan}");
