@@ -62,6 +62,10 @@ pub enum Error {
         allowed: String,
     },
 
+    /// The scene asks for something this adapter cannot do.
+    #[error("{0}")]
+    Unsupported(String),
+
     #[error("GPU error: {0}")]
     Gpu(String),
 

@@ -99,7 +99,7 @@ pub fn summary_table(s: &Summary) -> String {
         ("m (particle mass)", format!("{:.4e} kg", s.mass_kg)),
         ("tau = a sqrt(m/E)", format!("{:.4} µs", s.tau_us)),
         ("potential", format!("LJ 12-6, {}, cutoff {} a", s.potential, s.cutoff_a)),
-        ("time step", s.time_step.clone()),
+        ("time step", format!("{} ({} integrator state)", s.time_step, s.precision)),
         ("steps", format!("{}", s.steps)),
         ("simulated time", format!("{:.3} µs", s.simulated_us)),
         ("stopped by", format!("{:?}{}", s.stop_reason, if s.settled { " (depth settled)" } else { "" })),

@@ -82,6 +82,8 @@ pub struct Summary {
     pub cutoff_a: f64,
     pub potential: String,
     pub time_step: String,
+    /// Precision of the integrator state, "f32" or "f64".
+    pub precision: String,
     pub steps: u64,
     pub simulated_us: f64,
     pub stop_reason: StopReason,
@@ -287,6 +289,7 @@ pub fn run_observed(
             Potential::Shifted => "shifted".into(),
         },
         time_step: describe_step(scene),
+        precision: scene.precision.name().to_string(),
         steps: last.steps,
         simulated_us: last.time_us,
         stop_reason: reason,

@@ -253,3 +253,21 @@ fn a_tiny_render_writes_frames_and_an_animation() {
     assert!(text(&bad.stderr).contains("16..=8192"));
     let _ = std::fs::remove_dir_all(&out_dir);
 }
+
+#[test]
+fn f64_precision_on_an_adapter_without_f64_is_a_clear_error() {
+    // Mesa's GL llvmpipe has no 64-bit floats in shaders (CI installs it beside lavapipe).
+    let out_dir = scratch("f64-gl");
+    let out = Command::new(env!("CARGO_BIN_EXE_crater"))
+        .args(["run", "tests/scenes/good/minimal.toml", "--set", "integrator.precision=\"f64\"", "-q", "--out"])
+        .arg(&out_dir)
+        .env("WGPU_BACKEND", "gl")
+        .current_dir(root())
+        .output()
+        .expect("the crater binary runs");
+    let err = text(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "exit status {:?}, stderr:\n{err}", out.status);
+    assert!(err.contains("(Gl, Cpu)"), "not run on the GL adapter:\n{err}");
+    assert!(err.contains("integrator.precision = \"f64\"") && err.contains("SHADER_F64"), "unclear error:\n{err}");
+    assert!(!out_dir.exists(), "a refused run created {}", out_dir.display());
+}

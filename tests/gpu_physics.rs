@@ -8,7 +8,7 @@ mod common;
 use std::path::Path;
 
 use common::{fcc_block, gpu, gpu_lock, to_f64, Rng};
-use crater::scene::{Effect, Potential, Scene};
+use crater::scene::{Effect, Potential, Precision, Scene};
 use crater::sim::params::flags;
 use crater::sim::setup::{self, StepPolicy, System};
 use crater::sim::{lattice, reference, Simulation};
@@ -49,20 +49,22 @@ fn quick_scene(overrides: &[&str]) -> Scene {
     Scene::load(&path, &sets).unwrap_or_else(|e| panic!("quick.toml: {e}"))
 }
 
-#[test]
-fn trajectory_follows_the_f64_reference() {
-    let _g = gpu_lock();
+/// Runs 500 thermal particles for 200 steps of T0/100 on the GPU with the given integrator
+/// precision beside the f64 reference; returns the largest position deviation after 50, 100,
+/// 150 and 200 steps, a.
+fn trajectory_deviation(precision: Precision) -> Vec<f64> {
     // 500 particles, thermal velocities (KE ~0.1 E/particle), step T0/100, 200 steps = 2 T0.
     let (pos, vel) = thermal_block(10, 0.05, 0.45, 11);
     let tau = 0.01 * lj_period();
-    let sys = System::bare(&pos, &vel, RC, StepPolicy::Fixed { tau }, 4.0);
+    let mut sys = System::bare(&pos, &vel, RC, StepPolicy::Fixed { tau }, 4.0);
+    sys.precision = precision;
     let mut sim = Simulation::new(gpu(), &sys).unwrap();
     // The reference starts from the f32 state the GPU holds and uses the GPU's f32 step.
     let mut p = to_f64(&sys.pos);
     let mut v = to_f64(&sys.vel);
     let mut f = reference::forces(&p, RC);
     let tau32 = tau as f32 as f64;
-    let mut worst = 0.0f64;
+    let mut devs = Vec::new();
     for chunk in 0..4 {
         sim.advance(50).unwrap();
         for _ in 0..50 {
@@ -72,17 +74,46 @@ fn trajectory_follows_the_f64_reference() {
         assert!(gp.iter().all(|q| flags_of(q) & flags::ESCAPED == 0), "a particle escaped");
         let dp = max_dev(&to_f64(&gp), &p);
         let dv = max_dev(&to_f64(&sim.read_velocities().unwrap()), &v);
-        eprintln!("step {}: max |dx| = {dp:.3e} a, max |dv| = {dv:.3e} a/tau", 50 * (chunk + 1));
-        worst = worst.max(dp);
+        eprintln!("{precision:?} step {}: max |dx| = {dp:.3e} a, max |dv| = {dv:.3e} a/tau", 50 * (chunk + 1));
+        devs.push(dp);
     }
     // The particles moved by much more than the deviation (the comparison is not vacuous).
     let moved = max_dev(&p, &to_f64(&sys.pos));
     assert!(moved > 0.3, "particles moved only {moved} a");
+    devs
+}
+
+#[test]
+fn trajectory_follows_the_f64_reference() {
+    let _g = gpu_lock();
+    let worst = trajectory_deviation(Precision::F32).into_iter().fold(0.0, f64::max);
     // Measured on lavapipe: max |dx| 3.3e-6 a after 50 steps, 1.7e-5 a after 200 (max |dv|
     // 1.1e-4 a/tau): f32 rounding, amplified by the chaotic dynamics. A force or integration
     // error (a missing half kick, a wrong cutoff, a lost neighbour cell) shows at 1e-2 a and
     // above. Bound: 1e-4 a, 6x the measured value.
     assert!(worst < 1e-4, "GPU trajectory deviates by {worst:e} a from the f64 reference");
+}
+
+#[test]
+fn the_f64_integrator_follows_the_reference_more_closely() {
+    let _g = gpu_lock();
+    let f32_dev = trajectory_deviation(Precision::F32);
+    let f64_dev = trajectory_deviation(Precision::F64);
+    // With the state in f64 the drift no longer loses part of each small increment tau v to
+    // f32 rounding; what is left is the forces' f32 arithmetic and the read-back's rounding to
+    // f32 (half an ulp of |x| ~ 5 a is 2.4e-7 a). Measured on lavapipe after 100 steps: f32
+    // state 4.9e-6 a, f64 state 8.7e-7 a (5.7x closer). Later the chaotic dynamics amplify
+    // the force rounding both share (after 200 steps a pair crossing the truncated cutoff one
+    // step apart gives 1.7e-5 a vs 2.7e-5 a), so the comparison is made at 100 steps, where
+    // the f64 state must be at least 3x closer, and both stay within the 1e-4 a bound.
+    assert!(
+        3.0 * f64_dev[1] < f32_dev[1],
+        "after 100 steps the f64 state deviates by {:e} a, not 3x less than the f32 state's {:e} a",
+        f64_dev[1],
+        f32_dev[1]
+    );
+    let worst = f64_dev.iter().copied().fold(0.0, f64::max);
+    assert!(worst < 1e-4, "the f64-state trajectory deviates by {worst:e} a from the reference");
 }
 
 #[test]

@@ -80,7 +80,7 @@ impl GpuContext {
         let info = adapter.get_info();
         let limits = adapter.limits();
         // Optional features the passes can use; none is required.
-        let wanted = wgpu::Features::TIMESTAMP_QUERY;
+        let wanted = wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::SHADER_F64;
         let desc = wgpu::DeviceDescriptor {
             label: Some("crater"),
             required_features: adapter.features() & wanted,
@@ -93,6 +93,11 @@ impl GpuContext {
             Error::Device { adapter: describe(&info), reason: e.to_string() }
         })?;
         Ok(Self { instance, adapter, device, queue, info, limits })
+    }
+
+    /// Whether shaders may use 64-bit floats (the f64 integrator).
+    pub fn has_f64(&self) -> bool {
+        self.device.features().contains(wgpu::Features::SHADER_F64)
     }
 
     /// Whether GPU timestamps are available (for the per-pass benchmark).

@@ -21,6 +21,8 @@ pub const STAGES: &[(&str, &str)] = &[
     ("lj_force", include_str!("../../shaders/lj_force.wgsl")),
     ("verlet_kick_drift", include_str!("../../shaders/verlet_kick_drift.wgsl")),
     ("verlet_kick", include_str!("../../shaders/verlet_kick.wgsl")),
+    ("verlet_kick_drift_f64", include_str!("../../shaders/verlet_kick_drift_f64.wgsl")),
+    ("verlet_kick_f64", include_str!("../../shaders/verlet_kick_f64.wgsl")),
     ("motion_max", include_str!("../../shaders/motion_max.wgsl")),
     ("step_size", include_str!("../../shaders/step_size.wgsl")),
     ("depth_histogram", include_str!("../../shaders/depth_histogram.wgsl")),

@@ -39,6 +39,9 @@ pub struct Scene {
     pub model: Model,
     /// Time stepping (`[integrator]`).
     pub integrator: Integrator,
+    /// Floating-point precision of the integrator state (`integrator.precision`): `"f32"`
+    /// (default) or `"f64"` (needs an adapter with 64-bit floats).
+    pub precision: Precision,
     /// When to stop (`[run]`).
     pub run: Run,
     /// How the crater depth is measured (`[measure]`).
@@ -114,6 +117,26 @@ pub enum Potential {
     Truncated,
     /// `"shifted"`: the potential energy is shifted so that it is 0 at the cutoff radius.
     Shifted,
+}
+
+/// Precision of the integrator's state (`integrator.precision`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Precision {
+    /// `"f32"` (default): positions, velocities and forces in 32-bit floats.
+    F32,
+    /// `"f64"`: positions and velocities are integrated in 64-bit floats (the velocity Verlet
+    /// kicks and drift run in f64 on a 64-bit copy of the state); binning, forces, depth and
+    /// rendering use the state rounded to f32. Needs the adapter's SHADER_F64.
+    F64,
+}
+
+impl Precision {
+    pub fn name(self) -> &'static str {
+        match self {
+            Precision::F32 => "f32",
+            Precision::F64 => "f64",
+        }
+    }
 }
 
 /// The interaction model, in reduced units of the lattice spacing a.

@@ -64,6 +64,7 @@ pub(crate) const INTEGRATOR_KEYS: &[&str] = &[
     "step_fraction",
     "max_displacement",
     "max_step_fraction",
+    "precision",
 ];
 pub(crate) const RUN_KEYS: &[&str] = &[
     "stop",
@@ -99,6 +100,7 @@ pub(crate) const METAL_KEYS: &[&str] = &["density_kg_m3", "hardness_kgf_mm2", "h
 pub(crate) const INTEGRATOR_KINDS: &[&str] = &["fixed", "adaptive"];
 pub(crate) const STOP_RULES: &[&str] = &["settled", "end_time"];
 pub(crate) const POTENTIALS: &[&str] = &["truncated", "shifted"];
+pub(crate) const PRECISIONS: &[&str] = &["f32", "f64"];
 pub(crate) const EFFECTS: &[&str] = &["energy", "displacement"];
 pub(crate) const CAMERAS: &[&str] = &["section", "oblique", "top"];
 pub(crate) const COLOR_MODES: &[&str] = &["body", "speed", "kinetic", "displacement"];

@@ -319,6 +319,10 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
     let target = target(&root, &user_metals, &projectile)?;
     let model = model(&root)?;
     let integrator = integrator(&root)?;
+    let precision = match root.sub("integrator")?.choice("precision", s::PRECISIONS, "precision")? {
+        Some(("f64", _)) => Precision::F64,
+        _ => Precision::F32,
+    };
     let run = run(&root)?;
     let measure = measure(&root)?;
     let effects = effects(&root)?;
@@ -356,6 +360,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         target,
         model,
         integrator,
+        precision,
         run,
         measure,
         effects,

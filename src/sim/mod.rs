@@ -95,6 +95,12 @@ impl Simulation {
         let plan = Plan::new(sys);
         let n = sys.n();
         check_fits(&ctx, &plan, n)?;
+        if plan.buffer("state64").is_some() && !ctx.has_f64() {
+            return Err(Error::Unsupported(format!(
+                "integrator.precision = \"f64\" needs 64-bit floats in shaders (SHADER_F64), which adapter `{}` lacks; use precision = \"f32\" or an adapter that has them (e.g. Vulkan lavapipe)",
+                ctx.adapter_name()
+            )));
+        }
         let device = &ctx.device;
         // Capture validation and allocation errors as typed errors instead of wgpu's default
         // handler, which panics.
@@ -153,6 +159,15 @@ impl Simulation {
         q.write_buffer(&buffers["params"], 0, bytemuck::bytes_of(&params));
         q.write_buffer(&buffers["pos"], 0, bytemuck::cast_slice(&sys.pos));
         q.write_buffer(&buffers["vel"], 0, bytemuck::cast_slice(&sys.vel));
+        if let Some(b) = buffers.get("state64") {
+            let state: Vec<f64> = sys
+                .pos
+                .iter()
+                .zip(&sys.vel)
+                .flat_map(|(p, v)| [p[0], p[1], p[2], v[0], v[1], v[2]].map(f64::from))
+                .collect();
+            q.write_buffer(b, 0, bytemuck::cast_slice(&state));
+        }
         if let Some(b) = buffers.get("pos0") {
             q.write_buffer(b, 0, bytemuck::cast_slice(&sys.pos));
         }

@@ -4,7 +4,7 @@
 //! names the `energy` effect. `Simulation` creates exactly what the plan lists, so the plan
 //! is what `crater run --dry-run` prints and what tests inspect.
 
-use crate::scene::Effect;
+use crate::scene::{Effect, Precision};
 use crate::sim::params::{SimParams, StepState, SCAN_BLOCK, WG};
 use crate::sim::setup::{StepPolicy, System};
 
@@ -96,6 +96,7 @@ impl Plan {
         let groups = dispatch_1d(n, WG as u64, MAX_WORKGROUPS_PER_DIM);
         let partials = groups[0] as u64 * groups[1] as u64;
         let adaptive = matches!(sys.step, StepPolicy::Adaptive { .. });
+        let f64_state = sys.precision == Precision::F64;
 
         let mut b = Vec::new();
         let mut add = |name, size: u64, kind, per_particle| {
@@ -114,6 +115,10 @@ impl Plan {
         add("cell_count", 4 * cells, Storage, None);
         add("cell_start", 4 * (cells + 1), Storage, None);
         add("block_sums", 4 * blocks, Storage, None);
+        if f64_state {
+            // The integrator's state in f64: x, y, z, vx, vy, vz per particle.
+            add("state64", 48 * n, Storage, Some(48));
+        }
         if adaptive {
             add("tau_log", 4 * sys.sample_every as u64, Storage, None);
         } else {
@@ -154,9 +159,18 @@ impl Plan {
             pass("bin_order", "bin_order", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Cells),
         ];
         let force = pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
-        let kick_drift =
-            pass("verlet_kick_drift", "verlet_kick_drift", &["params", "step", "force", "pos", "vel"], Particles);
-        let kick = pass("verlet_kick", "verlet_kick", &["params", "step", "force", "pos", "vel"], Particles);
+        let (kick_drift, kick) = if f64_state {
+            let b = &["params", "step", "force", "pos", "vel", "state64"];
+            (
+                pass("verlet_kick_drift_f64", "verlet_kick_drift_f64", b, Particles),
+                pass("verlet_kick_f64", "verlet_kick_f64", b, Particles),
+            )
+        } else {
+            (
+                pass("verlet_kick_drift", "verlet_kick_drift", &["params", "step", "force", "pos", "vel"], Particles),
+                pass("verlet_kick", "verlet_kick", &["params", "step", "force", "pos", "vel"], Particles),
+            )
+        };
         let (motion, step_size) = if adaptive {
             (
                 Some(pass("motion_max", "motion_max", &["params", "pos", "vel", "force", "step"], MotionChunks)),

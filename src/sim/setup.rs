@@ -4,7 +4,7 @@
 use glam::DVec3;
 
 use crate::error::SceneError;
-use crate::scene::{Effect, Integrator, Potential, Scene};
+use crate::scene::{Effect, Integrator, Potential, Precision, Scene};
 use crate::sim::lattice;
 use crate::sim::params::flags;
 use crate::sim::reference;
@@ -83,6 +83,8 @@ pub struct System {
     pub cutoff: f64,
     pub potential: Potential,
     pub step: StepPolicy,
+    /// Precision of the integrator state.
+    pub precision: Precision,
     /// Steps between samples (depth probe, energy, host clock).
     pub sample_every: u32,
     /// The depth probe, if the run measures depth.
@@ -107,6 +109,7 @@ impl System {
             cutoff,
             potential: Potential::Truncated,
             step,
+            precision: Precision::F32,
             sample_every: 50,
             probe: None,
             effects: Vec::new(),
@@ -298,6 +301,7 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
         cutoff,
         potential: scene.model.potential.clone(),
         step,
+        precision: scene.precision,
         sample_every: m.sample_every,
         probe: Some(probe),
         effects: scene.effects.clone(),
