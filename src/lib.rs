@@ -12,6 +12,7 @@ pub mod report;
 pub mod run;
 pub mod scene;
 pub mod sim;
+pub mod study;
 pub mod units;
 
 pub use error::{Error, Result, SceneError};

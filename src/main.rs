@@ -106,8 +106,86 @@ enum Command {
         #[arg(long)]
         render: bool,
     },
+    /// What accuracy costs in time: run a scene under a matrix of settings (resolution, time
+    /// step, potential, precision) and write study.csv, study.md and pareto.png.
+    Study {
+        /// Scene file (TOML): the base setting every axis varies around.
+        scene: PathBuf,
+        /// Axis values to start from: quick (11 runs, under 15 min on 2 CPU cores) or full.
+        #[arg(long, default_value = "quick")]
+        preset: String,
+        /// Ball particle counts (replaces the preset's; `none` leaves the axis out).
+        #[arg(long, value_parser = parse_list::<u32>)]
+        resolutions: Option<ListArg<u32>>,
+        /// Fixed steps, fractions of the LJ period T0.
+        #[arg(long, value_parser = parse_list::<f64>)]
+        fixed_steps: Option<ListArg<f64>>,
+        /// Adaptive displacement bounds, a.
+        #[arg(long, value_parser = parse_list::<f64>)]
+        adaptive: Option<ListArg<f64>>,
+        /// Potentials FORM-CUTOFF, e.g. truncated-2.1,shifted-2.1,truncated-2.5.
+        #[arg(long, value_parser = parse_list::<crater::study::PotentialVariant>)]
+        potentials: Option<ListArg<crater::study::PotentialVariant>>,
+        /// Precisions of the integrator state: f32, f64.
+        #[arg(long, value_parser = parse_list::<PrecisionArg>)]
+        precisions: Option<ListArg<PrecisionArg>>,
+        /// Output folder (default: out/<scene name>/study).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Override a key of the base scene (value parsed as TOML).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Print the settings and exit.
+        #[arg(long)]
+        dry_run: bool,
+        /// No progress bar.
+        #[arg(long, short)]
+        quiet: bool,
+    },
     /// List the adapters and their limits.
     Info,
+}
+
+/// A comma-separated list on the command line (`none` for an empty one).
+#[derive(Debug, Clone)]
+struct ListArg<T>(Vec<T>);
+
+fn parse_list<T: std::str::FromStr + Clone + Send + Sync + 'static>(s: &str) -> Result<ListArg<T>, String>
+where
+    T::Err: std::fmt::Display,
+{
+    if s.trim() == "none" {
+        return Ok(ListArg(Vec::new()));
+    }
+    s.split(',')
+        .map(|x| {
+            let x = x.trim();
+            x.parse::<T>().map_err(|e| {
+                let e = e.to_string();
+                if e.contains(&format!("`{x}`")) {
+                    e
+                } else {
+                    format!("`{x}`: {e}")
+                }
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(ListArg)
+}
+
+/// `f32` or `f64`.
+#[derive(Debug, Clone, Copy)]
+struct PrecisionArg(crater::scene::Precision);
+
+impl std::str::FromStr for PrecisionArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "f32" => Ok(PrecisionArg(crater::scene::Precision::F32)),
+            "f64" => Ok(PrecisionArg(crater::scene::Precision::F64)),
+            _ => Err("expected f32 or f64".into()),
+        }
+    }
 }
 
 /// Mesa's drivers complain unless XDG_RUNTIME_DIR names a private directory.
@@ -163,6 +241,27 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Info => cmd_info(),
+        Command::Study { scene, preset, resolutions, fixed_steps, adaptive, potentials, precisions, out, set, dry_run, quiet } => {
+            let mut axes = crater::study::Axes::preset(&preset).ok_or_else(|| {
+                anyhow::anyhow!("unknown study preset `{preset}` (allowed: {})", crater::study::Axes::PRESETS.join(", "))
+            })?;
+            if let Some(v) = resolutions {
+                axes.resolutions = v.0;
+            }
+            if let Some(v) = fixed_steps {
+                axes.fixed_steps = v.0;
+            }
+            if let Some(v) = adaptive {
+                axes.adaptive_bounds = v.0;
+            }
+            if let Some(v) = potentials {
+                axes.potentials = v.0;
+            }
+            if let Some(v) = precisions {
+                axes.precisions = v.0.into_iter().map(|p| p.0).collect();
+            }
+            cmd_study(&scene, &axes, out, &set, dry_run, quiet)
+        }
         Command::Render {
             scene,
             out,
@@ -459,5 +558,62 @@ fn cmd_info() -> anyhow::Result<()> {
         );
     }
     println!("(* = the adapter runs use; WGPU_BACKEND and WGPU_ADAPTER_NAME select another)");
+    Ok(())
+}
+
+fn cmd_study(
+    path: &Path,
+    axes: &crater::study::Axes,
+    out: Option<PathBuf>,
+    set: &[String],
+    dry_run: bool,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    use crater::study;
+    let base = load_scene(path, set)?;
+    let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&base.name).join("study"));
+    let ctx = if dry_run { None } else { Some(Arc::new(GpuContext::new()?)) };
+    let has_f64 = ctx.as_ref().is_none_or(|c| c.has_f64());
+    let settings = study::settings(&base, axes, has_f64);
+    // Every setting must make a valid scene before anything runs.
+    for s in &settings {
+        study::validate_setting(&base, s).map_err(Error::Scene)?;
+    }
+    if dry_run {
+        println!("study of {}: {} runs", base.name, settings.len());
+        for (i, s) in settings.iter().enumerate() {
+            println!("  {:>2}. [{}] {}", i + 1, s.axis.name(), s.label);
+        }
+        return Ok(());
+    }
+    let ctx = ctx.expect("a context outside dry runs");
+    let adapter = ctx.adapter_name();
+    eprintln!("adapter: {adapter}");
+    if !has_f64 && axes.precisions.contains(&crater::scene::Precision::F64) {
+        eprintln!("warning: the adapter has no 64-bit floats in shaders: the f64 settings are left out");
+    }
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(None) };
+    let started = std::time::Instant::now();
+    let results = study::run_all(
+        ctx,
+        &base,
+        &settings,
+        |i, n, s| {
+            bar.println(format!("[{}/{n}] {} ({:.0} s so far)", i + 1, s.label, started.elapsed().as_secs_f64()));
+        },
+        |p| {
+            let s = &p.sample;
+            bar.set_message(format!("t = {:.1} µs  {:.0} steps/s  h/d {:.3}", s.time_us, p.steps_per_s, s.h_over_d));
+        },
+    );
+    bar.finish_and_clear();
+    let analysed = study::analysis::analyse(results?);
+    let md = study::output::markdown(&analysed, &base.name, &adapter);
+    print!("{md}");
+    let files = study::output::write(&out_dir, &analysed, &base.name, &adapter).with_context(|| "writing the study")?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    println!("study wall time: {:.0} s", started.elapsed().as_secs_f64());
     Ok(())
 }

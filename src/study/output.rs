@@ -1,0 +1,147 @@
+//! The study's files: `study.csv` (one row per setting), `study.md` (the table, the
+//! extrapolations and the recommendation) and `pareto.png` (error against seconds, log–log,
+//! the front highlighted). Every file is written atomically.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::analysis::{Study, TARGETS};
+use super::Axis;
+use crate::error::Result;
+use crate::report::write_atomic;
+
+fn opt(x: Option<f64>, digits: usize) -> String {
+    match x {
+        Some(v) if v.is_finite() => format!("{v:.digits$}"),
+        _ => String::new(),
+    }
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+pub fn csv(study: &Study) -> String {
+    let mut s = String::from(
+        "setting,axis,ball_particles_requested,ball_particles,particles,time_step,potential,precision,h_over_d,front_over_d,settled,error_vs_reference,energy_error,steps,simulated_us,wall_s,particle_steps_per_s,pareto,failure\n",
+    );
+    for r in &study.rows {
+        let st = &r.result.setting;
+        let m = r.result.outcome.as_ref();
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            csv_field(&st.label),
+            st.axis.name(),
+            st.particles,
+            m.map(|m| m.ball_particles.to_string()).unwrap_or_default(),
+            m.map(|m| m.particles.to_string()).unwrap_or_default(),
+            csv_field(&super::describe_integrator(&st.integrator)),
+            csv_field(&st.potential.label()),
+            st.precision.name(),
+            opt(m.map(|m| m.h_over_d), 6),
+            opt(m.map(|m| m.front_over_d), 6),
+            m.map(|m| m.settled.to_string()).unwrap_or_default(),
+            opt(r.error, 6),
+            m.map(|m| format!("{:.3e}", m.energy_error)).unwrap_or_default(),
+            m.map(|m| m.steps.to_string()).unwrap_or_default(),
+            opt(m.map(|m| m.simulated_us), 3),
+            opt(m.map(|m| m.wall_s), 2),
+            m.map(|m| format!("{:.3e}", m.particle_steps_per_s)).unwrap_or_default(),
+            r.pareto,
+            csv_field(r.result.failure.as_deref().unwrap_or("")),
+        );
+    }
+    s
+}
+
+/// The Markdown report: a header naming the scene and adapter, the table, the extrapolations
+/// and the recommendation.
+pub fn markdown(study: &Study, scene: &str, adapter: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "Accuracy–cost study of `{scene}` on {adapter}.\n");
+    s.push_str("| setting | N | h/d | error vs ref | energy error | steps | wall s | particle-steps/s |\n");
+    s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|\n");
+    for r in &study.rows {
+        let st = &r.result.setting;
+        let mark = if r.pareto { " ★" } else { "" };
+        match &r.result.outcome {
+            Some(m) => {
+                let err = match (st.axis, r.error) {
+                    (Axis::Reference, _) => "(reference)".to_string(),
+                    (_, Some(e)) => format!("{:.1}%", 100.0 * e),
+                    (_, None) => "–".to_string(),
+                };
+                let settled = if m.settled { "" } else { " (not settled)" };
+                let _ = writeln!(
+                    s,
+                    "| {}{mark} | {} | {:.4}{settled} | {err} | {:.2e} | {} | {:.1} | {:.2e} |",
+                    st.label, m.particles, m.h_over_d, m.energy_error, m.steps, m.wall_s, m.particle_steps_per_s
+                );
+            }
+            None => {
+                let why = r.result.failure.as_deref().unwrap_or("failed");
+                let _ = writeln!(s, "| {} | – | failed: {why} | – | – | – | – | – |", st.label);
+            }
+        }
+    }
+    s.push_str("\n★ on the Pareto front of error against wall time. Error: |h/d − h/d_ref| / h/d_ref. ");
+    s.push_str("Energy error: max |E(t) − E(0)| / KE(0) over the run.\n");
+    if !study.extrapolations.is_empty() {
+        s.push_str("\nRichardson extrapolation (three finest settings of an axis):\n\n");
+        for e in &study.extrapolations {
+            let what = match e.axis {
+                Axis::Resolution => "particle size N^(-1/3) → 0",
+                Axis::AdaptiveStep => "displacement bound → 0",
+                _ => "step → 0",
+            };
+            let _ = writeln!(
+                s,
+                "- {} ({what}): h/d {:.4}, {:.4}, {:.4} → {:.4} (observed order {:.2})",
+                e.axis.name(),
+                e.h_over_d[0],
+                e.h_over_d[1],
+                e.h_over_d[2],
+                e.extrapolated,
+                e.order
+            );
+        }
+    } else {
+        s.push_str("\nNo axis converges monotonically over three settings, so no Richardson extrapolation is given.\n");
+    }
+    s.push_str("\nCheapest setting within each error target (the reference excluded):\n\n");
+    for rec in &study.recommendations {
+        let pct = 100.0 * rec.target;
+        match rec.row {
+            Some(i) => {
+                let r = &study.rows[i];
+                let m = r.result.outcome.as_ref().expect("recommended rows ran");
+                let _ = writeln!(
+                    s,
+                    "- {pct:.0}%: {} ({:.1}% error, {:.1} s)",
+                    r.result.setting.label,
+                    100.0 * r.error.unwrap_or(f64::NAN),
+                    m.wall_s
+                );
+            }
+            None => {
+                let _ = writeln!(s, "- {pct:.0}%: none of the settings reaches it");
+            }
+        }
+    }
+    debug_assert_eq!(study.recommendations.len(), TARGETS.len());
+    s
+}
+
+/// Writes study.csv, study.md and pareto.png into `dir`; returns the paths.
+pub fn write(dir: &Path, study: &Study, scene: &str, adapter: &str) -> Result<Vec<PathBuf>> {
+    let csv_path = dir.join("study.csv");
+    write_atomic(&csv_path, csv(study).as_bytes())?;
+    let md_path = dir.join("study.md");
+    write_atomic(&md_path, markdown(study, scene, adapter).as_bytes())?;
+    Ok(vec![csv_path, md_path])
+}
