@@ -599,7 +599,12 @@ fn cmd_study(
         &base,
         &settings,
         |i, n, s| {
-            bar.println(format!("[{}/{n}] {} ({:.0} s so far)", i + 1, s.label, started.elapsed().as_secs_f64()));
+            let line = format!("[{}/{n}] {} ({:.0} s so far)", i + 1, s.label, started.elapsed().as_secs_f64());
+            if quiet {
+                eprintln!("{line}");
+            } else {
+                bar.println(line);
+            }
         },
         |p| {
             let s = &p.sample;
