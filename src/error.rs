@@ -62,6 +62,9 @@ pub enum Error {
         allowed: String,
     },
 
+    #[error("cannot draw the chart `{chart}`: {message}")]
+    Plot { chart: String, message: String },
+
     #[error("GPU error: {0}")]
     Gpu(String),
 

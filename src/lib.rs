@@ -7,6 +7,7 @@
 pub mod bench;
 pub mod error;
 pub mod gpu;
+pub mod plot;
 pub mod render;
 pub mod report;
 pub mod run;
