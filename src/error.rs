@@ -66,6 +66,9 @@ pub enum Error {
     #[error("{0}")]
     Unsupported(String),
 
+    #[error("cannot draw the chart `{chart}`: {message}")]
+    Plot { chart: String, message: String },
+
     #[error("GPU error: {0}")]
     Gpu(String),
 
