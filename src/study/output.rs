@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use super::analysis::{Study, TARGETS};
 use super::Axis;
 use crate::error::Result;
+use crate::plot::{Axis as PlotAxis, Chart, Corner, Marker, Rgb, Scale, Series, Style, PALETTE};
 use crate::report::write_atomic;
 
 fn opt(x: Option<f64>, digits: usize) -> String {
@@ -137,11 +138,68 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str) -> String {
     s
 }
 
+/// Errors below this are drawn at it (a log axis has no zero; h/d is quantised by the lattice,
+/// so two settings can agree exactly).
+pub const ERROR_FLOOR: f64 = 1e-4;
+
+/// Error against wall time, log–log: one marker series per axis, the Pareto front joined by a
+/// dashed line and ringed. The reference (error 0 by definition) is named in a note.
+pub fn pareto_chart(study: &Study, scene: &str, adapter: &str) -> Chart {
+    let mut chart = Chart::new(
+        format!("Accuracy against cost: {scene}"),
+        PlotAxis::new("wall time, s", Scale::Log),
+        PlotAxis::new("|h/d − h/d(reference)| / h/d(reference)", Scale::Log),
+    )
+    .legend_at(Corner::UpperRight);
+    let point = |i: usize| -> Option<(f64, f64)> {
+        let r = &study.rows[i];
+        Some((r.result.outcome.as_ref()?.wall_s, r.error?.max(ERROR_FLOOR)))
+    };
+    let axes = [Axis::Base, Axis::Resolution, Axis::FixedStep, Axis::AdaptiveStep, Axis::Potential, Axis::Precision];
+    let shapes = [Marker::Square, Marker::Circle, Marker::Triangle, Marker::Triangle, Marker::Cross, Marker::Square];
+    for (k, (axis, shape)) in axes.iter().zip(shapes).enumerate() {
+        let pts: Vec<(f64, f64)> = (0..study.rows.len())
+            .filter(|&i| study.rows[i].result.setting.axis == *axis && Some(i) != study.reference)
+            .filter_map(point)
+            .collect();
+        if !pts.is_empty() {
+            chart = chart.with(Series {
+                name: axis.name().to_string(),
+                points: pts,
+                style: Style::Markers { shape, size: 6, filled: k != 3 },
+                color: Some(PALETTE[k % PALETTE.len()]),
+            });
+        }
+    }
+    let mut front: Vec<(f64, f64)> = (0..study.rows.len()).filter(|&i| study.rows[i].pareto).filter_map(point).collect();
+    front.sort_by(|a, b| a.0.total_cmp(&b.0));
+    if front.len() > 1 {
+        chart = chart.with(Series {
+            name: String::new(),
+            points: front.clone(),
+            style: Style::Line { width: 1, dashed: true },
+            color: Some(Rgb(0, 0, 0)),
+        });
+    }
+    if !front.is_empty() {
+        chart = chart.highlight("Pareto front", front);
+    }
+    if let Some(i) = study.reference {
+        let r = &study.rows[i];
+        if let Some(m) = &r.result.outcome {
+            chart = chart.note(format!("reference: {}, h/d {:.4}, {:.0} s", r.result.setting.label, m.h_over_d, m.wall_s));
+        }
+    }
+    chart.note(format!("errors below {:.2}% drawn at {:.2}%; {adapter}", 100.0 * ERROR_FLOOR, 100.0 * ERROR_FLOOR))
+}
+
 /// Writes study.csv, study.md and pareto.png into `dir`; returns the paths.
 pub fn write(dir: &Path, study: &Study, scene: &str, adapter: &str) -> Result<Vec<PathBuf>> {
     let csv_path = dir.join("study.csv");
     write_atomic(&csv_path, csv(study).as_bytes())?;
     let md_path = dir.join("study.md");
     write_atomic(&md_path, markdown(study, scene, adapter).as_bytes())?;
-    Ok(vec![csv_path, md_path])
+    let png_path = dir.join("pareto.png");
+    pareto_chart(study, scene, adapter).write_png(&png_path)?;
+    Ok(vec![csv_path, md_path, png_path])
 }
