@@ -138,6 +138,9 @@ enum Command {
         /// Print the settings and exit.
         #[arg(long)]
         dry_run: bool,
+        /// Run every setting again instead of reusing finished runs kept in OUT/runs/.
+        #[arg(long)]
+        fresh: bool,
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
@@ -241,7 +244,20 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Info => cmd_info(),
-        Command::Study { scene, preset, resolutions, fixed_steps, adaptive, potentials, precisions, out, set, dry_run, quiet } => {
+        Command::Study {
+            scene,
+            preset,
+            resolutions,
+            fixed_steps,
+            adaptive,
+            potentials,
+            precisions,
+            out,
+            set,
+            dry_run,
+            fresh,
+            quiet,
+        } => {
             let mut axes = crater::study::Axes::preset(&preset).ok_or_else(|| {
                 anyhow::anyhow!("unknown study preset `{preset}` (allowed: {})", crater::study::Axes::PRESETS.join(", "))
             })?;
@@ -260,7 +276,7 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             if let Some(v) = precisions {
                 axes.precisions = v.0.into_iter().map(|p| p.0).collect();
             }
-            cmd_study(&scene, &axes, out, &set, dry_run, quiet)
+            cmd_study(&scene, &axes, out, &set, dry_run, fresh, quiet)
         }
         Command::Render {
             scene,
@@ -567,6 +583,7 @@ fn cmd_study(
     out: Option<PathBuf>,
     set: &[String],
     dry_run: bool,
+    fresh: bool,
     quiet: bool,
 ) -> anyhow::Result<()> {
     use crater::study;
@@ -598,8 +615,10 @@ fn cmd_study(
         ctx,
         &base,
         &settings,
-        |i, n, s| {
-            let line = format!("[{}/{n}] {} ({:.0} s so far)", i + 1, s.label, started.elapsed().as_secs_f64());
+        (!fresh).then_some(out_dir.as_path()),
+        |i, n, s, reused| {
+            let what = if reused { ", reusing the earlier run" } else { "" };
+            let line = format!("[{}/{n}] {}{what} ({:.0} s so far)", i + 1, s.label, started.elapsed().as_secs_f64());
             if quiet {
                 eprintln!("{line}");
             } else {

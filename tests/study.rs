@@ -40,7 +40,7 @@ fn a_tiny_study_writes_a_consistent_table_and_plot() {
     // Base: 60 ball particles, adaptive 0.04 a, to 150 µs. Settings: the base, 30 particles,
     // adaptive 0.08 a, shifted 2.1a, and the f64 state (which is also the reference: the
     // finest resolution and step are the base's).
-    let out = crater(&[
+    let args = vec![
         "study",
         "scenes/quick.toml",
         "--set",
@@ -60,7 +60,8 @@ fn a_tiny_study_writes_a_consistent_table_and_plot() {
         "--out",
         od,
         "-q",
-    ]);
+    ];
+    let out = crater(&args);
     let stdout = String::from_utf8_lossy(&out.stdout);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "study failed:\n{stderr}");
@@ -105,6 +106,14 @@ fn a_tiny_study_writes_a_consistent_table_and_plot() {
     let dec = png::Decoder::new(std::io::Cursor::new(png));
     let info = dec.read_info().expect("a valid PNG").info().clone();
     assert!(info.width >= 400 && info.height >= 300, "plot is {}x{}", info.width, info.height);
+
+    // Run again: every run is reused from OUT/runs/ (same scene, setting and adapter), so the
+    // table is the same; --fresh would run them again.
+    let again = crater(&args);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    let log = String::from_utf8_lossy(&again.stderr);
+    assert_eq!(log.matches("reusing the earlier run").count(), 5, "{log}");
+    assert_eq!(std::fs::read_to_string(out_dir.join("study.csv")).unwrap(), csv, "a resumed study changed the table");
     std::fs::remove_dir_all(&out_dir).ok();
 }
 

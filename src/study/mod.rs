@@ -11,6 +11,7 @@
 pub mod analysis;
 pub mod output;
 
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use crate::error::{Error, Result};
@@ -328,7 +329,7 @@ pub struct RunResult {
 }
 
 /// The figures of a finished run.
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Measured {
     pub ball_particles: usize,
     pub particles: usize,
@@ -357,20 +358,55 @@ pub fn energy_error(samples: &[run::DepthSample]) -> Option<f64> {
         .reduce(f64::max)
 }
 
-/// Runs every setting in order. `on_start(i, n, setting)` is called before each run and
-/// `on_progress` during it; a run that fails (unstable, too large) is recorded, not fatal,
-/// except a scene error, which is (it means the study's own settings are invalid).
+/// A finished run as kept in the study's cache: the full scene it ran (so a changed scene or
+/// setting never reuses it), the adapter, and its figures.
+#[derive(serde::Serialize, serde::Deserialize)]
+struct Cached {
+    scene: serde_json::Value,
+    adapter: String,
+    measured: Measured,
+}
+
+/// The cache file of a run: `runs/<hash>.json` under the study's folder, the hash (FNV-1a,
+/// 64 bits) of the scene it runs and the adapter; the file holds both in full, so a collision
+/// is detected, never reused.
+fn cache_path(dir: &Path, scene: &Scene, adapter: &str) -> PathBuf {
+    let key = format!("{}\n{adapter}", serde_json::to_string(scene).unwrap_or_default());
+    let hash = key.bytes().fold(0xcbf29ce484222325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100000001b3));
+    dir.join("runs").join(format!("{hash:016x}.json"))
+}
+
+/// A cached result for this exact scene on this adapter, if one exists.
+fn cached(dir: &Path, scene: &Scene, adapter: &str) -> Option<Measured> {
+    let text = std::fs::read_to_string(cache_path(dir, scene, adapter)).ok()?;
+    let c: Cached = serde_json::from_str(&text).ok()?;
+    (c.adapter == adapter && c.scene == serde_json::to_value(scene).ok()?).then_some(c.measured)
+}
+
+/// Runs every setting in order. `on_start(i, n, setting, reused)` is called before each run
+/// and `on_progress` during it; a run that fails (unstable, too large) is recorded, not fatal,
+/// except a scene error, which is (it means the study's own settings are invalid). With a
+/// `cache` folder, each finished run is kept in `cache/runs/` and a later study of the
+/// same scene, setting and adapter reuses it instead of running again (an interrupted study
+/// resumes where it stopped).
 pub fn run_all(
     ctx: Arc<GpuContext>,
     base: &Scene,
     settings: &[Setting],
-    mut on_start: impl FnMut(usize, usize, &Setting),
+    cache: Option<&Path>,
+    mut on_start: impl FnMut(usize, usize, &Setting, bool),
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<Vec<RunResult>> {
+    let adapter = ctx.adapter_name();
     let mut results = Vec::with_capacity(settings.len());
     for (i, setting) in settings.iter().enumerate() {
-        on_start(i, settings.len(), setting);
         let scene = setting.apply(base);
+        if let Some(m) = cache.and_then(|dir| cached(dir, &scene, &adapter)) {
+            on_start(i, settings.len(), setting, true);
+            results.push(RunResult { setting: setting.clone(), outcome: Some(m), failure: None });
+            continue;
+        }
+        on_start(i, settings.len(), setting, false);
         let st = setup::build(&scene).map_err(Error::Scene)?;
         match run::run(ctx.clone(), &scene, &st, &mut on_progress) {
             Ok(out) => {
@@ -387,6 +423,15 @@ pub fn run_all(
                     wall_s: s.wall_s,
                     particle_steps_per_s: s.particle_steps_per_s,
                 };
+                if let Some(dir) = cache {
+                    let c = Cached {
+                        scene: serde_json::to_value(&scene).map_err(|e| Error::Gpu(e.to_string()))?,
+                        adapter: adapter.clone(),
+                        measured: measured.clone(),
+                    };
+                    let json = serde_json::to_string_pretty(&c).map_err(|e| Error::Gpu(e.to_string()))?;
+                    crate::report::write_atomic(&cache_path(dir, &scene, &adapter), json.as_bytes())?;
+                }
                 results.push(RunResult { setting: setting.clone(), outcome: Some(measured), failure: None });
             }
             Err(e @ (Error::Unstable { .. } | Error::TooLarge { .. } | Error::Unsupported(_))) => {
@@ -477,6 +522,37 @@ mod tests {
         s.particles = 5;
         let e = validate_setting(&b, &s).unwrap_err().to_string();
         assert!(e.contains("--resolutions") && e.contains("[13, 5e7]"), "{e}");
+    }
+
+    #[test]
+    fn the_cache_serves_only_the_same_scene_on_the_same_adapter() {
+        let dir = std::env::temp_dir().join(format!("crater-study-cache-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let a = base();
+        let mut b = base();
+        b.projectile.speed_m_s = 1500.0;
+        let m = Measured {
+            ball_particles: 321,
+            particles: 25283,
+            h_over_d: 0.3,
+            front_over_d: 0.4,
+            settled: true,
+            energy_error: 1e-3,
+            steps: 1000,
+            simulated_us: 300.0,
+            wall_s: 40.0,
+            particle_steps_per_s: 2e6,
+        };
+        let c = Cached { scene: serde_json::to_value(&a).unwrap(), adapter: "gpu A".into(), measured: m };
+        crate::report::write_atomic(&cache_path(&dir, &a, "gpu A"), serde_json::to_string(&c).unwrap().as_bytes())
+            .unwrap();
+        assert_eq!(cached(&dir, &a, "gpu A").map(|m| m.h_over_d), Some(0.3));
+        assert!(cached(&dir, &b, "gpu A").is_none(), "another scene");
+        assert!(cached(&dir, &a, "gpu B").is_none(), "another adapter");
+        // A cache file whose contents name another scene (a hash collision, an edit) is ignored.
+        std::fs::copy(cache_path(&dir, &a, "gpu A"), cache_path(&dir, &b, "gpu A")).unwrap();
+        assert!(cached(&dir, &b, "gpu A").is_none());
+        std::fs::remove_dir_all(&dir).ok();
     }
 
     #[test]
