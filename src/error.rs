@@ -65,6 +65,9 @@ pub enum Error {
     #[error("cannot draw the chart `{chart}`: {message}")]
     Plot { chart: String, message: String },
 
+    #[error("{0}")]
+    Campaign(String),
+
     #[error("GPU error: {0}")]
     Gpu(String),
 

@@ -5,6 +5,7 @@
 //! -> depth samples -> `run` (settling, summary) -> `report` (files).
 
 pub mod bench;
+pub mod campaign;
 pub mod error;
 pub mod gpu;
 pub mod plot;

@@ -11,6 +11,7 @@ use crater::gpu::{self, GpuContext};
 use crater::scene::Scene;
 use crater::sim::plan::Plan;
 use crater::sim::setup;
+use crater::campaign::{self, Calibration, ReferenceCurve};
 use crater::{bench, report, run, Error};
 
 #[derive(Parser)]
@@ -32,6 +33,10 @@ enum Command {
         /// Override a scene key: --set projectile.speed_m_s=1500 (value parsed as TOML).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Use the kappa of this calibration file (written by `crater calibrate`); --set
+        /// model.kappa still overrides it.
+        #[arg(long)]
+        calibration: Option<PathBuf>,
         /// Print the passes and buffers the run would create, then exit.
         #[arg(long)]
         dry_run: bool,
@@ -106,6 +111,63 @@ enum Command {
         #[arg(long)]
         render: bool,
     },
+    /// Find kappa (E = kappa H V_p) so that the final h/d matches the reference curve at one B.
+    Calibrate {
+        /// Scene file (TOML); its resolution is the one the kappa belongs to.
+        scene: PathBuf,
+        /// Metal of ball and plate (built-in or a [metals] key of the scene).
+        #[arg(long, default_value = "copper")]
+        metal: String,
+        /// The impact parameter B = rho v^2 / H to match at (sets the speed).
+        #[arg(long, default_value_t = 15.0)]
+        at_b: f64,
+        /// Relative tolerance on h/d.
+        #[arg(long, default_value_t = 0.01)]
+        tolerance: f64,
+        /// Most runs to make.
+        #[arg(long, default_value_t = 12)]
+        max_trials: u32,
+        /// First kappa to try (default: the scene's).
+        #[arg(long)]
+        kappa_start: Option<f64>,
+        /// Reference curve CSV (B,h_over_d; default: the shipped stand-in).
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// Calibration file to write (default: out/<scene name>/calibration.json); each trial's
+        /// outputs go beside it in trials/.
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+    /// Run every metal x speed combination (resumable), write sweep.csv, sweep.md and figures.
+    Sweep {
+        /// Scene file (TOML): everything but metal and speed.
+        scene: PathBuf,
+        /// Metals, comma-separated.
+        #[arg(long, value_delimiter = ',', default_value = "aluminium,copper,steel,duralumin")]
+        metals: Vec<String>,
+        /// Speeds, m/s: START:STOP:STEP (inclusive) or v1,v2,...
+        #[arg(long, default_value = "500:2500:250")]
+        speeds: String,
+        /// Use the kappa of this calibration file (default: the scene's kappa).
+        #[arg(long)]
+        calibration: Option<PathBuf>,
+        /// Reference curve CSV (default: the shipped stand-in).
+        #[arg(long)]
+        reference: Option<PathBuf>,
+        /// Speed at which each metal's E is fitted for the E-against-H figure, m/s.
+        #[arg(long, default_value_t = 1500.0)]
+        fit_speed: f64,
+        /// Speed of the depth-against-time figure, m/s (the nearest swept speed is used).
+        #[arg(long, default_value_t = 1500.0)]
+        depth_speed: f64,
+        /// Output folder (default: out/sweep-<scene name>).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// List the adapters and their limits.
     Info,
 }
@@ -154,7 +216,20 @@ fn load_scene(path: &Path, set: &[String]) -> anyhow::Result<Scene> {
 
 fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { scene, out, set, dry_run, quiet } => cmd_run(&scene, out, &set, dry_run, quiet),
+        Command::Run { scene, out, set, calibration, dry_run, quiet } => {
+            let set = with_calibration(calibration.as_deref(), &set)?;
+            cmd_run(&scene, out, &set, dry_run, quiet)
+        }
+        Command::Calibrate { scene, metal, at_b, tolerance, max_trials, kappa_start, reference, out, set } => {
+            let mut spec = campaign::CalibrationSpec::new(metal, at_b);
+            spec.tolerance = tolerance;
+            spec.max_trials = max_trials;
+            spec.kappa_start = kappa_start;
+            cmd_calibrate(&scene, &spec, reference.as_deref(), out, &set)
+        }
+        Command::Sweep { scene, metals, speeds, calibration, reference, fit_speed, depth_speed, out, set } => {
+            cmd_sweep(&scene, metals, &speeds, calibration.as_deref(), reference.as_deref(), fit_speed, depth_speed, out, &set)
+        }
         Command::Bench { scene, sizes, steps, warmup, set, passes, render } => {
             if render {
                 cmd_bench_render(&scene, sizes, &set)
@@ -227,6 +302,134 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, qui
     let files = report::write_run(&out_dir, &outcome).with_context(|| "writing the results")?;
     for f in files {
         println!("wrote {}", f.display());
+    }
+    Ok(())
+}
+
+/// Prepends the calibration file's kappa to the overrides (so --set model.kappa wins).
+fn with_calibration(file: Option<&Path>, set: &[String]) -> anyhow::Result<Vec<String>> {
+    let Some(file) = file else { return Ok(set.to_vec()) };
+    let cal = Calibration::load(file)?;
+    eprintln!(
+        "kappa = {} from {} (calibrated on {} at B = {}, {} requested ball particles)",
+        cal.kappa,
+        file.display(),
+        cal.metal,
+        cal.b,
+        cal.ball_particles_requested
+    );
+    let mut v = vec![format!("model.kappa={:?}", cal.kappa)];
+    v.extend(set.iter().cloned());
+    Ok(v)
+}
+
+fn load_reference(file: Option<&Path>) -> anyhow::Result<ReferenceCurve> {
+    Ok(match file {
+        Some(f) => ReferenceCurve::load(f)?,
+        None => ReferenceCurve::standin(),
+    })
+}
+
+fn cmd_calibrate(
+    path: &Path,
+    spec: &campaign::CalibrationSpec,
+    reference: Option<&Path>,
+    out: Option<PathBuf>,
+    set: &[String],
+) -> anyhow::Result<()> {
+    let reference = load_reference(reference)?;
+    let scene = load_scene(path, set)?;
+    let out = out.unwrap_or_else(|| campaign::calibrate::default_path(&scene.name));
+    let trials = out.parent().unwrap_or(Path::new(".")).join("trials");
+    let ctx = Arc::new(GpuContext::new()?);
+    eprintln!("adapter: {}", ctx.adapter_name());
+    eprintln!("reference: {}", reference.label);
+    eprintln!("calibrating kappa on {} at B = {} (each trial is a full run)", spec.metal, spec.b);
+    let cal = campaign::calibrate(ctx, path, set, &reference, spec, Some(&trials), |i, t| {
+        eprintln!(
+            "  trial {i:2}: kappa = {:.6}  h/d = {:.4}{}  ({} steps, {:.1} s)",
+            t.kappa,
+            t.h_over_d,
+            if t.settled { "" } else { " (not settled)" },
+            t.steps,
+            t.wall_s
+        );
+    })?;
+    cal.write(&out)?;
+    println!(
+        "kappa = {:.6}: h/d = {:.4} against {:.4} ({}) at B = {} ({} at {:.1} m/s), {:+.2}%, {} runs, {}",
+        cal.kappa,
+        cal.achieved_h_over_d,
+        cal.target_h_over_d,
+        cal.reference,
+        cal.b,
+        cal.metal,
+        cal.speed_m_s,
+        100.0 * cal.relative_error,
+        cal.iterations,
+        if cal.converged { format!("converged (tolerance {})", cal.tolerance) } else { "NOT converged".into() }
+    );
+    println!(
+        "resolution: scene {}, {} ball particles (requested {}), {} plate particles; {:.0} s",
+        cal.scene, cal.ball_particles, cal.ball_particles_requested, cal.plate_particles, cal.wall_s
+    );
+    println!("wrote {}", out.display());
+    if !cal.converged {
+        anyhow::bail!("the calibration did not reach its tolerance in {} runs (see {})", cal.iterations, out.display());
+    }
+    Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_sweep(
+    path: &Path,
+    metals: Vec<String>,
+    speeds: &str,
+    calibration: Option<&Path>,
+    reference: Option<&Path>,
+    fit_speed: f64,
+    depth_speed: f64,
+    out: Option<PathBuf>,
+    set: &[String],
+) -> anyhow::Result<()> {
+    let reference = load_reference(reference)?;
+    let speeds = campaign::sweep::parse_speeds(speeds)?;
+    let cal = calibration.map(Calibration::load).transpose()?;
+    let scene = load_scene(path, set)?;
+    if let Some(w) = cal.as_ref().and_then(|c| c.resolution_warning(scene.projectile.particles)) {
+        eprintln!("warning: {w}");
+    }
+    let out = out.unwrap_or_else(|| PathBuf::from("out").join(format!("sweep-{}", scene.name)));
+    let spec = campaign::SweepSpec { metals, speeds, kappa: cal.as_ref().map(|c| c.kappa), out: out.clone() };
+    let ctx = Arc::new(GpuContext::new()?);
+    eprintln!("adapter: {}", ctx.adapter_name());
+    let start = std::time::Instant::now();
+    let rows = campaign::run_sweep(ctx, path, set, &spec, |i, n, name, row| match row {
+        None => eprint!("[{:2}/{n}] {name} ... ", i + 1),
+        Some(r) if r.reused => eprintln!("done earlier: h/d = {:.4} (B = {:.2})", r.summary.h_over_d, r.b),
+        Some(r) => eprintln!(
+            "h/d = {:.4} (B = {:.2}), {}{} steps, {:.1} s",
+            r.summary.h_over_d,
+            r.b,
+            if r.summary.settled { "" } else { "NOT settled, " },
+            r.summary.steps,
+            r.summary.wall_s
+        ),
+    })?;
+    let wall = start.elapsed().as_secs_f64();
+    let analysis = campaign::sweep::analyse(&rows, &reference, fit_speed);
+    let md = campaign::sweep::markdown(&rows, &analysis, &reference, wall);
+    report::write_atomic(&out.join("sweep.csv"), campaign::sweep::csv(&rows).as_bytes())?;
+    report::write_atomic(&out.join("sweep.md"), md.as_bytes())?;
+    let figs = campaign::figures::write_all(&out, &rows, &reference, &analysis, depth_speed)?;
+    print!("{md}");
+    println!("wrote {}", out.join("sweep.csv").display());
+    println!("wrote {}", out.join("sweep.md").display());
+    for f in figs {
+        println!("wrote {}", f.display());
+    }
+    if analysis.fitted.len() < 2 {
+        eprintln!("warning: fewer than two metals could be fitted at {fit_speed} m/s: no E-against-H figure");
     }
     Ok(())
 }

@@ -55,7 +55,7 @@ pub struct Progress {
     pub steps_per_s: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum StopReason {
     Settled,
     EndTime,
@@ -63,7 +63,7 @@ pub enum StopReason {
 }
 
 /// The run's summary (also written as summary.json).
-#[derive(Debug, Clone, serde::Serialize)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Summary {
     pub scene: String,
     pub metal: String,

@@ -1,0 +1,262 @@
+//! One-point calibration of the binding energy: find kappa (E = kappa·H·V_p) so that the final
+//! h/d of a scene, run at the speed that gives B for the chosen metal, matches a reference
+//! curve at that B. A bracketed root search on ln kappa against ln h/d: secant steps (clamped
+//! to a factor of 4) until the root is bracketed, then Illinois false position, with a
+//! bisection step whenever false position would land near an end of the bracket. Each trial is
+//! a full run to the scene's stop rule. The result is a JSON file later runs load
+//! (`--calibration FILE`).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use super::{bad_option, scene_with, speed_for_b, ReferenceCurve};
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::scene::Binding;
+use crate::sim::setup;
+
+/// What to calibrate.
+#[derive(Debug, Clone)]
+pub struct CalibrationSpec {
+    pub metal: String,
+    /// The impact parameter B at which h/d must match.
+    pub b: f64,
+    /// Stop when |h/d − reference| ≤ tolerance · reference (relative; default 0.01).
+    pub tolerance: f64,
+    /// Or when the bracket on kappa is narrower than this factor minus one (default 1e-3).
+    pub kappa_tolerance: f64,
+    /// At most this many runs (default 12).
+    pub max_trials: u32,
+    /// First kappa tried (default: the scene's kappa).
+    pub kappa_start: Option<f64>,
+}
+
+impl CalibrationSpec {
+    pub fn new(metal: impl Into<String>, b: f64) -> Self {
+        CalibrationSpec { metal: metal.into(), b, tolerance: 0.01, kappa_tolerance: 1e-3, max_trials: 12, kappa_start: None }
+    }
+}
+
+/// One run of the search.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Trial {
+    pub kappa: f64,
+    pub h_over_d: f64,
+    pub settled: bool,
+    pub steps: u64,
+    pub wall_s: f64,
+}
+
+/// The calibration file's content.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+pub struct Calibration {
+    /// The kappa found: the trial closest to the reference.
+    pub kappa: f64,
+    pub metal: String,
+    pub b: f64,
+    pub speed_m_s: f64,
+    /// The reference's h/d at B, and the h/d the chosen kappa gave.
+    pub target_h_over_d: f64,
+    pub achieved_h_over_d: f64,
+    /// (achieved − target) / target.
+    pub relative_error: f64,
+    pub tolerance: f64,
+    /// Number of runs made.
+    pub iterations: u32,
+    /// Whether the tolerance (on h/d or on the kappa bracket) was met.
+    pub converged: bool,
+    /// The resolution the kappa belongs to.
+    pub scene: String,
+    pub ball_particles_requested: u32,
+    pub ball_particles: usize,
+    pub plate_particles: usize,
+    /// The `--set` overrides the runs used (besides metal, speed and kappa).
+    pub overrides: Vec<String>,
+    pub reference: String,
+    pub adapter: String,
+    pub wall_s: f64,
+    pub trials: Vec<Trial>,
+}
+
+impl Calibration {
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        serde_json::from_str(&text).map_err(|e| {
+            bad_option(&path.display().to_string(), format!("not a calibration file (as written by `crater calibrate`): {e}"))
+                .into()
+        })
+    }
+
+    pub fn write(&self, path: &Path) -> Result<()> {
+        let json = serde_json::to_string_pretty(self).map_err(|e| Error::Campaign(e.to_string()))?;
+        crate::report::write_atomic(path, (json + "\n").as_bytes())
+    }
+
+    /// A warning when a scene's resolution is not the one this kappa was calibrated at.
+    pub fn resolution_warning(&self, ball_particles_requested: u32) -> Option<String> {
+        (ball_particles_requested != self.ball_particles_requested).then(|| {
+            format!(
+                "kappa = {} was calibrated with projectile.particles = {}, this run has {}: h/d depends on the resolution, so recalibrate for exact agreement",
+                self.kappa, self.ball_particles_requested, ball_particles_requested
+            )
+        })
+    }
+}
+
+/// Calibrates kappa on the scene at `path` (with the user's `overrides`). `trial_dir`, if
+/// given, receives each trial's summary.json and depth.csv (`trial-01/` ...). `on_trial` is
+/// called after each run.
+pub fn calibrate(
+    ctx: Arc<GpuContext>,
+    path: &Path,
+    overrides: &[String],
+    reference: &ReferenceCurve,
+    spec: &CalibrationSpec,
+    trial_dir: Option<&Path>,
+    mut on_trial: impl FnMut(u32, &Trial),
+) -> Result<Calibration> {
+    if !(spec.tolerance > 0.0 && spec.tolerance < 0.5) {
+        return Err(bad_option("--tolerance", format!("{} is out of range: allowed (0, 0.5)", spec.tolerance)).into());
+    }
+    if !(spec.b > 0.0 && spec.b.is_finite()) {
+        return Err(bad_option("--at-b", format!("{} is out of range: B must be positive", spec.b)).into());
+    }
+    if spec.max_trials < 2 {
+        return Err(bad_option("--max-trials", "at least 2 runs are needed").into());
+    }
+    let base = scene_with(path, overrides, &spec.metal, None, None)?;
+    let kappa0 = match (spec.kappa_start, base.model.binding) {
+        (Some(k), _) => k,
+        (None, Binding::Kappa(k)) => k,
+        (None, Binding::EnergyJ(_)) => {
+            return Err(bad_option(
+                &path.display().to_string(),
+                "the scene sets model.energy_j; calibration searches kappa, so remove energy_j (or pass --kappa-start)",
+            )
+            .into())
+        }
+    };
+    let speed = speed_for_b(&base, spec.b);
+    let target = reference.require(spec.b)?;
+    let start = std::time::Instant::now();
+
+    let mut trials: Vec<Trial> = Vec::new();
+    let mut counts = (0usize, 0usize);
+    let mut run_trial = |kappa: f64, trials: &mut Vec<Trial>| -> Result<f64> {
+        let scene = scene_with(path, overrides, &spec.metal, Some(speed), Some(kappa))?;
+        let st = setup::build(&scene)?;
+        counts = (st.info.ball_particles, st.info.plate_particles);
+        let out = crate::run::run(ctx.clone(), &scene, &st, |_| {})?;
+        if let Some(dir) = trial_dir {
+            crate::report::write_run(&dir.join(format!("trial-{:02}", trials.len() + 1)), &out)?;
+        }
+        let s = &out.summary;
+        if !(s.h_over_d > 0.0) {
+            return Err(Error::Campaign(format!(
+                "the run with kappa = {kappa} left no crater (h/d = {}); calibration needs a positive depth: try a smaller --kappa-start",
+                s.h_over_d
+            )));
+        }
+        let t = Trial { kappa, h_over_d: s.h_over_d, settled: s.settled, steps: s.steps, wall_s: s.wall_s };
+        trials.push(t.clone());
+        on_trial(trials.len() as u32, &t);
+        Ok(s.h_over_d)
+    };
+
+    // g(x) = ln h/d − ln target, x = ln kappa; g decreases with kappa (a stiffer crystal
+    // makes a shallower crater).
+    let g_of = |h: f64| (h / target).ln();
+    let close = |h: f64| (h / target - 1.0).abs() <= spec.tolerance;
+    let mut converged = false;
+    let (mut x0, mut g0) = (kappa0.ln(), g_of(run_trial(kappa0, &mut trials)?));
+    if close(target * g0.exp()) {
+        converged = true;
+    } else {
+        // Bracketing: first step from the dimensional estimate h/d ∝ kappa^(-1/3), then
+        // secant steps; each step at most a factor of 4 in kappa.
+        let max_step = 4f64.ln();
+        let mut x1 = x0 + (3.0 * g0).clamp(-max_step, max_step);
+        let mut g1 = g_of(run_trial(x1.exp(), &mut trials)?);
+        while g0.signum() == g1.signum() && !close(target * g1.exp()) {
+            if trials.len() as u32 >= spec.max_trials {
+                break;
+            }
+            let slope = (g1 - g0) / (x1 - x0);
+            let step = if slope < 0.0 { -g1 / slope } else { 3.0 * g1 };
+            let x2 = x1 + step.clamp(-max_step, max_step);
+            let g2 = g_of(run_trial(x2.exp(), &mut trials)?);
+            (x0, g0, x1, g1) = (x1, g1, x2, g2);
+        }
+        if close(target * g1.exp()) {
+            converged = true;
+        } else if g0.signum() != g1.signum() {
+            // Illinois false position on [lo, hi] with g(lo) > 0 > g(hi).
+            let (mut lo, mut glo, mut hi, mut ghi) = if g0 > 0.0 { (x0, g0, x1, g1) } else { (x1, g1, x0, g0) };
+            let mut side = 0i32;
+            while (trials.len() as u32) < spec.max_trials {
+                if (hi - lo).abs() < spec.kappa_tolerance.ln_1p() {
+                    converged = true;
+                    break;
+                }
+                let mut x = lo - glo * (hi - lo) / (ghi - glo);
+                let (a, b) = (lo.min(hi), lo.max(hi));
+                let w = b - a;
+                if !(x > a + 0.05 * w && x < b - 0.05 * w) {
+                    x = 0.5 * (lo + hi);
+                }
+                let g = g_of(run_trial(x.exp(), &mut trials)?);
+                if close(target * g.exp()) {
+                    converged = true;
+                    break;
+                }
+                if g > 0.0 {
+                    (lo, glo) = (x, g);
+                    if side == 1 {
+                        ghi *= 0.5;
+                    }
+                    side = 1;
+                } else {
+                    (hi, ghi) = (x, g);
+                    if side == -1 {
+                        glo *= 0.5;
+                    }
+                    side = -1;
+                }
+            }
+        }
+    }
+    let best = trials
+        .iter()
+        .min_by(|a, b| (a.h_over_d / target - 1.0).abs().total_cmp(&(b.h_over_d / target - 1.0).abs()))
+        .expect("at least one trial")
+        .clone();
+    let scene = scene_with(path, overrides, &spec.metal, Some(speed), Some(best.kappa))?;
+    Ok(Calibration {
+        kappa: best.kappa,
+        metal: scene.projectile.metal.name.clone(),
+        b: spec.b,
+        speed_m_s: speed,
+        target_h_over_d: target,
+        achieved_h_over_d: best.h_over_d,
+        relative_error: best.h_over_d / target - 1.0,
+        tolerance: spec.tolerance,
+        iterations: trials.len() as u32,
+        converged,
+        scene: scene.name.clone(),
+        ball_particles_requested: scene.projectile.particles,
+        ball_particles: counts.0,
+        plate_particles: counts.1,
+        overrides: overrides.to_vec(),
+        reference: reference.label.clone(),
+        adapter: ctx.adapter_name(),
+        wall_s: start.elapsed().as_secs_f64(),
+        trials,
+    })
+}
+
+/// Where `crater calibrate` writes by default: `out/<scene name>/calibration.json`.
+pub fn default_path(scene_name: &str) -> PathBuf {
+    PathBuf::from("out").join(scene_name).join("calibration.json")
+}

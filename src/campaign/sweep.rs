@@ -1,0 +1,389 @@
+//! The metal × speed campaign: every combination is an independent run of the scene, written
+//! to its own folder (`runs/<metal>-<speed>/`: summary.json, depth.csv, inputs.txt). A run
+//! whose folder holds a summary made from the same inputs (scene text and overrides) is not
+//! redone, so an interrupted sweep resumes where it stopped. Then `sweep.csv`, `sweep.md` and
+//! the figures (see `figures`).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use super::{bad_option, scene_with, ReferenceCurve};
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::run::Summary;
+use crate::sim::setup;
+
+/// What to sweep.
+#[derive(Debug, Clone)]
+pub struct SweepSpec {
+    pub metals: Vec<String>,
+    pub speeds: Vec<f64>,
+    /// kappa for every run (from a calibration file), or `None` for the scene's.
+    pub kappa: Option<f64>,
+    /// The output folder.
+    pub out: PathBuf,
+}
+
+/// One finished run of the sweep.
+#[derive(Debug, Clone)]
+pub struct SweepRow {
+    pub metal: String,
+    pub speed_m_s: f64,
+    pub b: f64,
+    pub hardness_pa: f64,
+    pub density: f64,
+    pub summary: Summary,
+    /// (time µs, crater floor depth mm, projectile-front depth mm) per sample.
+    pub depth: Vec<(f64, f64, f64)>,
+    /// Whether this run was loaded from an earlier sweep rather than run now.
+    pub reused: bool,
+}
+
+/// Parses `START:STOP:STEP` (inclusive) or a comma-separated list of speeds, m/s.
+pub fn parse_speeds(s: &str) -> Result<Vec<f64>> {
+    let bad = |m: String| -> Error { bad_option("--speeds", m).into() };
+    let num = |t: &str| -> Result<f64> {
+        match t.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 && v <= 20000.0 => Ok(v),
+            _ => Err(bad(format!("`{t}` is not a speed in (0, 20000] m/s"))),
+        }
+    };
+    let parts: Vec<&str> = s.split(':').collect();
+    let speeds = match parts.as_slice() {
+        [a, b, c] => {
+            let (a, b, c) = (num(a)?, num(b)?, num(c)?);
+            if b < a {
+                return Err(bad(format!("`{s}`: STOP must not be below START")));
+            }
+            let n = ((b - a) / c + 1e-9).floor() as usize + 1;
+            if n > 1000 {
+                return Err(bad(format!("`{s}` gives {n} speeds; at most 1000")));
+            }
+            (0..n).map(|i| a + c * i as f64).collect()
+        }
+        [list] => list.split(',').map(num).collect::<Result<Vec<_>>>()?,
+        _ => return Err(bad(format!("`{s}`: expected START:STOP:STEP or a list v1,v2,..."))),
+    };
+    if speeds.is_empty() {
+        return Err(bad("no speeds given".into()));
+    }
+    Ok(speeds)
+}
+
+/// A run's folder name, e.g. `copper-1500`.
+pub fn run_name(metal: &str, speed: f64) -> String {
+    let v = if speed.fract() == 0.0 { format!("{speed:.0}") } else { format!("{speed}").replace('.', "p") };
+    format!("{metal}-{v}")
+}
+
+/// Runs every combination (reusing finished ones) and returns the rows in metal, speed order.
+/// Every scene is built first, so a bad metal or override fails before any run.
+/// `on_event(index, total, name, row)` is called before each run (row `None`) and after it.
+pub fn run_sweep(
+    ctx: Arc<GpuContext>,
+    path: &Path,
+    overrides: &[String],
+    spec: &SweepSpec,
+    mut on_event: impl FnMut(usize, usize, &str, Option<&SweepRow>),
+) -> Result<Vec<SweepRow>> {
+    if spec.metals.is_empty() {
+        return Err(bad_option("--metals", "no metals given").into());
+    }
+    let scene_text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let mut jobs = Vec::new();
+    for metal in &spec.metals {
+        for &v in &spec.speeds {
+            let scene = scene_with(path, overrides, metal, Some(v), spec.kappa)?;
+            setup::build(&scene)?;
+            let mut set = overrides.to_vec();
+            set.push(format!("metal={metal} speed={v:?} kappa={:?}", spec.kappa));
+            let inputs = format!("# the inputs of this run; a sweep reuses the run only if they match\n{scene_text}\n# overrides\n{}\n", set.join("\n"));
+            jobs.push((scene, run_name(metal, v), inputs));
+        }
+    }
+    let total = jobs.len();
+    let mut rows = Vec::with_capacity(total);
+    for (i, (scene, name, inputs)) in jobs.into_iter().enumerate() {
+        let dir = spec.out.join("runs").join(&name);
+        on_event(i, total, &name, None);
+        let reused = load_finished(&dir, &inputs)?;
+        let (summary, depth, reused) = match reused {
+            Some((s, d)) => (s, d, true),
+            None => {
+                let st = setup::build(&scene)?;
+                let out = crate::run::run(ctx.clone(), &scene, &st, |_| {})?;
+                crate::report::write_run(&dir, &out)?;
+                crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
+                let depth = out.samples.iter().map(|d| (d.time_us, d.depth_mm, d.front_mm)).collect();
+                (out.summary, depth, false)
+            }
+        };
+        let row = SweepRow {
+            metal: scene.projectile.metal.name.clone(),
+            speed_m_s: scene.projectile.speed_m_s,
+            b: summary.b,
+            hardness_pa: scene.target.metal.hardness_pa,
+            density: scene.projectile.metal.density,
+            summary,
+            depth,
+            reused,
+        };
+        on_event(i, total, &name, Some(&row));
+        rows.push(row);
+    }
+    Ok(rows)
+}
+
+/// A finished run in `dir` made from `inputs`, if there is one.
+fn load_finished(dir: &Path, inputs: &str) -> Result<Option<(Summary, Vec<(f64, f64, f64)>)>> {
+    let same = std::fs::read_to_string(dir.join("inputs.txt")).map(|t| t == inputs).unwrap_or(false);
+    if !same {
+        return Ok(None);
+    }
+    let (Ok(sj), Ok(csv)) = (std::fs::read_to_string(dir.join("summary.json")), std::fs::read_to_string(dir.join("depth.csv")))
+    else {
+        return Ok(None);
+    };
+    let Ok(summary) = serde_json::from_str::<Summary>(&sj) else {
+        return Ok(None);
+    };
+    let mut depth = Vec::new();
+    for line in csv.lines().skip(1) {
+        let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        if f.len() < 5 || f.iter().take(5).any(|v| !v.is_finite()) {
+            return Ok(None);
+        }
+        depth.push((f[0], f[1], f[4]));
+    }
+    Ok(Some((summary, depth)))
+}
+
+/// `sweep.csv`: one row per run.
+pub fn csv(rows: &[SweepRow]) -> String {
+    let mut s = String::from(
+        "metal,speed_m_s,B,ball_particles,plate_particles,kappa,E_J,h_over_d,floor_depth_mm,front_depth_mm,front_over_d,settled,steps,simulated_us,wall_s\n",
+    );
+    for r in rows {
+        let m = &r.summary;
+        s += &format!(
+            "{},{},{:.5},{},{},{},{:.6e},{:.5},{:.5},{:.5},{:.5},{},{},{:.4},{:.2}\n",
+            r.metal,
+            r.speed_m_s,
+            r.b,
+            m.ball_particles,
+            m.plate_particles,
+            m.kappa.map(|k| format!("{k}")).unwrap_or_default(),
+            m.energy_j,
+            m.h_over_d,
+            m.depth_mm,
+            m.front_mm,
+            m.front_over_d,
+            m.settled,
+            m.steps,
+            m.simulated_us,
+            m.wall_s
+        );
+    }
+    s
+}
+
+/// What the campaign shows, computed from its rows.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// Largest |h/d − reference| / reference over the runs inside the curve's range, with the
+    /// run: (relative deviation, metal, speed, B).
+    pub max_deviation: Option<(f64, String, f64, f64)>,
+    /// Largest relative gap between two metals' h/d at the same B (each metal's points
+    /// interpolated in log–log where their B ranges overlap): (gap, metal a, metal b, B).
+    pub collapse_gap: Option<(f64, String, String, f64)>,
+    /// Per metal: (metal, H Pa, fitted E J, fitted kappa) at the fit speed.
+    pub fitted: Vec<(String, f64, f64, f64)>,
+    /// E = intercept + slope · H over the fitted points, and R².
+    pub fit: Option<(f64, f64, f64)>,
+    pub fit_speed_m_s: f64,
+    pub runs_settled: usize,
+}
+
+/// Log–log interpolation of sorted (x, y) at `x`; `None` outside.
+fn interp_loglog(pts: &[(f64, f64)], x: f64) -> Option<f64> {
+    if pts.len() < 2 || x < pts[0].0 || x > pts[pts.len() - 1].0 {
+        return None;
+    }
+    let k = pts.partition_point(|p| p.0 < x).clamp(1, pts.len() - 1);
+    let ((x0, y0), (x1, y1)) = (pts[k - 1], pts[k]);
+    if x1 == x0 {
+        return Some(y0);
+    }
+    let t = (x / x0).ln() / (x1 / x0).ln();
+    Some((y0.ln() + t * (y1 / y0).ln()).exp())
+}
+
+/// Pool-adjacent-violators: the non-decreasing sequence closest (least squares) to `ys`.
+fn monotone(ys: &[f64]) -> Vec<f64> {
+    let mut blocks: Vec<(f64, usize)> = Vec::new();
+    for &y in ys {
+        blocks.push((y, 1));
+        while blocks.len() > 1 && blocks[blocks.len() - 2].0 > blocks[blocks.len() - 1].0 {
+            let (b, nb) = blocks.pop().expect("two blocks");
+            let (a, na) = blocks.pop().expect("two blocks");
+            blocks.push(((a * na as f64 + b * nb as f64) / (na + nb) as f64, na + nb));
+        }
+    }
+    blocks.into_iter().flat_map(|(v, n)| std::iter::repeat(v).take(n)).collect()
+}
+
+/// Least-squares line y = a + b x and R².
+pub fn linear_fit(pts: &[(f64, f64)]) -> Option<(f64, f64, f64)> {
+    let n = pts.len() as f64;
+    if pts.len() < 2 {
+        return None;
+    }
+    let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
+    if sxx == 0.0 {
+        return None;
+    }
+    let b = sxy / sxx;
+    let a = my - b * mx;
+    let r2 = if syy == 0.0 { 1.0 } else { sxy * sxy / (sxx * syy) };
+    Some((a, b, r2))
+}
+
+/// The metals in the order they first appear.
+pub fn metals(rows: &[SweepRow]) -> Vec<String> {
+    let mut m: Vec<String> = Vec::new();
+    for r in rows {
+        if !m.contains(&r.metal) {
+            m.push(r.metal.clone());
+        }
+    }
+    m
+}
+
+/// Deviation from the reference, collapse gap, and the per-metal fitted E.
+///
+/// Fitted E: the paper fits E for each metal at one speed. With E = kappa·H·V_p the model's
+/// h/d is a function F of B/kappa alone (the collapse this module's tests check), so the
+/// kappa that makes metal M match the reference at `fit_speed` is kappa_M = B_M / x_M, where
+/// F(x_M) = reference(B_M). F is read off all runs of the sweep together (made non-decreasing
+/// by pool-adjacent-violators, interpolated log–log); no further runs are needed. A metal whose
+/// reference h/d lies outside the sweep's F is left out.
+pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) -> Analysis {
+    let hd = |r: &SweepRow| r.summary.h_over_d;
+    let max_deviation = rows
+        .iter()
+        .filter_map(|r| reference.h_over_d(r.b).map(|h| (hd(r) / h - 1.0, r)))
+        .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
+        .map(|(d, r)| (d, r.metal.clone(), r.speed_m_s, r.b));
+
+    let names = metals(rows);
+    let curve = |m: &str| {
+        let mut p: Vec<(f64, f64)> = rows.iter().filter(|r| r.metal == m && hd(r) > 0.0).map(|r| (r.b, hd(r))).collect();
+        p.sort_by(|a, b| a.0.total_cmp(&b.0));
+        p
+    };
+    let mut collapse_gap: Option<(f64, String, String, f64)> = None;
+    for (i, a) in names.iter().enumerate() {
+        for b in &names[i + 1..] {
+            let (ca, cb) = (curve(a), curve(b));
+            for &(x, ya) in &ca {
+                if let Some(yb) = interp_loglog(&cb, x) {
+                    let gap = (ya - yb).abs() / (0.5 * (ya + yb));
+                    if collapse_gap.as_ref().is_none_or(|g| gap > g.0) {
+                        collapse_gap = Some((gap, a.clone(), b.clone(), x));
+                    }
+                }
+            }
+        }
+    }
+
+    // F(x), x = B / kappa, over all runs.
+    let mut f: Vec<(f64, f64)> = rows
+        .iter()
+        .filter_map(|r| r.summary.kappa.filter(|_| hd(r) > 0.0).map(|k| (r.b / k, hd(r))))
+        .collect();
+    f.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let ys = monotone(&f.iter().map(|p| p.1).collect::<Vec<_>>());
+    // Inverse: x as a function of h/d, over the strictly increasing part.
+    let mut inv: Vec<(f64, f64)> = Vec::new();
+    for (p, y) in f.iter().zip(ys) {
+        if inv.last().is_none_or(|l| y > l.0) {
+            inv.push((y, p.0));
+        }
+    }
+    let mut fitted = Vec::new();
+    for m in &names {
+        let Some(r) = rows.iter().find(|r| &r.metal == m) else { continue };
+        let Some(k0) = r.summary.kappa else { continue };
+        let b = r.density * fit_speed * fit_speed / r.hardness_pa;
+        let Some(target) = reference.h_over_d(b) else { continue };
+        let Some(x) = interp_loglog(&inv, target) else { continue };
+        let kappa = b / x;
+        fitted.push((m.clone(), r.hardness_pa, r.summary.energy_j * kappa / k0, kappa));
+    }
+    let fit = linear_fit(&fitted.iter().map(|f| (f.1, f.2)).collect::<Vec<_>>());
+    Analysis {
+        max_deviation,
+        collapse_gap,
+        fitted,
+        fit,
+        fit_speed_m_s: fit_speed,
+        runs_settled: rows.iter().filter(|r| r.summary.settled).count(),
+    }
+}
+
+/// `sweep.md`: the table and the analysis, for a README or a report.
+pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wall_s: f64) -> String {
+    let mut s = String::new();
+    if let Some(r) = rows.first() {
+        s += &format!(
+            "Scene `{}`: {} ball particles (requested {}), {} plate particles, kappa = {}; adapter {}.\n\n",
+            r.summary.scene,
+            r.summary.ball_particles,
+            r.summary.ball_particles_requested,
+            r.summary.plate_particles,
+            r.summary.kappa.map(|k| format!("{k}")).unwrap_or_else(|| "(energy_j)".into()),
+            r.summary.adapter
+        );
+    }
+    s += &format!("Reference: {}.\n\n", reference.label);
+    s += "| metal | v, m/s | B | h/d | reference h/d | deviation | front/d | settled | steps | wall s |\n";
+    s += "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|\n";
+    for r in rows {
+        let refh = reference.h_over_d(r.b);
+        s += &format!(
+            "| {} | {} | {:.2} | {:.3} | {} | {} | {:.3} | {} | {} | {:.1} |\n",
+            r.metal,
+            r.speed_m_s,
+            r.b,
+            r.summary.h_over_d,
+            refh.map(|h| format!("{h:.3}")).unwrap_or_else(|| "–".into()),
+            refh.map(|h| format!("{:+.1}%", 100.0 * (r.summary.h_over_d / h - 1.0))).unwrap_or_else(|| "–".into()),
+            r.summary.front_over_d,
+            if r.summary.settled { "yes" } else { "no" },
+            r.summary.steps,
+            r.summary.wall_s
+        );
+    }
+    s += &format!("\nRuns settled: {} of {}.\n", a.runs_settled, rows.len());
+    if let Some((d, m, v, b)) = &a.max_deviation {
+        s += &format!("Largest deviation from the reference: {:+.1}% ({m} at {v} m/s, B = {b:.2}).\n", 100.0 * d);
+    }
+    if let Some((g, ma, mb, b)) = &a.collapse_gap {
+        s += &format!("Largest collapse gap between metals at equal B: {:.1}% ({ma} vs {mb} at B = {b:.2}).\n", 100.0 * g);
+    }
+    if !a.fitted.is_empty() {
+        s += &format!("\nFitted binding energy at {} m/s (from the collapsed curve, see `campaign::sweep::analyse`):\n\n", a.fit_speed_m_s);
+        s += "| metal | H, Pa | fitted kappa | fitted E, J |\n|---|---:|---:|---:|\n";
+        for (m, h, e, k) in &a.fitted {
+            s += &format!("| {m} | {h:.4e} | {k:.4} | {e:.4e} |\n");
+        }
+        if let Some((i, sl, r2)) = a.fit {
+            s += &format!("\nLinear fit E = {i:.3e} J + {sl:.4e} J/Pa · H, R² = {r2:.4}.\n");
+        }
+    }
+    s += &format!("\nCampaign wall time: {wall_s:.0} s (runs done now; reused runs count their original wall time in the table).\n");
+    s
+}
