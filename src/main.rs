@@ -375,7 +375,12 @@ fn cmd_calibrate(
     );
     println!("wrote {}", out.display());
     if !cal.converged {
-        anyhow::bail!("the calibration did not reach its tolerance in {} runs (see {})", cal.iterations, out.display());
+        anyhow::bail!(
+            "the calibration did not reach its tolerance in {} runs: {} (the closest trial is in {})",
+            cal.iterations,
+            cal.note,
+            out.display()
+        );
     }
     Ok(())
 }

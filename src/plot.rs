@@ -292,6 +292,7 @@ impl Chart {
             .axis_desc_style((FONT, 19).into_font())
             .x_label_formatter(&|v| tick(*v))
             .y_label_formatter(&|v| tick(*v))
+            .max_light_lines(3)
             .light_line_style(RGBColor(235, 235, 235))
             .bold_line_style(RGBColor(205, 205, 205))
             .draw()

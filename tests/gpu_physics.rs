@@ -420,7 +420,9 @@ fn the_depth_probe_sees_an_intact_plate_before_contact() {
 #[test]
 fn a_small_impact_settles_to_a_finite_depth() {
     let _g = gpu_lock();
-    let scene = quick_scene(&[]);
+    // kappa pinned to the provisional value this test was written for: with the calibrated
+    // default the quick scene's depth still moves at its 400 µs end (see the README).
+    let scene = quick_scene(&["model.kappa=0.07"]);
     let st = setup::build(&scene).unwrap();
     let t = std::time::Instant::now();
     let out = crater::run::run(gpu(), &scene, &st, |_| {}).unwrap();

@@ -23,6 +23,9 @@ fn scene(sets: &[&str]) -> Scene {
         "run.stop=end_time",
         "run.end_us=10",
         "measure.sample_every=25",
+        // The figures quoted in the README were measured with this kappa; pinned so the
+        // calibrated default does not move them.
+        "model.kappa=0.07",
     ];
     all.extend_from_slice(sets);
     Scene::load(&path, &all.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap_or_else(|e| panic!("{e}"))

@@ -76,7 +76,9 @@ fn compare(name: &str, rgba: &[u8]) -> Result<(), String> {
 #[test]
 fn three_views_match_their_references() {
     let _g = gpu_lock();
-    let sets: Vec<String> = ["projectile.particles=60", "target.width_diameters=3", "target.thickness_diameters=1.5"]
+    // kappa is pinned: the references were made with it, whatever the calibrated default is.
+    let sets: Vec<String> =
+        ["projectile.particles=60", "target.width_diameters=3", "target.thickness_diameters=1.5", "model.kappa=0.07"]
         .iter()
         .map(|s| s.to_string())
         .collect();

@@ -25,7 +25,8 @@ pub struct CalibrationSpec {
     pub b: f64,
     /// Stop when |h/d − reference| ≤ tolerance · reference (relative; default 0.01).
     pub tolerance: f64,
-    /// Or when the bracket on kappa is narrower than this factor minus one (default 1e-3).
+    /// Give up (not converged) when the bracket on kappa is narrower than this factor minus
+    /// one (default 1e-3) without h/d meeting the tolerance.
     pub kappa_tolerance: f64,
     /// At most this many runs (default 12).
     pub max_trials: u32,
@@ -65,8 +66,11 @@ pub struct Calibration {
     pub tolerance: f64,
     /// Number of runs made.
     pub iterations: u32,
-    /// Whether the tolerance (on h/d or on the kappa bracket) was met.
+    /// Whether |h/d − target| ≤ tolerance · target was reached.
     pub converged: bool,
+    /// Why the search stopped without converging (empty when it converged).
+    #[serde(default)]
+    pub note: String,
     /// The resolution the kappa belongs to.
     pub scene: String,
     pub ball_particles_requested: u32,
@@ -153,11 +157,8 @@ pub fn calibrate(
             crate::report::write_run(&dir.join(format!("trial-{:02}", trials.len() + 1)), &out)?;
         }
         let s = &out.summary;
-        if !(s.h_over_d > 0.0) {
-            return Err(Error::Campaign(format!(
-                "the run with kappa = {kappa} left no crater (h/d = {}); calibration needs a positive depth: try a smaller --kappa-start",
-                s.h_over_d
-            )));
+        if !s.h_over_d.is_finite() {
+            return Err(Error::Campaign(format!("the run with kappa = {kappa} gave h/d = {}", s.h_over_d)));
         }
         let t = Trial { kappa, h_over_d: s.h_over_d, settled: s.settled, steps: s.steps, wall_s: s.wall_s };
         trials.push(t.clone());
@@ -165,68 +166,7 @@ pub fn calibrate(
         Ok(s.h_over_d)
     };
 
-    // g(x) = ln h/d − ln target, x = ln kappa; g decreases with kappa (a stiffer crystal
-    // makes a shallower crater).
-    let g_of = |h: f64| (h / target).ln();
-    let close = |h: f64| (h / target - 1.0).abs() <= spec.tolerance;
-    let mut converged = false;
-    let (mut x0, mut g0) = (kappa0.ln(), g_of(run_trial(kappa0, &mut trials)?));
-    if close(target * g0.exp()) {
-        converged = true;
-    } else {
-        // Bracketing: first step from the dimensional estimate h/d ∝ kappa^(-1/3), then
-        // secant steps; each step at most a factor of 4 in kappa.
-        let max_step = 4f64.ln();
-        let mut x1 = x0 + (3.0 * g0).clamp(-max_step, max_step);
-        let mut g1 = g_of(run_trial(x1.exp(), &mut trials)?);
-        while g0.signum() == g1.signum() && !close(target * g1.exp()) {
-            if trials.len() as u32 >= spec.max_trials {
-                break;
-            }
-            let slope = (g1 - g0) / (x1 - x0);
-            let step = if slope < 0.0 { -g1 / slope } else { 3.0 * g1 };
-            let x2 = x1 + step.clamp(-max_step, max_step);
-            let g2 = g_of(run_trial(x2.exp(), &mut trials)?);
-            (x0, g0, x1, g1) = (x1, g1, x2, g2);
-        }
-        if close(target * g1.exp()) {
-            converged = true;
-        } else if g0.signum() != g1.signum() {
-            // Illinois false position on [lo, hi] with g(lo) > 0 > g(hi).
-            let (mut lo, mut glo, mut hi, mut ghi) = if g0 > 0.0 { (x0, g0, x1, g1) } else { (x1, g1, x0, g0) };
-            let mut side = 0i32;
-            while (trials.len() as u32) < spec.max_trials {
-                if (hi - lo).abs() < spec.kappa_tolerance.ln_1p() {
-                    converged = true;
-                    break;
-                }
-                let mut x = lo - glo * (hi - lo) / (ghi - glo);
-                let (a, b) = (lo.min(hi), lo.max(hi));
-                let w = b - a;
-                if !(x > a + 0.05 * w && x < b - 0.05 * w) {
-                    x = 0.5 * (lo + hi);
-                }
-                let g = g_of(run_trial(x.exp(), &mut trials)?);
-                if close(target * g.exp()) {
-                    converged = true;
-                    break;
-                }
-                if g > 0.0 {
-                    (lo, glo) = (x, g);
-                    if side == 1 {
-                        ghi *= 0.5;
-                    }
-                    side = 1;
-                } else {
-                    (hi, ghi) = (x, g);
-                    if side == -1 {
-                        glo *= 0.5;
-                    }
-                    side = -1;
-                }
-            }
-        }
-    }
+    let (converged, note) = search(kappa0, target, spec, |k| run_trial(k, &mut trials))?;
     let best = trials
         .iter()
         .min_by(|a, b| (a.h_over_d / target - 1.0).abs().total_cmp(&(b.h_over_d / target - 1.0).abs()))
@@ -244,6 +184,7 @@ pub fn calibrate(
         tolerance: spec.tolerance,
         iterations: trials.len() as u32,
         converged,
+        note,
         scene: scene.name.clone(),
         ball_particles_requested: scene.projectile.particles,
         ball_particles: counts.0,
@@ -256,7 +197,153 @@ pub fn calibrate(
     })
 }
 
+/// The root search of [`calibrate`] on any response: `eval(kappa)` gives h/d (one run);
+/// returns whether |h/d − target| ≤ tolerance · target was reached, and why not otherwise.
+/// Each call of `eval` counts against `spec.max_trials`.
+pub fn search(kappa0: f64, target: f64, spec: &CalibrationSpec, mut eval: impl FnMut(f64) -> Result<f64>) -> Result<(bool, String)> {
+    let count = std::cell::Cell::new(0u32);
+    let mut eval = |k: f64| -> Result<f64> {
+        count.set(count.get() + 1);
+        eval(k)
+    };
+    // g(x) = ln h/d − ln target, x = ln kappa; g decreases with kappa (a stiffer crystal
+    // makes a shallower crater).
+    // No crater (h/d = 0: the ball stuck on the surface) counts as far too shallow: one
+    // hundredth of the target, so the search steps down by its largest factor.
+    let g_of = |h: f64| (h.max(0.01 * target) / target).ln();
+    let close = |h: f64| (h / target - 1.0).abs() <= spec.tolerance;
+    let mut converged = false;
+    let mut note = String::new();
+    let (mut x0, mut g0) = (kappa0.ln(), g_of(eval(kappa0)?));
+    if close(target * g0.exp()) {
+        converged = true;
+    } else {
+        // Bracketing: first step from the dimensional estimate h/d ∝ kappa^(-1/3), then
+        // secant steps; each step at most a factor of 4 in kappa.
+        let max_step = 4f64.ln();
+        let mut x1 = x0 + (3.0 * g0).clamp(-max_step, max_step);
+        let mut g1 = g_of(eval(x1.exp())?);
+        while g0.signum() == g1.signum() && !close(target * g1.exp()) {
+            if count.get() >= spec.max_trials {
+                break;
+            }
+            let slope = (g1 - g0) / (x1 - x0);
+            let step = if slope < 0.0 { -g1 / slope } else { 3.0 * g1 };
+            let x2 = x1 + step.clamp(-max_step, max_step);
+            let g2 = g_of(eval(x2.exp())?);
+            (x0, g0, x1, g1) = (x1, g1, x2, g2);
+        }
+        if close(target * g1.exp()) {
+            converged = true;
+        } else if g0.signum() != g1.signum() {
+            // Illinois false position on [lo, hi] with g(lo) > 0 > g(hi).
+            let (mut lo, mut glo, mut hi, mut ghi) = if g0 > 0.0 { (x0, g0, x1, g1) } else { (x1, g1, x0, g0) };
+            let mut side = 0i32;
+            // The measured h/d at each end (Illinois scales g, not these).
+            let (mut hlo, mut hhi) = (target * glo.exp(), target * ghi.exp());
+            while (count.get()) < spec.max_trials {
+                if (hi - lo).abs() < spec.kappa_tolerance.ln_1p() {
+                    // The bracket has closed but h/d is still outside the tolerance: h/d
+                    // jumps across it (a discontinuous or noisy response). Not converged.
+                    note = format!(
+                        "the kappa bracket [{:.6}, {:.6}] closed with h/d {:.4} and {:.4} on its ends: h/d jumps across the target at this resolution",
+                        lo.min(hi).exp(),
+                        lo.max(hi).exp(),
+                        hlo,
+                        hhi
+                    );
+                    break;
+                }
+                let mut x = lo - glo * (hi - lo) / (ghi - glo);
+                let (a, b) = (lo.min(hi), lo.max(hi));
+                let w = b - a;
+                if !(x > a + 0.05 * w && x < b - 0.05 * w) {
+                    x = 0.5 * (lo + hi);
+                }
+                let g = g_of(eval(x.exp())?);
+                if close(target * g.exp()) {
+                    converged = true;
+                    break;
+                }
+                if g > 0.0 {
+                    (lo, glo, hlo) = (x, g, target * g.exp());
+                    if side == 1 {
+                        ghi *= 0.5;
+                    }
+                    side = 1;
+                } else {
+                    (hi, ghi, hhi) = (x, g, target * g.exp());
+                    if side == -1 {
+                        glo *= 0.5;
+                    }
+                    side = -1;
+                }
+            }
+        }
+    }
+    if !converged && note.is_empty() {
+        note = format!("no trial within the tolerance after {} runs", count.get());
+    }
+    Ok((converged, note))
+}
+
 /// Where `crater calibrate` writes by default: `out/<scene name>/calibration.json`.
 pub fn default_path(scene_name: &str) -> PathBuf {
     PathBuf::from("out").join(scene_name).join("calibration.json")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn search_converges_on_a_smooth_response() {
+        // h/d = 0.3 (kappa / 0.07)^(-0.9): a power law steeper than the first guess assumes.
+        let spec = CalibrationSpec { tolerance: 0.01, ..CalibrationSpec::new("copper", 15.0) };
+        let target = 0.8385;
+        let mut seen = Vec::new();
+        let (ok, note) = search(0.07, target, &spec, |k| {
+            let h = 0.3 * (k / 0.07f64).powf(-0.9);
+            seen.push((k, h));
+            Ok(h)
+        })
+        .unwrap();
+        assert!(ok, "{note}: {seen:?}");
+        let (_, h) = *seen.last().unwrap();
+        assert!((h / target - 1.0).abs() <= 0.01, "{seen:?}");
+        assert!(seen.len() <= 6, "{} runs: {seen:?}", seen.len());
+        // A run with no crater counts as far too shallow and the search steps down.
+        let mut first = true;
+        let (ok, _) = search(0.2, target, &spec, |k| {
+            let h = if first { 0.0 } else { 0.3 * (k / 0.07f64).powf(-0.9) };
+            first = false;
+            Ok(h)
+        })
+        .unwrap();
+        assert!(ok);
+    }
+
+    #[test]
+    fn search_reports_a_jump_it_cannot_resolve() {
+        // h/d jumps from 0.5 to 2 at kappa = 0.05: no kappa gives the target.
+        let spec = CalibrationSpec { tolerance: 0.01, max_trials: 40, ..CalibrationSpec::new("copper", 15.0) };
+        let mut n = 0;
+        let (ok, note) = search(0.07, 0.8385, &spec, |k| {
+            n += 1;
+            Ok(if k > 0.05 { 0.5 } else { 2.0 })
+        })
+        .unwrap();
+        assert!(!ok);
+        assert!(note.contains("jumps") && note.contains("0.05"), "{note}");
+        assert!(n < 40, "the closed bracket should stop the search ({n} runs)");
+        // And the trial budget is respected.
+        let spec = CalibrationSpec { max_trials: 3, ..spec };
+        let mut n = 0;
+        let (ok, note) = search(0.07, 0.8385, &spec, |_| {
+            n += 1;
+            Ok(0.5)
+        })
+        .unwrap();
+        assert!(!ok && n == 3, "{n} runs, {note}");
+    }
 }

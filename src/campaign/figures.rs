@@ -48,8 +48,22 @@ pub fn hd_vs_b(rows: &[SweepRow], reference: &ReferenceCurve) -> Chart {
     });
     for (k, m) in metals(rows).iter().enumerate() {
         let (color, shape) = look(m, k);
-        let pts = rows.iter().filter(|r| &r.metal == m && r.summary.h_over_d > 0.0).map(|r| (r.b, r.summary.h_over_d)).collect();
+        let pts = rows.iter().filter(|r| &r.metal == m && r.floor_found()).map(|r| (r.b, r.summary.h_over_d)).collect();
         c = c.with(Series { name: m.clone(), points: pts, style: Style::Markers { shape, size: 6, filled: true }, color: Some(color) });
+    }
+    let lost: Vec<(f64, f64)> =
+        rows.iter().filter(|r| r.summary.h_over_d > 0.0 && !r.floor_found()).map(|r| (r.b, r.summary.h_over_d)).collect();
+    if !lost.is_empty() {
+        c = c.with(Series {
+            name: "no floor found (probe artifact, any metal)".into(),
+            points: lost,
+            style: Style::Markers { shape: Marker::Circle, size: 6, filled: false },
+            color: Some(Rgb(120, 120, 120)),
+        });
+    }
+    let none = rows.iter().filter(|r| r.summary.h_over_d <= 0.0).count();
+    if none > 0 {
+        c = c.note(format!("{none} runs without a crater (h/d = 0) not shown"));
     }
     c.note(resolution(rows))
 }
@@ -68,7 +82,7 @@ pub fn depth_vs_time(rows: &[SweepRow], wanted: f64) -> Chart {
         Axis::new("time, µs", Scale::Linear),
         Axis::new("depth below the surface, mm", Scale::Linear),
     )
-    .legend_at(Corner::LowerRight);
+    .legend_at(Corner::UpperRight);
     for (k, m) in ["aluminium", "copper", "steel"].iter().enumerate() {
         let Some(r) = rows.iter().find(|r| r.metal == *m && r.speed_m_s == v) else { continue };
         let (color, _) = look(m, k);
@@ -95,10 +109,10 @@ pub fn energy_vs_hardness(rows: &[SweepRow], a: &Analysis) -> Chart {
     let mut c = Chart::new(
         format!("Fitted binding energy against hardness (fit at {} m/s)", a.fit_speed_m_s),
         Axis::new("H, GPa", Scale::Linear),
-        Axis::new("E, 1e-18 J", Scale::Linear),
+        Axis::new("E, J", Scale::Linear),
     )
     .legend_at(Corner::UpperLeft);
-    let scale = |h: f64, e: f64| (h * 1e-9, e * 1e18);
+    let scale = |h: f64, e: f64| (h * 1e-9, e);
     if let Some((i, s, r2)) = a.fit {
         let hmax = a.fitted.iter().map(|f| f.1).fold(0.0, f64::max) * 1.1;
         c = c.with(Series {
@@ -119,7 +133,7 @@ pub fn energy_vs_hardness(rows: &[SweepRow], a: &Analysis) -> Chart {
         });
     }
     c.x.range = Some((0.0, a.fitted.iter().map(|f| f.1 * 1e-9).fold(0.5, f64::max) * 1.15));
-    let emax = a.fitted.iter().map(|f| f.2 * 1e18).fold(0.0, f64::max);
+    let emax = a.fitted.iter().map(|f| f.2).fold(0.0, f64::max);
     if emax > 0.0 {
         c.y.range = Some((0.0, emax * 1.2));
     }

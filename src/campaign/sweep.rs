@@ -32,11 +32,34 @@ pub struct SweepRow {
     pub b: f64,
     pub hardness_pa: f64,
     pub density: f64,
+    /// Plate thickness, mm: a floor deeper than this means none was found (see `floor_found`).
+    pub thickness_mm: f64,
     pub summary: Summary,
     /// (time µs, crater floor depth mm, projectile-front depth mm) per sample.
     pub depth: Vec<(f64, f64, f64)>,
     /// Whether this run was loaded from an earlier sweep rather than run now.
     pub reused: bool,
+}
+
+impl SweepRow {
+    /// A crater with a floor inside the plate. h/d = 0 is no crater (the ball stayed on the
+    /// surface); a floor at or below the plate's thickness means the probe found no filled
+    /// material under the crater down to the plate's bottom (the column became under-dense,
+    /// e.g. a hot, expanded or perforated plate), so the depth is not a crater depth.
+    pub fn floor_found(&self) -> bool {
+        self.summary.h_over_d > 0.0 && self.summary.depth_mm < self.thickness_mm
+    }
+
+    /// "" for a crater with a floor, else what went wrong.
+    pub fn remark(&self) -> &'static str {
+        if self.summary.h_over_d <= 0.0 {
+            "no crater"
+        } else if !self.floor_found() {
+            "no floor found"
+        } else {
+            ""
+        }
+    }
 }
 
 /// Parses `START:STOP:STEP` (inclusive) or a comma-separated list of speeds, m/s.
@@ -124,6 +147,7 @@ pub fn run_sweep(
             b: summary.b,
             hardness_pa: scene.target.metal.hardness_pa,
             density: scene.projectile.metal.density,
+            thickness_mm: scene.target.thickness_mm,
             summary,
             depth,
             reused,
@@ -202,6 +226,9 @@ pub struct Analysis {
     pub fit: Option<(f64, f64, f64)>,
     pub fit_speed_m_s: f64,
     pub runs_settled: usize,
+    /// Runs with a crater floor inside the plate: the only ones the deviation, collapse gap
+    /// and fit use.
+    pub runs_with_floor: usize,
 }
 
 /// Log–log interpolation of sorted (x, y) at `x`; `None` outside.
@@ -262,7 +289,8 @@ pub fn metals(rows: &[SweepRow]) -> Vec<String> {
     m
 }
 
-/// Deviation from the reference, collapse gap, and the per-metal fitted E.
+/// Deviation from the reference, collapse gap, and the per-metal fitted E, over the runs
+/// with a crater floor inside the plate ([`SweepRow::floor_found`]).
 ///
 /// Fitted E: the paper fits E for each metal at one speed. With E = kappa·H·V_p the model's
 /// h/d is a function F of B/kappa alone (the collapse this module's tests check), so the
@@ -272,6 +300,9 @@ pub fn metals(rows: &[SweepRow]) -> Vec<String> {
 /// reference h/d lies outside the sweep's F is left out.
 pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) -> Analysis {
     let hd = |r: &SweepRow| r.summary.h_over_d;
+    let all = rows;
+    let valid: Vec<SweepRow> = rows.iter().filter(|r| r.floor_found()).cloned().collect();
+    let rows = &valid[..];
     let max_deviation = rows
         .iter()
         .filter_map(|r| reference.h_over_d(r.b).map(|h| (hd(r) / h - 1.0, r)))
@@ -330,7 +361,8 @@ pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) ->
         fitted,
         fit,
         fit_speed_m_s: fit_speed,
-        runs_settled: rows.iter().filter(|r| r.summary.settled).count(),
+        runs_settled: all.iter().filter(|r| r.summary.settled).count(),
+        runs_with_floor: rows.len(),
     }
 }
 
@@ -349,12 +381,12 @@ pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wal
         );
     }
     s += &format!("Reference: {}.\n\n", reference.label);
-    s += "| metal | v, m/s | B | h/d | reference h/d | deviation | front/d | settled | steps | wall s |\n";
-    s += "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|\n";
+    s += "| metal | v, m/s | B | h/d | reference h/d | deviation | front/d | settled | steps | wall s | remark |\n";
+    s += "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---|\n";
     for r in rows {
         let refh = reference.h_over_d(r.b);
         s += &format!(
-            "| {} | {} | {:.2} | {:.3} | {} | {} | {:.3} | {} | {} | {:.1} |\n",
+            "| {} | {} | {:.2} | {:.3} | {} | {} | {:.3} | {} | {} | {:.1} | {} |\n",
             r.metal,
             r.speed_m_s,
             r.b,
@@ -364,10 +396,16 @@ pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wal
             r.summary.front_over_d,
             if r.summary.settled { "yes" } else { "no" },
             r.summary.steps,
-            r.summary.wall_s
+            r.summary.wall_s,
+            r.remark()
         );
     }
-    s += &format!("\nRuns settled: {} of {}.\n", a.runs_settled, rows.len());
+    s += &format!(
+        "\nRuns settled: {} of {}. Runs with a crater floor inside the plate (used below): {}.\n",
+        a.runs_settled,
+        rows.len(),
+        a.runs_with_floor
+    );
     if let Some((d, m, v, b)) = &a.max_deviation {
         s += &format!("Largest deviation from the reference: {:+.1}% ({m} at {v} m/s, B = {b:.2}).\n", 100.0 * d);
     }
@@ -384,6 +422,11 @@ pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wal
             s += &format!("\nLinear fit E = {i:.3e} J + {sl:.4e} J/Pa · H, R² = {r2:.4}.\n");
         }
     }
-    s += &format!("\nCampaign wall time: {wall_s:.0} s (runs done now; reused runs count their original wall time in the table).\n");
+    let total: f64 = rows.iter().map(|r| r.summary.wall_s).sum();
+    let reused = rows.iter().filter(|r| r.reused).count();
+    s += &format!(
+        "\nWall time: {total:.0} s summed over the {} runs; this invocation took {wall_s:.0} s ({reused} runs reused from an earlier one).\n",
+        rows.len()
+    );
     s
 }

@@ -5,8 +5,10 @@
 use std::fmt;
 
 /// Default binding parameter kappa = E / (H V_s / N): the bond energy in units of the target's
-/// hardness times the volume per particle. Placeholder value; the one place to change it.
-pub const DEFAULT_KAPPA: f64 = 0.07;
+/// hardness times the volume per particle. Calibrated by `crater calibrate scenes/quick.toml
+/// --metal copper --at-b 15 --tolerance 0.05` (file: `assets/calibration/quick.json`) at the
+/// quick scene's resolution (300 requested ball particles): it belongs to that resolution.
+pub const DEFAULT_KAPPA: f64 = 0.0474128081034731;
 
 /// c_l = SOUND_SPEED_FACTOR * sqrt(E / m): the longitudinal sound speed of the model's FCC
 /// lattice with the given bond energy E and particle mass m.
