@@ -104,8 +104,10 @@ pub struct Chart {
     pub series: Vec<Series>,
     /// Points drawn as large rings over everything else, with their own legend entry.
     pub highlight: Option<Series>,
-    /// Lines of text drawn in the corner opposite the legend (fit results, provenance).
+    /// Lines of text drawn in `notes_at`, by default the corner opposite the legend (fit
+    /// results, provenance).
     pub notes: Vec<String>,
+    pub notes_at: Option<Corner>,
     pub legend: Corner,
     /// Width and height in pixels.
     pub size: (u32, u32),
@@ -168,6 +170,7 @@ impl Chart {
             series: Vec::new(),
             highlight: None,
             notes: Vec::new(),
+            notes_at: None,
             legend: Corner::UpperLeft,
             size: (1000, 700),
         }
@@ -207,6 +210,11 @@ impl Chart {
 
     pub fn note(mut self, text: impl Into<String>) -> Self {
         self.notes.push(text.into());
+        self
+    }
+
+    pub fn notes_at(mut self, corner: Corner) -> Self {
+        self.notes_at = Some(corner);
         self
     }
 
@@ -368,12 +376,12 @@ impl Chart {
             }
         }
         if !self.notes.is_empty() {
-            let opposite = match self.legend {
+            let opposite = self.notes_at.unwrap_or(match self.legend {
                 Corner::UpperLeft => Corner::LowerRight,
                 Corner::UpperRight => Corner::LowerLeft,
                 Corner::LowerLeft => Corner::UpperRight,
                 Corner::LowerRight => Corner::UpperLeft,
-            };
+            });
             let w = widest(&mut self.notes.iter().map(|n| n.as_str()))? + 12;
             let h = line_h * self.notes.len() as i32 + 8;
             let (x0, y0) = place(opposite, w, h);

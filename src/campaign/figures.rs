@@ -82,7 +82,8 @@ pub fn depth_vs_time(rows: &[SweepRow], wanted: f64) -> Chart {
         Axis::new("time, µs", Scale::Linear),
         Axis::new("depth below the surface, mm", Scale::Linear),
     )
-    .legend_at(Corner::UpperRight);
+    .legend_at(Corner::UpperRight)
+    .notes_at(Corner::UpperLeft);
     for (k, m) in ["aluminium", "copper", "steel"].iter().enumerate() {
         let Some(r) = rows.iter().find(|r| r.metal == *m && r.speed_m_s == v) else { continue };
         let (color, _) = look(m, k);
