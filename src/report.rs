@@ -59,6 +59,44 @@ pub fn energy_csv(out: &RunOutcome) -> Option<String> {
     Some(s)
 }
 
+/// `ejecta.csv` (the `ejecta` effect): one row per sample.
+pub fn ejecta_csv(out: &RunOutcome) -> Option<String> {
+    out.samples.first()?.ejecta?;
+    let mut s = String::from("time_us,count,mass_kg,momentum_z_kg_m_s,momentum_kg_m_s\n");
+    for d in &out.samples {
+        let e = d.ejecta.unwrap_or_default();
+        s += &format!("{:.6},{},{:.9e},{:.9e},{:.9e}\n", d.time_us, e.count, e.mass_kg, e.momentum_z_kg_m_s, e.momentum_kg_m_s);
+    }
+    Some(s)
+}
+
+/// `damage.csv` (the `damage` effect): one row per sample.
+pub fn damage_csv(out: &RunOutcome) -> Option<String> {
+    out.samples.first()?.damage?;
+    let mut s = String::from("time_us,damaged_particles,broken_bonds,zone_depth_mm,zone_radius_mm\n");
+    for d in &out.samples {
+        let g = d.damage.unwrap_or_default();
+        s += &format!("{:.6},{},{},{:.6},{:.6}\n", d.time_us, g.damaged_particles, g.broken_bonds, g.zone_depth_mm, g.zone_radius_mm);
+    }
+    Some(s)
+}
+
+/// `crater_profile.csv` (the `crater_profile` effect): one row per ring and profile time,
+/// depth positive below the surface; `h_over_d` and `r_over_d` in ball diameters.
+pub fn profile_csv(out: &RunOutcome) -> Option<String> {
+    if out.profiles.is_empty() {
+        return None;
+    }
+    let d = out.summary.ball_diameter_mm;
+    let mut s = String::from("time_us,radius_mm,depth_mm,r_over_d,h_over_d\n");
+    for p in &out.profiles {
+        for &(r, h) in &p.points {
+            s += &format!("{:.6},{:.6},{:.6},{:.6},{:.6}\n", p.time_us, r, h, r / d, h / d);
+        }
+    }
+    Some(s)
+}
+
 /// Writes summary.json, depth.csv (and energy.csv with the energy effect) to `dir`;
 /// returns the paths written.
 pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
@@ -74,13 +112,22 @@ pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
     if let Some(e) = energy_csv(out) {
         put("energy.csv", e)?;
     }
+    if let Some(e) = ejecta_csv(out) {
+        put("ejecta.csv", e)?;
+    }
+    if let Some(e) = damage_csv(out) {
+        put("damage.csv", e)?;
+    }
+    if let Some(e) = profile_csv(out) {
+        put("crater_profile.csv", e)?;
+    }
     put("summary.json", json + "\n")?;
     Ok(written)
 }
 
 /// The summary as an aligned two-column table.
 pub fn summary_table(s: &Summary) -> String {
-    let rows: Vec<(&str, String)> = vec![
+    let mut rows: Vec<(&str, String)> = vec![
         ("scene", s.scene.clone()),
         ("metal", s.metal.clone()),
         ("speed", format!("{} m/s", s.speed_m_s)),
@@ -111,7 +158,30 @@ pub fn summary_table(s: &Summary) -> String {
         ("particle-steps/s", format!("{:.3e}", s.particle_steps_per_s)),
         ("GPU memory", crate::sim::plan::human_bytes(s.gpu_bytes)),
         ("adapter", s.adapter.clone()),
+        ("effects", if s.effects.is_empty() { "none".into() } else { s.effects.join(", ") }),
     ];
+    let us = |t: Option<f64>| t.map(|t| format!("{t:.2} µs")).unwrap_or_else(|| "not found".into());
+    if let Some(p) = &s.phases {
+        rows.push(("phase I (contact)", us(p.contact_us)));
+        rows.push(("phase II (quasi-steady)", us(p.quasi_steady_us)));
+        rows.push(("phase III (inertial)", us(p.inertial_us)));
+        rows.push(("phase IV (oscillation)", us(p.oscillation_us)));
+    }
+    if let Some(e) = &s.ejecta {
+        rows.push(("ejecta", format!("{} particles, {:.4e} kg, p_z {:.4e} kg m/s", e.count, e.mass_kg, e.momentum_z_kg_m_s)));
+    }
+    if let Some(d) = &s.damage {
+        rows.push((
+            "damage",
+            format!(
+                "{} particles, {} broken bonds; zone {:.3} mm deep, {:.3} mm radius",
+                d.damaged_particles, d.broken_bonds, d.zone_depth_mm, d.zone_radius_mm
+            ),
+        ));
+    }
+    if s.effects.iter().any(|e| e == "crater_profile") {
+        rows.push(("crater radius", s.crater_radius_mm.map(|r| format!("{r:.3} mm")).unwrap_or_else(|| "not found".into())));
+    }
     let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
     let mut t = String::new();
     for (k, v) in rows {

@@ -9,6 +9,7 @@ use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::scene::{Integrator, Potential, Scene, StopRule};
 use crate::sim::depth::{self, Depths};
+use crate::sim::effects::{damage, ejecta, phases, profile};
 use crate::sim::setup::Setup;
 use crate::sim::Simulation;
 use crate::units::impact_parameter;
@@ -45,6 +46,71 @@ pub struct DepthSample {
     /// Kinetic and potential energy, J (the `energy` effect only).
     pub kinetic_j: Option<f64>,
     pub potential_j: Option<f64>,
+    /// The impact's phase at this sample, 0 (before contact) to 4, as far as it is known
+    /// yet (the `phases` effect only).
+    pub phase: Option<u8>,
+    /// Ejecta (the `ejecta` effect only).
+    pub ejecta: Option<EjectaSample>,
+    /// Broken bonds and the damaged zone (the `damage` effect only).
+    pub damage: Option<DamageSample>,
+}
+
+/// Particles thrown above the surface, physical units.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct EjectaSample {
+    pub count: u32,
+    pub mass_kg: f64,
+    /// Summed momentum, kg m/s: its upward component and its magnitude.
+    pub momentum_z_kg_m_s: f64,
+    pub momentum_kg_m_s: f64,
+}
+
+/// Damage, physical units.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct DamageSample {
+    /// Particles with at least one broken nearest-neighbour bond.
+    pub damaged_particles: u32,
+    pub broken_bonds: u32,
+    /// The damaged zone's depth below the surface near the axis and radius near the surface.
+    pub zone_depth_mm: f64,
+    pub zone_radius_mm: f64,
+}
+
+/// Start times of the impact's phases, µs (`None`: not found in the run).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct PhaseTimes {
+    pub contact_us: Option<f64>,
+    pub quasi_steady_us: Option<f64>,
+    pub inertial_us: Option<f64>,
+    pub oscillation_us: Option<f64>,
+}
+
+/// One crater profile (the `crater_profile` effect): depth against radius at one time.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct ProfileSnapshot {
+    pub time_us: f64,
+    /// (ring centre radius, depth below the surface), mm; depth negative above the surface,
+    /// NaN where the ring holds no filled material.
+    pub points: Vec<(f64, f64)>,
+}
+
+impl ProfileSnapshot {
+    /// The crater's radius: where the profile first comes up to the surface (depth 0),
+    /// interpolated between rings, mm; `None` if it never does within the profile.
+    pub fn crater_radius_mm(&self) -> Option<f64> {
+        let p = &self.points;
+        let first = p.iter().position(|q| q.1.is_finite())?;
+        if p[first].1 <= 0.0 {
+            return None; // no crater at the axis
+        }
+        for w in p[first..].windows(2) {
+            let ((r0, h0), (r1, h1)) = (w[0], w[1]);
+            if h0.is_finite() && h1.is_finite() && h0 > 0.0 && h1 <= 0.0 {
+                return Some(r0 + (r1 - r0) * h0 / (h0 - h1));
+            }
+        }
+        None
+    }
 }
 
 /// What the run's loop reports after each sample.
@@ -97,12 +163,23 @@ pub struct Summary {
     pub particle_steps_per_s: f64,
     pub adapter: String,
     pub gpu_bytes: u64,
+    /// The effects the run built (`adaptive_step` included with the adaptive step).
+    pub effects: Vec<String>,
+    /// Phase start times (the `phases` effect only).
+    pub phases: Option<PhaseTimes>,
+    /// Final ejecta and damage (their effects only).
+    pub ejecta: Option<EjectaSample>,
+    pub damage: Option<DamageSample>,
+    /// The final crater's radius at the surface, mm (the `crater_profile` effect only).
+    pub crater_radius_mm: Option<f64>,
     pub warnings: Vec<String>,
 }
 
 pub struct RunOutcome {
     pub summary: Summary,
     pub samples: Vec<DepthSample>,
+    /// Crater profiles, the last one at the end (the `crater_profile` effect only).
+    pub profiles: Vec<ProfileSnapshot>,
 }
 
 fn describe_step(scene: &Scene) -> String {
@@ -152,7 +229,49 @@ pub fn run_observed(
         escaped,
         kinetic_j: s.energy.map(|e| units.energy_j(e.0)),
         potential_j: s.energy.map(|e| units.energy_j(e.1)),
+        phase: None,
+        ejecta: s.effect_read("ejecta_total").map(|b| {
+            let r = ejecta::read(&bytemuck::pod_collect_to_vec::<u8, f32>(b));
+            let p = units.mass_kg * units.speed_m_s(1.0);
+            let [px, py, pz] = r.momentum;
+            EjectaSample {
+                count: r.count,
+                mass_kg: r.count as f64 * units.mass_kg,
+                momentum_z_kg_m_s: pz * p,
+                momentum_kg_m_s: (px * px + py * py + pz * pz).sqrt() * p,
+            }
+        }),
+        damage: s.effect_read("damage_hist").map(|b| {
+            let r = damage::read(sys, &bytemuck::pod_collect_to_vec::<u8, u32>(b));
+            DamageSample {
+                damaged_particles: r.damaged,
+                broken_bonds: r.broken_bonds,
+                zone_depth_mm: units.length_mm(r.zone_depth),
+                zone_radius_mm: units.length_mm(r.zone_radius),
+            }
+        }),
     };
+    let raw_profile = |sim: &mut Simulation, surface_z: f64| -> Result<Option<Vec<profile::ProfilePoint>>> {
+        let Some(reads) = sim.on_demand(profile::DEMAND)? else { return Ok(None) };
+        let hist: Vec<u32> = reads.first().map(|(_, b)| bytemuck::pod_collect_to_vec(b)).unwrap_or_default();
+        Ok(Some(profile::read(sys, &hist, surface_z)))
+    };
+    let mut profile_base: Vec<profile::ProfilePoint> = Vec::new();
+    let take_profile = |sim: &mut Simulation, surface_z: f64, base: &[profile::ProfilePoint]| -> Result<Option<ProfileSnapshot>> {
+        let Some(raw) = raw_profile(sim, surface_z)? else { return Ok(None) };
+        let points = profile::relative(&raw, base)
+            .iter()
+            .map(|q| (units.length_mm(q.radius), units.length_mm(q.depth)))
+            .collect();
+        Ok(Some(ProfileSnapshot { time_us: units.time_us(sim.time()), points }))
+    };
+    let profile_every = scene.effect_params.profile_every_us.map(|us| units.from_us(us));
+    let mut next_profile = profile_every.unwrap_or(f64::INFINITY);
+    let mut profiles = Vec::new();
+    let with_phases = sys.has_effect(crate::scene::Effect::Phases);
+    let mut phase_inputs: Vec<phases::PhaseInput> = Vec::new();
+    let mut phase_starts = phases::PhaseStarts::default();
+    let nn = setup.info.nn;
 
     let start = Instant::now();
     let mut sim = Simulation::new(ctx.clone(), sys)?;
@@ -207,6 +326,30 @@ pub fn run_observed(
         if contact.is_none() && dep.front > 0.0 {
             contact = Some(s.time);
         }
+        if with_phases {
+            if let Some(b) = s.effect_read("phase_total") {
+                let m: Vec<f32> = bytemuck::pod_collect_to_vec(b);
+                phase_inputs.push(phases::PhaseInput {
+                    time: s.time,
+                    front: dep.front,
+                    rear: phases::rear_height(&probe, &data.ball_hist) - dep.surface_z,
+                    momentum_z: m.first().copied().unwrap_or(0.0) as f64,
+                    depth: floor,
+                });
+                phase_starts = phases::detect(&phase_inputs, setup.info.ball_diameter, nn, transit);
+                ds.phase = Some(phase_starts.at(s.time));
+            }
+        }
+        if samples.is_empty() {
+            // The intact plate's profile, the zero of every later one.
+            profile_base = raw_profile(&mut sim, dep.surface_z)?.unwrap_or_default();
+        }
+        if s.time >= next_profile {
+            if let Some(p) = take_profile(&mut sim, dep.surface_z, &profile_base)? {
+                profiles.push(p);
+            }
+            next_profile += profile_every.unwrap_or(f64::INFINITY);
+        }
         curve.push((s.time, floor));
         let elapsed = start.elapsed().as_secs_f64();
         on_progress(&Progress { sample: ds.clone(), end_us: scene.run.end_us, steps_per_s: s.steps as f64 / elapsed });
@@ -244,6 +387,12 @@ pub fn run_observed(
         }
     }
     let last = samples.last().cloned().expect("at least one sample");
+    // The final profile, at the last sample's state (unless one was just taken there).
+    if profiles.last().is_none_or(|p: &ProfileSnapshot| (p.time_us - last.time_us).abs() > 1e-9) {
+        if let Some(p) = take_profile(&mut sim, units.from_mm(last.surface_z_mm), &profile_base)? {
+            profiles.push(p);
+        }
+    }
     if let Some(w) = watcher.as_mut() {
         (w.watch)(&sim, units.time_us(sim.time()), &last, true)?;
     }
@@ -300,7 +449,17 @@ pub fn run_observed(
         particle_steps_per_s: last.steps as f64 * sys.n() as f64 / wall_s,
         adapter: ctx.adapter_name(),
         gpu_bytes: sim.plan().total_bytes(),
+        effects: sys.effects.iter().map(|e| e.name().to_string()).collect(),
+        phases: with_phases.then(|| PhaseTimes {
+            contact_us: phase_starts.contact.map(|t| units.time_us(t)),
+            quasi_steady_us: phase_starts.quasi_steady.map(|t| units.time_us(t)),
+            inertial_us: phase_starts.inertial.map(|t| units.time_us(t)),
+            oscillation_us: phase_starts.oscillation.map(|t| units.time_us(t)),
+        }),
+        ejecta: last.ejecta,
+        damage: last.damage,
+        crater_radius_mm: profiles.last().and_then(|p| p.crater_radius_mm()),
         warnings,
     };
-    Ok(RunOutcome { summary, samples })
+    Ok(RunOutcome { summary, samples, profiles })
 }

@@ -80,8 +80,13 @@ fn section(plan: &str, heading: &str) -> Vec<String> {
         .skip_while(|l| l.trim() != heading)
         .skip(1)
         .take_while(|l| l.starts_with("  "))
-        .filter_map(|l| l.trim().split_once(". ").map(|(_, rest)| rest.to_string()))
+        .filter_map(|l| l.trim().split_once(". ").map(|(_, rest)| label(rest)))
         .collect()
+}
+
+/// A printed pass without its owner tag (`step_size  [adaptive_step]` -> `step_size`).
+fn label(line: &str) -> String {
+    line.split("  [").next().unwrap_or(line).to_string()
 }
 
 /// The pass labels of a printed plan (lines `  N. label`), buffers excluded.
@@ -90,7 +95,7 @@ fn passes(plan: &str) -> Vec<String> {
         .take_while(|l| !l.starts_with("buffers:"))
         .filter_map(|l| {
             let (num, rest) = l.trim().split_once(". ")?;
-            num.parse::<u32>().ok().map(|_| rest.to_string())
+            num.parse::<u32>().ok().map(|_| label(rest))
         })
         .collect()
 }
@@ -134,6 +139,10 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
     let plan = dry_run("scenes/quick.toml", &["effects=[\"energy\"]"]);
     assert!(passes(&plan).iter().any(|x| x == "energy_terms"), "no energy_terms with effects = [\"energy\"]:\n{plan}");
     assert!(plan.contains("energy_total"));
+    // Each pass and buffer of an effect names its owner.
+    assert!(plan.contains("energy_terms  [energy]") && plan.contains("step_size  [adaptive_step]"), "{plan}");
+    let plan = dry_run("scenes/quick.toml", &["effects=[\"crater_profile\"]"]);
+    assert_eq!(section(&plan, "passes on request (crater_profile):"), ["clear profile_hist", "crater_profile"], "{plan}");
 }
 
 #[test]

@@ -68,18 +68,43 @@ fn every_shader_file_is_a_registered_stage() {
 
 #[test]
 fn every_pass_of_every_plan_names_a_stage() {
-    // The passes a plan can contain (adaptive + probe + energy is the superset).
+    // The passes a plan can contain: the adaptive step, the probe and every effect (the fixed
+    // step's guard is checked by the second plan).
     use crater::scene::{Effect, Scene};
-    let scene = Scene::load(
-        &Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick.toml"),
-        &["projectile.particles=100".into(), "effects=[\"energy\"]".into()],
-    )
-    .expect("quick.toml loads");
-    let st = crater::sim::setup::build(&scene).expect("build");
-    assert!(st.system.has_effect(Effect::Energy));
-    let plan = crater::sim::plan::Plan::new(&st.system);
-    for p in &plan.passes {
-        assert!(shaders::source(p.shader).is_some(), "pass `{}` uses unknown stage `{}`", p.label, p.shader);
+    let all: Vec<String> = Effect::ALL.iter().map(|e| format!("\"{}\"", e.name())).collect();
+    let others: Vec<String> = Effect::ALL.iter().filter(|e| **e != Effect::AdaptiveStep).map(|e| format!("\"{}\"", e.name())).collect();
+    for sets in [
+        vec!["projectile.particles=100".to_string(), format!("effects=[{}]", all.join(","))],
+        vec!["projectile.particles=100".to_string(), format!("effects=[{}]", others.join(",")), "integrator.kind=fixed".into()],
+    ] {
+        let scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.toml"), &sets)
+            .expect("minimal.toml loads");
+        let st = crater::sim::setup::build(&scene).expect("build");
+        let plan = crater::sim::plan::Plan::new(&st.system);
+        for p in &plan.passes {
+            let src = shaders::source(p.shader).unwrap_or_else(|| panic!("pass `{}` uses unknown stage `{}`", p.label, p.shader));
+            // The pass binds exactly the stage's resources, in binding order, each a buffer
+            // of the plan (a binding the shader does not use would fail at set-up).
+            let module = naga::front::wgsl::parse_str(&src).expect("parses");
+            // Bindings the stage uses (wgpu's automatic layout drops declared but unused ones).
+            let referenced = |h: naga::Handle<naga::GlobalVariable>| {
+                let uses = |f: &naga::Function| f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::GlobalVariable(g) if *g == h));
+                module.entry_points.iter().any(|ep| uses(&ep.function)) || module.functions.iter().any(|(_, f)| uses(f))
+            };
+            let mut used: Vec<u32> = module
+                .global_variables
+                .iter()
+                .filter(|(h, _)| referenced(*h))
+                .filter_map(|(_, g)| g.binding.as_ref().map(|b| b.binding))
+                .collect();
+            used.sort_unstable();
+            let want: Vec<u32> = (0..p.bindings.len() as u32).collect();
+            assert_eq!(used, want, "pass `{}`: the stage's bindings vs the plan's {:?}", p.label, p.bindings);
+            for b in &p.bindings {
+                assert!(plan.buffer(b).is_some(), "pass `{}` binds `{b}`, which the plan lacks", p.label);
+            }
+        }
+        assert!(Effect::ALL.iter().filter(|e| scene.has_effect(**e)).all(|e| plan.has_effect(e.name())));
     }
 }
 

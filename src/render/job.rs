@@ -131,12 +131,16 @@ pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_
         )),
     };
     let a_per_px = view.camera.units_per_pixel(size[1]);
+    let mut lines = vec![
+        format!("{}: {} ball into {}, {} m/s, B = {:.1}", scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b),
+        format!("t = {t_us:8.2} µs"),
+        format!("crater depth {:.2} mm (h/d {:.3}), projectile front {:.2} mm", d.depth_mm, d.h_over_d, d.front_mm),
+    ];
+    if let Some(phase) = d.phase {
+        lines.push(format!("phase: {}", crate::sim::effects::phases::phase_name(phase)));
+    }
     OverlayContent {
-        lines: vec![
-            format!("{}: {} ball into {}, {} m/s, B = {:.1}", scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b),
-            format!("t = {t_us:8.2} µs"),
-            format!("crater depth {:.2} mm (h/d {:.3}), projectile front {:.2} mm", d.depth_mm, d.h_over_d, d.front_mm),
-        ],
+        lines,
         legend,
         px_per_mm: Some((1.0 / (a_per_px as f64 * u.a_m * 1e3)) as f32),
     }

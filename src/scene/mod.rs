@@ -45,6 +45,8 @@ pub struct Scene {
     pub measure: Measure,
     /// Optional extra physics or diagnostics (`effects = [...]`); default none.
     pub effects: Vec<Effect>,
+    /// Parameters of the effects (`[effect_params.NAME]`).
+    pub effect_params: EffectParams,
     /// Where results go (`[output]`).
     pub output: Output,
     /// Frames of `crater render` (`[render]`).
@@ -195,24 +197,101 @@ pub struct Measure {
     pub front_quantile: f64,
 }
 
-/// Optional extras listed in `effects`.
+/// Optional physics and diagnostics listed in `effects`; each is built and dispatched only
+/// when named (see `sim::effects`). Their keys live in `[effect_params.NAME]`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Effect {
-    /// `"energy"`: track the energy budget.
+    /// `"adaptive_step"`: the variable step tau_k. Named by `integrator.kind = "adaptive"`
+    /// (the default) as well; refused with `kind = "fixed"`.
+    AdaptiveStep,
+    /// `"energy"`: kinetic, potential and total energy on sample steps (`energy.csv`).
     Energy,
+    /// `"fixed_base"`: the plate's bottom layers held at their sites.
+    FixedBase,
+    /// `"absorbing_boundary"`: a damping layer at the plate's sides and bottom.
+    AbsorbingBoundary,
     /// `"displacement"`: keep each particle's initial site, so displacement can be rendered.
     Displacement,
+    /// `"damage"`: broken nearest-neighbour bonds per particle.
+    Damage,
+    /// `"crater_profile"`: the crater's depth against radius (`crater_profile.csv`).
+    CraterProfile,
+    /// `"ejecta"`: particles thrown above the surface, their mass and momentum.
+    Ejecta,
+    /// `"phases"`: start times of the impact's four phases (summary.json).
+    Phases,
 }
 
 impl Effect {
     /// Every effect there is.
-    pub const ALL: &'static [Effect] = &[Effect::Energy, Effect::Displacement];
+    pub const ALL: &'static [Effect] = &[
+        Effect::AdaptiveStep,
+        Effect::Energy,
+        Effect::FixedBase,
+        Effect::AbsorbingBoundary,
+        Effect::Displacement,
+        Effect::Damage,
+        Effect::CraterProfile,
+        Effect::Ejecta,
+        Effect::Phases,
+    ];
 
     /// The name used in scene files.
     pub fn name(self) -> &'static str {
         match self {
+            Effect::AdaptiveStep => "adaptive_step",
             Effect::Energy => "energy",
+            Effect::FixedBase => "fixed_base",
+            Effect::AbsorbingBoundary => "absorbing_boundary",
             Effect::Displacement => "displacement",
+            Effect::Damage => "damage",
+            Effect::CraterProfile => "crater_profile",
+            Effect::Ejecta => "ejecta",
+            Effect::Phases => "phases",
+        }
+    }
+}
+
+/// Parameters of the effects (`[effect_params.NAME]`); each table is allowed only when its
+/// effect is listed in `effects`. Defaults apply to effects listed without a table.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EffectParams {
+    /// `fixed_base.layers`: lattice layers at the plate's bottom held fixed, whole, [1, 100],
+    /// default 2.
+    pub fixed_base_layers: u32,
+    /// `absorbing_boundary.thickness_diameters`: depth of the damping layer in from the
+    /// plate's sides and bottom, in ball diameters, (0, 2], default 0.5.
+    pub absorbing_thickness_diameters: f64,
+    /// `absorbing_boundary.max_rate`: damping rate at the plate's outer faces, per bond
+    /// period T0, (0, 50], default 4; it grows as the square of the depth into the layer.
+    pub absorbing_max_rate: f64,
+    /// `damage.stretch`: a nearest-neighbour bond is broken once longer than `stretch` times
+    /// its initial length, (1, 3], default 1.3 (past the LJ force maximum at 1.27 nn).
+    pub damage_stretch: f64,
+    /// `crater_profile.ring_width_a`: radial bin width, a, [0.25, 10], default 1.
+    pub profile_ring_width_a: f64,
+    /// `crater_profile.max_radius_diameters`: outer radius of the profile, in ball
+    /// diameters, (0, 10], default 1.5 (never beyond the plate's half width).
+    pub profile_max_radius_diameters: f64,
+    /// `crater_profile.every_us`: also record the profile every this many µs, (0, 1e6];
+    /// default none (only at the end).
+    pub profile_every_us: Option<f64>,
+    /// `ejecta.height_a`: a particle is ejecta when it is more than this above the plate's
+    /// surface and moving away from it, a, [0, 100], default 3.
+    pub ejecta_height_a: f64,
+}
+
+impl Default for EffectParams {
+    fn default() -> Self {
+        Self {
+            fixed_base_layers: 2,
+            absorbing_thickness_diameters: 0.5,
+            absorbing_max_rate: 4.0,
+            damage_stretch: 1.3,
+            profile_ring_width_a: 1.0,
+            profile_max_radius_diameters: 1.5,
+            profile_every_us: None,
+            ejecta_height_a: 3.0,
         }
     }
 }
@@ -298,6 +377,21 @@ impl Scene {
     /// The model's longitudinal sound speed in m/s: c_l = 9.30 · sqrt(E / m) with
     /// m = rho_projectile · V_s / N and E the bond energy (kappa · H_target · V_s / N, or
     /// `energy_j`), V_s = pi d³ / 6.
+    /// The effects the run builds: those listed, plus `adaptive_step` when the integrator is
+    /// adaptive (the way existing scenes name it), in the order of [`Effect::ALL`].
+    pub fn active_effects(&self) -> Vec<Effect> {
+        let adaptive = matches!(self.integrator, Integrator::Adaptive { .. });
+        Effect::ALL
+            .iter()
+            .copied()
+            .filter(|e| self.effects.contains(e) || (*e == Effect::AdaptiveStep && adaptive))
+            .collect()
+    }
+
+    pub fn has_effect(&self, e: Effect) -> bool {
+        self.active_effects().contains(&e)
+    }
+
     pub fn sound_speed_m_s(&self) -> f64 {
         validate::sound_speed_m_s(&self.projectile, &self.target, &self.model)
     }

@@ -39,6 +39,7 @@ pub(crate) const ROOT_KEYS: &[&str] = &[
     "name",
     "description",
     "effects",
+    "effect_params",
     "projectile",
     "target",
     "model",
@@ -99,7 +100,25 @@ pub(crate) const METAL_KEYS: &[&str] = &["density_kg_m3", "hardness_kgf_mm2", "h
 pub(crate) const INTEGRATOR_KINDS: &[&str] = &["fixed", "adaptive"];
 pub(crate) const STOP_RULES: &[&str] = &["settled", "end_time"];
 pub(crate) const POTENTIALS: &[&str] = &["truncated", "shifted"];
-pub(crate) const EFFECTS: &[&str] = &["energy", "displacement"];
+pub(crate) const EFFECTS: &[&str] = &[
+    "adaptive_step",
+    "energy",
+    "fixed_base",
+    "absorbing_boundary",
+    "displacement",
+    "damage",
+    "crater_profile",
+    "ejecta",
+    "phases",
+];
+/// Keys of each `[effect_params.NAME]` table (effects not listed take no keys).
+pub(crate) const EFFECT_PARAM_KEYS: &[(&str, &[&str])] = &[
+    ("fixed_base", &["layers"]),
+    ("absorbing_boundary", &["thickness_diameters", "max_rate"]),
+    ("damage", &["stretch"]),
+    ("crater_profile", &["ring_width_a", "max_radius_diameters", "every_us"]),
+    ("ejecta", &["height_a"]),
+];
 pub(crate) const CAMERAS: &[&str] = &["section", "oblique", "top"];
 pub(crate) const COLOR_MODES: &[&str] = &["body", "speed", "kinetic", "displacement"];
 
@@ -240,6 +259,13 @@ pub(crate) const ANY_MM: Range = Range::new(Closed(-1e6), Closed(1e6), "mm");
 pub(crate) const ANY: Range = Range::new(Closed(-1e12), Closed(1e12), "");
 pub const DEFAULT_FRAME_SIZE: [u32; 2] = [1280, 720];
 pub const DEFAULT_FOV_DEG: f64 = 30.0;
+pub(crate) const FIXED_LAYERS: Range = Range::new(Closed(1.0), Closed(100.0), "layers");
+pub(crate) const ABSORB_THICKNESS: Range = Range::new(Open(0.0), Closed(2.0), "ball diameters");
+pub(crate) const ABSORB_RATE: Range = Range::new(Open(0.0), Closed(50.0), "per bond period T0");
+pub(crate) const DAMAGE_STRETCH: Range = Range::new(Open(1.0), Closed(3.0), "of the initial bond length");
+pub(crate) const RING_WIDTH_A: Range = Range::new(Closed(0.25), Closed(10.0), "a (lattice spacings)");
+pub(crate) const PROFILE_RADIUS: Range = Range::new(Open(0.0), Closed(10.0), "ball diameters");
+pub(crate) const EJECTA_HEIGHT_A: Range = Range::new(Closed(0.0), Closed(100.0), "a (lattice spacings)");
 pub(crate) const SAMPLE_EVERY: Range = Range::new(Closed(1.0), Closed(100_000.0), "steps");
 pub(crate) const COLUMN_RADIUS: Range =
     Range::new(Closed(0.5), Closed(20.0), "a (lattice spacings)");

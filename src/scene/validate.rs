@@ -322,6 +322,14 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
     let run = run(&root)?;
     let measure = measure(&root)?;
     let effects = effects(&root)?;
+    let effect_params = effect_params(&root, &effects)?;
+    if let (Integrator::Fixed { .. }, Some(item)) = (&integrator, effect_item(&root, Effect::AdaptiveStep)) {
+        return Err(ctx.at(
+            item,
+            "effects",
+            "effect \"adaptive_step\" conflicts with integrator.kind = \"fixed\"; drop one (kind = \"adaptive\" names the effect by itself)".into(),
+        ));
+    }
     let output = output(&root)?;
     let render = render(&root)?;
 
@@ -359,6 +367,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         run,
         measure,
         effects,
+        effect_params,
         output,
         render,
         warnings,
@@ -774,6 +783,86 @@ fn effects(root: &Sec<'_>) -> Result<Vec<Effect>, SceneError> {
         out.push(effect);
     }
     Ok(out)
+}
+
+/// The `effects` list item naming `e`, if any.
+fn effect_item<'a>(root: &Sec<'a>, e: Effect) -> Option<&'a Node> {
+    let Val::Array(items) = &root.get("effects")?.val else { return None };
+    items.iter().find(|i| matches!(&i.val, Val::Str(n) if n == e.name()))
+}
+
+fn effect_params(root: &Sec<'_>, effects: &[Effect]) -> Result<EffectParams, SceneError> {
+    let t = root.sub("effect_params")?;
+    let mut p = EffectParams::default();
+    for (name, node) in t.entries {
+        let path = t.full(name);
+        let Some(effect) = Effect::ALL.iter().copied().find(|e| e.name() == name) else {
+            return Err(t.ctx.at_key(
+                node,
+                &path,
+                format!(
+                    "unknown effect `{name}` in [effect_params]{} (known: {})",
+                    did_you_mean(name, s::EFFECTS, "`"),
+                    list(s::EFFECTS, "`")
+                ),
+            ));
+        };
+        if !effects.contains(&effect) {
+            return Err(t.ctx.at_key(
+                node,
+                &path,
+                format!("[effect_params.{name}] is given but \"{name}\" is not in `effects`; add it there or drop the table"),
+            ));
+        }
+        let sec = t.sub(name)?;
+        let keys = s::EFFECT_PARAM_KEYS.iter().find(|(n, _)| *n == name).map(|(_, k)| *k).unwrap_or(&[]);
+        if keys.is_empty() {
+            if let Some((key, n)) = sec.entries.first() {
+                return Err(t.ctx.at_key(
+                    n,
+                    &sec.full(key),
+                    format!("effect \"{name}\" takes no parameters"),
+                ));
+            }
+        }
+        sec.check_keys(keys)?;
+        match effect {
+            Effect::FixedBase => {
+                if let Some(l) = sec.int("layers", &s::FIXED_LAYERS)? {
+                    p.fixed_base_layers = l as u32;
+                }
+            }
+            Effect::AbsorbingBoundary => {
+                if let Some(x) = sec.num("thickness_diameters", &s::ABSORB_THICKNESS)? {
+                    p.absorbing_thickness_diameters = x;
+                }
+                if let Some(x) = sec.num("max_rate", &s::ABSORB_RATE)? {
+                    p.absorbing_max_rate = x;
+                }
+            }
+            Effect::Damage => {
+                if let Some(x) = sec.num("stretch", &s::DAMAGE_STRETCH)? {
+                    p.damage_stretch = x;
+                }
+            }
+            Effect::CraterProfile => {
+                if let Some(x) = sec.num("ring_width_a", &s::RING_WIDTH_A)? {
+                    p.profile_ring_width_a = x;
+                }
+                if let Some(x) = sec.num("max_radius_diameters", &s::PROFILE_RADIUS)? {
+                    p.profile_max_radius_diameters = x;
+                }
+                p.profile_every_us = sec.num("every_us", &s::EVERY_US)?;
+            }
+            Effect::Ejecta => {
+                if let Some(x) = sec.num("height_a", &s::EJECTA_HEIGHT_A)? {
+                    p.ejecta_height_a = x;
+                }
+            }
+            _ => {}
+        }
+    }
+    Ok(p)
 }
 
 fn output(root: &Sec<'_>) -> Result<Output, SceneError> {

@@ -57,7 +57,7 @@ pub fn analyse(cfg: &ProbeConfig, d: &ProbeData) -> Depths {
 }
 
 /// Particles of the histogram between heights z0 and z1, counting fractional bins by overlap.
-fn count_between(cfg: &ProbeConfig, hist: &[u32], z0: f64, z1: f64) -> f64 {
+pub fn count_between(cfg: &ProbeConfig, hist: &[u32], z0: f64, z1: f64) -> f64 {
     let b0 = (z0 - cfg.hist_z0) / cfg.hist_dz;
     let b1 = (z1 - cfg.hist_z0) / cfg.hist_dz;
     let mut total = 0.0;

@@ -3,6 +3,7 @@
 //! nothing of scene files or output formats.
 
 pub mod depth;
+pub mod effects;
 pub mod lattice;
 pub mod params;
 pub mod plan;
@@ -40,6 +41,15 @@ pub struct Sample {
     /// With a fixed step: the largest displacement a particle makes in one step at this
     /// state, v tau + a tau^2 / 2, a (the stability guard).
     pub step_displacement: Option<f64>,
+    /// The effects' read-backs (buffer name, bytes), decoded by their units in `effects`.
+    pub effect_reads: Vec<(&'static str, Vec<u8>)>,
+}
+
+impl Sample {
+    /// The read-back of an effect's buffer on this sample.
+    pub fn effect_read(&self, buffer: &str) -> Option<&[u8]> {
+        self.effect_reads.iter().find(|(n, _)| *n == buffer).map(|(_, b)| b.as_slice())
+    }
 }
 
 pub struct Simulation {
@@ -110,7 +120,7 @@ impl Simulation {
                 }
             };
             // Positions, velocities and initial sites are also the renderer's instance inputs.
-            let usage = if matches!(spec.name, "pos" | "vel" | "pos0") { usage | wgpu::BufferUsages::VERTEX } else { usage };
+            let usage = if matches!(spec.name, "pos" | "vel" | "pos0" | "damage_mask") { usage | wgpu::BufferUsages::VERTEX } else { usage };
             let buf = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(spec.name),
                 size: spec.size,
@@ -153,8 +163,12 @@ impl Simulation {
         q.write_buffer(&buffers["params"], 0, bytemuck::bytes_of(&params));
         q.write_buffer(&buffers["pos"], 0, bytemuck::cast_slice(&sys.pos));
         q.write_buffer(&buffers["vel"], 0, bytemuck::cast_slice(&sys.vel));
-        if let Some(b) = buffers.get("pos0") {
-            q.write_buffer(b, 0, bytemuck::cast_slice(&sys.pos));
+        for spec in plan.buffers.iter().filter(|b| b.effect.is_some()) {
+            if let Some(bytes) = crate::sim::effects::initial_data(spec.name, sys) {
+                if !bytes.is_empty() {
+                    q.write_buffer(&buffers[spec.name], 0, &bytes);
+                }
+            }
         }
         let step0 = StepState { tau: tau0 as f32, ..Default::default() };
         q.write_buffer(&buffers["step"], 0, bytemuck::bytes_of(&step0));
@@ -198,6 +212,7 @@ impl Simulation {
                 Dispatch::Single => [1, 1, 1],
                 Dispatch::ForceSlots => dispatch_1d(n as u64, (FORCE_SLOTS * WG) as u64, max_dim),
                 Dispatch::MotionChunks => dispatch_1d(n as u64, (MOTION_CHUNK * WG) as u64, max_dim),
+                Dispatch::Items(k) => dispatch_1d(k, WG as u64, max_dim),
             };
             kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups });
         }
@@ -336,7 +351,14 @@ impl Simulation {
     /// Runs the sample passes (depth probe, energy) and reads their results back.
     pub fn sample(&mut self) -> Result<Sample> {
         if self.plan.sample.is_empty() {
-            return Ok(Sample { steps: self.steps, time: self.time, probe: None, energy: None, step_displacement: None });
+            return Ok(Sample {
+                steps: self.steps,
+                time: self.time,
+                probe: None,
+                energy: None,
+                step_displacement: None,
+                effect_reads: Vec::new(),
+            });
         }
         let ops = self.plan.sample.clone();
         self.submit(|s, enc| s.encode(enc, &ops))?;
@@ -350,6 +372,7 @@ impl Simulation {
         let mut probe = None;
         let mut energy = None;
         let mut step_displacement = None;
+        let mut effect_reads = Vec::new();
         for (name, bytes) in self.plan.sample_reads.iter().zip(parts) {
             match *name {
                 "column_hist" => {
@@ -381,10 +404,24 @@ impl Simulation {
                         step_displacement = Some(v * tau + 0.5 * a * tau * tau);
                     }
                 }
-                _ => {}
+                _ => effect_reads.push((*name, bytes)),
             }
         }
-        Ok(Sample { steps: self.steps, time: self.time, probe, energy, step_displacement })
+        Ok(Sample { steps: self.steps, time: self.time, probe, energy, step_displacement, effect_reads })
+    }
+
+    /// Runs an effect's on-demand sequence (e.g. `crater_profile`) and reads its buffers back;
+    /// `None` when the plan has no such sequence.
+    pub fn on_demand(&mut self, name: &str) -> Result<Option<Vec<(&'static str, Vec<u8>)>>> {
+        let Some(d) = self.plan.demand(name).cloned() else { return Ok(None) };
+        self.submit(|s, enc| s.encode(enc, &d.ops))?;
+        let sources: Vec<(&wgpu::Buffer, u64)> = d
+            .reads
+            .iter()
+            .map(|name| (&self.buffers[name], self.plan.buffer(name).map(|b| b.size).unwrap_or(0)))
+            .collect();
+        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        Ok(Some(d.reads.iter().copied().zip(parts).collect()))
     }
 
     /// Full read-backs of particle state: for tests and small checks, never in a run's loop.

@@ -1,10 +1,11 @@
 //! The schedule: which buffers exist and which passes run when, built only from what the
-//! system asks for. The adaptive step's reduction exists only with the adaptive integrator,
-//! the depth probe only when the run measures depth, the energy passes only when the scene
-//! names the `energy` effect. `Simulation` creates exactly what the plan lists, so the plan
-//! is what `crater run --dry-run` prints and what tests inspect.
+//! system asks for. The core (binning, forces, Verlet, the depth probe and the fixed step's
+//! guard) is always there; every effect (`sim::effects`) registers its own buffers and passes
+//! at the stages it names, and only when the scene names it. `Simulation` creates exactly what
+//! the plan lists, so the plan is what `crater run --dry-run` prints and what tests inspect.
 
 use crate::scene::Effect;
+use crate::sim::effects;
 use crate::sim::params::{SimParams, StepState, SCAN_BLOCK, WG};
 use crate::sim::setup::{StepPolicy, System};
 
@@ -23,6 +24,8 @@ pub enum Dispatch {
     ForceSlots,
     /// One thread per `MOTION_CHUNK` particles (the adaptive step's reduction).
     MotionChunks,
+    /// One thread per item of a list of this length, WG per workgroup.
+    Items(u64),
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -34,6 +37,8 @@ pub struct PassSpec {
     /// The buffers bound at bindings 0, 1, ... in order.
     pub bindings: Vec<&'static str>,
     pub dispatch: Dispatch,
+    /// The effect that owns the pass (`None` for the core).
+    pub effect: Option<&'static str>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -49,6 +54,8 @@ pub struct BufferSpec {
     pub kind: BufferKind,
     /// Bytes per particle, where the buffer scales with the particle count.
     pub per_particle: Option<u64>,
+    /// The effect that owns the buffer (`None` for the core).
+    pub effect: Option<&'static str>,
 }
 
 /// One step of a sequence.
@@ -74,6 +81,74 @@ pub struct Plan {
     pub sample_reads: Vec<&'static str>,
     /// Buffers read back for the host's clock (adaptive step only).
     pub clock_reads: Vec<&'static str>,
+    /// Sequences an effect runs when the host asks (e.g. the crater profile), with the buffers
+    /// read back after each.
+    pub on_demand: Vec<OnDemand>,
+}
+
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct OnDemand {
+    pub name: &'static str,
+    pub ops: Vec<Op>,
+    pub reads: Vec<&'static str>,
+}
+
+/// Where in the schedule an effect's operation runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stage {
+    /// Once, after the initial forces.
+    Setup,
+    /// Every step, before the first Verlet half (e.g. choosing the step).
+    StepStart,
+    /// Every step, after the drift and before binning (positions may be corrected here).
+    AfterDrift,
+    /// Every step, after the second Verlet half (velocities may be corrected here).
+    AfterKick,
+    /// On sample steps, after the depth probe (its `surface_total` is up to date).
+    Sample,
+    /// When the host asks for the named sequence.
+    OnDemand(&'static str),
+}
+
+/// What an effect uses to add itself to the plan: buffers, passes and the stages they run at,
+/// all tagged with the effect's name.
+pub struct Builder<'a> {
+    pub sys: &'a System,
+    buffers: Vec<BufferSpec>,
+    passes: Vec<PassSpec>,
+    staged: Vec<(Stage, Op)>,
+    sample_reads: Vec<&'static str>,
+    demand_reads: Vec<(&'static str, &'static str)>,
+    owner: Option<&'static str>,
+}
+
+impl<'a> Builder<'a> {
+    /// Adds a buffer (at least 16 bytes); `per_particle` for those that scale with N.
+    pub fn buffer(&mut self, name: &'static str, size: u64, kind: BufferKind, per_particle: Option<u64>) {
+        self.buffers.push(BufferSpec { name, size: size.max(16), kind, per_particle, effect: self.owner });
+    }
+    /// Adds a pass; it runs wherever its `Op` is staged.
+    pub fn pass(&mut self, label: &'static str, shader: &'static str, bindings: &[&'static str], dispatch: Dispatch) -> Op {
+        self.passes.push(PassSpec { label, shader, bindings: bindings.to_vec(), dispatch, effect: self.owner });
+        Op::Pass(self.passes.len() - 1)
+    }
+    pub fn at(&mut self, stage: Stage, op: Op) {
+        self.staged.push((stage, op));
+    }
+    /// Reads `buffer` back after every sample sequence.
+    pub fn read_on_sample(&mut self, buffer: &'static str) {
+        self.sample_reads.push(buffer);
+    }
+    /// Reads `buffer` back after the on-demand sequence `name`.
+    pub fn read_on_demand(&mut self, name: &'static str, buffer: &'static str) {
+        self.demand_reads.push((name, buffer));
+    }
+    pub fn has_buffer(&self, name: &str) -> bool {
+        self.buffers.iter().any(|b| b.name == name)
+    }
+    fn ops(&self, stage: Stage) -> Vec<Op> {
+        self.staged.iter().filter(|(s, _)| *s == stage).map(|(_, op)| *op).collect()
+    }
 }
 
 /// Workgroups of a 1-D dispatch of `n` items, laid out in 2-D so that no dimension exceeds
@@ -97,120 +172,126 @@ impl Plan {
         let partials = groups[0] as u64 * groups[1] as u64;
         let adaptive = matches!(sys.step, StepPolicy::Adaptive { .. });
 
-        let mut b = Vec::new();
-        let mut add = |name, size: u64, kind, per_particle| {
-            b.push(BufferSpec { name, size: size.max(16), kind, per_particle })
+        let mut b = Builder {
+            sys,
+            buffers: Vec::new(),
+            passes: Vec::new(),
+            staged: Vec::new(),
+            sample_reads: Vec::new(),
+            demand_reads: Vec::new(),
+            owner: None,
         };
         use BufferKind::*;
-        add("params", std::mem::size_of::<SimParams>() as u64, Uniform, None);
-        add("step", std::mem::size_of::<StepState>() as u64, Storage, None);
-        add("pos", 16 * n, Storage, Some(16));
-        add("vel", 16 * n, Storage, Some(16));
-        add("force", 16 * n, Storage, Some(16));
-        add("pos_sorted", 16 * (n + 4), Storage, Some(16));
-        add("cell_of", 4 * n, Storage, Some(4));
-        add("rank", 4 * n, Storage, Some(4));
-        add("sorted", 4 * n, Storage, Some(4));
-        add("cell_count", 4 * cells, Storage, None);
-        add("cell_start", 4 * (cells + 1), Storage, None);
-        add("block_sums", 4 * blocks, Storage, None);
-        if adaptive {
-            add("tau_log", 4 * sys.sample_every as u64, Storage, None);
-        } else {
+        use Dispatch::*;
+        b.buffer("params", std::mem::size_of::<SimParams>() as u64, Uniform, None);
+        b.buffer("step", std::mem::size_of::<StepState>() as u64, Storage, None);
+        b.buffer("pos", 16 * n, Storage, Some(16));
+        b.buffer("vel", 16 * n, Storage, Some(16));
+        b.buffer("force", 16 * n, Storage, Some(16));
+        b.buffer("pos_sorted", 16 * (n + 4), Storage, Some(16));
+        b.buffer("cell_of", 4 * n, Storage, Some(4));
+        b.buffer("rank", 4 * n, Storage, Some(4));
+        b.buffer("sorted", 4 * n, Storage, Some(4));
+        b.buffer("cell_count", 4 * cells, Storage, None);
+        b.buffer("cell_start", 4 * (cells + 1), Storage, None);
+        b.buffer("block_sums", 4 * blocks, Storage, None);
+        if !adaptive {
             // The fixed step's stability guard: the largest speed and acceleration on sample
             // steps (same layout as `step`).
-            add("guard", std::mem::size_of::<StepState>() as u64, Storage, None);
+            b.buffer("guard", std::mem::size_of::<StepState>() as u64, Storage, None);
         }
         if let Some(p) = &sys.probe {
-            add("column_hist", 4 * p.n_hist as u64, Storage, None);
-            add("ball_hist", 4 * p.n_hist as u64, Storage, None);
-            add("counters", 16, Storage, None);
-            add("surface_partials", 8 * partials, Storage, None);
-            add("surface_total", 8, Storage, None);
-        }
-        if sys.has_effect(Effect::Displacement) {
-            // Initial sites, written once at set-up; read by the renderer. No pass.
-            add("pos0", 16 * n, Storage, Some(16));
-        }
-        let energy = sys.has_effect(Effect::Energy);
-        if energy {
-            add("energy_partials", 8 * partials, Storage, None);
-            add("energy_total", 8, Storage, None);
+            b.buffer("column_hist", 4 * p.n_hist as u64, Storage, None);
+            b.buffer("ball_hist", 4 * p.n_hist as u64, Storage, None);
+            b.buffer("counters", 16, Storage, None);
+            b.buffer("surface_partials", 8 * partials, Storage, None);
+            b.buffer("surface_total", 8, Storage, None);
         }
 
-        let mut passes: Vec<PassSpec> = Vec::new();
-        let mut pass = |label, shader, bindings: &[&'static str], dispatch| {
-            passes.push(PassSpec { label, shader, bindings: bindings.to_vec(), dispatch });
-            Op::Pass(passes.len() - 1)
-        };
-        use Dispatch::*;
         let binning = vec![
-            pass("bin_clear", "bin_clear", &["params", "cell_count"], Cells),
-            pass("bin_count", "bin_count", &["params", "pos", "cell_count", "cell_of", "rank"], Particles),
-            pass("scan_blocks", "scan_blocks", &["params", "cell_count", "cell_start", "block_sums"], ScanBlocks),
-            pass("scan_block_sums", "scan_block_sums", &["params", "block_sums", "cell_start"], Single),
-            pass("scan_add", "scan_add", &["params", "block_sums", "cell_start"], Cells),
-            pass("bin_scatter", "bin_scatter", &["params", "cell_of", "rank", "cell_start", "sorted"], Particles),
-            pass("bin_order", "bin_order", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Cells),
+            b.pass("bin_clear", "bin_clear", &["params", "cell_count"], Cells),
+            b.pass("bin_count", "bin_count", &["params", "pos", "cell_count", "cell_of", "rank"], Particles),
+            b.pass("scan_blocks", "scan_blocks", &["params", "cell_count", "cell_start", "block_sums"], ScanBlocks),
+            b.pass("scan_block_sums", "scan_block_sums", &["params", "block_sums", "cell_start"], Single),
+            b.pass("scan_add", "scan_add", &["params", "block_sums", "cell_start"], Cells),
+            b.pass("bin_scatter", "bin_scatter", &["params", "cell_of", "rank", "cell_start", "sorted"], Particles),
+            b.pass("bin_order", "bin_order", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Cells),
         ];
-        let force = pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
-        let kick_drift =
-            pass("verlet_kick_drift", "verlet_kick_drift", &["params", "step", "force", "pos", "vel"], Particles);
-        let kick = pass("verlet_kick", "verlet_kick", &["params", "step", "force", "pos", "vel"], Particles);
-        let (motion, step_size) = if adaptive {
-            (
-                Some(pass("motion_max", "motion_max", &["params", "pos", "vel", "force", "step"], MotionChunks)),
-                Some(pass("step_size", "step_size", &["params", "step", "tau_log"], Single)),
-            )
-        } else {
-            (None, None)
-        };
-
-        let mut setup = binning.clone();
-        setup.push(force);
-        setup.extend(motion);
-
-        let mut step = Vec::new();
-        step.extend(step_size);
-        step.push(kick_drift);
-        step.extend(binning.iter().copied());
-        step.push(force);
-        step.push(kick);
-        step.extend(motion);
+        let force = b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
+        let kick_drift = b.pass("verlet_kick_drift", "verlet_kick_drift", &["params", "step", "force", "pos", "vel"], Particles);
+        let kick = b.pass("verlet_kick", "verlet_kick", &["params", "step", "force", "pos", "vel"], Particles);
 
         let mut sample = Vec::new();
         let mut sample_reads = Vec::new();
         if !adaptive {
             sample.push(Op::Clear("guard"));
-            sample.push(pass("motion_max (guard)", "motion_max", &["params", "pos", "vel", "force", "guard"], MotionChunks));
+            sample.push(b.pass("motion_max (guard)", "motion_max", &["params", "pos", "vel", "force", "guard"], MotionChunks));
             sample_reads.push("guard");
         }
         if sys.probe.is_some() {
             sample.push(Op::Clear("column_hist"));
             sample.push(Op::Clear("ball_hist"));
             sample.push(Op::Clear("counters"));
-            sample.push(pass(
+            sample.push(b.pass(
                 "depth_histogram",
                 "depth_histogram",
                 &["params", "pos", "column_hist", "ball_hist", "counters", "surface_partials"],
                 Particles,
             ));
-            sample.push(pass("sum_partials (surface)", "sum_partials", &["surface_partials", "surface_total"], Single));
+            sample.push(b.pass("sum_partials (surface)", "sum_partials", &["surface_partials", "surface_total"], Single));
             sample_reads.extend(["column_hist", "ball_hist", "counters", "surface_total"]);
         }
-        if energy {
-            sample.push(pass(
-                "energy_terms",
-                "energy_terms",
-                &["params", "cell_start", "pos_sorted", "vel", "energy_partials"],
-                Particles,
-            ));
-            sample.push(pass("sum_partials (energy)", "sum_partials", &["energy_partials", "energy_total"], Single));
-            sample_reads.push("energy_total");
+
+        // Each effect the system names adds itself; the rest add nothing. The adaptive step
+        // goes last, so its maxima follow every other effect's corrections.
+        let order = sys.effects.iter().filter(|e| **e != Effect::AdaptiveStep).chain(sys.effects.iter().filter(|e| **e == Effect::AdaptiveStep));
+        for &e in order {
+            b.owner = Some(e.name());
+            effects::register(e, &mut b, partials);
+        }
+        b.owner = None;
+
+        let mut setup = binning.clone();
+        setup.push(force);
+        setup.extend(b.ops(Stage::Setup));
+
+        let mut step = b.ops(Stage::StepStart);
+        step.push(kick_drift);
+        step.extend(b.ops(Stage::AfterDrift));
+        step.extend(binning.iter().copied());
+        step.push(force);
+        step.push(kick);
+        step.extend(b.ops(Stage::AfterKick));
+
+        sample.extend(b.ops(Stage::Sample));
+        sample_reads.extend(b.sample_reads.iter().copied());
+
+        let mut on_demand: Vec<OnDemand> = Vec::new();
+        for (stage, op) in &b.staged {
+            if let Stage::OnDemand(name) = stage {
+                match on_demand.iter_mut().find(|d| d.name == *name) {
+                    Some(d) => d.ops.push(*op),
+                    None => on_demand.push(OnDemand { name, ops: vec![*op], reads: Vec::new() }),
+                }
+            }
+        }
+        for (name, buf) in &b.demand_reads {
+            if let Some(d) = on_demand.iter_mut().find(|d| d.name == *name) {
+                d.reads.push(buf);
+            }
         }
         let clock_reads = if adaptive { vec!["step", "tau_log"] } else { Vec::new() };
 
-        Plan { passes, buffers: b, setup, step, sample, sample_reads, clock_reads }
+        Plan { passes: b.passes, buffers: b.buffers, setup, step, sample, sample_reads, clock_reads, on_demand }
+    }
+
+    /// Whether anything of the effect `name` is in the plan (a pass or a buffer).
+    pub fn has_effect(&self, name: &str) -> bool {
+        self.passes.iter().any(|p| p.effect == Some(name)) || self.buffers.iter().any(|b| b.effect == Some(name))
+    }
+
+    pub fn demand(&self, name: &str) -> Option<&OnDemand> {
+        self.on_demand.iter().find(|d| d.name == name)
     }
 
     pub fn buffer(&self, name: &str) -> Option<&BufferSpec> {
@@ -238,10 +319,14 @@ impl Plan {
         match op {
             Op::Pass(i) => {
                 let p = &self.passes[*i];
-                if p.shader == p.label || p.label.starts_with(&format!("{} ", p.shader)) {
+                let name = if p.shader == p.label || p.label.starts_with(&format!("{} ", p.shader)) {
                     p.label.to_string()
                 } else {
                     format!("{} ({})", p.label, p.shader)
+                };
+                match p.effect {
+                    Some(e) => format!("{name}  [{e}]"),
+                    None => name,
                 }
             }
             Op::Clear(b) => format!("clear {b}"),
@@ -264,10 +349,14 @@ impl Plan {
         } else {
             seq(&mut s, "passes on sample steps", &self.sample);
         }
+        for d in &self.on_demand {
+            seq(&mut s, &format!("passes on request ({})", d.name), &d.ops);
+        }
         s.push_str("buffers:\n");
         for b in &self.buffers {
             let pp = b.per_particle.map(|p| format!("  ({p} B/particle)")).unwrap_or_default();
-            s.push_str(&format!("  {:<18} {:>12}{pp}\n", b.name, human_bytes(b.size)));
+            let owner = b.effect.map(|e| format!("  [{e}]")).unwrap_or_default();
+            s.push_str(&format!("  {:<18} {:>12}{pp}{owner}\n", b.name, human_bytes(b.size)));
         }
         s.push_str(&format!("  {:<18} {:>12}\n", "total", human_bytes(self.total_bytes())));
         s

@@ -5,6 +5,7 @@ use glam::DVec3;
 
 use crate::error::SceneError;
 use crate::scene::{Effect, Integrator, Potential, Scene};
+use crate::sim::effects;
 use crate::sim::lattice;
 use crate::sim::params::flags;
 use crate::sim::reference;
@@ -87,12 +88,17 @@ pub struct System {
     pub sample_every: u32,
     /// The depth probe, if the run measures depth.
     pub probe: Option<ProbeConfig>,
+    /// The effects the plan builds (see `sim::effects`), `adaptive_step` included with the
+    /// adaptive step.
     pub effects: Vec<Effect>,
+    /// The effects' parameters in reduced units.
+    pub effect_config: effects::Config,
 }
 
 impl System {
     /// A bare system for tests and benchmarks: the given particles (all plate), a grid with
-    /// `margin` a of room on every side, no probe, no effects.
+    /// `margin` a of room on every side, no probe, no effects but the adaptive step (when
+    /// `step` is adaptive).
     pub fn bare(pos: &[DVec3], vel: &[DVec3], cutoff: f64, step: StepPolicy, margin: f64) -> Self {
         let (mut lo, mut hi) = (DVec3::splat(f64::MAX), DVec3::splat(f64::MIN));
         for p in pos {
@@ -109,7 +115,8 @@ impl System {
             step,
             sample_every: 50,
             probe: None,
-            effects: Vec::new(),
+            effects: if matches!(step, StepPolicy::Adaptive { .. }) { vec![Effect::AdaptiveStep] } else { Vec::new() },
+            effect_config: effects::Config::default(),
         }
     }
 
@@ -281,6 +288,7 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
     let (z0, z1) = grid.z_range();
     let n_hist = ((z1 - z0) / HIST_DZ).ceil() as u32;
     let m = &scene.measure;
+    let ep = &scene.effect_params;
     let probe = ProbeConfig {
         column_radius: m.column_radius,
         hist_z0: z0,
@@ -300,7 +308,21 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
         step,
         sample_every: m.sample_every,
         probe: Some(probe),
-        effects: scene.effects.clone(),
+        effects: scene.active_effects(),
+        effect_config: effects::Config {
+            fixed_layers: ep.fixed_base_layers,
+            plate_half_width,
+            plate_bottom,
+            plate_top: 0.0,
+            nn,
+            ball_diameter: d,
+            absorb_thickness: ep.absorbing_thickness_diameters * d,
+            absorb_rate: ep.absorbing_max_rate / lj_period(),
+            damage_stretch: ep.damage_stretch,
+            ring_width: ep.profile_ring_width_a,
+            profile_radius: ep.profile_max_radius_diameters * d,
+            ejecta_height: ep.ejecta_height_a,
+        },
     };
     let info = SetupInfo {
         requested_ball_particles: scene.projectile.particles,

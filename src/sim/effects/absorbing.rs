@@ -1,0 +1,64 @@
+//! `absorbing_boundary`: a damping layer `thickness` deep at the plate's four sides and its
+//! bottom. A plate particle at depth s (0 at the layer's inner edge, 1 at the plate's face)
+//! feels a drag -rate s^2 m v with rate = `max_rate` / T0 at the faces; the quadratic ramp
+//! keeps the layer's own reflection small, and outgoing waves are absorbed instead of coming
+//! back from the free faces, so a small plate behaves more like a massive one. Runs every
+//! step after the second kick; ball particles and anything above the plate's top are never
+//! damped.
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::setup::System;
+
+/// Keep in sync with shaders/absorbing_boundary.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct AbsorbParams {
+    pub inner_half_width: f32,
+    pub inner_bottom: f32,
+    pub inv_thickness: f32,
+    pub max_rate: f32,
+    pub top_z: f32,
+    pub _pad: [f32; 3],
+}
+const _: () = assert!(std::mem::size_of::<AbsorbParams>() == 32);
+
+pub fn params(sys: &System) -> AbsorbParams {
+    let c = &sys.effect_config;
+    let t = c.absorb_thickness.max(1e-6);
+    AbsorbParams {
+        inner_half_width: (c.plate_half_width - t) as f32,
+        inner_bottom: (c.plate_bottom + t) as f32,
+        inv_thickness: (1.0 / t) as f32,
+        max_rate: c.absorb_rate as f32,
+        top_z: (c.plate_top + 0.5 * c.nn) as f32,
+        _pad: [0.0; 3],
+    }
+}
+
+/// Whether a position (a) lies in the damping layer, and the damping rate there (1/tau).
+pub fn rate_at(p: &AbsorbParams, x: f64, y: f64, z: f64) -> f64 {
+    if z > p.top_z as f64 {
+        return 0.0;
+    }
+    let side = x.abs().max(y.abs()) - p.inner_half_width as f64;
+    let bottom = p.inner_bottom as f64 - z;
+    let s = (side.max(bottom) * p.inv_thickness as f64).clamp(0.0, 1.0);
+    p.max_rate as f64 * s * s
+}
+
+pub fn register(b: &mut Builder<'_>) {
+    b.buffer("absorbing_params", 32, BufferKind::Uniform, None);
+    let pass = b.pass(
+        "absorbing_boundary",
+        "absorbing_boundary",
+        &["params", "absorbing_params", "step", "pos", "vel"],
+        Dispatch::Particles,
+    );
+    b.at(Stage::AfterKick, pass);
+}
+
+pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
+    (buffer == "absorbing_params").then(|| bytemuck::bytes_of(&params(sys)).to_vec())
+}

@@ -1,0 +1,172 @@
+//! `damage`: broken nearest-neighbour bonds. At set-up each particle records its initial
+//! nearest neighbours in its own body (up to 12, FCC; `damage_bonds`, 48 B/particle). Every
+//! step `damage_bonds` marks, in a per-particle bit mask (`damage_mask`, 4 B/particle; the
+//! renderer can read it), the bonds now longer than `stretch` x their initial length; a
+//! broken bond stays broken. On sample steps `damage_zone` counts damaged particles and
+//! broken bonds and bins the damaged plate particles by depth near the axis and by radius
+//! near the surface, from which the host takes the damaged zone's depth and radius.
+
+use bytemuck::{Pod, Zeroable};
+use glam::DVec3;
+
+use crate::sim::params::flags;
+use crate::sim::plan::{Builder, BufferKind, Dispatch, Op, Stage};
+use crate::sim::setup::System;
+
+/// Bond slots per particle (the FCC coordination number).
+pub const BONDS: usize = 12;
+/// Bin width of the damaged-zone histograms, a.
+pub const ZONE_BIN: f64 = 0.5;
+/// Empty bins allowed inside the damaged zone before it is taken to end (1 a).
+pub const ZONE_GAP: usize = 2;
+
+/// Keep in sync with shaders/damage_bonds.wgsl and shaders/damage_zone.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct DamageParams {
+    pub max_len2: f32,
+    pub n_depth: u32,
+    pub n_radial: u32,
+    pub inv_bin: f32,
+    /// Damaged plate particles within this squared radius of the axis are binned by depth.
+    pub axis_r2: f32,
+    /// Damaged plate particles shallower than this (a) are binned by radius.
+    pub zone_depth: f32,
+    pub _pad: [u32; 2],
+}
+const _: () = assert!(std::mem::size_of::<DamageParams>() == 32);
+
+pub fn params(sys: &System) -> DamageParams {
+    let c = &sys.effect_config;
+    let len = c.damage_stretch * c.nn;
+    let (z0, z1) = sys.grid.z_range();
+    let radial = (c.plate_half_width.max(1.0) * std::f64::consts::SQRT_2 / ZONE_BIN).ceil() as u32 + 1;
+    DamageParams {
+        max_len2: (len * len) as f32,
+        n_depth: ((z1 - z0) / ZONE_BIN).ceil() as u32 + 1,
+        n_radial: radial,
+        inv_bin: (1.0 / ZONE_BIN) as f32,
+        axis_r2: (0.25 * c.ball_diameter).max(1.0).powi(2) as f32,
+        zone_depth: (0.5 * c.ball_diameter).max(2.0) as f32,
+        _pad: [0; 2],
+    }
+}
+
+/// Initial nearest-neighbour bonds (within 1.1 nn, same body), `BONDS` slots per particle,
+/// lowest index first, padded with u32::MAX.
+pub fn bonds(sys: &System) -> Vec<u32> {
+    let nn = sys.effect_config.nn;
+    let reach = 1.1 * nn;
+    let cell = reach;
+    let n = sys.n();
+    let key = |p: DVec3| ((p / cell).floor().as_ivec3()).to_array();
+    let mut grid: std::collections::HashMap<[i32; 3], Vec<u32>> = std::collections::HashMap::new();
+    let pts: Vec<DVec3> = sys.pos.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect();
+    for (i, p) in pts.iter().enumerate() {
+        grid.entry(key(*p)).or_default().push(i as u32);
+    }
+    let ball = |i: usize| (sys.pos[i][3] as u32 & flags::BALL) != 0;
+    let mut out = vec![u32::MAX; BONDS * n];
+    for i in 0..n {
+        let k = key(pts[i]);
+        let mut found: Vec<u32> = Vec::with_capacity(BONDS);
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    if let Some(list) = grid.get(&[k[0] + dx, k[1] + dy, k[2] + dz]) {
+                        for &j in list {
+                            let j_us = j as usize;
+                            if j_us != i && ball(j_us) == ball(i) && (pts[j_us] - pts[i]).length() < reach {
+                                found.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        found.sort_unstable();
+        for (s, j) in found.into_iter().take(BONDS).enumerate() {
+            out[BONDS * i + s] = j;
+        }
+    }
+    out
+}
+
+pub fn register(b: &mut Builder<'_>) {
+    let n = b.sys.n() as u64;
+    let p = params(b.sys);
+    b.buffer("damage_params", 32, BufferKind::Uniform, None);
+    b.buffer("damage_bonds", 4 * BONDS as u64 * n, BufferKind::Storage, Some(4 * BONDS as u64));
+    b.buffer("damage_mask", 4 * n, BufferKind::Storage, Some(4));
+    let has_probe = b.has_buffer("surface_total");
+    let bonds = b.pass("damage_bonds", "damage_bonds", &["params", "damage_params", "pos", "damage_bonds", "damage_mask"], Dispatch::Particles);
+    b.at(Stage::AfterKick, bonds);
+    if has_probe {
+        b.buffer("damage_hist", 4 * (2 + p.n_depth + p.n_radial) as u64, BufferKind::Storage, None);
+        let zone = b.pass(
+            "damage_zone",
+            "damage_zone",
+            &["params", "damage_params", "pos", "damage_mask", "surface_total", "damage_hist"],
+            Dispatch::Particles,
+        );
+        b.at(Stage::Sample, Op::Clear("damage_hist"));
+        b.at(Stage::Sample, zone);
+        b.read_on_sample("damage_hist");
+    }
+}
+
+pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
+    match buffer {
+        "damage_params" => Some(bytemuck::bytes_of(&params(sys)).to_vec()),
+        "damage_bonds" => Some(bytemuck::cast_slice(&bonds(sys)).to_vec()),
+        _ => None,
+    }
+}
+
+/// One sample's damage, reduced units.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct DamageReading {
+    /// Particles with at least one broken bond.
+    pub damaged: u32,
+    /// Broken bonds (each counted once).
+    pub broken_bonds: u32,
+    /// The damaged zone's depth below the surface near the axis, and its radius near the
+    /// surface, a (0 without damage).
+    pub zone_depth: f64,
+    pub zone_radius: f64,
+}
+
+/// The far end of the run of non-empty bins that starts at the first non-empty one (gaps of
+/// up to `ZONE_GAP` bins allowed), a.
+fn zone_extent(bins: &[u32]) -> f64 {
+    let Some(first) = bins.iter().position(|&c| c > 0) else { return 0.0 };
+    let mut last = first;
+    let mut gap = 0;
+    for (k, &c) in bins.iter().enumerate().skip(first + 1) {
+        if c > 0 {
+            last = k;
+            gap = 0;
+        } else {
+            gap += 1;
+            if gap > ZONE_GAP {
+                break;
+            }
+        }
+    }
+    (last + 1) as f64 * ZONE_BIN
+}
+
+/// Decodes `damage_hist` (see shaders/damage_zone.wgsl).
+pub fn read(sys: &System, hist: &[u32]) -> DamageReading {
+    let p = params(sys);
+    let (nd, nr) = (p.n_depth as usize, p.n_radial as usize);
+    if hist.len() < 2 + nd + nr {
+        return DamageReading::default();
+    }
+    DamageReading {
+        damaged: hist[0],
+        broken_bonds: hist[1] / 2,
+        zone_depth: zone_extent(&hist[2..2 + nd]),
+        zone_radius: zone_extent(&hist[2 + nd..2 + nd + nr]),
+    }
+}

@@ -1,0 +1,58 @@
+//! `fixed_base`: the plate's bottom `layers` lattice layers are held at their initial sites.
+//! After the drift their positions are reset (so binning and forces see them in place) and
+//! after the second kick their velocities are zeroed (so energies and the adaptive step see
+//! them at rest). Runs over the held particles only (`fixed_ids`, `fixed_sites`).
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::sim::params::flags;
+use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::setup::System;
+
+/// Keep in sync with shaders/fixed_base.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
+pub struct FixedParams {
+    pub count: u32,
+    pub _pad: [u32; 3],
+}
+const _: () = assert!(std::mem::size_of::<FixedParams>() == 16);
+
+/// Indices of the held particles: plate particles in the lowest `layers` distinct heights.
+pub fn held(sys: &System) -> Vec<u32> {
+    let plate = |p: &[f32; 4]| (p[3] as u32 & flags::BALL) == 0;
+    let mut zs: Vec<f32> = sys.pos.iter().filter(|p| plate(p)).map(|p| p[2]).collect();
+    zs.sort_by(|a, b| a.total_cmp(b));
+    zs.dedup_by(|a, b| (*a - *b).abs() < 0.05);
+    let Some(&z_max) = zs.get(sys.effect_config.fixed_layers.max(1) as usize - 1).or(zs.last()) else {
+        return Vec::new();
+    };
+    (0..sys.n() as u32).filter(|&i| plate(&sys.pos[i as usize]) && sys.pos[i as usize][2] <= z_max + 0.025).collect()
+}
+
+pub fn register(b: &mut Builder<'_>) {
+    let count = held(b.sys).len() as u64;
+    b.buffer("fixed_base_params", 16, BufferKind::Uniform, None);
+    b.buffer("fixed_ids", 4 * count, BufferKind::Storage, None);
+    b.buffer("fixed_sites", 16 * count, BufferKind::Storage, None);
+    let bindings = ["fixed_base_params", "fixed_ids", "fixed_sites", "pos", "vel"];
+    let drift = b.pass("fixed_base (drift)", "fixed_base", &bindings, Dispatch::Items(count));
+    let kick = b.pass("fixed_base (kick)", "fixed_base", &bindings, Dispatch::Items(count));
+    b.at(Stage::AfterDrift, drift);
+    b.at(Stage::AfterKick, kick);
+}
+
+pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
+    match buffer {
+        "fixed_base_params" => {
+            let p = FixedParams { count: held(sys).len() as u32, _pad: [0; 3] };
+            Some(bytemuck::bytes_of(&p).to_vec())
+        }
+        "fixed_ids" => Some(bytemuck::cast_slice(&held(sys)).to_vec()),
+        "fixed_sites" => {
+            let sites: Vec<[f32; 4]> = held(sys).iter().map(|&i| sys.pos[i as usize]).collect();
+            Some(bytemuck::cast_slice(&sites).to_vec())
+        }
+        _ => None,
+    }
+}

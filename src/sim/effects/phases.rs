@@ -1,0 +1,174 @@
+//! `phases`: the four phases of the impact (METHOD.md), found from the run's own observables.
+//! On sample steps `ball_momentum` sums the ball's z momentum; with the depth probe's
+//! projectile front, the ball's rear (from the ball histogram) and the crater depth the host
+//! finds each phase's start:
+//!
+//! * **I, contact and pressure peak**: the first sample with the projectile front below the
+//!   surface.
+//! * **II, quasi-steady penetration**: the mean contact pressure, the force on the ball
+//!   (dP/dt of its momentum) over the contact area of the ball's undeformed shape at its
+//!   travel since contact, has passed its peak and fallen to `PRESSURE_DROP` of it.
+//! * **III, inertial crater growth**: the ball is used up: its rear no longer outruns its
+//!   front (rear speed within `USED_UP_RATIO` of the front's) or the ball is flattened to
+//!   under two lattice layers.
+//! * **IV, decaying oscillation**: the crater stops growing: the first depth, after III, that
+//!   no later depth within `GROWTH_WINDOW` ball transit times (d/v) exceeds by more than
+//!   `GROWTH_TOLERANCE`.
+//!
+//! Speeds and forces are central differences over neighbouring samples, smoothed over
+//! three, so a phase is known one to two samples (and for IV a window) after it starts.
+
+use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::setup::ProbeConfig;
+
+pub const PRESSURE_DROP: f64 = 0.5;
+pub const USED_UP_RATIO: f64 = 1.2;
+pub const GROWTH_WINDOW: f64 = 4.0;
+pub const GROWTH_TOLERANCE: f64 = 0.01;
+
+pub fn register(b: &mut Builder<'_>, partials: u64) {
+    if !b.has_buffer("ball_hist") {
+        return; // uses the probe's front and ball histogram: needs a scene set-up
+    }
+    b.buffer("phase_partials", 8 * partials, BufferKind::Storage, None);
+    b.buffer("phase_total", 8, BufferKind::Storage, None);
+    let pass = b.pass("ball_momentum", "ball_momentum", &["params", "pos", "vel", "phase_partials"], Dispatch::Particles);
+    let sum = b.pass("sum_partials (ball momentum)", "sum_partials", &["phase_partials", "phase_total"], Dispatch::Single);
+    b.at(Stage::Sample, pass);
+    b.at(Stage::Sample, sum);
+    b.read_on_sample("phase_total");
+}
+
+/// Height of the ball's rear, a: the height above which only `front_quantile` of its
+/// remaining particles lie (the front's rule, from the top).
+pub fn rear_height(cfg: &ProbeConfig, ball: &[u32]) -> f64 {
+    let total: u64 = ball.iter().map(|&c| c as u64).sum();
+    if total == 0 {
+        return f64::NAN;
+    }
+    let skip = if cfg.front_quantile > 0.0 {
+        ((cfg.front_quantile * total as f64).floor() as u64).max(1).min(total - 1)
+    } else {
+        0
+    };
+    let mut above = 0u64;
+    for (k, &c) in ball.iter().enumerate().rev() {
+        above += c as u64;
+        if above > skip {
+            return cfg.hist_z0 + (k as f64 + 0.5) * cfg.hist_dz;
+        }
+    }
+    cfg.hist_z0
+}
+
+/// What the detector needs from one sample, reduced units (a, tau; m = 1).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhaseInput {
+    pub time: f64,
+    /// Projectile-front depth below the surface, a (negative before contact).
+    pub front: f64,
+    /// Height of the ball's rear above the surface, a.
+    pub rear: f64,
+    /// The ball's z momentum (negative: moving down).
+    pub momentum_z: f64,
+    /// Crater depth (running median), a.
+    pub depth: f64,
+}
+
+/// Start times of the phases, tau (`None`: not reached, or not yet recognisable).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct PhaseStarts {
+    pub contact: Option<f64>,
+    pub quasi_steady: Option<f64>,
+    pub inertial: Option<f64>,
+    pub oscillation: Option<f64>,
+}
+
+impl PhaseStarts {
+    /// The phase at time t: 1 to 4, or 0 before contact.
+    pub fn at(&self, t: f64) -> u8 {
+        let starts = [self.contact, self.quasi_steady, self.inertial, self.oscillation];
+        starts.iter().take_while(|s| s.is_some_and(|s| s <= t)).count() as u8
+    }
+}
+
+/// The phase's name as the overlay shows it.
+pub fn phase_name(phase: u8) -> &'static str {
+    match phase {
+        0 => "before contact",
+        1 => "I: contact and pressure peak",
+        2 => "II: quasi-steady penetration",
+        3 => "III: inertial crater growth",
+        _ => "IV: decaying oscillation",
+    }
+}
+
+/// Central difference of `f` at sample k (one-sided at the ends), per tau.
+fn rate(s: &[PhaseInput], k: usize, f: impl Fn(&PhaseInput) -> f64) -> f64 {
+    let (a, b) = (k.saturating_sub(1), (k + 1).min(s.len() - 1));
+    if b == a || s[b].time <= s[a].time {
+        return 0.0;
+    }
+    (f(&s[b]) - f(&s[a])) / (s[b].time - s[a].time)
+}
+
+/// Mean of `v` over k-1..=k+1.
+fn smooth(v: &[f64], k: usize) -> f64 {
+    let (a, b) = (k.saturating_sub(1), (k + 1).min(v.len() - 1));
+    v[a..=b].iter().sum::<f64>() / (b - a + 1) as f64
+}
+
+/// Finds the phase starts in the samples so far; `ball_diameter` and `nn` (the
+/// nearest-neighbour distance) in a, `transit` = d/v in tau.
+pub fn detect(s: &[PhaseInput], ball_diameter: f64, nn: f64, transit: f64) -> PhaseStarts {
+    let mut out = PhaseStarts::default();
+    let Some(c) = s.iter().position(|x| x.front > 0.0) else { return out };
+    out.contact = Some(s[c].time);
+    let n = s.len();
+    // The last sample has no right neighbour: its differences are one-sided, so the
+    // detectors look only at samples with both neighbours.
+    let usable = n.saturating_sub(1);
+    if usable <= c + 1 {
+        return out;
+    }
+    let d = ball_diameter;
+    let rear0 = s[c].rear;
+    let pressure: Vec<f64> = (0..n)
+        .map(|k| {
+            let force = rate(s, k, |x| x.momentum_z);
+            let x = (rear0 - s[k].rear).max(0.0);
+            let r2 = if x < 0.5 * d { (d * x - x * x).max(d * nn) } else { 0.25 * d * d };
+            force / (std::f64::consts::PI * r2)
+        })
+        .collect();
+    let p: Vec<f64> = (0..n).map(|k| smooth(&pressure, k)).collect();
+    let (peak_k, peak) = (c..usable).map(|k| (k, p[k])).fold((c, f64::MIN), |a, b| if b.1 > a.1 { b } else { a });
+    let Some(k2) = (peak_k + 1..usable).find(|&k| p[k] <= PRESSURE_DROP * peak) else { return out };
+    out.quasi_steady = Some(s[k2].time);
+
+    let rear_speed: Vec<f64> = (0..n).map(|k| -rate(s, k, |x| x.rear)).collect();
+    let front_speed: Vec<f64> = (0..n).map(|k| rate(s, k, |x| x.front)).collect();
+    let Some(k3) = (k2..usable).find(|&k| {
+        let (ur, uf) = (smooth(&rear_speed, k), smooth(&front_speed, k));
+        let flat = s[k].rear - (-s[k].front) < 2.0 * nn;
+        flat || ur <= USED_UP_RATIO * uf.max(0.0)
+    }) else {
+        return out;
+    };
+    out.inertial = Some(s[k3].time);
+
+    let window = GROWTH_WINDOW * transit;
+    let last_t = s[n - 1].time;
+    for k in k3..n {
+        if s[k].time + window > last_t {
+            break;
+        }
+        let h = s[k].depth;
+        let exceeded = s[k + 1..].iter().take_while(|x| x.time <= s[k].time + window).any(|x| x.depth > h * (1.0 + GROWTH_TOLERANCE));
+        if !exceeded && h > 0.0 {
+            out.oscillation = Some(s[k].time);
+            break;
+        }
+    }
+    out
+}
