@@ -136,3 +136,80 @@ pub fn bench_render(ctx: Arc<GpuContext>, scene: &Scene, size: [u32; 2], frames:
     let encode_ms = t1.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
     Ok(RenderRow { particles: st.system.n(), size, draw_readback_ms, encode_ms })
 }
+
+/// What one effect costs on a scene (`crater bench --effects`).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct EffectCost {
+    pub effect: &'static str,
+    /// GPU ms of its passes in every step, and per sample (run every `sample_every` steps).
+    pub step_ms: f64,
+    pub sample_ms: f64,
+    /// GPU ms per run of its on-demand sequence (the crater profile), if it has one.
+    pub demand_ms: Option<f64>,
+    /// Its cost per step (step + sample / sample_every), ms, and in per cent of the core step.
+    pub per_step_ms: f64,
+    pub percent: f64,
+    /// GPU memory of its buffers, bytes.
+    pub bytes: u64,
+}
+
+/// The cost of every effect, measured on one simulation of `scene` with every effect named
+/// (each pass owned by an effect is timed with timestamp queries, `steps` steps and as many
+/// sample sequences after `warmup` steps), against the core's own passes (binning, forces,
+/// Verlet, depth probe per sample). Returns the core's ms per step and the table rows;
+/// `None` without timestamp queries.
+pub fn effect_costs(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32) -> Result<Option<(f64, Vec<EffectCost>)>> {
+    use crate::scene::{Effect, Integrator};
+    let mut s = scene.clone();
+    let adaptive = matches!(s.integrator, Integrator::Adaptive { .. });
+    s.effects = Effect::ALL.iter().copied().filter(|e| *e != Effect::AdaptiveStep || adaptive).collect();
+    let st = setup::build(&s)?;
+    let every = st.system.sample_every.max(1) as f64;
+    let mut sim = Simulation::new(ctx, &st.system)?;
+    sim.advance(warmup)?;
+    let plan = sim.plan().clone();
+    let Some(step) = sim.profile_steps(steps)? else { return Ok(None) };
+    let sample = sim.profile_ops(&plan.sample, steps)?.unwrap_or_default();
+    let owner = |label: &str| plan.passes.iter().find(|p| p.label == label).and_then(|p| p.effect);
+    let sum = |rows: &[(&'static str, f64)], who: Option<&str>| rows.iter().filter(|(l, _)| owner(l) == who).map(|r| r.1).sum::<f64>() + 0.0;
+    let core = sum(&step, None) + sum(&sample, None) / every;
+    let mut rows = Vec::new();
+    for e in Effect::ALL.iter().filter(|e| st.system.effects.contains(e)) {
+        let name = e.name();
+        let demand_ms = match plan.on_demand.iter().find(|d| d.ops.iter().any(|op| matches!(op, crate::sim::plan::Op::Pass(i) if plan.passes[*i].effect == Some(name)))) {
+            Some(d) => sim.profile_ops(&d.ops, steps.clamp(1, 20))?.map(|r| r.iter().map(|x| x.1).sum()),
+            None => None,
+        };
+        let (step_ms, sample_ms) = (sum(&step, Some(name)), sum(&sample, Some(name)));
+        let per_step_ms = step_ms + sample_ms / every;
+        rows.push(EffectCost {
+            effect: name,
+            step_ms,
+            sample_ms,
+            demand_ms,
+            per_step_ms,
+            percent: 100.0 * per_step_ms / core,
+            bytes: plan.buffers.iter().filter(|b| b.effect == Some(name)).map(|b| b.size).sum(),
+        });
+    }
+    Ok(Some((core, rows)))
+}
+
+pub fn effects_table(adapter: &str, scene: &str, particles: usize, sample_every: u32, core_ms: f64, rows: &[EffectCost]) -> String {
+    let mut t = format!("adapter: {adapter}\nscene: {scene}, {particles} particles, a sample every {sample_every} steps; core step {core_ms:.3} ms (GPU)\n");
+    t += "| effect | every step, ms | per sample, ms | on request, ms | per step, ms | % of a step | GPU memory |\n";
+    t += "|---|---:|---:|---:|---:|---:|---:|\n";
+    for r in rows {
+        t += &format!(
+            "| {} | {:.3} | {:.3} | {} | {:.3} | {:.1} | {} |\n",
+            r.effect,
+            r.step_ms,
+            r.sample_ms,
+            r.demand_ms.map(|m| format!("{m:.3}")).unwrap_or_else(|| "-".into()),
+            r.per_step_ms,
+            r.percent,
+            crate::sim::plan::human_bytes(r.bytes)
+        );
+    }
+    t
+}

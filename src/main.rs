@@ -101,6 +101,10 @@ enum Command {
         /// Also print the GPU time of each pass of a step (needs timestamp queries).
         #[arg(long)]
         passes: bool,
+        /// Print each effect's cost in per cent of a step instead, measured on the scene itself
+        /// (or at each of --sizes) with every effect on, from timestamp queries.
+        #[arg(long)]
+        effects: bool,
         /// Time the renderer instead: frame time (1280x720 section, read back, PNG-encoded) at
         /// each size.
         #[arg(long)]
@@ -155,9 +159,11 @@ fn load_scene(path: &Path, set: &[String]) -> anyhow::Result<Scene> {
 fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Run { scene, out, set, dry_run, quiet } => cmd_run(&scene, out, &set, dry_run, quiet),
-        Command::Bench { scene, sizes, steps, warmup, set, passes, render } => {
+        Command::Bench { scene, sizes, steps, warmup, set, passes, effects, render } => {
             if render {
                 cmd_bench_render(&scene, sizes, &set)
+            } else if effects {
+                cmd_bench_effects(&scene, sizes, steps, warmup, &set)
             } else {
                 cmd_bench(&scene, sizes, steps, warmup, &set, passes)
             }
@@ -403,6 +409,24 @@ fn cmd_bench(
             }
             println!("| total | {sum:.3} | |");
         }
+    }
+    Ok(())
+}
+
+fn cmd_bench_effects(path: &Path, sizes: Option<Vec<u64>>, steps: u64, warmup: u64, set: &[String]) -> anyhow::Result<()> {
+    let base = load_scene(path, set)?;
+    let ctx = Arc::new(GpuContext::new()?);
+    let scenes: Vec<Scene> = match sizes {
+        Some(sizes) => sizes.iter().map(|&t| bench::scene_for(&base, t)).collect(),
+        None => vec![base.clone()],
+    };
+    for scene in scenes {
+        let st = crater::sim::setup::build(&scene).map_err(Error::Scene)?;
+        eprintln!("profiling {} particles with every effect ...", st.system.n());
+        let Some((core, rows)) = bench::effect_costs(ctx.clone(), &scene, warmup, steps.min(u32::MAX as u64) as u32)? else {
+            anyhow::bail!("the adapter has no timestamp queries: effect costs need them");
+        };
+        println!("{}", bench::effects_table(&ctx.adapter_name(), &scene.name, st.system.n(), st.system.sample_every, core, &rows));
     }
     Ok(())
 }

@@ -97,6 +97,24 @@ pub fn profile_csv(out: &RunOutcome) -> Option<String> {
     Some(s)
 }
 
+/// `phases.csv` (the `phases` effect): the detector's inputs and observables per sample, with
+/// the phase as finally found.
+pub fn phases_csv(out: &RunOutcome) -> Option<String> {
+    if out.phase_rows.is_empty() {
+        return None;
+    }
+    let mut s = String::from(
+        "time_us,phase,front_mm,rear_mm,ball_momentum_kg_m_s,contact_pressure_pa,rear_speed_m_s,front_speed_m_s\n",
+    );
+    for r in &out.phase_rows {
+        s += &format!(
+            "{:.6},{},{:.6},{:.6},{:.9e},{:.6e},{:.3},{:.3}\n",
+            r.time_us, r.phase, r.front_mm, r.rear_mm, r.ball_momentum_kg_m_s, r.contact_pressure_pa, r.rear_speed_m_s, r.front_speed_m_s
+        );
+    }
+    Some(s)
+}
+
 /// Writes summary.json, depth.csv (and energy.csv with the energy effect) to `dir`;
 /// returns the paths written.
 pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
@@ -120,6 +138,9 @@ pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
     }
     if let Some(e) = profile_csv(out) {
         put("crater_profile.csv", e)?;
+    }
+    if let Some(e) = phases_csv(out) {
+        put("phases.csv", e)?;
     }
     put("summary.json", json + "\n")?;
     Ok(written)

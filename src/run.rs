@@ -175,9 +175,24 @@ pub struct Summary {
     pub warnings: Vec<String>,
 }
 
+/// One sample's phase observables (the `phases` effect), physical units.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PhaseRow {
+    pub time_us: f64,
+    pub phase: u8,
+    pub front_mm: f64,
+    pub rear_mm: f64,
+    pub ball_momentum_kg_m_s: f64,
+    pub contact_pressure_pa: f64,
+    pub rear_speed_m_s: f64,
+    pub front_speed_m_s: f64,
+}
+
 pub struct RunOutcome {
     pub summary: Summary,
     pub samples: Vec<DepthSample>,
+    /// The phase detector's inputs and observables per sample (the `phases` effect only).
+    pub phase_rows: Vec<PhaseRow>,
     /// Crater profiles, the last one at the end (the `crater_profile` effect only).
     pub profiles: Vec<ProfileSnapshot>,
 }
@@ -461,5 +476,21 @@ pub fn run_observed(
         crater_radius_mm: profiles.last().and_then(|p| p.crater_radius_mm()),
         warnings,
     };
-    Ok(RunOutcome { summary, samples, profiles })
+    let obs = phases::observables(&phase_inputs, setup.info.ball_diameter, nn);
+    let pressure_pa = units.energy_j / units.a_m.powi(3);
+    let phase_rows = phase_inputs
+        .iter()
+        .zip(&obs)
+        .map(|(x, o)| PhaseRow {
+            time_us: units.time_us(x.time),
+            phase: phase_starts.at(x.time),
+            front_mm: units.length_mm(x.front),
+            rear_mm: units.length_mm(x.rear),
+            ball_momentum_kg_m_s: x.momentum_z * units.mass_kg * units.speed_m_s(1.0),
+            contact_pressure_pa: o.pressure * pressure_pa,
+            rear_speed_m_s: units.speed_m_s(o.rear_speed),
+            front_speed_m_s: units.speed_m_s(o.front_speed),
+        })
+        .collect();
+    Ok(RunOutcome { summary, samples, profiles, phase_rows })
 }

@@ -494,6 +494,57 @@ impl Simulation {
         Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.kernels[i].label, t / steps as f64)).collect()))
     }
 
+    /// GPU time of each pass of `ops` (a sample or on-demand sequence, which do not advance
+    /// the simulation), ms per run averaged over `repeats` runs; `None` without timestamp
+    /// queries.
+    pub fn profile_ops(&mut self, ops: &[Op], repeats: u32) -> Result<Option<Vec<(&'static str, f64)>>> {
+        let passes: Vec<usize> = ops.iter().filter_map(|op| if let Op::Pass(i) = op { Some(*i) } else { None }).collect();
+        if !self.ctx.has_timestamps() || repeats == 0 || passes.is_empty() {
+            return Ok(None);
+        }
+        let count = 2 * passes.len() as u32;
+        let qs = self.ctx.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("profile"), ty: wgpu::QueryType::Timestamp, count });
+        let resolve = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("profile resolve"),
+            size: 8 * count as u64,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let period_ns = self.ctx.queue.get_timestamp_period() as f64;
+        let mut total = vec![0.0; passes.len()];
+        for _ in 0..repeats {
+            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
+            let mut k = 0u32;
+            for op in ops {
+                match op {
+                    Op::Pass(i) => {
+                        let kern = &self.kernels[*i];
+                        let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                            label: Some(kern.label),
+                            timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                                query_set: &qs,
+                                beginning_of_pass_write_index: Some(2 * k),
+                                end_of_pass_write_index: Some(2 * k + 1),
+                            }),
+                        });
+                        p.set_pipeline(&kern.pipeline);
+                        p.set_bind_group(0, &kern.bind_group, &[]);
+                        p.dispatch_workgroups(kern.groups[0], kern.groups[1], kern.groups[2]);
+                        k += 1;
+                    }
+                    Op::Clear(name) => enc.clear_buffer(&self.buffers[name], 0, None),
+                }
+            }
+            enc.resolve_query_set(&qs, 0..count, &resolve, 0);
+            self.ctx.queue.submit([enc.finish()]);
+            let ticks: Vec<u64> = readback::read_vec(&self.ctx, &resolve, count as usize)?;
+            for (j, t) in total.iter_mut().enumerate() {
+                *t += ticks[2 * j + 1].saturating_sub(ticks[2 * j]) as f64 * period_ns * 1e-6;
+            }
+        }
+        Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.kernels[i].label, t / repeats as f64)).collect()))
+    }
+
     /// Labels of the compiled passes, in plan order.
     pub fn pass_labels(&self) -> Vec<&'static str> {
         self.kernels.iter().map(|k| k.label).collect()

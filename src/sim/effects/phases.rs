@@ -118,6 +118,37 @@ fn smooth(v: &[f64], k: usize) -> f64 {
     v[a..=b].iter().sum::<f64>() / (b - a + 1) as f64
 }
 
+/// The derived observables of each sample: contact pressure (E/a^3), rear and front speeds
+/// (a/tau), each smoothed over three samples.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+pub struct Observables {
+    pub pressure: f64,
+    pub rear_speed: f64,
+    pub front_speed: f64,
+}
+
+/// [`Observables`] of every sample; `c` is the contact sample.
+pub fn observables(s: &[PhaseInput], ball_diameter: f64, nn: f64) -> Vec<Observables> {
+    let n = s.len();
+    let Some(c) = s.iter().position(|x| x.front > 0.0) else { return vec![Observables::default(); n] };
+    let d = ball_diameter;
+    let rear0 = s[c].rear;
+    let pressure: Vec<f64> = (0..n)
+        .map(|k| {
+            if k < c {
+                return 0.0;
+            }
+            let force = rate(s, k, |x| x.momentum_z);
+            let x = (rear0 - s[k].rear).max(0.0);
+            let r2 = if x < 0.5 * d { (d * x - x * x).max(d * nn) } else { 0.25 * d * d };
+            force / (std::f64::consts::PI * r2)
+        })
+        .collect();
+    let rear: Vec<f64> = (0..n).map(|k| -rate(s, k, |x| x.rear)).collect();
+    let front: Vec<f64> = (0..n).map(|k| rate(s, k, |x| x.front)).collect();
+    (0..n).map(|k| Observables { pressure: smooth(&pressure, k), rear_speed: smooth(&rear, k), front_speed: smooth(&front, k) }).collect()
+}
+
 /// Finds the phase starts in the samples so far; `ball_diameter` and `nn` (the
 /// nearest-neighbour distance) in a, `transit` = d/v in tau.
 pub fn detect(s: &[PhaseInput], ball_diameter: f64, nn: f64, transit: f64) -> PhaseStarts {
@@ -131,27 +162,15 @@ pub fn detect(s: &[PhaseInput], ball_diameter: f64, nn: f64, transit: f64) -> Ph
     if usable <= c + 1 {
         return out;
     }
-    let d = ball_diameter;
-    let rear0 = s[c].rear;
-    let pressure: Vec<f64> = (0..n)
-        .map(|k| {
-            let force = rate(s, k, |x| x.momentum_z);
-            let x = (rear0 - s[k].rear).max(0.0);
-            let r2 = if x < 0.5 * d { (d * x - x * x).max(d * nn) } else { 0.25 * d * d };
-            force / (std::f64::consts::PI * r2)
-        })
-        .collect();
-    let p: Vec<f64> = (0..n).map(|k| smooth(&pressure, k)).collect();
+    let obs = observables(s, ball_diameter, nn);
+    let p: Vec<f64> = obs.iter().map(|o| o.pressure).collect();
     let (peak_k, peak) = (c..usable).map(|k| (k, p[k])).fold((c, f64::MIN), |a, b| if b.1 > a.1 { b } else { a });
     let Some(k2) = (peak_k + 1..usable).find(|&k| p[k] <= PRESSURE_DROP * peak) else { return out };
     out.quasi_steady = Some(s[k2].time);
 
-    let rear_speed: Vec<f64> = (0..n).map(|k| -rate(s, k, |x| x.rear)).collect();
-    let front_speed: Vec<f64> = (0..n).map(|k| rate(s, k, |x| x.front)).collect();
     let Some(k3) = (k2..usable).find(|&k| {
-        let (ur, uf) = (smooth(&rear_speed, k), smooth(&front_speed, k));
         let flat = s[k].rear - (-s[k].front) < 2.0 * nn;
-        flat || ur <= USED_UP_RATIO * uf.max(0.0)
+        flat || obs[k].rear_speed <= USED_UP_RATIO * obs[k].front_speed.max(0.0)
     }) else {
         return out;
     };
