@@ -320,8 +320,9 @@ fn the_phase_detector_finds_known_phase_starts() {
     let near = |x: Option<f64>, want: f64, tol: f64| x.is_some_and(|x| (x - want).abs() <= tol);
     assert!(near(p.contact, 1.0 + dt, 1e-9), "contact {:?}", p.contact);
     // The contact pressure (force over the growing contact area) is highest just after
-    // contact; it has halved well before the ball is used up.
-    assert!(p.quasi_steady.is_some_and(|t| t > 1.0 + dt && t < 2.5), "II {:?}", p.quasi_steady);
+    // contact, and the front moves at the steady speed u from contact on: II follows as soon
+    // as the smoothed front speed has settled.
+    assert!(p.quasi_steady.is_some_and(|t| t > 1.0 + dt && t < 1.5), "II {:?}", p.quasi_steady);
     assert!(near(p.inertial, 5.0, 0.15), "III {:?}", p.inertial);
     // The first crest of the oscillation (period 0.9) at most one period after t = 8.
     assert!(p.oscillation.is_some_and(|t| (8.0..=8.9).contains(&t)), "IV {:?}", p.oscillation);

@@ -5,9 +5,12 @@
 //!
 //! * **I, contact and pressure peak**: the first sample with the projectile front below the
 //!   surface.
-//! * **II, quasi-steady penetration**: the mean contact pressure, the force on the ball
-//!   (dP/dt of its momentum) over the contact area of the ball's undeformed shape at its
-//!   travel since contact, has passed its peak and fallen to `PRESSURE_DROP` of it.
+//! * **II, quasi-steady penetration**: the contact pressure has peaked and the front moves
+//!   steadily: the first sample, at or after the pressure peak, at which the front's
+//!   deceleration would take less than `STEADY` of the impact speed off it over a ball transit
+//!   time d/v. The contact pressure is the force on the ball (dP/dt of its momentum) over the
+//!   contact area of the undeformed ball at its rear's travel since contact; its peak is
+//!   looked for within one transit time of contact.
 //! * **III, inertial crater growth**: the ball is used up: its rear no longer outruns its
 //!   front (rear speed within `USED_UP_RATIO` of the front's) or the ball is flattened to
 //!   under two lattice layers.
@@ -21,7 +24,7 @@
 use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
 use crate::sim::setup::ProbeConfig;
 
-pub const PRESSURE_DROP: f64 = 0.5;
+pub const STEADY: f64 = 0.1;
 pub const USED_UP_RATIO: f64 = 1.2;
 pub const GROWTH_WINDOW: f64 = 4.0;
 pub const GROWTH_TOLERANCE: f64 = 0.01;
@@ -164,8 +167,16 @@ pub fn detect(s: &[PhaseInput], ball_diameter: f64, nn: f64, transit: f64) -> Ph
     }
     let obs = observables(s, ball_diameter, nn);
     let p: Vec<f64> = obs.iter().map(|o| o.pressure).collect();
-    let (peak_k, peak) = (c..usable).map(|k| (k, p[k])).fold((c, f64::MIN), |a, b| if b.1 > a.1 { b } else { a });
-    let Some(k2) = (peak_k + 1..usable).find(|&k| p[k] <= PRESSURE_DROP * peak) else { return out };
+    let t_c = s[c].time;
+    let peak_k = (c..usable)
+        .take_while(|&k| s[k].time <= t_c + transit)
+        .fold(c, |best, k| if p[k] > p[best] { k } else { best });
+    let v = ball_diameter / transit;
+    let steady = |k: usize| {
+        let dt = s[k + 1].time - s[k].time;
+        dt > 0.0 && (obs[k + 1].front_speed - obs[k].front_speed).abs() / dt * transit <= STEADY * v
+    };
+    let Some(k2) = (peak_k..usable).find(|&k| steady(k)) else { return out };
     out.quasi_steady = Some(s[k2].time);
 
     let Some(k3) = (k2..usable).find(|&k| {
