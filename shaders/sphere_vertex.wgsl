@@ -1,6 +1,6 @@
 // Sphere impostors, vertex stage: one camera-facing quad per particle, read straight from the
 // simulation's position and velocity buffers (instance inputs; initial sites too with the
-// `displacement` effect, else the positions again). Particles on the hidden side
+// `displacement` effect, else the positions again; the `damage` effect's bond masks). Particles on the hidden side
 // of the cut-away plane collapse to nothing. The quad sits at the sphere's front point; the
 // fragment stage writes the exact depth.
 //#include common/params.wgsl
@@ -13,7 +13,7 @@ const QUAD_SCALE: f32 = 1.15;
 
 @vertex
 fn main(@builtin(vertex_index) vi: u32, @location(0) pos: vec4<f32>, @location(1) vel: vec4<f32>,
-        @location(2) pos0: vec4<f32>) -> VertexOut {
+        @location(2) pos0: vec4<f32>, @location(3) damage: u32) -> VertexOut {
     var out: VertexOut;
     let flags = u32(pos.w);
     if rp.cut != 0u && dot(rp.plane.xyz, pos.xyz) > rp.plane.w {
@@ -36,6 +36,8 @@ fn main(@builtin(vertex_index) vi: u32, @location(0) pos: vec4<f32>, @location(1
             q = 0.5 * q * q;
         } else if rp.mode == 3u {
             q = length(pos.xyz - pos0.xyz - vec3<f32>(0.0, 0.0, rp.drift_z));
+        } else if rp.mode == 4u {
+            q = f32(countOneBits(damage));
         }
         color = viridis((q - rp.range_min) / max(rp.range_max - rp.range_min, 1e-12));
     }

@@ -55,7 +55,8 @@ enum Command {
         /// Frame size, WIDTHxHEIGHT (default: render.size, 1280x720).
         #[arg(long, value_parser = parse_size)]
         size: Option<[u32; 2]>,
-        /// Colour mode: body, speed, kinetic or displacement (adds the `displacement` effect);
+        /// Colour mode: body, speed, kinetic, displacement (adds the `displacement` effect) or
+        /// damage (adds the `damage` effect);
         /// default: render.color.
         #[arg(long)]
         color: Option<crater::render::ColorMode>,
@@ -324,6 +325,9 @@ fn cmd_render(
     // A colour mode that needs extra data asks for it through the scene's effects.
     if opts.color == crater::render::ColorMode::Displacement && !scene.effects.contains(&crater::scene::Effect::Displacement) {
         scene.effects.push(crater::scene::Effect::Displacement);
+    }
+    if opts.color == crater::render::ColorMode::Damage && !scene.effects.contains(&crater::scene::Effect::Damage) {
+        scene.effects.push(crater::scene::Effect::Damage);
     }
     let st = setup::build(&scene).map_err(Error::Scene)?;
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("frames"));

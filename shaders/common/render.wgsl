@@ -10,7 +10,8 @@ struct RenderParams {
     light: vec4<f32>,
     ball_color: vec4<f32>,
     plate_color: vec4<f32>,
-    // 0 body, 1 speed, 2 kinetic energy, 3 displacement from the initial site.
+    // 0 body, 1 speed, 2 kinetic energy, 3 displacement from the initial site,
+    // 4 broken bonds (damage effect).
     mode: u32,
     radius: f32,
     range_min: f32,

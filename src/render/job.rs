@@ -83,6 +83,9 @@ pub fn view_for(setup: &Setup, opts: &FrameOptions) -> View {
         (ColorMode::Displacement, Some((a, b))) => (u.from_mm(a) as f32, u.from_mm(b) as f32),
         // Up to a quarter of the ball's diameter: the damaged zone stands out.
         (ColorMode::Displacement, None) => (0.0, (0.25 * setup.info.ball_diameter) as f32),
+        (ColorMode::Damage, Some((a, b))) => (a as f32, b as f32),
+        // All 12 bonds of an FCC particle broken at the top of the map.
+        (ColorMode::Damage, None) => (0.0, 12.0),
         (ColorMode::Speed, None) => (0.0, v0 as f32),
         (ColorMode::Kinetic, None) => (0.0, (0.5 * v0 * v0) as f32),
     };
@@ -124,6 +127,7 @@ pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_
             (u.energy_j(view.range.0 as f64) * 1e6) as f32,
             (u.energy_j(view.range.1 as f64) * 1e6) as f32,
         )),
+        ColorMode::Damage => Some(("broken bonds".to_string(), view.range.0, view.range.1)),
         ColorMode::Displacement => Some((
             "displacement, mm".to_string(),
             u.length_mm(view.range.0 as f64) as f32,

@@ -49,6 +49,9 @@ pub enum ColorMode {
     Kinetic,
     /// Distance from the initial site, with the viridis map (needs the `displacement` effect).
     Displacement,
+    /// Broken nearest-neighbour bonds per particle, with the viridis map (needs the `damage`
+    /// effect).
+    Damage,
 }
 
 impl std::str::FromStr for ColorMode {
@@ -59,7 +62,8 @@ impl std::str::FromStr for ColorMode {
             "speed" => Ok(ColorMode::Speed),
             "kinetic" => Ok(ColorMode::Kinetic),
             "displacement" => Ok(ColorMode::Displacement),
-            _ => Err(format!("unknown colour mode `{s}` (allowed: body, speed, kinetic, displacement)")),
+            "damage" => Ok(ColorMode::Damage),
+            _ => Err(format!("unknown colour mode `{s}` (allowed: body, speed, kinetic, displacement, damage)")),
         }
     }
 }
@@ -159,7 +163,17 @@ impl Renderer {
                 module: &vs,
                 entry_point: Some("main"),
                 compilation_options: Default::default(),
-                buffers: &[Some(instance(0)), Some(instance(1)), Some(instance(2))],
+                buffers: &[
+                    Some(instance(0)),
+                    Some(instance(1)),
+                    Some(instance(2)),
+                    // The damage effect's bit mask of broken bonds, one u32 per particle.
+                    Some(wgpu::VertexBufferLayout {
+                        array_stride: 4,
+                        step_mode: wgpu::VertexStepMode::Instance,
+                        attributes: &[wgpu::VertexAttribute { format: wgpu::VertexFormat::Uint32, offset: 0, shader_location: 3 }],
+                    }),
+                ],
             },
             primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleStrip, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -232,6 +246,14 @@ impl Renderer {
             }
             (_, None) => pos,
         };
+        let damage = match (view.color, sim.buffer("damage_mask")) {
+            (_, Some(b)) => b,
+            (ColorMode::Damage, None) => {
+                return Err(Error::Gpu("colour mode `damage` needs the scene's `damage` effect (bond masks)".into()))
+            }
+            // Unused outside the damage mode; any buffer of at least 4 bytes per particle.
+            (_, None) => pos,
+        };
         let aspect = self.size[0] as f32 / self.size[1] as f32;
         let v: Mat4 = view.camera.view();
         let light_world = Vec3::new(-0.4, -0.8, 0.9).normalize();
@@ -252,6 +274,7 @@ impl Renderer {
                 ColorMode::Speed => 1,
                 ColorMode::Kinetic => 2,
                 ColorMode::Displacement => 3,
+                ColorMode::Damage => 4,
             },
             radius: view.radius,
             range_min: view.range.0,
@@ -285,6 +308,7 @@ impl Renderer {
             pass.set_vertex_buffer(0, pos.slice(..));
             pass.set_vertex_buffer(1, vel.slice(..));
             pass.set_vertex_buffer(2, pos0.slice(..));
+            pass.set_vertex_buffer(3, damage.slice(..));
             pass.draw(0..4, 0..sim.n_particles() as u32);
         }
         self.overlay.paint(ctx, &mut enc, &self.target_view, self.size, overlay);

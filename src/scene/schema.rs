@@ -120,7 +120,7 @@ pub(crate) const EFFECT_PARAM_KEYS: &[(&str, &[&str])] = &[
     ("ejecta", &["height_a"]),
 ];
 pub(crate) const CAMERAS: &[&str] = &["section", "oblique", "top"];
-pub(crate) const COLOR_MODES: &[&str] = &["body", "speed", "kinetic", "displacement"];
+pub(crate) const COLOR_MODES: &[&str] = &["body", "speed", "kinetic", "displacement", "damage"];
 
 // ---- ranges -----------------------------------------------------------------------------------
 
