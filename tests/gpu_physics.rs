@@ -420,7 +420,8 @@ fn the_depth_probe_sees_an_intact_plate_before_contact() {
 #[test]
 fn a_small_impact_settles_to_a_finite_depth() {
     let _g = gpu_lock();
-    let scene = quick_scene(&[]);
+    // With the `phases` effect (a sample-step reduction only; the trajectory is the same).
+    let scene = quick_scene(&["effects=[\"phases\"]"]);
     let st = setup::build(&scene).unwrap();
     let t = std::time::Instant::now();
     let out = crater::run::run(gpu(), &scene, &st, |_| {}).unwrap();
@@ -435,6 +436,14 @@ fn a_small_impact_settles_to_a_finite_depth() {
         t.elapsed().as_secs_f64()
     );
     assert!(s.h_over_d.is_finite() && s.h_over_d > 0.0, "h/d = {}", s.h_over_d);
+    // The four phases are found, in order, within the run (measured: 3.60, 4.74, 9.44 and
+    // 79.1 µs), and contact comes after the ball crossed its start gap.
+    let ph = s.phases.expect("phases effect");
+    eprintln!("phases: {ph:?}");
+    let times = [ph.contact_us, ph.quasi_steady_us, ph.inertial_us, ph.oscillation_us].map(|t| t.expect("every phase found"));
+    assert!(times.windows(2).all(|w| w[0] < w[1]) && times[3] < s.simulated_us, "{times:?}");
+    let gap_us = st.info.gap * st.units.a_m * 1e3 / scene.projectile.speed_m_s * 1e3;
+    assert!(times[0] >= gap_us, "contact at {} us before the ball crossed the {gap_us} us gap", times[0]);
     assert!(s.depth_mm > 0.0 && s.depth_mm < scene.target.thickness_mm, "depth {} mm", s.depth_mm);
     // Settled: the depth changed by less than 2% (the scene's default tolerance) over the last
     // fifth of the run: the level (median) of each third of that fifth is within 2% of the
