@@ -244,8 +244,12 @@ impl Plan {
 
         // Each effect the system names adds itself; the rest add nothing. The adaptive step
         // goes last, so its maxima follow every other effect's corrections.
-        let order = sys.effects.iter().filter(|e| **e != Effect::AdaptiveStep).chain(sys.effects.iter().filter(|e| **e == Effect::AdaptiveStep));
-        for &e in order {
+        // The step policy names the adaptive step too (a system may set it directly).
+        let mut order: Vec<Effect> = sys.effects.iter().copied().filter(|e| *e != Effect::AdaptiveStep).collect();
+        if adaptive {
+            order.push(Effect::AdaptiveStep);
+        }
+        for e in order {
             b.owner = Some(e.name());
             effects::register(e, &mut b, partials);
         }
