@@ -60,7 +60,8 @@ enum Command {
         /// Frame size, WIDTHxHEIGHT (default: render.size, 1280x720).
         #[arg(long, value_parser = parse_size)]
         size: Option<[u32; 2]>,
-        /// Colour mode: body, speed, kinetic or displacement (adds the `displacement` effect);
+        /// Colour mode: body, speed, kinetic, displacement (adds the `displacement` effect) or
+        /// damage (adds the `damage` effect);
         /// default: render.color.
         #[arg(long)]
         color: Option<crater::render::ColorMode>,
@@ -106,6 +107,10 @@ enum Command {
         /// Also print the GPU time of each pass of a step (needs timestamp queries).
         #[arg(long)]
         passes: bool,
+        /// Print each effect's cost in per cent of a step instead, measured on the scene itself
+        /// (or at each of --sizes) with every effect on, from timestamp queries.
+        #[arg(long)]
+        effects: bool,
         /// Time the renderer instead: frame time (1280x720 section, read back, PNG-encoded) at
         /// each size.
         #[arg(long)]
@@ -311,9 +316,11 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Sweep { scene, metals, speeds, calibration, reference, fit_speed, depth_speed, out, set } => {
             cmd_sweep(&scene, metals, &speeds, calibration.as_deref(), reference.as_deref(), fit_speed, depth_speed, out, &set)
         }
-        Command::Bench { scene, sizes, steps, warmup, set, passes, render } => {
+        Command::Bench { scene, sizes, steps, warmup, set, passes, effects, render } => {
             if render {
                 cmd_bench_render(&scene, sizes, &set)
+            } else if effects {
+                cmd_bench_effects(&scene, sizes, steps, warmup, &set)
             } else {
                 cmd_bench(&scene, sizes, steps, warmup, &set, passes)
             }
@@ -642,6 +649,9 @@ fn cmd_render(
     if opts.color == crater::render::ColorMode::Displacement && !scene.effects.contains(&crater::scene::Effect::Displacement) {
         scene.effects.push(crater::scene::Effect::Displacement);
     }
+    if opts.color == crater::render::ColorMode::Damage && !scene.effects.contains(&crater::scene::Effect::Damage) {
+        scene.effects.push(crater::scene::Effect::Damage);
+    }
     let st = setup::build(&scene).map_err(Error::Scene)?;
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("frames"));
     // About 60 frames: over end_us if the scene has one, else over 30 ball transits.
@@ -726,6 +736,24 @@ fn cmd_bench(
             }
             println!("| total | {sum:.3} | |");
         }
+    }
+    Ok(())
+}
+
+fn cmd_bench_effects(path: &Path, sizes: Option<Vec<u64>>, steps: u64, warmup: u64, set: &[String]) -> anyhow::Result<()> {
+    let base = load_scene(path, set)?;
+    let ctx = Arc::new(GpuContext::new()?);
+    let scenes: Vec<Scene> = match sizes {
+        Some(sizes) => sizes.iter().map(|&t| bench::scene_for(&base, t)).collect(),
+        None => vec![base.clone()],
+    };
+    for scene in scenes {
+        let st = crater::sim::setup::build(&scene).map_err(Error::Scene)?;
+        eprintln!("profiling {} particles with every effect ...", st.system.n());
+        let Some((core, rows)) = bench::effect_costs(ctx.clone(), &scene, warmup, steps.min(u32::MAX as u64) as u32)? else {
+            anyhow::bail!("the adapter has no timestamp queries: effect costs need them");
+        };
+        println!("{}", bench::effects_table(&ctx.adapter_name(), &scene.name, st.system.n(), st.system.sample_every, core, &rows));
     }
     Ok(())
 }

@@ -83,6 +83,9 @@ pub fn view_for(setup: &Setup, opts: &FrameOptions) -> View {
         (ColorMode::Displacement, Some((a, b))) => (u.from_mm(a) as f32, u.from_mm(b) as f32),
         // Up to a quarter of the ball's diameter: the damaged zone stands out.
         (ColorMode::Displacement, None) => (0.0, (0.25 * setup.info.ball_diameter) as f32),
+        (ColorMode::Damage, Some((a, b))) => (a as f32, b as f32),
+        // All 12 bonds of an FCC particle broken at the top of the map.
+        (ColorMode::Damage, None) => (0.0, 12.0),
         (ColorMode::Speed, None) => (0.0, v0 as f32),
         (ColorMode::Kinetic, None) => (0.0, (0.5 * v0 * v0) as f32),
     };
@@ -124,6 +127,7 @@ pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_
             (u.energy_j(view.range.0 as f64) * 1e6) as f32,
             (u.energy_j(view.range.1 as f64) * 1e6) as f32,
         )),
+        ColorMode::Damage => Some(("broken bonds".to_string(), view.range.0, view.range.1)),
         ColorMode::Displacement => Some((
             "displacement, mm".to_string(),
             u.length_mm(view.range.0 as f64) as f32,
@@ -131,12 +135,16 @@ pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_
         )),
     };
     let a_per_px = view.camera.units_per_pixel(size[1]);
+    let mut lines = vec![
+        format!("{}: {} ball into {}, {} m/s, B = {:.1}", scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b),
+        format!("t = {t_us:8.2} µs"),
+        format!("crater depth {:.2} mm (h/d {:.3}), projectile front {:.2} mm", d.depth_mm, d.h_over_d, d.front_mm),
+    ];
+    if let Some(phase) = d.phase {
+        lines.push(format!("phase: {}", crate::sim::effects::phases::phase_name(phase)));
+    }
     OverlayContent {
-        lines: vec![
-            format!("{}: {} ball into {}, {} m/s, B = {:.1}", scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b),
-            format!("t = {t_us:8.2} µs"),
-            format!("crater depth {:.2} mm (h/d {:.3}), projectile front {:.2} mm", d.depth_mm, d.h_over_d, d.front_mm),
-        ],
+        lines,
         legend,
         px_per_mm: Some((1.0 / (a_per_px as f64 * u.a_m * 1e3)) as f32),
     }

@@ -3,6 +3,7 @@
 //! nothing of scene files or output formats.
 
 pub mod depth;
+pub mod effects;
 pub mod lattice;
 pub mod params;
 pub mod plan;
@@ -40,6 +41,15 @@ pub struct Sample {
     /// With a fixed step: the largest displacement a particle makes in one step at this
     /// state, v tau + a tau^2 / 2, a (the stability guard).
     pub step_displacement: Option<f64>,
+    /// The effects' read-backs (buffer name, bytes), decoded by their units in `effects`.
+    pub effect_reads: Vec<(&'static str, Vec<u8>)>,
+}
+
+impl Sample {
+    /// The read-back of an effect's buffer on this sample.
+    pub fn effect_read(&self, buffer: &str) -> Option<&[u8]> {
+        self.effect_reads.iter().find(|(n, _)| *n == buffer).map(|(_, b)| b.as_slice())
+    }
 }
 
 pub struct Simulation {
@@ -116,7 +126,7 @@ impl Simulation {
                 }
             };
             // Positions, velocities and initial sites are also the renderer's instance inputs.
-            let usage = if matches!(spec.name, "pos" | "vel" | "pos0") { usage | wgpu::BufferUsages::VERTEX } else { usage };
+            let usage = if matches!(spec.name, "pos" | "vel" | "pos0" | "damage_mask") { usage | wgpu::BufferUsages::VERTEX } else { usage };
             let buf = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(spec.name),
                 size: spec.size,
@@ -168,8 +178,12 @@ impl Simulation {
                 .collect();
             q.write_buffer(b, 0, bytemuck::cast_slice(&state));
         }
-        if let Some(b) = buffers.get("pos0") {
-            q.write_buffer(b, 0, bytemuck::cast_slice(&sys.pos));
+        for spec in plan.buffers.iter().filter(|b| b.effect.is_some()) {
+            if let Some(bytes) = crate::sim::effects::initial_data(spec.name, sys) {
+                if !bytes.is_empty() {
+                    q.write_buffer(&buffers[spec.name], 0, &bytes);
+                }
+            }
         }
         let step0 = StepState { tau: tau0 as f32, ..Default::default() };
         q.write_buffer(&buffers["step"], 0, bytemuck::bytes_of(&step0));
@@ -213,6 +227,7 @@ impl Simulation {
                 Dispatch::Single => [1, 1, 1],
                 Dispatch::ForceSlots => dispatch_1d(n as u64, (FORCE_SLOTS * WG) as u64, max_dim),
                 Dispatch::MotionChunks => dispatch_1d(n as u64, (MOTION_CHUNK * WG) as u64, max_dim),
+                Dispatch::Items(k) => dispatch_1d(k, WG as u64, max_dim),
             };
             kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups });
         }
@@ -351,7 +366,14 @@ impl Simulation {
     /// Runs the sample passes (depth probe, energy) and reads their results back.
     pub fn sample(&mut self) -> Result<Sample> {
         if self.plan.sample.is_empty() {
-            return Ok(Sample { steps: self.steps, time: self.time, probe: None, energy: None, step_displacement: None });
+            return Ok(Sample {
+                steps: self.steps,
+                time: self.time,
+                probe: None,
+                energy: None,
+                step_displacement: None,
+                effect_reads: Vec::new(),
+            });
         }
         let ops = self.plan.sample.clone();
         self.submit(|s, enc| s.encode(enc, &ops))?;
@@ -365,6 +387,7 @@ impl Simulation {
         let mut probe = None;
         let mut energy = None;
         let mut step_displacement = None;
+        let mut effect_reads = Vec::new();
         for (name, bytes) in self.plan.sample_reads.iter().zip(parts) {
             match *name {
                 "column_hist" => {
@@ -396,10 +419,24 @@ impl Simulation {
                         step_displacement = Some(v * tau + 0.5 * a * tau * tau);
                     }
                 }
-                _ => {}
+                _ => effect_reads.push((*name, bytes)),
             }
         }
-        Ok(Sample { steps: self.steps, time: self.time, probe, energy, step_displacement })
+        Ok(Sample { steps: self.steps, time: self.time, probe, energy, step_displacement, effect_reads })
+    }
+
+    /// Runs an effect's on-demand sequence (e.g. `crater_profile`) and reads its buffers back;
+    /// `None` when the plan has no such sequence.
+    pub fn on_demand(&mut self, name: &str) -> Result<Option<Vec<(&'static str, Vec<u8>)>>> {
+        let Some(d) = self.plan.demand(name).cloned() else { return Ok(None) };
+        self.submit(|s, enc| s.encode(enc, &d.ops))?;
+        let sources: Vec<(&wgpu::Buffer, u64)> = d
+            .reads
+            .iter()
+            .map(|name| (&self.buffers[name], self.plan.buffer(name).map(|b| b.size).unwrap_or(0)))
+            .collect();
+        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        Ok(Some(d.reads.iter().copied().zip(parts).collect()))
     }
 
     /// Full read-backs of particle state: for tests and small checks, never in a run's loop.
@@ -470,6 +507,57 @@ impl Simulation {
         }
         self.read_clock()?;
         Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.kernels[i].label, t / steps as f64)).collect()))
+    }
+
+    /// GPU time of each pass of `ops` (a sample or on-demand sequence, which do not advance
+    /// the simulation), ms per run averaged over `repeats` runs; `None` without timestamp
+    /// queries.
+    pub fn profile_ops(&mut self, ops: &[Op], repeats: u32) -> Result<Option<Vec<(&'static str, f64)>>> {
+        let passes: Vec<usize> = ops.iter().filter_map(|op| if let Op::Pass(i) = op { Some(*i) } else { None }).collect();
+        if !self.ctx.has_timestamps() || repeats == 0 || passes.is_empty() {
+            return Ok(None);
+        }
+        let count = 2 * passes.len() as u32;
+        let qs = self.ctx.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("profile"), ty: wgpu::QueryType::Timestamp, count });
+        let resolve = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("profile resolve"),
+            size: 8 * count as u64,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let period_ns = self.ctx.queue.get_timestamp_period() as f64;
+        let mut total = vec![0.0; passes.len()];
+        for _ in 0..repeats {
+            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
+            let mut k = 0u32;
+            for op in ops {
+                match op {
+                    Op::Pass(i) => {
+                        let kern = &self.kernels[*i];
+                        let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                            label: Some(kern.label),
+                            timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                                query_set: &qs,
+                                beginning_of_pass_write_index: Some(2 * k),
+                                end_of_pass_write_index: Some(2 * k + 1),
+                            }),
+                        });
+                        p.set_pipeline(&kern.pipeline);
+                        p.set_bind_group(0, &kern.bind_group, &[]);
+                        p.dispatch_workgroups(kern.groups[0], kern.groups[1], kern.groups[2]);
+                        k += 1;
+                    }
+                    Op::Clear(name) => enc.clear_buffer(&self.buffers[name], 0, None),
+                }
+            }
+            enc.resolve_query_set(&qs, 0..count, &resolve, 0);
+            self.ctx.queue.submit([enc.finish()]);
+            let ticks: Vec<u64> = readback::read_vec(&self.ctx, &resolve, count as usize)?;
+            for (j, t) in total.iter_mut().enumerate() {
+                *t += ticks[2 * j + 1].saturating_sub(ticks[2 * j]) as f64 * period_ns * 1e-6;
+            }
+        }
+        Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.kernels[i].label, t / repeats as f64)).collect()))
     }
 
     /// Labels of the compiled passes, in plan order.

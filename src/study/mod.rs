@@ -316,6 +316,16 @@ pub fn validate_setting(base: &Scene, s: &Setting) -> std::result::Result<(), Sc
         }
     }
     check("--potentials", "model.cutoff", s.potential.cutoff, &sc::CUTOFF)?;
+    if s.precision == Precision::F64 {
+        if let Some(e) = base.effects.iter().find(|e| matches!(e, Effect::FixedBase | Effect::AbsorbingBoundary)) {
+            return Err(SceneError {
+                origin: "--precisions".into(),
+                line_col: None,
+                key: Some("integrator.precision".into()),
+                message: format!("f64 is not available with the scene's effect \"{}\"; leave f64 out (--precisions f32)", e.name()),
+            });
+        }
+    }
     setup::build(&s.apply(base)).map(|_| ())
 }
 
