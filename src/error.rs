@@ -62,6 +62,14 @@ pub enum Error {
         allowed: String,
     },
 
+    #[error(
+        "cannot open a window: {reason}.\n  Without a display, `crater render SCENE` writes frames of the run to PNG files instead;\n  or run the explorer under a virtual X server: xvfb-run crater view SCENE"
+    )]
+    NoDisplay { reason: String },
+
+    #[error("window error: {0}")]
+    Window(String),
+
     #[error("GPU error: {0}")]
     Gpu(String),
 

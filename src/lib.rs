@@ -4,6 +4,8 @@
 //! `units`) -> `sim::Simulation` (GPU passes on one wgpu device, scheduled by `sim::plan`)
 //! -> depth samples -> `run` (settling, summary) -> `report` (files).
 
+#[cfg(feature = "gui")]
+pub mod app;
 pub mod bench;
 pub mod error;
 pub mod gpu;

@@ -81,6 +81,28 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Open the interactive explorer: a window that runs the scene live, with a control panel.
+    View {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Folder for saved views and recordings (default: out/<scene name>/view).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Window size, WIDTHxHEIGHT (default 1280x800).
+        #[arg(long, value_parser = parse_size)]
+        size: Option<[u32; 2]>,
+        /// Start paused.
+        #[arg(long)]
+        paused: bool,
+        /// Draw this many frames, then exit (for scripts and tests).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        frames: Option<u64>,
+        /// After the last of --frames, save the window's image to this PNG.
+        #[arg(long, requires = "frames")]
+        screenshot: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Particle-steps per second of the standard impact scene at several sizes.
     Bench {
         /// Base scene (its metal, speed and model; sizes are set by the benchmark).
@@ -163,6 +185,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Info => cmd_info(),
+        Command::View { scene, out, size, paused, frames, screenshot, set } => {
+            cmd_view(&scene, out, size, paused, frames, screenshot, &set)
+        }
         Command::Render {
             scene,
             out,
@@ -355,6 +380,39 @@ fn cmd_render(
         println!("wrote {}", a.display());
     }
     Ok(())
+}
+
+fn cmd_view(
+    path: &Path,
+    out: Option<PathBuf>,
+    size: Option<[u32; 2]>,
+    paused: bool,
+    frames: Option<u64>,
+    screenshot: Option<PathBuf>,
+    set: &[String],
+) -> anyhow::Result<()> {
+    // Scene errors first (exit 2), before any window or device.
+    let scene = load_scene(path, set)?;
+    setup::build(&scene).map_err(Error::Scene)?;
+    #[cfg(feature = "gui")]
+    {
+        let args = crater::app::ViewArgs {
+            scene: path.to_path_buf(),
+            set: set.to_vec(),
+            out_dir: out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("view")),
+            size: size.unwrap_or([1280, 800]),
+            paused,
+            frames,
+            screenshot,
+        };
+        crater::app::run(args)?;
+        Ok(())
+    }
+    #[cfg(not(feature = "gui"))]
+    {
+        let _ = (out, size, paused, frames, screenshot);
+        anyhow::bail!("this crater was built without the `gui` feature: `crater view` is not available; use `crater render`")
+    }
 }
 
 fn progress_bar(end_us: Option<f64>) -> indicatif::ProgressBar {

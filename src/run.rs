@@ -8,7 +8,7 @@ use std::time::Instant;
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::scene::{Integrator, Potential, Scene, StopRule};
-use crate::sim::depth::{self, Depths};
+use crate::sim::depth;
 use crate::sim::setup::Setup;
 use crate::sim::Simulation;
 use crate::units::impact_parameter;
@@ -127,6 +127,132 @@ pub struct Watcher<'a> {
     pub watch: &'a mut dyn FnMut(&Simulation, f64, &DepthSample, bool) -> Result<()>,
 }
 
+/// Turns the simulation's samples into [`DepthSample`]s and applies the stop rules: the
+/// stability guards, the running median of the floor, contact, and the settled / end time /
+/// step limit checks. One per run; `crater run`, `crater render` and the interactive explorer
+/// all use it, so they measure depth the same way.
+pub struct Tracker {
+    units: crate::units::Units,
+    probe: crate::sim::setup::ProbeConfig,
+    step: crate::sim::setup::StepPolicy,
+    lj_period: f64,
+    step_text: String,
+    d_mm: f64,
+    end: Option<f64>,
+    max_steps: u64,
+    tolerance: Option<f64>,
+    window: f64,
+    raw: Vec<f64>,
+    curve: Vec<(f64, f64)>,
+    contact: Option<f64>,
+}
+
+impl Tracker {
+    pub fn new(scene: &Scene, setup: &Setup) -> Result<Self> {
+        let units = setup.units;
+        let probe = setup.system.probe.ok_or_else(|| Error::Gpu("a scene run needs the depth probe".into()))?;
+        let transit = setup.info.ball_diameter / setup.info.speed;
+        let (tolerance, window) = match scene.run.stop {
+            StopRule::Settled { tolerance, window_us } => {
+                (Some(tolerance), window_us.map(|w| units.from_us(w)).unwrap_or(DEFAULT_SETTLE_TRANSITS * transit))
+            }
+            StopRule::EndTime => (None, 0.0),
+        };
+        Ok(Self {
+            units,
+            probe,
+            step: setup.system.step,
+            lj_period: setup.info.lj_period,
+            step_text: describe_step(scene),
+            d_mm: scene.projectile.diameter_mm,
+            end: scene.run.end_us.map(|us| units.from_us(us)),
+            max_steps: scene.run.max_steps,
+            tolerance,
+            window,
+            raw: Vec::new(),
+            curve: Vec::new(),
+            contact: None,
+        })
+    }
+
+    /// Checks a sample against the stability guards and turns it into a depth sample (the
+    /// floor as the running median of the last [`MEDIAN_SAMPLES`]).
+    pub fn observe(&mut self, s: &crate::sim::Sample) -> Result<DepthSample> {
+        let units = &self.units;
+        let data = s.probe.as_ref().ok_or_else(|| Error::Gpu("depth probe returned nothing".into()))?;
+        if data.nonfinite > 0 {
+            return Err(Error::Unstable {
+                step: s.steps,
+                time_us: units.time_us(s.time),
+                reason: format!(
+                    "{} particles have non-finite positions or velocities (time step: {}); use a smaller time step",
+                    data.nonfinite, self.step_text
+                ),
+            });
+        }
+        if let (Some(disp), crate::sim::setup::StepPolicy::Fixed { tau }) = (s.step_displacement, self.step) {
+            if !(disp <= FIXED_STEP_GUARD) {
+                return Err(Error::Unstable {
+                    step: s.steps,
+                    time_us: units.time_us(s.time),
+                    reason: format!(
+                        "the fixed step tau = {:.4e} µs ({:.4} T0) moves a particle {disp:.3} a in one step, more than {FIXED_STEP_GUARD} a; use a smaller integrator.step_fraction or the adaptive integrator",
+                        units.time_us(tau),
+                        tau / self.lj_period
+                    ),
+                });
+            }
+        }
+        let dep = depth::analyse(&self.probe, data);
+        self.raw.push(dep.floor);
+        let floor = depth::running_median(&self.raw[self.raw.len().saturating_sub(MEDIAN_SAMPLES)..], MEDIAN_SAMPLES)
+            .pop()
+            .unwrap_or(dep.floor);
+        if self.contact.is_none() && dep.front > 0.0 {
+            self.contact = Some(s.time);
+        }
+        self.curve.push((s.time, floor));
+        let d_mm = self.d_mm;
+        Ok(DepthSample {
+            steps: s.steps,
+            time_us: units.time_us(s.time),
+            depth_mm: units.length_mm(floor),
+            h_over_d: units.length_mm(floor) / d_mm,
+            depth_raw_mm: units.length_mm(dep.floor),
+            front_mm: units.length_mm(dep.front),
+            front_over_d: units.length_mm(dep.front) / d_mm,
+            surface_z_mm: units.length_mm(dep.surface_z),
+            escaped: data.escaped,
+            kinetic_j: s.energy.map(|e| units.energy_j(e.0)),
+            potential_j: s.energy.map(|e| units.energy_j(e.1)),
+        })
+    }
+
+    /// Whether the run should stop after the latest observed sample (taken at `steps`, `time`
+    /// in tau), and why: settled first, then the end time, then the step limit.
+    pub fn stop_reason(&self, steps: u64, time: f64) -> Option<StopReason> {
+        if let (Some(tol), Some(tc)) = (self.tolerance, self.contact) {
+            // Only once a whole window has passed since contact: before it, the floor is 0
+            // because the ball fills the crater.
+            if time >= tc + self.window && depth::settled(&self.curve, tol, self.window, SETTLE_SHARE) {
+                return Some(StopReason::Settled);
+            }
+        }
+        if self.end.is_some_and(|e| time >= e) {
+            return Some(StopReason::EndTime);
+        }
+        if steps >= self.max_steps {
+            return Some(StopReason::MaxSteps);
+        }
+        None
+    }
+
+    /// Whether the projectile has touched the plate yet.
+    pub fn in_contact(&self) -> bool {
+        self.contact.is_some()
+    }
+}
+
 /// [`run`], with a [`Watcher`] called between samples. The depth samples and stop rules are
 /// the same with or without it.
 pub fn run_observed(
@@ -138,94 +264,20 @@ pub fn run_observed(
 ) -> Result<RunOutcome> {
     let units = &setup.units;
     let sys = &setup.system;
-    let probe = sys.probe.ok_or_else(|| Error::Gpu("a scene run needs the depth probe".into()))?;
     let d_mm = scene.projectile.diameter_mm;
-    let to_sample = |s: &crate::sim::Sample, dep: &Depths, escaped: u32| DepthSample {
-        steps: s.steps,
-        time_us: units.time_us(s.time),
-        depth_mm: units.length_mm(dep.floor),
-        h_over_d: units.length_mm(dep.floor) / d_mm,
-        depth_raw_mm: units.length_mm(dep.floor),
-        front_mm: units.length_mm(dep.front),
-        front_over_d: units.length_mm(dep.front) / d_mm,
-        surface_z_mm: units.length_mm(dep.surface_z),
-        escaped,
-        kinetic_j: s.energy.map(|e| units.energy_j(e.0)),
-        potential_j: s.energy.map(|e| units.energy_j(e.1)),
-    };
-
+    let mut tracker = Tracker::new(scene, setup)?;
     let start = Instant::now();
     let mut sim = Simulation::new(ctx.clone(), sys)?;
-    let end = scene.run.end_us.map(|us| units.from_us(us));
-    let transit = setup.info.ball_diameter / setup.info.speed;
-    let (tolerance, window) = match scene.run.stop {
-        StopRule::Settled { tolerance, window_us } => {
-            (Some(tolerance), window_us.map(|w| units.from_us(w)).unwrap_or(DEFAULT_SETTLE_TRANSITS * transit))
-        }
-        StopRule::EndTime => (None, 0.0),
-    };
     let mut samples = Vec::new();
-    let mut raw: Vec<f64> = Vec::new();
-    let mut curve: Vec<(f64, f64)> = Vec::new();
-    let mut contact: Option<f64> = None;
     let reason;
     loop {
         let s = sim.sample()?;
-        let data = s.probe.as_ref().ok_or_else(|| Error::Gpu("depth probe returned nothing".into()))?;
-        if data.nonfinite > 0 {
-            return Err(Error::Unstable {
-                step: s.steps,
-                time_us: units.time_us(s.time),
-                reason: format!(
-                    "{} particles have non-finite positions or velocities (time step: {}); use a smaller time step",
-                    data.nonfinite,
-                    describe_step(scene)
-                ),
-            });
-        }
-        if let (Some(disp), crate::sim::setup::StepPolicy::Fixed { tau }) = (s.step_displacement, sys.step) {
-            if !(disp <= FIXED_STEP_GUARD) {
-                return Err(Error::Unstable {
-                    step: s.steps,
-                    time_us: units.time_us(s.time),
-                    reason: format!(
-                        "the fixed step tau = {:.4e} µs ({:.4} T0) moves a particle {disp:.3} a in one step, more than {FIXED_STEP_GUARD} a; use a smaller integrator.step_fraction or the adaptive integrator",
-                        units.time_us(tau),
-                        tau / setup.info.lj_period
-                    ),
-                });
-            }
-        }
-        let dep = depth::analyse(&probe, data);
-        raw.push(dep.floor);
-        let floor = depth::running_median(&raw[raw.len().saturating_sub(MEDIAN_SAMPLES)..], MEDIAN_SAMPLES)
-            .pop()
-            .unwrap_or(dep.floor);
-        let mut ds = to_sample(&s, &dep, data.escaped);
-        ds.depth_mm = units.length_mm(floor);
-        ds.h_over_d = ds.depth_mm / d_mm;
-        if contact.is_none() && dep.front > 0.0 {
-            contact = Some(s.time);
-        }
-        curve.push((s.time, floor));
+        let ds = tracker.observe(&s)?;
         let elapsed = start.elapsed().as_secs_f64();
         on_progress(&Progress { sample: ds.clone(), end_us: scene.run.end_us, steps_per_s: s.steps as f64 / elapsed });
         samples.push(ds);
-
-        if let (Some(tol), Some(tc)) = (tolerance, contact) {
-            // Only once a whole window has passed since contact: before it, the floor is 0
-            // because the ball fills the crater.
-            if s.time >= tc + window && depth::settled(&curve, tol, window, SETTLE_SHARE) {
-                reason = StopReason::Settled;
-                break;
-            }
-        }
-        if end.is_some_and(|e| s.time >= e) {
-            reason = StopReason::EndTime;
-            break;
-        }
-        if s.steps >= scene.run.max_steps {
-            reason = StopReason::MaxSteps;
+        if let Some(r) = tracker.stop_reason(s.steps, s.time) {
+            reason = r;
             break;
         }
         let n = (sys.sample_every as u64).min(scene.run.max_steps - s.steps);
@@ -250,7 +302,7 @@ pub fn run_observed(
     let wall_s = start.elapsed().as_secs_f64();
     let mut warnings = scene.warnings.clone();
     let settled = reason == StopReason::Settled;
-    if tolerance.is_some() && !settled {
+    if matches!(scene.run.stop, StopRule::Settled { .. }) && !settled {
         warnings.push(format!(
             "the depth did not settle within {} (stopped by {:?}); the final depth is the last sample",
             match reason {

@@ -1,6 +1,6 @@
 //! Every WGSL stage, with its includes expanded, parses and validates with naga (the same
 //! front end wgpu uses), has exactly one entry point `main` (compute for simulation stages;
-//! vertex or fragment for the renderer's `sphere_*` stages, as their names say), and every
+//! vertex or fragment for the renderer's `sphere_*` and the explorer's `present_*` stages, as their names say), and every
 //! stage file in shaders/ is registered. No GPU.
 
 use std::collections::BTreeSet;

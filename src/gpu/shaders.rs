@@ -28,6 +28,8 @@ pub const STAGES: &[(&str, &str)] = &[
     ("energy_terms", include_str!("../../shaders/energy_terms.wgsl")),
     ("sphere_vertex", include_str!("../../shaders/sphere_vertex.wgsl")),
     ("sphere_fragment", include_str!("../../shaders/sphere_fragment.wgsl")),
+    ("present_vertex", include_str!("../../shaders/present_vertex.wgsl")),
+    ("present_fragment", include_str!("../../shaders/present_fragment.wgsl")),
 ];
 
 /// The complete WGSL of a stage with its includes expanded, or `None` for an unknown name.

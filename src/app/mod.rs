@@ -1,0 +1,20 @@
+//! The interactive explorer, `crater view`: a winit window with an egui control panel that
+//! drives a live simulation and draws it with the renderer, all on one device. Wraps the
+//! renderer (it never depends on this module) and adds no particle drawing of its own.
+//!
+//! - `state.rs`: the run and its controls, view settings, captures; no window (tests use it)
+//! - `panel.rs`: the egui panel (controls, readout, plots)
+//! - `params.rs`: the panel's scene values and the rebuild through scene validation
+//! - `camera.rs`: the orbit camera
+//! - `reference.rs`: the stand-in reference curve h/d(B) for the depth plot
+//! - `window.rs`: winit, the surface, egui-winit input, presenting, screenshots
+
+pub mod camera;
+pub mod panel;
+pub mod params;
+pub mod reference;
+pub mod state;
+pub mod window;
+
+pub use state::{Action, Explorer, StepsMode};
+pub use window::{run, ViewArgs};

@@ -1,0 +1,566 @@
+//! The explorer's state without a window: the live run (simulation, depth tracker, samples),
+//! the play / pause / step / reset / rebuild controls, steps per frame (fixed, or automatic to
+//! keep the window responsive), the view settings and camera, and captures (a still of the
+//! view, a PNG sequence at a simulated-time interval). The panel edits it and sends
+//! [`Action`]s; the window only draws what [`Explorer::draw`] renders. Tests drive it
+//! directly, with a device but no window.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+use glam::Vec3;
+
+use super::camera::OrbitCamera;
+use super::params::{self, SceneParams};
+use super::reference::ReferenceCurve;
+use crate::error::{Error, Result};
+use crate::gpu::GpuContext;
+use crate::render::job::{overlay_for, scene_bounds, view_for, FrameOptions};
+use crate::render::output::{encode_png, write_apng, FrameReader, PngWriter};
+use crate::render::{ColorMode, Preset, Renderer, View};
+use crate::report::write_atomic;
+use crate::run::{DepthSample, StopReason, Tracker};
+use crate::scene::{Effect, Scene};
+use crate::sim::setup::{self, Setup};
+use crate::sim::Simulation;
+use crate::units::impact_parameter;
+
+/// The frame time the automatic steps-per-frame aims for: 20 frames per second.
+pub const AUTO_FRAME_S: f64 = 0.05;
+/// Bounds of the steps per frame (automatic or set).
+pub const MAX_STEPS_PER_FRAME: u64 = 20_000;
+
+/// How many steps each frame advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StepsMode {
+    /// As many as keep the frame time near [`AUTO_FRAME_S`] (see [`Explorer::tick`]).
+    Auto,
+    Fixed(u64),
+}
+
+/// What the panel's buttons and the keys ask for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Action {
+    Play,
+    Pause,
+    TogglePlay,
+    /// One simulation step (pauses first).
+    Step,
+    /// Restart the current scene from t = 0.
+    Reset,
+    /// Apply the panel's scene parameters and restart.
+    Rebuild,
+    /// Save the current view as a PNG.
+    SaveView,
+    /// Start or stop recording a PNG sequence.
+    ToggleRecord,
+    Preset(Preset),
+    /// Fit the scene again, keeping the viewing direction.
+    Refit,
+}
+
+/// Colour, range, cut-away and preset of the view, in physical units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ViewSettings {
+    pub color: ColorMode,
+    /// `None`: automatic (0 to the impact's value). Else m/s, J or mm by mode.
+    pub range: Option<(f64, f64)>,
+    pub cut: bool,
+    pub cut_normal: Vec3,
+    /// Offset of the cut plane along its normal, mm.
+    pub cut_offset_mm: f64,
+    /// The last preset chosen.
+    pub preset: Preset,
+}
+
+struct Recording {
+    dir: PathBuf,
+    every_us: f64,
+    next_us: f64,
+    size: [u32; 2],
+    reader: FrameReader<PathBuf>,
+    writer: PngWriter,
+    index: u32,
+}
+
+/// Frame and throughput figures for the readout, refreshed about twice a second.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Stats {
+    pub fps: f64,
+    pub particle_steps_per_s: f64,
+    /// Wall time per simulation step (smoothed), s.
+    pub step_s: f64,
+    /// The automatic steps per frame now in use.
+    pub auto_steps: u64,
+    window_start: Option<Instant>,
+    window_frames: u32,
+    window_steps: u64,
+    last_frame: Option<Instant>,
+}
+
+pub struct Explorer {
+    ctx: Arc<GpuContext>,
+    text: String,
+    origin: String,
+    base_set: Vec<String>,
+    pub scene: Scene,
+    pub setup: Setup,
+    sim: Simulation,
+    tracker: Tracker,
+    pub samples: Vec<DepthSample>,
+    /// The panel's (maybe not yet applied) scene values.
+    pub params: SceneParams,
+    pub metals: Vec<String>,
+    pub playing: bool,
+    pub steps_mode: StepsMode,
+    /// Pause when the scene's stop rule (settled, end time, step limit) is first met.
+    pub pause_at_stop: bool,
+    /// The stop rule met, and when (µs); the run may go on past it.
+    pub stopped: Option<(StopReason, f64)>,
+    pub view: ViewSettings,
+    pub camera: OrbitCamera,
+    /// Width / height of the view, for presets and refits.
+    pub aspect: f32,
+    /// Where stills and recordings go.
+    pub out_dir: PathBuf,
+    /// Simulated time between recorded frames, µs.
+    pub record_every_us: f64,
+    recording: Option<Recording>,
+    /// The last message for the user (saved a file, stop rule met), and the last error.
+    pub status: Option<String>,
+    pub error: Option<String>,
+    renderer: Option<Renderer>,
+    pub stats: Stats,
+    pub reference: ReferenceCurve,
+}
+
+fn next_free(dir: &Path, stem: &str, ext: &str) -> PathBuf {
+    (1..)
+        .map(|k| dir.join(format!("{stem}_{k:04}{ext}")))
+        .find(|p| !p.exists())
+        .unwrap_or_else(|| dir.join(format!("{stem}{ext}")))
+}
+
+/// A live run of one scene: the explorer always keeps the initial sites (the `displacement`
+/// effect, 16 B per particle, no pass), so every colour mode is available.
+struct Live {
+    scene: Scene,
+    setup: Setup,
+    sim: Simulation,
+    tracker: Tracker,
+    first: DepthSample,
+}
+
+fn start(ctx: &Arc<GpuContext>, mut scene: Scene) -> Result<Live> {
+    if !scene.effects.contains(&Effect::Displacement) {
+        scene.effects.push(Effect::Displacement);
+    }
+    let setup = setup::build(&scene)?;
+    let mut sim = Simulation::new(ctx.clone(), &setup.system)?;
+    let mut tracker = Tracker::new(&scene, &setup)?;
+    let first = tracker.observe(&sim.sample()?)?;
+    Ok(Live { scene, setup, sim, tracker, first })
+}
+
+impl Explorer {
+    /// Loads the scene text (`origin` names it in errors) with the command line's overrides
+    /// and starts it, paused or playing.
+    pub fn new(ctx: Arc<GpuContext>, text: String, origin: String, base_set: Vec<String>, out_dir: PathBuf) -> Result<Self> {
+        let scene = Scene::from_toml_str(&text, &origin, &base_set)?;
+        let live = start(&ctx, scene)?;
+        let opts = FrameOptions::from_scene(&live.scene.render);
+        let aspect = 16.0 / 10.0;
+        let camera = OrbitCamera::from_camera(&view_for(&live.setup, &FrameOptions { size: [1600, 1000], ..opts.clone() }).camera);
+        let (cut_normal, cut_offset_mm) = live.scene.render.cut.map(|(n, d)| (Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32), d)).unwrap_or((Vec3::NEG_Y, 0.0));
+        let view = ViewSettings {
+            color: opts.color,
+            range: opts.range,
+            cut: opts.cut.is_some(),
+            cut_normal,
+            cut_offset_mm,
+            preset: opts.camera,
+        };
+        let span_us = live
+            .scene
+            .run
+            .end_us
+            .unwrap_or_else(|| 30.0 * live.scene.projectile.diameter_mm * 1e3 / live.scene.projectile.speed_m_s);
+        let record_every_us = live.scene.render.every_us.unwrap_or(span_us / 60.0);
+        let params = SceneParams::from_scene(&live.scene);
+        let metals = params::metal_choices(&text);
+        let sample_every = live.setup.system.sample_every as u64;
+        Ok(Self {
+            ctx,
+            text,
+            origin,
+            base_set,
+            samples: vec![live.first],
+            scene: live.scene,
+            setup: live.setup,
+            sim: live.sim,
+            tracker: live.tracker,
+            params,
+            metals,
+            playing: true,
+            steps_mode: StepsMode::Auto,
+            pause_at_stop: true,
+            stopped: None,
+            view,
+            camera,
+            aspect,
+            out_dir,
+            record_every_us,
+            recording: None,
+            status: None,
+            error: None,
+            renderer: None,
+            stats: Stats { auto_steps: sample_every.max(1), ..Default::default() },
+            reference: ReferenceCurve::standin(),
+        })
+    }
+
+    pub fn context(&self) -> &Arc<GpuContext> {
+        &self.ctx
+    }
+
+    /// The live simulation (read-only: the explorer alone advances it).
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.sim.steps()
+    }
+
+    /// Simulated time, µs.
+    pub fn time_us(&self) -> f64 {
+        self.setup.units.time_us(self.sim.time())
+    }
+
+    pub fn n_particles(&self) -> usize {
+        self.sim.n_particles()
+    }
+
+    /// B = rho v^2 / H of the running scene.
+    pub fn b(&self) -> f64 {
+        let p = &self.scene.projectile;
+        impact_parameter(p.metal.density, p.speed_m_s, self.scene.target.metal.hardness_pa)
+    }
+
+    pub fn latest(&self) -> &DepthSample {
+        self.samples.last().expect("the run starts with a sample")
+    }
+
+    pub fn is_recording(&self) -> bool {
+        self.recording.is_some()
+    }
+
+    /// The folder of the recording in progress.
+    pub fn recording_dir(&self) -> Option<&Path> {
+        self.recording.as_ref().map(|r| r.dir.as_path())
+    }
+
+    /// Whether the panel's values differ from the running scene's.
+    pub fn params_changed(&self) -> bool {
+        self.params != SceneParams::from_scene(&self.scene)
+    }
+
+    /// Applies an action; a failure is kept in [`Explorer::error`] (the window goes on).
+    pub fn apply(&mut self, action: Action) {
+        if let Err(e) = self.try_apply(action) {
+            self.fail(e);
+        }
+    }
+
+    fn fail(&mut self, e: Error) {
+        self.playing = false;
+        self.error = Some(e.to_string());
+    }
+
+    fn try_apply(&mut self, action: Action) -> Result<()> {
+        match action {
+            Action::Play => self.playing = true,
+            Action::Pause => self.playing = false,
+            Action::TogglePlay => self.playing = !self.playing,
+            Action::Step => {
+                self.playing = false;
+                self.advance(1)?;
+            }
+            Action::Reset => {
+                let scene = self.scene.clone();
+                self.restart(scene)?;
+                self.status = Some("reset to t = 0".into());
+            }
+            Action::Rebuild => {
+                let effects = self.scene.effects.clone();
+                let scene = params::rebuild_scene(&self.text, &self.origin, &self.base_set, &effects, &self.params)?;
+                self.restart(scene)?;
+                self.status = Some(format!(
+                    "rebuilt: {} at {} m/s, B = {:.2}, {} particles",
+                    self.scene.projectile.metal.name,
+                    self.scene.projectile.speed_m_s,
+                    self.b(),
+                    self.n_particles()
+                ));
+            }
+            Action::SaveView => {
+                let path = self.save_view()?;
+                self.status = Some(format!("saved {}", path.display()));
+            }
+            Action::ToggleRecord => {
+                if self.recording.is_some() {
+                    self.stop_recording()?;
+                } else {
+                    self.start_recording()?;
+                }
+            }
+            Action::Preset(p) => {
+                self.view.preset = p;
+                self.camera = OrbitCamera::preset(p, scene_bounds(&self.setup), self.aspect);
+            }
+            Action::Refit => self.camera.refit(scene_bounds(&self.setup), self.aspect),
+        }
+        Ok(())
+    }
+
+    /// Starts `scene` from t = 0; on failure the current run stays.
+    fn restart(&mut self, scene: Scene) -> Result<()> {
+        self.stop_recording()?;
+        let live = start(&self.ctx, scene)?;
+        let bounds_changed = scene_bounds(&live.setup) != scene_bounds(&self.setup);
+        self.scene = live.scene;
+        self.setup = live.setup;
+        self.sim = live.sim;
+        self.tracker = live.tracker;
+        self.samples = vec![live.first];
+        self.stopped = None;
+        self.error = None;
+        self.params = SceneParams::from_scene(&self.scene);
+        if bounds_changed {
+            self.camera = OrbitCamera::preset(self.view.preset, scene_bounds(&self.setup), self.aspect);
+        }
+        Ok(())
+    }
+
+    /// One frame's work: if playing, advance the steps per frame (fewer if the stop rule
+    /// pauses the run), and update the figures. `render_s` is the wall time the last frame
+    /// spent drawing and presenting; the automatic mode gives the simulation what is left of
+    /// [`AUTO_FRAME_S`] after it, and at least as much as the drawing takes when drawing alone
+    /// exceeds that (so a slow renderer still leaves half of each frame to the simulation).
+    /// Returns the steps taken.
+    pub fn tick(&mut self, render_s: f64) -> u64 {
+        let now = Instant::now();
+        let mut steps = 0;
+        if self.playing {
+            let n = match self.steps_mode {
+                StepsMode::Fixed(n) => n.clamp(1, MAX_STEPS_PER_FRAME),
+                StepsMode::Auto => self.stats.auto_steps.max(1),
+            };
+            let t0 = Instant::now();
+            let r = self.advance(n).and_then(|k| self.ctx.wait().map(|_| k));
+            match r {
+                Ok(k) => {
+                    steps = k;
+                    if k > 0 {
+                        let per = t0.elapsed().as_secs_f64() / k as f64;
+                        let s = &mut self.stats;
+                        s.step_s = if s.step_s > 0.0 { 0.7 * s.step_s + 0.3 * per } else { per };
+                        let budget = (AUTO_FRAME_S - render_s).max(render_s).max(0.005);
+                        s.auto_steps = ((budget / s.step_s) as u64).clamp(1, MAX_STEPS_PER_FRAME);
+                    }
+                }
+                Err(e) => self.fail(e),
+            }
+        }
+        let s = &mut self.stats;
+        let start = *s.window_start.get_or_insert(now);
+        if s.last_frame.is_some() {
+            s.window_frames += 1;
+        }
+        s.last_frame = Some(now);
+        s.window_steps += steps;
+        let span = now.duration_since(start).as_secs_f64();
+        if span >= 0.5 {
+            s.fps = s.window_frames as f64 / span;
+            s.particle_steps_per_s = s.window_steps as f64 * self.sim.n_particles() as f64 / span;
+            s.window_start = Some(now);
+            s.window_frames = 0;
+            s.window_steps = 0;
+        }
+        steps
+    }
+
+    /// Advances up to `n` steps, sampling the depth every `sample_every` steps as a run does
+    /// and recording frames when due. Stops early when the stop rule pauses the run.
+    fn advance(&mut self, n: u64) -> Result<u64> {
+        let every = (self.setup.system.sample_every as u64).max(1);
+        let chunk = (every / 5).max(1);
+        let mut done = 0;
+        while done < n {
+            let to_sample = every - self.sim.steps() % every;
+            let mut k = (n - done).min(to_sample);
+            if self.recording.is_some() {
+                k = k.min(chunk);
+            }
+            self.sim.advance(k)?;
+            done += k;
+            if self.sim.steps() % every == 0 {
+                self.take_sample()?;
+            }
+            if self.recording.as_ref().is_some_and(|r| self.setup.units.time_us(self.sim.time()) >= r.next_us) {
+                self.record_frame()?;
+            }
+            if !self.playing && n > 1 {
+                break;
+            }
+        }
+        Ok(done)
+    }
+
+    fn take_sample(&mut self) -> Result<()> {
+        let s = self.sim.sample()?;
+        let ds = self.tracker.observe(&s)?;
+        let t = ds.time_us;
+        self.samples.push(ds);
+        if self.stopped.is_none() {
+            if let Some(r) = self.tracker.stop_reason(s.steps, s.time) {
+                self.stopped = Some((r, t));
+                let what = match r {
+                    StopReason::Settled => "the depth settled".to_string(),
+                    StopReason::EndTime => format!("run.end_us = {} reached", self.scene.run.end_us.unwrap_or(0.0)),
+                    StopReason::MaxSteps => format!("run.max_steps = {} reached", self.scene.run.max_steps),
+                };
+                if self.pause_at_stop {
+                    self.playing = false;
+                    self.status = Some(format!("paused at t = {t:.2} µs: {what}; play to go on"));
+                } else {
+                    self.status = Some(format!("at t = {t:.2} µs {what}; going on"));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The renderer's view for a target of `size`: the panel's colour, range and cut, the
+    /// orbit camera, and the plate's drift from the latest sample.
+    pub fn render_view(&self, size: [u32; 2]) -> View {
+        let opts = FrameOptions {
+            size,
+            color: self.view.color,
+            range: self.view.range,
+            camera: self.view.preset,
+            explicit_camera: None,
+            cut: self.view.cut.then_some((self.view.cut_normal, self.view.cut_offset_mm)),
+        };
+        let drift_z = self.setup.units.from_mm(self.latest().surface_z_mm) as f32;
+        View { camera: self.camera.camera(), drift_z, ..view_for(&self.setup, &opts) }
+    }
+
+    /// The colour range in use (automatic or set), in m/s, J or mm by mode.
+    pub fn range_physical(&self) -> (f64, f64) {
+        let v = self.render_view([16, 10]);
+        let u = &self.setup.units;
+        let (lo, hi) = (v.range.0 as f64, v.range.1 as f64);
+        match v.color {
+            ColorMode::Body => (lo, hi),
+            ColorMode::Speed => (u.speed_m_s(lo), u.speed_m_s(hi)),
+            ColorMode::Kinetic => (u.energy_j(lo), u.energy_j(hi)),
+            ColorMode::Displacement => (u.length_mm(lo), u.length_mm(hi)),
+        }
+    }
+
+    /// Draws the particles and the overlay into the renderer's target of `size` (made or
+    /// remade as needed) and returns it.
+    pub fn draw(&mut self, size: [u32; 2]) -> Result<&wgpu::Texture> {
+        if self.renderer.as_ref().is_none_or(|r| r.size != size) {
+            self.renderer = Some(Renderer::new(&self.ctx, size)?);
+        }
+        let view = self.render_view(size);
+        let overlay = overlay_for(&self.scene, &self.setup, &view, size, self.time_us(), self.latest());
+        let renderer = self.renderer.as_mut().expect("made above");
+        renderer.draw(&self.ctx, &self.sim, &view, &overlay)?;
+        Ok(renderer.target())
+    }
+
+    /// Size of the last drawn view.
+    pub fn view_size(&self) -> Option<[u32; 2]> {
+        self.renderer.as_ref().map(|r| r.size)
+    }
+
+    /// Writes the current view (particles and overlay, as last drawn; drawn now at 1280x800
+    /// if nothing was) to `out_dir/view_NNNN.png`.
+    pub fn save_view(&mut self) -> Result<PathBuf> {
+        let size = self.view_size().unwrap_or([1280, 800]);
+        self.draw(size)?;
+        let target = self.renderer.as_ref().expect("drawn above").target();
+        let mut reader: FrameReader<()> = FrameReader::new(&self.ctx, size);
+        reader.push(&self.ctx, target, ())?;
+        let (rgba, _) = reader.take(&self.ctx)?.ok_or_else(|| Error::Gpu("the view's read-back returned nothing".into()))?;
+        let path = next_free(&self.out_dir, "view", ".png");
+        write_atomic(&path, &encode_png(&rgba, size)?)?;
+        Ok(path)
+    }
+
+    fn start_recording(&mut self) -> Result<()> {
+        if !(self.record_every_us.is_finite() && self.record_every_us > 0.0) {
+            return Err(Error::Gpu(format!("the recording interval must be positive, not {} µs", self.record_every_us)));
+        }
+        let size = self.view_size().unwrap_or([1280, 800]);
+        let dir = next_free(&self.out_dir, "recording", "");
+        std::fs::create_dir_all(&dir).map_err(|source| Error::Io { path: dir.clone(), source })?;
+        self.recording = Some(Recording {
+            dir: dir.clone(),
+            every_us: self.record_every_us,
+            next_us: self.time_us(),
+            size,
+            reader: FrameReader::new(&self.ctx, size),
+            writer: PngWriter::new(),
+            index: 0,
+        });
+        self.record_frame()?;
+        self.status = Some(format!("recording every {} µs to {}", self.record_every_us, dir.display()));
+        Ok(())
+    }
+
+    fn record_frame(&mut self) -> Result<()> {
+        let Some(size) = self.recording.as_ref().map(|r| r.size) else { return Ok(()) };
+        if self.view_size().is_some_and(|s| s != size) {
+            self.stop_recording()?;
+            self.status = Some(format!("{} (the view was resized)", self.status.clone().unwrap_or_default()));
+            return Ok(());
+        }
+        let t = self.time_us();
+        self.draw(size)?;
+        let target = self.renderer.as_ref().expect("drawn above").target();
+        let rec = self.recording.as_mut().expect("checked above");
+        let path = rec.dir.join(format!("frame_{:05}.png", rec.index));
+        rec.index += 1;
+        if let Some((rgba, p)) = rec.reader.push(&self.ctx, target, path)? {
+            rec.writer.write(p, rgba, size)?;
+        }
+        while rec.next_us <= t {
+            rec.next_us += rec.every_us;
+        }
+        Ok(())
+    }
+
+    /// Finishes the recording in progress (if any): the last frame, then `crater.apng`.
+    pub fn stop_recording(&mut self) -> Result<()> {
+        let Some(mut rec) = self.recording.take() else { return Ok(()) };
+        if let Some((rgba, p)) = rec.reader.take(&self.ctx)? {
+            rec.writer.write(p, rgba, rec.size)?;
+        }
+        let frames = rec.writer.finish()?;
+        if frames.len() > 1 {
+            write_apng(&frames, &rec.dir.join("crater.apng"), 12)?;
+        }
+        self.status = Some(format!("recorded {} frames to {}", frames.len(), rec.dir.display()));
+        Ok(())
+    }
+
+    /// The reference h/d for the running scene's B, if B is inside the curve's range.
+    pub fn reference_h_over_d(&self) -> Option<f64> {
+        self.reference.h_over_d(self.b())
+    }
+}
