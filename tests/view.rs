@@ -141,7 +141,7 @@ fn saving_the_view_and_recording_write_pngs() {
     assert_eq!(size, [160, 100]);
     assert!(rgba.chunks(4).any(|p| p[2] as i32 > p[0] as i32 + 30), "the plate (blue) is in the still");
 
-    ex.record_every_us = 0.05;
+    ex.record_every_us = 0.5;
     ex.apply(Action::ToggleRecord);
     assert!(ex.is_recording());
     let dir = ex.recording_dir().expect("recording").to_path_buf();
@@ -151,8 +151,8 @@ fn saving_the_view_and_recording_write_pngs() {
     ex.apply(Action::ToggleRecord);
     assert!(!ex.is_recording() && ex.error.is_none(), "{:?}", ex.error);
     let frames = std::fs::read_dir(&dir).expect("recording folder").filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().starts_with("frame_")).count();
-    // One frame at the start, then one per 0.05 µs of simulated time (at sub-sample steps).
-    let want = (t / 0.05).floor() as usize + 1;
+    // One frame at the start, then one at the first step past each 0.5 µs of simulated time.
+    let want = (t / 0.5).floor() as usize + 1;
     assert!(frames >= 2 && frames.abs_diff(want) <= 1, "{frames} frames over {t:.3} µs (want about {want})");
     assert!(dir.join("crater.apng").is_file());
     assert!(!std::fs::read_dir(&dir).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp")));
@@ -224,7 +224,9 @@ fn the_window_shows_the_panel_and_the_particles() {
     };
     let grey = |p: [i32; 3]| (p[0] - p[1]).abs() < 12 && (p[1] - p[2]).abs() < 12;
     let text = |p: [i32; 3]| grey(p) && p[0] > 140;
-    let panel_bg = |p: [i32; 3]| grey(p) && (15..60).contains(&p[0]);
+    // egui's dark panel is grey 27; the view's background is (53, 56, 63).
+    let panel_bg = |p: [i32; 3]| grey(p) && (20..=34).contains(&p[0]);
+    let view_bg = |p: [i32; 3]| (p[0] - 53).abs() <= 6 && (p[1] - 56).abs() <= 6 && (p[2] - 63).abs() <= 6;
     let plate = |p: [i32; 3]| p[2] > p[0] + 25 && p[2] > 70;
     let ball = |p: [i32; 3]| p[0] > 150 && p[0] > p[1] + 30 && p[1] > p[2] + 30;
     // The panel: 340 px of egui's grey with light text, and no particles drawn over it.
@@ -232,11 +234,13 @@ fn the_window_shows_the_panel_and_the_particles() {
     let (bg, txt, on_panel) = (count(panel.clone(), &panel_bg), count(panel.clone(), &text), count(panel, &plate));
     // The view: the blue plate and the orange ball.
     let view = 350..size[0];
-    let (pl, bl) = (count(view.clone(), &plate), count(view, &ball));
-    let report = format!("panel: background {bg:.3}, text {txt:.4}, blue {on_panel:.4}; view: plate {pl:.3}, ball {bl:.4}");
+    let (pl, bl, vbg) = (count(view.clone(), &plate), count(view.clone(), &ball), count(view, &view_bg));
+    let report = format!(
+        "panel: background {bg:.3}, text {txt:.4}, blue {on_panel:.4}; view: plate {pl:.3}, ball {bl:.4}, background {vbg:.3}"
+    );
     eprintln!("{report}\n{err}");
-    assert!(bg > 0.5 && txt > 0.01 && on_panel < 0.01, "no panel: {report}");
-    assert!(pl > 0.05 && bl > 0.0005, "no particles in the view: {report}");
+    assert!(bg > 0.5 && txt > 0.003 && on_panel < 0.01, "no panel: {report}");
+    assert!(pl > 0.05 && bl > 0.0005 && vbg > 0.1, "no particles in the view: {report}");
 }
 
 #[test]

@@ -82,6 +82,8 @@ struct Recording {
     reader: FrameReader<PathBuf>,
     writer: PngWriter,
     index: u32,
+    /// Simulated time per step lately, µs (to land frames on the first step past their time).
+    step_us: Option<f64>,
 }
 
 /// Frame and throughput figures for the readout, refreshed about twice a second.
@@ -400,11 +402,20 @@ impl Explorer {
         while done < n {
             let to_sample = every - self.sim.steps() % every;
             let mut k = (n - done).min(to_sample);
-            if self.recording.is_some() {
-                k = k.min(chunk);
+            let t0 = self.time_us();
+            if let Some(r) = &self.recording {
+                // Stop at the first step past the next frame's time (from the recent step size).
+                k = match r.step_us {
+                    Some(dt) if dt > 0.0 => k.min((((r.next_us - t0) / dt).ceil() as u64).max(1)),
+                    _ => k.min(chunk),
+                };
             }
             self.sim.advance(k)?;
             done += k;
+            let t1 = self.time_us();
+            if let Some(r) = &mut self.recording {
+                r.step_us = Some((t1 - t0) / k as f64);
+            }
             if self.sim.steps() % every == 0 {
                 self.take_sample()?;
             }
@@ -517,6 +528,7 @@ impl Explorer {
             reader: FrameReader::new(&self.ctx, size),
             writer: PngWriter::new(),
             index: 0,
+            step_us: None,
         });
         self.record_frame()?;
         self.status = Some(format!("recording every {} µs to {}", self.record_every_us, dir.display()));
