@@ -224,6 +224,11 @@ fn view_settings(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>
             actions.push(Action::Refit);
         }
     });
+    ui.horizontal(|ui| {
+        ui.label("resolution");
+        ui.add(egui::Slider::new(&mut ex.render_scale, 0.25..=1.0).fixed_decimals(2))
+            .on_hover_text("of the window's pixels; lower draws faster on a software adapter");
+    });
     ui.small("left drag orbits · right/middle drag pans · wheel zooms · double-click refits");
 }
 

@@ -124,6 +124,8 @@ pub struct Explorer {
     pub camera: OrbitCamera,
     /// Width / height of the view, for presets and refits.
     pub aspect: f32,
+    /// Resolution of the drawn view relative to the window's pixels, [0.25, 1].
+    pub render_scale: f32,
     /// Where stills and recordings go.
     pub out_dir: PathBuf,
     /// Simulated time between recorded frames, µs.
@@ -211,6 +213,7 @@ impl Explorer {
             view,
             camera,
             aspect,
+            render_scale: 1.0,
             out_dir,
             record_every_us,
             recording: None,

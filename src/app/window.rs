@@ -330,7 +330,11 @@ impl Win {
             self.explorer.aspect = view[2] as f32 / view[3] as f32;
         }
         let frame_view = if drawable {
-            let target = self.explorer.draw([view[2], view[3]])?;
+            // The view may be drawn at a lower resolution (a software adapter's frame rate)
+            // and scaled up by the present pass.
+            let scale = self.explorer.render_scale.clamp(0.25, 1.0);
+            let size = [view[2], view[3]].map(|v| ((v as f32 * scale).round() as u32).max(16));
+            let target = self.explorer.draw(size)?;
             Some(target.create_view(&Default::default()))
         } else {
             None
