@@ -74,6 +74,16 @@ pub struct ViewSettings {
     pub preset: Preset,
 }
 
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct DrawnKey {
+    size: [u32; 2],
+    generation: u64,
+    steps: u64,
+    samples: usize,
+    camera: OrbitCamera,
+    view: ViewSettings,
+}
+
 struct Recording {
     dir: PathBuf,
     every_us: f64,
@@ -135,6 +145,10 @@ pub struct Explorer {
     pub status: Option<String>,
     pub error: Option<String>,
     renderer: Option<Renderer>,
+    /// What the renderer's target shows now; an unchanged view is not drawn again.
+    drawn: Option<DrawnKey>,
+    /// Counts restarts, so that a new run at step 0 is never mistaken for the old one.
+    generation: u64,
     pub stats: Stats,
     pub reference: ReferenceCurve,
 }
@@ -220,6 +234,8 @@ impl Explorer {
             status: None,
             error: None,
             renderer: None,
+            drawn: None,
+            generation: 0,
             stats: Stats { auto_steps: sample_every.max(1), ..Default::default() },
             reference: ReferenceCurve::standin(),
         })
@@ -341,6 +357,7 @@ impl Explorer {
         self.samples = vec![live.first];
         self.stopped = None;
         self.error = None;
+        self.generation += 1;
         self.params = SceneParams::from_scene(&self.scene);
         if bounds_changed {
             self.camera = OrbitCamera::preset(self.view.preset, scene_bounds(&self.setup), self.aspect);
@@ -489,11 +506,25 @@ impl Explorer {
     pub fn draw(&mut self, size: [u32; 2]) -> Result<&wgpu::Texture> {
         if self.renderer.as_ref().is_none_or(|r| r.size != size) {
             self.renderer = Some(Renderer::new(&self.ctx, size)?);
+            self.drawn = None;
         }
+        let key = DrawnKey {
+            size,
+            generation: self.generation,
+            steps: self.sim.steps(),
+            samples: self.samples.len(),
+            camera: self.camera,
+            view: self.view,
+        };
+        if self.drawn == Some(key) {
+            return Ok(self.renderer.as_ref().expect("made above").target());
+        }
+        self.drawn = None;
         let view = self.render_view(size);
         let overlay = overlay_for(&self.scene, &self.setup, &view, size, self.time_us(), self.latest());
         let renderer = self.renderer.as_mut().expect("made above");
         renderer.draw(&self.ctx, &self.sim, &view, &overlay)?;
+        self.drawn = Some(key);
         Ok(renderer.target())
     }
 
