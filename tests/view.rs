@@ -4,6 +4,8 @@
 //! these tests start themselves): a screenshot after a few dozen frames must show the panel
 //! and the particles. And without a display, a clear error that points to `crater render`.
 
+#![cfg(feature = "gui")]
+
 mod common;
 
 use std::path::{Path, PathBuf};

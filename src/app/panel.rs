@@ -2,7 +2,7 @@
 //! view settings, captures and the live plots. It edits the [`Explorer`]'s settings in place
 //! and returns the [`Action`]s its buttons ask for; it draws nothing else.
 
-use egui_plot::{HLine, Legend, Line, Plot, PlotPoints};
+use egui_plot::{Corner, HLine, Legend, Line, Plot, PlotPoints};
 
 use super::reference::STANDIN_LABEL;
 use super::state::{Action, Explorer, StepsMode, MAX_STEPS_PER_FRAME};
@@ -115,16 +115,18 @@ fn readout(ui: &mut egui::Ui, ex: &Explorer) {
 fn plots(ui: &mut egui::Ui, ex: &Explorer) {
     let depth: Vec<[f64; 2]> = ex.samples.iter().map(|s| [s.time_us, s.h_over_d]).collect();
     let front: Vec<[f64; 2]> = ex.samples.iter().map(|s| [s.time_us, s.front_over_d.max(0.0)]).collect();
+    let reference = ex.reference_h_over_d();
     ui.label("crater depth h/d against t, µs");
     Plot::new("depth")
-        .height(150.0)
-        .legend(Legend::default())
+        .height(170.0)
+        .legend(Legend::default().position(Corner::RightBottom))
         .include_y(0.0)
+        .include_y(reference.unwrap_or(0.0) * 1.25)
         .allow_scroll(false)
         .show(ui, |p| {
             p.line(Line::new("h/d", PlotPoints::from(depth)));
             p.line(Line::new("front / d", PlotPoints::from(front)));
-            if let Some(r) = ex.reference_h_over_d() {
+            if let Some(r) = reference {
                 p.hline(HLine::new(format!("{STANDIN_LABEL}, B = {:.1}", ex.b()), r));
             }
         });
@@ -133,7 +135,7 @@ fn plots(ui: &mut egui::Ui, ex: &Explorer) {
             ex.samples.iter().filter_map(|s| f(s).map(|v| [s.time_us, v])).collect()
         };
         ui.label("energy, J, against t, µs");
-        Plot::new("energy").height(150.0).legend(Legend::default()).allow_scroll(false).show(ui, |p| {
+        Plot::new("energy").height(170.0).legend(Legend::default().position(Corner::RightBottom)).allow_scroll(false).show(ui, |p| {
             p.line(Line::new("kinetic", PlotPoints::from(pick(|s| s.kinetic_j))));
             p.line(Line::new("potential", PlotPoints::from(pick(|s| s.potential_j))));
             p.line(Line::new("total", PlotPoints::from(pick(|s| Some(s.kinetic_j? + s.potential_j?)))));
