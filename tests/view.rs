@@ -243,6 +243,15 @@ fn the_window_shows_the_panel_and_the_particles() {
     eprintln!("{report}\n{err}");
     assert!(bg > 0.5 && txt > 0.003 && on_panel < 0.01, "no panel: {report}");
     assert!(pl > 0.05 && bl > 0.0005 && vbg > 0.1, "no particles in the view: {report}");
+
+    // With a display but no adapter that can draw to it: the CLI's no-adapter error.
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_crater"));
+    cmd.args(["view", SCENE, "--set", SMALL, "--frames", "1"]).env("DISPLAY", &x.display).env("WGPU_ADAPTER_NAME", "no-such-adapter");
+    let out = cmd.env_remove("WAYLAND_DISPLAY").output().expect("crater runs");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("no usable GPU adapter found that can draw to the window with WGPU_ADAPTER_NAME=no-such-adapter"), "{err}");
+    assert!(err.contains("apt-get install mesa-vulkan-drivers"), "{err}");
 }
 
 #[test]

@@ -110,8 +110,14 @@ pub fn rebuild_scene(
     set.push(format!("target.width_mm={}", p.width_mm));
     set.push(format!("target.thickness_mm={}", p.thickness_mm));
     set.push(format!("effects=[{}]", effects.iter().map(|e| quoted(e)).collect::<Vec<_>>().join(", ")));
-    let mut scene = Scene::from_toml_str(&text, origin, &set)?;
-    // Errors name `--set` for the panel's values; say where they came from.
+    let mut scene = Scene::from_toml_str(&text, origin, &set).map_err(|mut e| {
+        // The command line's overrides were checked at start-up, so an override that fails
+        // now is one of the panel's values.
+        if e.origin == "--set" {
+            e.origin = "panel".into();
+        }
+        e
+    })?;
     scene.origin = origin.to_string();
     Ok(scene)
 }
@@ -176,6 +182,7 @@ hardness_kgf_mm2 = 5
         p.speed_m_s = 0.0;
         let e = rebuild_scene(TEXT, "t.toml", &[], &[], &p).expect_err("speed 0 is refused");
         assert_eq!(e.key.as_deref(), Some("projectile.speed_m_s"));
+        assert!(e.to_string().starts_with("panel: `projectile.speed_m_s`: "), "{e}");
         let (_, mut p) = base();
         p.width_mm = 5.0;
         let e = rebuild_scene(TEXT, "t.toml", &[], &[], &p).expect_err("a plate narrower than 2 d is refused");

@@ -144,7 +144,7 @@ impl App {
         let adapter = gpu::list_adapters(&instance)
             .into_iter()
             .find(|a| a.is_surface_supported(&surface))
-            .ok_or_else(|| Error::NoAdapter { detail: " that can draw to the window".into() })?;
+            .ok_or_else(|| Error::NoAdapter { detail: format!(" that can draw to the window{}", gpu::env_detail()) })?;
         let ctx = Arc::new(GpuContext::from_adapter(instance, adapter)?);
         let caps = surface.get_capabilities(&ctx.adapter);
         let format = caps

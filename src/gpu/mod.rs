@@ -53,6 +53,19 @@ pub fn list_adapters(instance: &wgpu::Instance) -> Vec<wgpu::Adapter> {
     adapters
 }
 
+/// The adapter-choosing variables that are set, for the no-adapter error
+/// (e.g. ` with WGPU_ADAPTER_NAME=foo`).
+pub fn env_detail() -> String {
+    let mut detail = String::new();
+    if let Ok(b) = std::env::var("WGPU_BACKEND") {
+        detail += &format!(" with WGPU_BACKEND={b}");
+    }
+    if let Ok(n) = std::env::var("WGPU_ADAPTER_NAME") {
+        detail += &format!(" with WGPU_ADAPTER_NAME={n}");
+    }
+    detail
+}
+
 pub fn new_instance() -> wgpu::Instance {
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
 }
@@ -64,14 +77,7 @@ impl GpuContext {
         let instance = new_instance();
         let adapters = list_adapters(&instance);
         let Some(adapter) = adapters.into_iter().next() else {
-            let mut detail = String::new();
-            if let Ok(b) = std::env::var("WGPU_BACKEND") {
-                detail += &format!(" with WGPU_BACKEND={b}");
-            }
-            if let Ok(n) = std::env::var("WGPU_ADAPTER_NAME") {
-                detail += &format!(" with WGPU_ADAPTER_NAME={n}");
-            }
-            return Err(Error::NoAdapter { detail });
+            return Err(Error::NoAdapter { detail: env_detail() });
         };
         Self::from_adapter(instance, adapter)
     }
