@@ -132,8 +132,11 @@ pub struct Explorer {
     pub stopped: Option<(StopReason, f64)>,
     pub view: ViewSettings,
     pub camera: OrbitCamera,
-    /// Width / height of the view, for presets and refits.
+    /// Width / height of the view, for presets and refits (see [`Explorer::set_aspect`]).
     pub aspect: f32,
+    /// The camera as the last preset or refit left it: while the user has not moved it, a
+    /// new aspect fits the scene again.
+    fitted: Option<OrbitCamera>,
     /// Resolution of the drawn view relative to the window's pixels, [0.25, 1].
     pub render_scale: f32,
     /// Where stills and recordings go.
@@ -208,6 +211,7 @@ impl Explorer {
         let params = SceneParams::from_scene(&live.scene);
         let metals = params::metal_choices(&text);
         let sample_every = live.setup.system.sample_every as u64;
+        let fitted = live.scene.render.explicit_camera.is_none().then_some(camera);
         Ok(Self {
             ctx,
             text,
@@ -227,6 +231,7 @@ impl Explorer {
             view,
             camera,
             aspect,
+            fitted,
             render_scale: 1.0,
             out_dir,
             record_every_us,
@@ -339,8 +344,12 @@ impl Explorer {
             Action::Preset(p) => {
                 self.view.preset = p;
                 self.camera = OrbitCamera::preset(p, scene_bounds(&self.setup), self.aspect);
+                self.fitted = Some(self.camera);
             }
-            Action::Refit => self.camera.refit(scene_bounds(&self.setup), self.aspect),
+            Action::Refit => {
+                self.camera.refit(scene_bounds(&self.setup), self.aspect);
+                self.fitted = Some(self.camera);
+            }
         }
         Ok(())
     }
@@ -361,8 +370,22 @@ impl Explorer {
         self.params = SceneParams::from_scene(&self.scene);
         if bounds_changed {
             self.camera = OrbitCamera::preset(self.view.preset, scene_bounds(&self.setup), self.aspect);
+            self.fitted = Some(self.camera);
         }
         Ok(())
+    }
+
+    /// The view's width / height changed (the window): a camera the user has not moved since
+    /// its preset or refit is fitted again for it.
+    pub fn set_aspect(&mut self, aspect: f32) {
+        if !(aspect.is_finite() && aspect > 0.0) || (aspect - self.aspect).abs() < 1e-3 {
+            return;
+        }
+        self.aspect = aspect;
+        if self.fitted == Some(self.camera) {
+            self.camera.refit(scene_bounds(&self.setup), aspect);
+            self.fitted = Some(self.camera);
+        }
     }
 
     /// One frame's work: if playing, advance the steps per frame (fewer if the stop rule

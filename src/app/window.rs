@@ -327,7 +327,7 @@ impl Win {
         self.view_rect = view;
         let drawable = view[2] >= 16 && view[3] >= 16;
         if drawable {
-            self.explorer.aspect = view[2] as f32 / view[3] as f32;
+            self.explorer.set_aspect(view[2] as f32 / view[3] as f32);
         }
         let frame_view = if drawable {
             // The view may be drawn at a lower resolution (a software adapter's frame rate)
