@@ -46,7 +46,7 @@ pub fn run(args: ViewArgs) -> Result<()> {
         Error::Scene(crate::SceneError { origin: origin.clone(), line_col: None, key: None, message: format!("cannot read the scene file: {e}") })
     })?;
     let event_loop = EventLoop::new().map_err(|e| Error::NoDisplay { reason: e.to_string() })?;
-    let mut app = App { args, text, origin, win: None, result: Ok(()), frames: 0 };
+    let mut app = App { args, text, origin, win: None, result: Ok(()), frames: 0, first_frame: None };
     event_loop.run_app(&mut app).map_err(|e| Error::Window(e.to_string()))?;
     app.result
 }
@@ -58,6 +58,8 @@ struct App {
     win: Option<Win>,
     result: Result<()>,
     frames: u64,
+    /// When the first frame was drawn (for the mean frame rate of a `--frames` run).
+    first_frame: Option<Instant>,
 }
 
 #[derive(Default)]
@@ -480,24 +482,30 @@ impl ApplicationHandler for App {
             }
             WindowEvent::RedrawRequested => {
                 self.frames += 1;
+                let first = *self.first_frame.get_or_insert_with(Instant::now);
                 let last = self.args.frames.is_some_and(|n| self.frames >= n);
                 let shot = last && self.args.screenshot.is_some();
-                match win.frame(shot) {
+                let result = win.frame(shot);
+                if last {
+                    // The figures of a scripted run (all frames; the first one's start-up too).
+                    let ex = &win.explorer;
+                    let span = first.elapsed().as_secs_f64().max(1e-9);
+                    eprintln!(
+                        "{} frames in {span:.2} s ({:.2} fps); t = {:.3} µs, step {}, N = {}, {:.3e} particle-steps/s",
+                        self.frames,
+                        self.frames as f64 / span,
+                        ex.time_us(),
+                        ex.steps(),
+                        ex.n_particles(),
+                        ex.steps() as f64 * ex.n_particles() as f64 / span
+                    );
+                }
+                match result {
                     Ok(Some((rgba, size))) => {
                         let path = self.args.screenshot.clone().expect("shot implies a path");
                         let r = encode_png(&rgba, size).and_then(|png| write_atomic(&path, &png));
                         if r.is_ok() {
-                            eprintln!(
-                                "wrote {} ({}x{}) after {} frames: t = {:.3} µs, step {}, {:.1} fps, {:.3e} particle-steps/s",
-                                path.display(),
-                                size[0],
-                                size[1],
-                                self.frames,
-                                win.explorer.time_us(),
-                                win.explorer.steps(),
-                                win.explorer.stats.fps,
-                                win.explorer.stats.particle_steps_per_s
-                            );
+                            eprintln!("wrote {} ({}x{}) after {} frames", path.display(), size[0], size[1], self.frames);
                         }
                         self.finish(event_loop, r);
                         return;
@@ -529,9 +537,12 @@ impl ApplicationHandler for App {
             win.window.request_redraw();
             event_loop.set_control_flow(ControlFlow::Poll);
         } else {
-            // Idle and paused: wake for egui's next repaint, or once a second for the readout.
-            let wake = win.repaint_at.unwrap_or(now + Duration::from_secs(1)).min(now + Duration::from_secs(1));
-            event_loop.set_control_flow(ControlFlow::WaitUntil(wake));
+            // Paused and idle: nothing changes until input arrives or egui asks for a repaint
+            // (an animation, a tooltip).
+            event_loop.set_control_flow(match win.repaint_at {
+                Some(t) => ControlFlow::WaitUntil(t),
+                None => ControlFlow::Wait,
+            });
         }
     }
 }
