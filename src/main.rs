@@ -94,6 +94,10 @@ enum Command {
         /// Start paused.
         #[arg(long)]
         paused: bool,
+        /// Resolution of the drawn view, as a share of the window's pixels (0.25 to 1; lower
+        /// draws faster on a software adapter).
+        #[arg(long, default_value_t = 1.0, value_parser = parse_resolution)]
+        resolution: f32,
         /// Draw this many frames, then exit (for scripts and tests).
         #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
         frames: Option<u64>,
@@ -185,8 +189,8 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Info => cmd_info(),
-        Command::View { scene, out, size, paused, frames, screenshot, set } => {
-            cmd_view(&scene, out, size, paused, frames, screenshot, &set)
+        Command::View { scene, out, size, paused, resolution, frames, screenshot, set } => {
+            cmd_view(&scene, out, size, paused, resolution, frames, screenshot, &set)
         }
         Command::Render {
             scene,
@@ -262,6 +266,13 @@ fn parse_size(s: &str) -> Result<[u32; 2], String> {
     match (p(w), p(h)) {
         (Some(w), Some(h)) => Ok([w, h]),
         _ => Err(format!("`{s}`: width and height must be whole numbers in 16..=8192")),
+    }
+}
+
+fn parse_resolution(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(r) if (0.25..=1.0).contains(&r) => Ok(r),
+        _ => Err(format!("`{s}`: expected a number from 0.25 to 1")),
     }
 }
 
@@ -382,11 +393,13 @@ fn cmd_render(
     Ok(())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn cmd_view(
     path: &Path,
     out: Option<PathBuf>,
     size: Option<[u32; 2]>,
     paused: bool,
+    resolution: f32,
     frames: Option<u64>,
     screenshot: Option<PathBuf>,
     set: &[String],
@@ -402,6 +415,7 @@ fn cmd_view(
             out_dir: out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("view")),
             size: size.unwrap_or([1280, 800]),
             paused,
+            resolution,
             frames,
             screenshot,
         };
@@ -410,7 +424,7 @@ fn cmd_view(
     }
     #[cfg(not(feature = "gui"))]
     {
-        let _ = (out, size, paused, frames, screenshot);
+        let _ = (out, size, paused, resolution, frames, screenshot);
         anyhow::bail!("this crater was built without the `gui` feature: `crater view` is not available; use `crater render`")
     }
 }

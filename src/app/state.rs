@@ -105,6 +105,8 @@ pub struct Stats {
     pub step_s: f64,
     /// The automatic steps per frame now in use.
     pub auto_steps: u64,
+    /// Steps the last frame took.
+    pub last_steps: u64,
     window_start: Option<Instant>,
     window_frames: u32,
     window_steps: u64,
@@ -419,6 +421,7 @@ impl Explorer {
             }
         }
         let s = &mut self.stats;
+        s.last_steps = steps;
         let start = *s.window_start.get_or_insert(now);
         if s.last_frame.is_some() {
             s.window_frames += 1;

@@ -33,6 +33,8 @@ pub struct ViewArgs {
     pub size: [u32; 2],
     /// Start paused.
     pub paused: bool,
+    /// Resolution of the drawn view relative to the window's pixels, [0.25, 1].
+    pub resolution: f32,
     /// Exit after this many frames (for tests and scripts).
     pub frames: Option<u64>,
     /// Save the window's image to this PNG after the last of `frames`.
@@ -171,6 +173,7 @@ impl App {
         surface.configure(&ctx.device, &config);
         let mut explorer = Explorer::new(ctx.clone(), self.text.clone(), self.origin.clone(), self.args.set.clone(), self.args.out_dir.clone())?;
         explorer.playing = !self.args.paused;
+        explorer.render_scale = self.args.resolution.clamp(0.25, 1.0);
         let egui_ctx = egui::Context::default();
         let egui_state = egui_winit::State::new(
             egui_ctx.clone(),
@@ -491,13 +494,17 @@ impl ApplicationHandler for App {
                     let ex = &win.explorer;
                     let span = first.elapsed().as_secs_f64().max(1e-9);
                     eprintln!(
-                        "{} frames in {span:.2} s ({:.2} fps); t = {:.3} µs, step {}, N = {}, {:.3e} particle-steps/s",
+                        "{} frames in {span:.2} s ({:.2} fps); t = {:.3} µs, step {}, N = {}, {:.3e} particle-steps/s; \
+                         last frame: {} steps at {:.1} ms each, drawing and presenting {:.0} ms",
                         self.frames,
                         self.frames as f64 / span,
                         ex.time_us(),
                         ex.steps(),
                         ex.n_particles(),
-                        ex.steps() as f64 * ex.n_particles() as f64 / span
+                        ex.steps() as f64 * ex.n_particles() as f64 / span,
+                        ex.stats.last_steps,
+                        ex.stats.step_s * 1e3,
+                        win.render_s * 1e3
                     );
                 }
                 match result {
