@@ -312,19 +312,39 @@ impl Win {
     fn frame(&mut self, shot: bool) -> Result<Option<(Vec<u8>, [u32; 2])>> {
         self.explorer.tick(self.render_s);
         let t0 = Instant::now();
-        let raw = self.egui_state.take_egui_input(&self.window);
-        let explorer = &mut self.explorer;
-        let mut actions = Vec::new();
+        let mut raw = self.egui_state.take_egui_input(&self.window);
+        // A frame can take a second on a software adapter, so a whole click (press and
+        // release) may arrive in one batch, which egui's widgets do not take as a click. Such
+        // a batch gets one pass up to the press, and the rest in the frame's own pass.
+        let press = raw.events.iter().position(|e| matches!(e, egui::Event::PointerButton { pressed: true, .. }));
+        let early = press
+            .filter(|&k| raw.events[k + 1..].iter().any(|e| matches!(e, egui::Event::PointerButton { pressed: false, .. })))
+            .map(|k| {
+                let rest = raw.events.split_off(k + 1);
+                let first = egui::RawInput { events: std::mem::replace(&mut raw.events, rest), ..raw.clone() };
+                first
+            });
+        let mut textures = egui::TexturesDelta::default();
         let mut free = egui::Rect::NOTHING;
-        let out = self.egui_ctx.run_ui(raw, |ui| {
-            let (a, r) = panel::show(ui, explorer);
-            actions = a;
-            free = r;
-        });
-        self.egui_state.handle_platform_output(&self.window, out.platform_output);
-        for a in actions {
-            self.explorer.apply(a);
+        let mut out = None;
+        for input in early.into_iter().chain([raw]) {
+            let explorer = &mut self.explorer;
+            let mut actions = Vec::new();
+            let o = self.egui_ctx.run_ui(input, |ui| {
+                let (a, r) = panel::show(ui, explorer);
+                actions = a;
+                free = r;
+            });
+            for a in actions {
+                self.explorer.apply(a);
+            }
+            let mut o = o;
+            textures.append(std::mem::take(&mut o.textures_delta));
+            self.egui_state.handle_platform_output(&self.window, std::mem::take(&mut o.platform_output));
+            out = Some(o);
         }
+        let mut out = out.expect("at least the frame's own pass");
+        out.textures_delta = textures;
         let ppp = out.pixels_per_point;
         let (sw, sh) = (self.config.width, self.config.height);
         let x0 = ((free.min.x * ppp).round().max(0.0) as u32).min(sw.saturating_sub(16));
