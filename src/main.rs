@@ -87,6 +87,32 @@ enum Command {
         #[arg(long, short)]
         quiet: bool,
     },
+    /// Open the interactive explorer: a window that runs the scene live, with a control panel.
+    View {
+        /// Scene file (TOML).
+        scene: PathBuf,
+        /// Folder for saved views and recordings (default: out/<scene name>/view).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Window size, WIDTHxHEIGHT (default 1280x800).
+        #[arg(long, value_parser = parse_size)]
+        size: Option<[u32; 2]>,
+        /// Start paused.
+        #[arg(long)]
+        paused: bool,
+        /// Resolution of the drawn view, as a share of the window's pixels (0.25 to 1; lower
+        /// draws faster on a software adapter).
+        #[arg(long, default_value_t = 1.0, value_parser = parse_resolution)]
+        resolution: f32,
+        /// Draw this many frames, then exit (for scripts and tests).
+        #[arg(long, value_parser = clap::value_parser!(u64).range(1..))]
+        frames: Option<u64>,
+        /// After the last of --frames, save the window's image to this PNG.
+        #[arg(long, requires = "frames")]
+        screenshot: Option<PathBuf>,
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
     /// Particle-steps per second of the standard impact scene at several sizes.
     Bench {
         /// Base scene (its metal, speed and model; sizes are set by the benchmark).
@@ -360,6 +386,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             }
             cmd_study(&scene, &axes, out, &set, dry_run, fresh, quiet)
         }
+        Command::View { scene, out, size, paused, resolution, frames, screenshot, set } => {
+            cmd_view(&scene, out, size, paused, resolution, frames, screenshot, &set)
+        }
         Command::Render {
             scene,
             out,
@@ -570,6 +599,13 @@ fn parse_size(s: &str) -> Result<[u32; 2], String> {
     }
 }
 
+fn parse_resolution(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(r) if (0.25..=1.0).contains(&r) => Ok(r),
+        _ => Err(format!("`{s}`: expected a number from 0.25 to 1")),
+    }
+}
+
 fn parse_range(s: &str) -> Result<(f64, f64), String> {
     let (a, b) = s.split_once(':').ok_or_else(|| format!("`{s}`: expected LOW:HIGH"))?;
     match (a.trim().parse::<f64>(), b.trim().parse::<f64>()) {
@@ -688,6 +724,42 @@ fn cmd_render(
         println!("wrote {}", a.display());
     }
     Ok(())
+}
+
+#[allow(clippy::too_many_arguments)]
+fn cmd_view(
+    path: &Path,
+    out: Option<PathBuf>,
+    size: Option<[u32; 2]>,
+    paused: bool,
+    resolution: f32,
+    frames: Option<u64>,
+    screenshot: Option<PathBuf>,
+    set: &[String],
+) -> anyhow::Result<()> {
+    // Scene errors first (exit 2), before any window or device.
+    let scene = load_scene(path, set)?;
+    setup::build(&scene).map_err(Error::Scene)?;
+    #[cfg(feature = "gui")]
+    {
+        let args = crater::app::ViewArgs {
+            scene: path.to_path_buf(),
+            set: set.to_vec(),
+            out_dir: out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("view")),
+            size: size.unwrap_or([1280, 800]),
+            paused,
+            resolution,
+            frames,
+            screenshot,
+        };
+        crater::app::run(args)?;
+        Ok(())
+    }
+    #[cfg(not(feature = "gui"))]
+    {
+        let _ = (out, size, paused, resolution, frames, screenshot);
+        anyhow::bail!("this crater was built without the `gui` feature: `crater view` is not available; use `crater render`")
+    }
 }
 
 fn progress_bar(end_us: Option<f64>) -> indicatif::ProgressBar {

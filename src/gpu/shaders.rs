@@ -38,6 +38,8 @@ pub const STAGES: &[(&str, &str)] = &[
     ("ball_momentum", include_str!("../../shaders/ball_momentum.wgsl")),
     ("sphere_vertex", include_str!("../../shaders/sphere_vertex.wgsl")),
     ("sphere_fragment", include_str!("../../shaders/sphere_fragment.wgsl")),
+    ("present_vertex", include_str!("../../shaders/present_vertex.wgsl")),
+    ("present_fragment", include_str!("../../shaders/present_fragment.wgsl")),
 ];
 
 /// The complete WGSL of a stage with its includes expanded, or `None` for an unknown name.
