@@ -148,7 +148,9 @@ pub struct Summary {
     pub cutoff_a: f64,
     pub potential: String,
     pub time_step: String,
-    /// Precision of the integrator state, "f32" or "f64".
+    /// Precision of the integrator state, "f32" or "f64" (summaries written before it existed
+    /// read as "f32").
+    #[serde(default = "default_precision")]
     pub precision: String,
     pub steps: u64,
     pub simulated_us: f64,
@@ -166,6 +168,7 @@ pub struct Summary {
     pub adapter: String,
     pub gpu_bytes: u64,
     /// The effects the run built (`adaptive_step` included with the adaptive step).
+    #[serde(default)]
     pub effects: Vec<String>,
     /// Phase start times (the `phases` effect only).
     pub phases: Option<PhaseTimes>,
@@ -188,6 +191,10 @@ pub struct PhaseRow {
     pub contact_pressure_pa: f64,
     pub rear_speed_m_s: f64,
     pub front_speed_m_s: f64,
+}
+
+fn default_precision() -> String {
+    "f32".into()
 }
 
 pub struct RunOutcome {

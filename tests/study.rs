@@ -46,6 +46,8 @@ fn a_tiny_study_writes_a_consistent_table_and_plot() {
         "--set",
         "projectile.particles=60",
         "--set",
+        "model.kappa=0.07",
+        "--set",
         "run.end_us=150",
         "--resolutions",
         "30",
@@ -78,17 +80,24 @@ fn a_tiny_study_writes_a_consistent_table_and_plot() {
     let reference: Vec<&Vec<String>> = rows.iter().filter(|r| r[col("axis")] == "reference").collect();
     assert_eq!(reference.len(), 1, "one reference:\n{csv}");
     assert_eq!(reference[0][col("precision")], "f64");
-    assert_eq!(reference[0][col("error_vs_reference")].parse::<f64>().unwrap(), 0.0);
     let ref_hd: f64 = reference[0][col("h_over_d")].parse().unwrap();
+    // Errors are relative to the reference's h/d; with no crater there (h/d = 0) they are
+    // undefined and left empty.
+    let error_of = |r: &Vec<String>| r[col("error_vs_reference")].parse::<f64>().ok();
+    if ref_hd > 0.0 {
+        assert_eq!(error_of(reference[0]), Some(0.0));
+    } else {
+        assert!(rows.iter().all(|r| error_of(r).is_none()), "errors against a zero reference:\n{csv}");
+    }
     for r in &rows {
         let hd: f64 = r[col("h_over_d")].parse().unwrap_or_else(|_| panic!("no h/d in {r:?}"));
-        let err: f64 = r[col("error_vs_reference")].parse().unwrap();
+
         let wall: f64 = r[col("wall_s")].parse().unwrap();
         let energy: f64 = r[col("energy_error")].parse().unwrap();
         let steps: u64 = r[col("steps")].parse().unwrap();
         assert!(hd.is_finite() && hd >= 0.0 && wall > 0.0 && steps > 0, "{r:?}");
         assert!(energy.is_finite() && energy < 0.2, "energy error {energy} in {r:?}");
-        if ref_hd > 0.0 {
+        if let (true, Some(err)) = (ref_hd > 0.0, error_of(r)) {
             assert!((err - (hd - ref_hd).abs() / ref_hd).abs() < 1e-5, "error column inconsistent in {r:?}");
         }
     }
