@@ -923,7 +923,8 @@ fn cmd_study(
         ctx,
         &base,
         &settings,
-        (!fresh).then_some(out_dir.as_path()),
+        Some(out_dir.as_path()),
+        !fresh,
         |i, n, s, reused| {
             let what = if reused { ", reusing the earlier run" } else { "" };
             let line = format!("[{}/{n}] {}{what} ({:.0} s so far)", i + 1, s.label, started.elapsed().as_secs_f64());

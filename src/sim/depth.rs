@@ -112,6 +112,13 @@ pub fn running_median(values: &[f64], k: usize) -> Vec<f64> {
 
 /// Height of the projectile's front (see the module docs), a.
 pub fn front_height(cfg: &ProbeConfig, ball: &[u32]) -> f64 {
+    quantile_height(cfg, ball, false)
+}
+
+/// The height (bin centre, a) past which only `front_quantile` of the ball's particles lie,
+/// counted from the bottom (`from_top = false`: the front) or from the top (the rear); a
+/// single outlier never sets it. NaN when the histogram is empty.
+pub fn quantile_height(cfg: &ProbeConfig, ball: &[u32], from_top: bool) -> f64 {
     let total: u64 = ball.iter().map(|&c| c as u64).sum();
     if total == 0 {
         return f64::NAN;
@@ -121,10 +128,12 @@ pub fn front_height(cfg: &ProbeConfig, ball: &[u32]) -> f64 {
     } else {
         0
     };
-    let mut below = 0u64;
-    for (k, &c) in ball.iter().enumerate() {
-        below += c as u64;
-        if below > skip {
+    let mut seen = 0u64;
+    let bins: Box<dyn Iterator<Item = (usize, &u32)>> =
+        if from_top { Box::new(ball.iter().enumerate().rev()) } else { Box::new(ball.iter().enumerate()) };
+    for (k, &c) in bins {
+        seen += c as u64;
+        if seen > skip {
             return cfg.hist_z0 + (k as f64 + 0.5) * cfg.hist_dz;
         }
     }

@@ -44,6 +44,10 @@ pub struct Study {
     pub reference: Option<usize>,
     pub extrapolations: Vec<Extrapolation>,
     pub recommendations: Vec<Recommendation>,
+    /// The rounding scatter: |h/d(other precision) − h/d(base)| / h/d(base), when the study has
+    /// both runs. They differ only in floating-point rounding, so this is how far the chaotic
+    /// dynamics alone move the result; smaller differences between settings are noise.
+    pub scatter: Option<f64>,
 }
 
 /// Error targets of the recommendation.
@@ -87,7 +91,22 @@ pub fn analyse(results: Vec<RunResult>) -> Study {
         .into_iter()
         .filter_map(|axis| extrapolate_axis(&rows, axis))
         .collect();
-    Study { rows, reference, extrapolations, recommendations }
+    let hd_of = |axis: Axis| {
+        rows.iter().find(|r| r.result.setting.axis == axis).and_then(|r| r.result.outcome.as_ref()).map(|m| m.h_over_d)
+    };
+    let scatter = match (hd_of(Axis::Base), hd_of(Axis::Precision)) {
+        (Some(b), Some(p)) if b > 0.0 => Some((p - b).abs() / b),
+        _ => None,
+    };
+    Study { rows, reference, extrapolations, recommendations, scatter }
+}
+
+impl Extrapolation {
+    /// The smallest relative change between neighbouring values of the sequence.
+    pub fn smallest_change(&self) -> f64 {
+        let h = self.h_over_d;
+        ((h[0] - h[1]).abs() / h[1].abs()).min((h[1] - h[2]).abs() / h[2].abs())
+    }
 }
 
 /// Indices of the points (seconds, error) that no other point beats in both (ties kept once).

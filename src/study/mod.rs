@@ -396,7 +396,7 @@ fn cached(dir: &Path, scene: &Scene, adapter: &str) -> Option<Measured> {
 /// Runs every setting in order. `on_start(i, n, setting, reused)` is called before each run
 /// and `on_progress` during it; a run that fails (unstable, too large) is recorded, not fatal,
 /// except a scene error, which is (it means the study's own settings are invalid). With a
-/// `cache` folder, each finished run is kept in `cache/runs/` and a later study of the
+/// `cache` folder, each finished run is kept in `cache/runs/` and, with `reuse`, a later study of the
 /// same scene, setting and adapter reuses it instead of running again (an interrupted study
 /// resumes where it stopped).
 pub fn run_all(
@@ -404,6 +404,7 @@ pub fn run_all(
     base: &Scene,
     settings: &[Setting],
     cache: Option<&Path>,
+    reuse: bool,
     mut on_start: impl FnMut(usize, usize, &Setting, bool),
     mut on_progress: impl FnMut(&Progress),
 ) -> Result<Vec<RunResult>> {
@@ -411,7 +412,7 @@ pub fn run_all(
     let mut results = Vec::with_capacity(settings.len());
     for (i, setting) in settings.iter().enumerate() {
         let scene = setting.apply(base);
-        if let Some(m) = cache.and_then(|dir| cached(dir, &scene, &adapter)) {
+        if let Some(m) = cache.filter(|_| reuse).and_then(|dir| cached(dir, &scene, &adapter)) {
             on_start(i, settings.len(), setting, true);
             results.push(RunResult { setting: setting.clone(), outcome: Some(m), failure: None });
             continue;

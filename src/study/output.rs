@@ -92,6 +92,18 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str) -> String {
     }
     s.push_str("\n★ on the Pareto front of error against wall time. Error: |h/d − h/d_ref| / h/d_ref. ");
     s.push_str("Energy error: max |E(t) − E(0)| / KE(0) over the run.\n");
+    if let Some(sc) = study.scatter {
+        let find = |a: Axis| study.rows.iter().find(|r| r.result.setting.axis == a).and_then(|r| r.result.outcome.as_ref());
+        if let (Some(b), Some(p)) = (find(Axis::Base), find(Axis::Precision)) {
+            let _ = writeln!(
+                s,
+                "\nRounding scatter: the precision run differs from the base only in floating-point rounding, yet h/d goes from {:.4} to {:.4} ({:.1}%). Differences between settings smaller than about that are the chaotic dynamics, not accuracy.",
+                b.h_over_d,
+                p.h_over_d,
+                100.0 * sc
+            );
+        }
+    }
     if !study.extrapolations.is_empty() {
         s.push_str("\nRichardson extrapolation (three finest settings of an axis):\n\n");
         for e in &study.extrapolations {
@@ -100,9 +112,16 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str) -> String {
                 Axis::AdaptiveStep => "displacement bound → 0",
                 _ => "step → 0",
             };
+            let caveat = match study.scatter {
+                Some(sc) if e.smallest_change() < 2.0 * sc => format!(
+                    "; a change between settings is within twice the rounding scatter ({:.1}%), so this is not meaningful",
+                    100.0 * sc
+                ),
+                _ => String::new(),
+            };
             let _ = writeln!(
                 s,
-                "- {} ({what}): h/d {:.4}, {:.4}, {:.4} → {:.4} (observed order {:.2})",
+                "- {} ({what}): h/d {:.4}, {:.4}, {:.4} → {:.4} (observed order {:.2}{caveat})",
                 e.axis.name(),
                 e.h_over_d[0],
                 e.h_over_d[1],
@@ -145,16 +164,25 @@ pub const ERROR_FLOOR: f64 = 1e-4;
 /// Error against wall time, log–log: one marker series per axis, the Pareto front joined by a
 /// dashed line and ringed. The reference (error 0 by definition) is named in a note.
 pub fn pareto_chart(study: &Study, scene: &str, adapter: &str) -> Chart {
-    let mut chart = Chart::new(
-        format!("Accuracy against cost: {scene}"),
-        PlotAxis::new("wall time, s", Scale::Log),
-        PlotAxis::new("|h/d − h/d(reference)| / h/d(reference)", Scale::Log),
-    )
-    .legend_at(Corner::UpperRight);
     let point = |i: usize| -> Option<(f64, f64)> {
         let r = &study.rows[i];
         Some((r.result.outcome.as_ref()?.wall_s, r.error?.max(ERROR_FLOOR)))
     };
+    // Ranges with room: at least a decade of seconds (so the log axis has labelled ticks) and
+    // space above the points for the notes.
+    let pts: Vec<(f64, f64)> = (0..study.rows.len()).filter(|&i| Some(i) != study.reference).filter_map(point).collect();
+    let span = |v: Vec<f64>, below: f64, above: f64| -> Option<(f64, f64)> {
+        let lo = v.iter().copied().reduce(f64::min)?;
+        let hi = v.iter().copied().reduce(f64::max)?;
+        Some((lo / below, hi * above))
+    };
+    let mut x_axis = PlotAxis::new("wall time, s", Scale::Log);
+    x_axis.range = span(pts.iter().map(|p| p.0).collect(), 2.0, 2.0);
+    let mut y_axis = PlotAxis::new("|h/d − h/d(reference)| / h/d(reference)", Scale::Log);
+    y_axis.range = span(pts.iter().map(|p| p.1).collect(), 3.0, 8.0);
+    let mut chart = Chart::new(format!("Accuracy against cost: {scene}"), x_axis, y_axis)
+        .legend_at(Corner::LowerRight)
+        .notes_at(Corner::UpperLeft);
     let axes = [Axis::Base, Axis::Resolution, Axis::FixedStep, Axis::AdaptiveStep, Axis::Potential, Axis::Precision];
     let shapes = [Marker::Square, Marker::Circle, Marker::Triangle, Marker::Triangle, Marker::Cross, Marker::Square];
     for (k, (axis, shape)) in axes.iter().zip(shapes).enumerate() {

@@ -45,23 +45,7 @@ pub fn register(b: &mut Builder<'_>, partials: u64) {
 /// Height of the ball's rear, a: the height above which only `front_quantile` of its
 /// remaining particles lie (the front's rule, from the top).
 pub fn rear_height(cfg: &ProbeConfig, ball: &[u32]) -> f64 {
-    let total: u64 = ball.iter().map(|&c| c as u64).sum();
-    if total == 0 {
-        return f64::NAN;
-    }
-    let skip = if cfg.front_quantile > 0.0 {
-        ((cfg.front_quantile * total as f64).floor() as u64).max(1).min(total - 1)
-    } else {
-        0
-    };
-    let mut above = 0u64;
-    for (k, &c) in ball.iter().enumerate().rev() {
-        above += c as u64;
-        if above > skip {
-            return cfg.hist_z0 + (k as f64 + 0.5) * cfg.hist_dz;
-        }
-    }
-    cfg.hist_z0
+    crate::sim::depth::quantile_height(cfg, ball, true)
 }
 
 /// What the detector needs from one sample, reduced units (a, tau; m = 1).
