@@ -4,7 +4,6 @@
 
 use egui_plot::{Corner, HLine, Legend, Line, Plot, PlotPoints};
 
-use crate::campaign::reference::STANDIN_LABEL;
 use super::state::{Action, Explorer, StepsMode, MAX_STEPS_PER_FRAME};
 use crate::render::{ColorMode, Preset};
 
@@ -128,7 +127,8 @@ fn plots(ui: &mut egui::Ui, ex: &Explorer) {
             p.line(Line::new("h/d", PlotPoints::from(depth)));
             p.line(Line::new("front / d", PlotPoints::from(front)));
             if let Some(r) = reference {
-                p.hline(HLine::new(format!("{STANDIN_LABEL}, B = {:.1}", ex.b()), r));
+                // The plot is narrow: a short label (the readout above says "stand-in" too).
+                p.hline(HLine::new(format!("stand-in h/d, B = {:.1}", ex.b()), r));
             }
         });
     if ex.samples.iter().any(|s| s.kinetic_j.is_some()) {
