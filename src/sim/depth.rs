@@ -129,10 +129,9 @@ pub fn quantile_height(cfg: &ProbeConfig, ball: &[u32], from_top: bool) -> f64 {
         0
     };
     let mut seen = 0u64;
-    let bins: Box<dyn Iterator<Item = (usize, &u32)>> =
-        if from_top { Box::new(ball.iter().enumerate().rev()) } else { Box::new(ball.iter().enumerate()) };
-    for (k, &c) in bins {
-        seen += c as u64;
+    for i in 0..ball.len() {
+        let k = if from_top { ball.len() - 1 - i } else { i };
+        seen += ball[k] as u64;
         if seen > skip {
             return cfg.hist_z0 + (k as f64 + 0.5) * cfg.hist_dz;
         }

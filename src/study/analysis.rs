@@ -44,10 +44,19 @@ pub struct Study {
     pub reference: Option<usize>,
     pub extrapolations: Vec<Extrapolation>,
     pub recommendations: Vec<Recommendation>,
-    /// The rounding scatter: |h/d(other precision) − h/d(base)| / h/d(base), when the study has
-    /// both runs. They differ only in floating-point rounding, so this is how far the chaotic
-    /// dynamics alone move the result; smaller differences between settings are noise.
-    pub scatter: Option<f64>,
+    /// The rounding scatter, when the study has both the base and a precision run. They differ
+    /// only in floating-point rounding, so this is how far the chaotic dynamics alone move the
+    /// result; smaller differences between settings are noise.
+    pub scatter: Option<Scatter>,
+}
+
+/// h/d of the base and of the run that changes only the precision, and
+/// |h/d(other) − h/d(base)| / h/d(base).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Scatter {
+    pub base: f64,
+    pub other: f64,
+    pub relative: f64,
 }
 
 /// Error targets of the recommendation.
@@ -95,7 +104,7 @@ pub fn analyse(results: Vec<RunResult>) -> Study {
         rows.iter().find(|r| r.result.setting.axis == axis).and_then(|r| r.result.outcome.as_ref()).map(|m| m.h_over_d)
     };
     let scatter = match (hd_of(Axis::Base), hd_of(Axis::Precision)) {
-        (Some(b), Some(p)) if b > 0.0 => Some((p - b).abs() / b),
+        (Some(base), Some(other)) if base > 0.0 => Some(Scatter { base, other, relative: (other - base).abs() / base }),
         _ => None,
     };
     Study { rows, reference, extrapolations, recommendations, scatter }

@@ -93,16 +93,13 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str) -> String {
     s.push_str("\n★ on the Pareto front of error against wall time. Error: |h/d − h/d_ref| / h/d_ref. ");
     s.push_str("Energy error: max |E(t) − E(0)| / KE(0) over the run.\n");
     if let Some(sc) = study.scatter {
-        let find = |a: Axis| study.rows.iter().find(|r| r.result.setting.axis == a).and_then(|r| r.result.outcome.as_ref());
-        if let (Some(b), Some(p)) = (find(Axis::Base), find(Axis::Precision)) {
-            let _ = writeln!(
-                s,
-                "\nRounding scatter: the precision run differs from the base only in floating-point rounding, yet h/d goes from {:.4} to {:.4} ({:.1}%). Differences between settings smaller than about that are the chaotic dynamics, not accuracy.",
-                b.h_over_d,
-                p.h_over_d,
-                100.0 * sc
-            );
-        }
+        let _ = writeln!(
+            s,
+            "\nRounding scatter: the precision run differs from the base only in floating-point rounding, yet h/d goes from {:.4} to {:.4} ({:.1}%). Differences between settings smaller than about that are the chaotic dynamics, not accuracy.",
+            sc.base,
+            sc.other,
+            100.0 * sc.relative
+        );
     }
     if !study.extrapolations.is_empty() {
         s.push_str("\nRichardson extrapolation (three finest settings of an axis):\n\n");
@@ -113,9 +110,9 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str) -> String {
                 _ => "step → 0",
             };
             let caveat = match study.scatter {
-                Some(sc) if e.smallest_change() < 2.0 * sc => format!(
+                Some(sc) if e.smallest_change() < 2.0 * sc.relative => format!(
                     "; a change between settings is within twice the rounding scatter ({:.1}%), so this is not meaningful",
-                    100.0 * sc
+                    100.0 * sc.relative
                 ),
                 _ => String::new(),
             };
