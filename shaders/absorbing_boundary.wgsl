@@ -1,6 +1,6 @@
 // absorbing_boundary effect (every step, after the second kick): plate particles in the
 // damping layer at the plate's sides and bottom lose velocity at the rate
-// max_rate * s^2, s the depth into the layer over its thickness (0 at its inner edge, 1 at
+// max_rate * s^power, s the depth into the layer over its thickness (0 at its inner edge, 1 at
 // the plate's faces); v *= exp(-rate tau) integrates the damping exactly over the step.
 //#include common/params.wgsl
 //#include common/step.wgsl
@@ -12,7 +12,7 @@ struct AbsorbParams {
     inv_thickness: f32,
     max_rate: f32,
     top_z: f32,
-    _pad0: f32,
+    power: f32,
     _pad1: f32,
     _pad2: f32,
 }
@@ -39,6 +39,6 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let bottom = absorb.inner_bottom - p.z;
     let s = clamp(max(side, bottom) * absorb.inv_thickness, 0.0, 1.0);
     if s > 0.0 {
-        vel[i] = vec4<f32>(vel[i].xyz * exp(-absorb.max_rate * s * s * step.tau), 0.0);
+        vel[i] = vec4<f32>(vel[i].xyz * exp(-absorb.max_rate * pow(s, absorb.power) * step.tau), 0.0);
     }
 }

@@ -44,6 +44,13 @@ pub enum Error {
         source: std::io::Error,
     },
 
+    #[error("cannot write {path}: {source}")]
+    Write {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+
     #[error(
         "no usable GPU adapter found{detail}.\n  On Debian/Ubuntu without a GPU, install the software Vulkan driver:\n    apt-get install mesa-vulkan-drivers libvulkan1\n  (or the GL fallback: libegl1 libgl1-mesa-dri). WGPU_BACKEND and WGPU_ADAPTER_NAME select an adapter."
     )]

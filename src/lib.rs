@@ -6,12 +6,14 @@
 
 #[cfg(feature = "gui")]
 pub mod app;
+pub mod absorber;
 pub mod bench;
 pub mod campaign;
 pub mod error;
 pub mod gpu;
 pub mod plot;
 pub mod render;
+pub mod replicas;
 pub mod report;
 pub mod run;
 pub mod scene;

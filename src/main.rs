@@ -12,7 +12,7 @@ use crater::scene::Scene;
 use crater::sim::plan::Plan;
 use crater::sim::setup;
 use crater::campaign::{self, Calibration, ReferenceCurve};
-use crater::{bench, report, run, Error};
+use crater::{bench, report, Error};
 
 #[derive(Parser)]
 #[command(name = "crater", version, about = "GPU discrete-element simulation of a ball penetrating a plate")]
@@ -40,6 +40,10 @@ enum Command {
         /// Print the passes and buffers the run would create, then exit.
         #[arg(long)]
         dry_run: bool,
+        /// With run.replicas > 1: run every replica again instead of reusing the finished
+        /// ones in OUT/replicas/ that were made from the same inputs.
+        #[arg(long)]
+        fresh: bool,
         /// No progress bar.
         #[arg(long, short)]
         quiet: bool,
@@ -238,6 +242,28 @@ enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Measure how much of a longitudinal pulse the absorbing layer reflects, for each
+    /// combination of layer thickness, damping rate and pulse width (a Markdown table).
+    Absorber {
+        /// Layer thicknesses, a.
+        #[arg(long, value_delimiter = ',', default_value = "3.6,7.25,10.9,14.5")]
+        thickness: Vec<f64>,
+        /// Damping rates at the plate's face, per bond period T0.
+        #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
+        rates: Vec<f64>,
+        /// Pulse half widths sigma, a (Gaussian strain profile).
+        #[arg(long, value_delimiter = ',', default_value = "1.5,3,6")]
+        sigma: Vec<f64>,
+        /// Peak strain of the pulse.
+        #[arg(long, default_value_t = 0.01)]
+        strain: f64,
+        /// Powers of the layer's damping profile (rate s^power).
+        #[arg(long, value_delimiter = ',', default_value = "3")]
+        power: Vec<f64>,
+        /// Length of the undamped plate above the layer, a.
+        #[arg(long, default_value_t = 48.0)]
+        interior: f64,
+    },
     /// List the adapters and their limits.
     Info,
 }
@@ -328,9 +354,9 @@ fn load_scene(path: &Path, set: &[String]) -> anyhow::Result<Scene> {
 
 fn dispatch(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Run { scene, out, set, calibration, dry_run, quiet } => {
+        Command::Run { scene, out, set, calibration, dry_run, fresh, quiet } => {
             let set = with_calibration(calibration.as_deref(), &set)?;
-            cmd_run(&scene, out, &set, dry_run, quiet)
+            cmd_run(&scene, out, &set, dry_run, fresh, quiet)
         }
         Command::Calibrate { scene, metal, at_b, tolerance, max_trials, kappa_start, reference, out, set } => {
             let mut spec = campaign::CalibrationSpec::new(metal, at_b);
@@ -352,6 +378,9 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
             }
         }
         Command::Info => cmd_info(),
+        Command::Absorber { thickness, rates, sigma, strain, power, interior } => {
+            cmd_absorber(&thickness, &rates, &sigma, strain, &power, interior)
+        }
         Command::Study {
             scene,
             preset,
@@ -410,20 +439,21 @@ fn dispatch(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
-fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, quiet: bool) -> anyhow::Result<()> {
+fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, fresh: bool, quiet: bool) -> anyhow::Result<()> {
     let scene = load_scene(path, set)?;
     let st = setup::build(&scene).map_err(Error::Scene)?;
     if dry_run {
         let plan = Plan::new(&st.system);
         println!(
-            "scene {}: {} particles ({} ball, {} plate), grid {}x{}x{} cells",
+            "scene {}: {} particles ({} ball, {} plate), grid {}x{}x{} cells{}",
             scene.name,
             st.system.n(),
             st.info.ball_particles,
             st.info.plate_particles,
             st.system.grid.dims[0],
             st.system.grid.dims[1],
-            st.system.grid.dims[2]
+            st.system.grid.dims[2],
+            if scene.run.replicas > 1 { format!(", {} replicas run one after another", scene.run.replicas) } else { String::new() }
         );
         print!("{}", plan.describe());
         return Ok(());
@@ -431,28 +461,91 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, qui
     let out_dir = out
         .or_else(|| scene.output.dir.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
-    let ctx = Arc::new(GpuContext::new()?);
-    let bar = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
-    eprintln!("adapter: {}", ctx.adapter_name());
-    let outcome = run::run(ctx, &scene, &st, |p| {
-        let s = &p.sample;
-        if let Some(end) = p.end_us {
-            bar.set_position((s.time_us / end * 1000.0).min(1000.0) as u64);
+    // Before any step: a run must not be lost at the end to a folder it cannot write.
+    report::check_writable(&out_dir)?;
+    let n = scene.run.replicas;
+    if fresh && n > 1 {
+        let dir = out_dir.join("replicas");
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).map_err(|source| Error::Write { path: dir.clone(), source })?;
         }
-        bar.set_message(format!(
-            "t = {:.2} µs  {:.0} steps/s  depth {:.2} mm (h/d {:.3}), front {:.2} mm",
-            s.time_us, p.steps_per_s, s.depth_mm, s.h_over_d, s.front_mm
-        ));
+    }
+    let ctx = Arc::new(GpuContext::new()?);
+    eprintln!("adapter: {}", ctx.adapter_name());
+    let scene_text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let inputs = format!(
+        "# the inputs of this replica; a rerun reuses it only if they match\n{scene_text}\n# overrides\n{}\n",
+        set.join("\n")
+    );
+    let mut bar = None;
+    let set_result = crater::replicas::run_replicas(ctx, &scene, Some(&out_dir), &inputs, |ev| match ev {
+        crater::replicas::Event::Start { index, total } => {
+            let b = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
+            if total > 1 {
+                b.set_prefix(format!("replica {index} of {total}"));
+            }
+            bar = Some(b);
+        }
+        crater::replicas::Event::Sample { progress: p, .. } => {
+            let s = &p.sample;
+            if let Some(b) = &bar {
+                if let Some(end) = p.end_us {
+                    b.set_position((s.time_us / end * 1000.0).min(1000.0) as u64);
+                }
+                b.set_message(format!(
+                    "t = {:.2} µs  {:.0} steps/s  depth {:.2} mm (h/d {:.3}), front {:.2} mm",
+                    s.time_us, p.steps_per_s, s.depth_mm, s.h_over_d, s.front_mm
+                ));
+            }
+        }
+        crater::replicas::Event::Done { run, total } => {
+            if let Some(b) = bar.take() {
+                b.finish_and_clear();
+            }
+            if total > 1 {
+                let r = &run.summary;
+                eprintln!(
+                    "replica {:2} of {total}: h/d = {:.4}, front/d = {:.4}, deepest {:.4} at {:.1} µs, {}{} ({} steps, {:.1} s), offset ({:.3}, {:.3}) a",
+                    run.index,
+                    r.h_over_d,
+                    r.front_over_d,
+                    r.max_h_over_d,
+                    r.max_depth_us,
+                    if r.settled { "settled" } else { "NOT settled" },
+                    if run.reused { ", done earlier" } else { "" },
+                    r.steps,
+                    r.wall_s,
+                    r.impact_offset_a[0],
+                    r.impact_offset_a[1]
+                );
+            }
+        }
     });
-    bar.finish_and_clear();
-    let outcome = outcome?;
-    for w in outcome.summary.warnings.iter().skip(scene.warnings.len()) {
+    if let Some(b) = bar.take() {
+        b.finish_and_clear();
+    }
+    let set_result = set_result?;
+    for w in set_result.summary.warnings.iter().skip(scene.warnings.len()) {
         eprintln!("warning: {w}");
     }
-    print!("{}", report::summary_table(&outcome.summary));
-    let files = report::write_run(&out_dir, &outcome).with_context(|| "writing the results")?;
+    print!("{}", report::summary_table(&set_result.summary));
+    if n > 1 {
+        let r = set_result.stats();
+        println!(
+            "h/d = {:.4} ± {:.4} (mean ± standard error over {n} replicas), front/d = {:.4} ± {:.4}; {} of {n} settled",
+            r.h_over_d_mean,
+            r.h_over_d_stderr.unwrap_or(0.0),
+            r.front_over_d_mean,
+            r.front_over_d_stderr.unwrap_or(0.0),
+            r.replicas_settled
+        );
+    }
+    let files = report::write_replica_set(&out_dir, &set_result).with_context(|| "writing the results")?;
     for f in files {
         println!("wrote {}", f.display());
+    }
+    if n > 1 {
+        println!("wrote {} (each replica's own files)", out_dir.join("replicas").display());
     }
     Ok(())
 }
@@ -767,7 +860,7 @@ fn progress_bar(end_us: Option<f64>) -> indicatif::ProgressBar {
         Some(_) => indicatif::ProgressBar::new(1000),
         None => indicatif::ProgressBar::new_spinner(),
     };
-    let style = indicatif::ProgressStyle::with_template("{spinner} [{elapsed_precise}] {bar:30} {msg}")
+    let style = indicatif::ProgressStyle::with_template("{spinner} {prefix} [{elapsed_precise}] {bar:30} {msg}")
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
     bar.set_style(style);
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
@@ -855,6 +948,55 @@ fn cmd_bench_render(path: &Path, sizes: Option<Vec<u64>>, set: &[String]) -> any
 
 fn run_policy(s: &Scene) -> String {
     format!("{:?}", s.integrator)
+}
+
+/// A refused command-line value (exit 2, like a scene error).
+fn usage(option: &str, message: String) -> anyhow::Error {
+    Error::Scene(crater::SceneError { origin: format!("--{option}"), line_col: None, key: None, message }).into()
+}
+
+fn cmd_absorber(thickness: &[f64], rates: &[f64], sigma: &[f64], strain: f64, power: &[f64], interior: f64) -> anyhow::Result<()> {
+    let check = |name: &str, v: &[f64], lo: f64, hi: f64| -> anyhow::Result<()> {
+        match v.iter().find(|x| !(x.is_finite() && **x > lo && **x <= hi)) {
+            Some(x) => Err(usage(name, format!("{x} is out of range: allowed ({lo}, {hi}]"))),
+            None if v.is_empty() => Err(usage(name, "no values given".into())),
+            None => Ok(()),
+        }
+    };
+    check("thickness", thickness, 0.0, 200.0)?;
+    check("rates", rates, 0.0, 50.0)?;
+    check("sigma", sigma, 0.0, 12.0)?;
+    check("strain", &[strain], 0.0, 0.05)?;
+    check("power", power, 0.0, 6.0)?;
+    check("interior", &[interior], 12.0, 400.0)?;
+    println!("| layer thickness, a | rate, 1/T0 | profile power | pulse sigma, a | reflected energy |");
+    println!("|---:|---:|---:|---:|---:|");
+    for &t in thickness {
+        for &r in rates {
+            for &pw in power {
+                for &sg in sigma {
+                    let spec = crater::absorber::PulseSpec {
+                        thickness: t,
+                        rate_per_t0: r,
+                        power: pw,
+                        sigma: sg,
+                        strain,
+                        interior,
+                        ..Default::default()
+                    };
+                    let res = crater::absorber::reflection(&spec);
+                    if std::env::var_os("CRATER_DEBUG_CURVE").is_some() {
+                        eprintln!("window {:?} e0 {}", res.window, res.e0);
+                        for (t, k) in &res.curve {
+                            eprintln!("{t:.3} {k:.4}");
+                        }
+                    }
+                    println!("| {t} | {r} | {pw} | {sg} | {:.2}% |", 100.0 * res.reflected);
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 fn cmd_info() -> anyhow::Result<()> {

@@ -10,7 +10,7 @@ use crate::run::{RunOutcome, Summary};
 
 /// Writes `bytes` to `path` through a temporary file and a rename.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |source| Error::Io { path: path.to_path_buf(), source };
+    let io = |source| Error::Write { path: path.to_path_buf(), source };
     let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir).map_err(io)?;
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
@@ -66,6 +66,19 @@ pub fn ejecta_csv(out: &RunOutcome) -> Option<String> {
     for d in &out.samples {
         let e = d.ejecta.unwrap_or_default();
         s += &format!("{:.6},{},{:.9e},{:.9e},{:.9e}\n", d.time_us, e.count, e.mass_kg, e.momentum_z_kg_m_s, e.momentum_kg_m_s);
+    }
+    Some(s)
+}
+
+/// `temperature.csv` (the `temperature` effect): the plate's thermal kinetic energy per
+/// particle in its own frame, in E and in J, one row per sample.
+pub fn temperature_csv(out: &RunOutcome) -> Option<String> {
+    out.samples.first()?.plate_thermal_e?;
+    let e_j = out.summary.energy_j;
+    let mut s = String::from("time_us,thermal_e_per_particle,thermal_j_per_particle\n");
+    for d in &out.samples {
+        let t = d.plate_thermal_e.unwrap_or(f64::NAN);
+        s += &format!("{:.6},{:.6e},{:.6e}\n", d.time_us, t, t * e_j);
     }
     Some(s)
 }
@@ -136,6 +149,9 @@ pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
     if let Some(e) = damage_csv(out) {
         put("damage.csv", e)?;
     }
+    if let Some(e) = temperature_csv(out) {
+        put("temperature.csv", e)?;
+    }
     if let Some(e) = profile_csv(out) {
         put("crater_profile.csv", e)?;
     }
@@ -144,6 +160,102 @@ pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
     }
     put("summary.json", json + "\n")?;
     Ok(written)
+}
+
+/// Parses a depth.csv written by [`depth_csv`] back into samples (the depth.csv columns only);
+/// None if it is malformed.
+pub fn read_depth_csv(text: &str) -> Option<Vec<crate::run::DepthSample>> {
+    let mut out = Vec::new();
+    for line in text.lines().skip(1) {
+        let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
+        if f.len() < 9 || f.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        out.push(crate::run::DepthSample {
+            time_us: f[0],
+            depth_mm: f[1],
+            h_over_d: f[2],
+            depth_raw_mm: f[3],
+            front_mm: f[4],
+            front_over_d: f[5],
+            surface_z_mm: f[6],
+            escaped: f[7] as u32,
+            steps: f[8] as u64,
+            ..Default::default()
+        });
+    }
+    (!out.is_empty()).then_some(out)
+}
+
+/// `depth.csv` of a replica set: the replicas' mean at each time of the band, in the columns
+/// of a single run's depth.csv (escaped and steps rounded).
+pub fn mean_depth_csv(set: &crate::replicas::ReplicaSet) -> String {
+    let d = set.summary.ball_diameter_mm;
+    let mut s =
+        String::from("time_us,depth_mm,h_over_d,depth_raw_mm,front_depth_mm,front_over_d,surface_z_mm,escaped,steps\n");
+    for b in &set.band {
+        s += &format!(
+            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}\n",
+            b.time_us,
+            b.h_over_d.mean * d,
+            b.h_over_d.mean,
+            b.depth_raw_mm,
+            b.front_over_d.mean * d,
+            b.front_over_d.mean,
+            b.surface_z_mm,
+            b.escaped.round() as u64,
+            b.steps.round() as u64
+        );
+    }
+    s
+}
+
+/// `depth_band.csv` of a replica set: per time, the replicas still running and the mean,
+/// standard deviation, standard error, minimum and maximum of h/d and front/d.
+pub fn depth_band_csv(set: &crate::replicas::ReplicaSet) -> String {
+    let mut s = String::from(
+        "time_us,running,h_over_d_mean,h_over_d_std,h_over_d_stderr,h_over_d_min,h_over_d_max,front_over_d_mean,front_over_d_std,front_over_d_stderr,front_over_d_min,front_over_d_max\n",
+    );
+    for b in &set.band {
+        let (h, f) = (&b.h_over_d, &b.front_over_d);
+        s += &format!(
+            "{:.6},{},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}\n",
+            b.time_us, b.running, h.mean, h.std, h.stderr, h.min, h.max, f.mean, f.std, f.stderr, f.min, f.max
+        );
+    }
+    s
+}
+
+/// Writes a replica set's results to `dir`. One replica: the run's files, as
+/// [`write_run`], with the statistics in summary.json. Several: summary.json (the set's),
+/// depth.csv (the mean curve) and depth_band.csv at the top; each replica's own files are
+/// already in `replicas/NN/` (written as it finished).
+pub fn write_replica_set(dir: &Path, set: &crate::replicas::ReplicaSet) -> Result<Vec<PathBuf>> {
+    let json = serde_json::to_string_pretty(&set.summary).map_err(|e| Error::Gpu(e.to_string()))?;
+    if set.runs.len() == 1 {
+        if let Some(out) = &set.runs[0].outcome {
+            let out = RunOutcome { summary: set.summary.clone(), ..out.clone() };
+            return write_run(dir, &out);
+        }
+    }
+    let mut written = Vec::new();
+    for (name, text) in [("depth.csv", mean_depth_csv(set)), ("depth_band.csv", depth_band_csv(set)), ("summary.json", json + "\n")] {
+        let p = dir.join(name);
+        write_atomic(&p, text.as_bytes())?;
+        written.push(p);
+    }
+    Ok(written)
+}
+
+/// Checks, before anything is computed, that `dir` can be created and written: creates it
+/// and writes and removes a probe file. The error names the folder and says "cannot write".
+pub fn check_writable(dir: &Path) -> Result<()> {
+    let err = |source| Error::Write { path: dir.to_path_buf(), source };
+    std::fs::create_dir_all(dir).map_err(err)?;
+    let probe = dir.join(format!(".crater-write-check.{}.tmp", std::process::id()));
+    std::fs::write(&probe, b"").map_err(err)?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
 }
 
 /// The summary as an aligned two-column table.
@@ -172,8 +284,30 @@ pub fn summary_table(s: &Summary) -> String {
         ("simulated time", format!("{:.3} µs", s.simulated_us)),
         ("stopped by", format!("{:?}{}", s.stop_reason, if s.settled { " (depth settled)" } else { "" })),
         ("final depth h", format!("{:.3} mm", s.depth_mm)),
-        ("h/d", format!("{:.4}", s.h_over_d)),
-        ("projectile front", format!("{:.3} mm ({:.4} d)", s.front_mm, s.front_over_d)),
+        (
+            "h/d",
+            match &s.replicas {
+                Some(r) if r.replicas > 1 => format!(
+                    "{:.4} ± {:.4} (mean ± standard error of {} replicas; std {:.4}; {} settled)",
+                    r.h_over_d_mean,
+                    r.h_over_d_stderr.unwrap_or(0.0),
+                    r.replicas,
+                    r.h_over_d_std.unwrap_or(0.0),
+                    r.replicas_settled
+                ),
+                _ => format!("{:.4}", s.h_over_d),
+            },
+        ),
+        (
+            "projectile front",
+            match &s.replicas {
+                Some(r) if r.replicas > 1 => {
+                    format!("{:.3} mm ({:.4} ± {:.4} d)", s.front_mm, r.front_over_d_mean, r.front_over_d_stderr.unwrap_or(0.0))
+                }
+                _ => format!("{:.3} mm ({:.4} d)", s.front_mm, s.front_over_d),
+            },
+        ),
+        ("deepest (transient)", format!("{:.3} mm (h/d {:.4}) at {:.1} µs", s.max_depth_mm, s.max_h_over_d, s.max_depth_us)),
         ("escaped particles", format!("{}", s.escaped)),
         ("wall time", format!("{:.2} s", s.wall_s)),
         ("particle-steps/s", format!("{:.3e}", s.particle_steps_per_s)),
@@ -199,6 +333,9 @@ pub fn summary_table(s: &Summary) -> String {
                 d.damaged_particles, d.broken_bonds, d.zone_depth_mm, d.zone_radius_mm
             ),
         ));
+    }
+    if let Some(t) = s.plate_thermal_e {
+        rows.push(("plate thermal KE", format!("{t:.4} E per particle ({:.4e} J), plate frame, at the end", t * s.energy_j)));
     }
     if s.effects.iter().any(|e| e == "crater_profile") {
         rows.push(("crater radius", s.crater_radius_mm.map(|r| format!("{r:.3} mm")).unwrap_or_else(|| "not found".into())));

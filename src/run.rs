@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::scene::{Integrator, Potential, Scene, StopRule};
 use crate::sim::depth::{self, Depths};
-use crate::sim::effects::{damage, ejecta, phases, profile};
+use crate::sim::effects::{damage, ejecta, phases, profile, temperature};
 use crate::sim::setup::Setup;
 use crate::sim::Simulation;
 use crate::units::impact_parameter;
@@ -24,6 +24,12 @@ pub const FIXED_STEP_GUARD: f64 = 0.25;
 pub const MEDIAN_SAMPLES: usize = 5;
 /// Default settle window, in ball transit times d/v.
 pub const DEFAULT_SETTLE_TRANSITS: f64 = 8.0;
+/// How long, in settle windows, the settled criterion must keep holding before the run stops.
+/// A slow oscillation of the crater floor (phase IV, or a plate ringing) looks flat for a
+/// while at each turning point; requiring the level to stay put for a further window means
+/// the depth is flat over two windows, which a turning point of a ringing curve is not unless
+/// its period is several windows long.
+pub const SETTLE_HOLD_WINDOWS: f64 = 1.0;
 
 /// One depth sample, in physical units (and h/d). `Default` is the state before any sample: an
 /// intact plate at rest.
@@ -53,6 +59,9 @@ pub struct DepthSample {
     pub ejecta: Option<EjectaSample>,
     /// Broken bonds and the damaged zone (the `damage` effect only).
     pub damage: Option<DamageSample>,
+    /// Mean thermal kinetic energy per plate particle in the plate's frame, E (the
+    /// `temperature` effect only).
+    pub plate_thermal_e: Option<f64>,
 }
 
 /// Particles thrown above the surface, physical units.
@@ -162,6 +171,33 @@ pub struct Summary {
     /// Final projectile-front depth, mm, and over d.
     pub front_mm: f64,
     pub front_over_d: f64,
+    /// The transient maximum of the crater floor depth (running median), mm, over d, and when
+    /// it was reached, µs.
+    #[serde(default)]
+    pub max_depth_mm: f64,
+    #[serde(default)]
+    pub max_h_over_d: f64,
+    #[serde(default)]
+    pub max_depth_us: f64,
+    /// When the settled depth's plateau began, µs (settled runs only).
+    #[serde(default)]
+    pub plateau_from_us: Option<f64>,
+    /// The lateral impact point in the plate's lattice, a (see `sim::setup::impact_offset`).
+    #[serde(default)]
+    pub impact_offset_a: [f64; 2],
+    /// The mean thermal kinetic energy per plate particle in the plate's frame at the end, J
+    /// and in E (the `temperature` effect only).
+    #[serde(default)]
+    pub plate_thermal_j: Option<f64>,
+    #[serde(default)]
+    pub plate_thermal_e: Option<f64>,
+    /// Over the replicas of a scene run with `run.replicas > 1` (absent for one run): their
+    /// number, the mean, standard deviation and standard error of the final h/d and front/d,
+    /// and each replica's value. The single-run fields above then hold the replica means
+    /// (depth, front, h/d, escaped, steps, simulated time), and `settled` is true only if every
+    /// replica settled.
+    #[serde(default, skip_serializing_if = "Option::is_none", flatten)]
+    pub replicas: Option<ReplicaStats>,
     pub escaped: u32,
     pub wall_s: f64,
     pub particle_steps_per_s: f64,
@@ -178,6 +214,30 @@ pub struct Summary {
     /// The final crater's radius at the surface, mm (the `crater_profile` effect only).
     pub crater_radius_mm: Option<f64>,
     pub warnings: Vec<String>,
+}
+
+/// Statistics over a scene's replicas (see [`Summary::replicas`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReplicaStats {
+    pub replicas: u32,
+    pub seed: u64,
+    /// Replicas that settled (the means cover every replica; see `settled_*` for the
+    /// settled ones alone).
+    pub replicas_settled: u32,
+    pub h_over_d_mean: f64,
+    /// Sample standard deviation (n - 1); None for one replica.
+    pub h_over_d_std: Option<f64>,
+    pub h_over_d_stderr: Option<f64>,
+    pub replica_h_over_d: Vec<f64>,
+    pub front_over_d_mean: f64,
+    pub front_over_d_std: Option<f64>,
+    pub front_over_d_stderr: Option<f64>,
+    pub replica_front_over_d: Vec<f64>,
+    pub max_h_over_d_mean: f64,
+    pub max_h_over_d_stderr: Option<f64>,
+    pub replica_settled: Vec<bool>,
+    pub replica_offsets_a: Vec<[f64; 2]>,
+    pub replica_wall_s: Vec<f64>,
 }
 
 /// One sample's phase observables (the `phases` effect), physical units.
@@ -197,6 +257,7 @@ fn default_precision() -> String {
     "f32".into()
 }
 
+#[derive(Debug, Clone)]
 pub struct RunOutcome {
     pub summary: Summary,
     pub samples: Vec<DepthSample>,
@@ -246,6 +307,11 @@ pub struct Tracker {
     raw: Vec<f64>,
     curve: Vec<(f64, f64)>,
     contact: Option<f64>,
+    /// The first sample of the current unbroken stretch over which the settled criterion has
+    /// held, tau.
+    settled_since: Option<f64>,
+    /// The largest running-median floor so far and its time, a and tau.
+    max_floor: (f64, f64),
     /// The latest sample's depths (reduced units) and running-median floor, a.
     last: Option<(Depths, f64)>,
 }
@@ -275,6 +341,8 @@ impl Tracker {
             raw: Vec::new(),
             curve: Vec::new(),
             contact: None,
+            settled_since: None,
+            max_floor: (0.0, 0.0),
             last: None,
         })
     }
@@ -317,6 +385,16 @@ impl Tracker {
         }
         self.curve.push((s.time, floor));
         self.last = Some((dep, floor));
+        if floor > self.max_floor.0 {
+            self.max_floor = (floor, s.time);
+        }
+        let flat = match (self.tolerance, self.contact) {
+            // Only once a whole window has passed since contact: before it, the floor is 0
+            // because the ball fills the crater.
+            (Some(tol), Some(tc)) => s.time >= tc + self.window && depth::settled(&self.curve, tol, self.window, SETTLE_SHARE),
+            _ => false,
+        };
+        self.settled_since = if flat { self.settled_since.or(Some(s.time)) } else { None };
         let d_mm = self.d_mm;
         Ok(DepthSample {
             steps: s.steps,
@@ -342,12 +420,8 @@ impl Tracker {
     /// Whether the run should stop after the latest observed sample (taken at `steps`, `time`
     /// in tau), and why: settled first, then the end time, then the step limit.
     pub fn stop_reason(&self, steps: u64, time: f64) -> Option<StopReason> {
-        if let (Some(tol), Some(tc)) = (self.tolerance, self.contact) {
-            // Only once a whole window has passed since contact: before it, the floor is 0
-            // because the ball fills the crater.
-            if time >= tc + self.window && depth::settled(&self.curve, tol, self.window, SETTLE_SHARE) {
-                return Some(StopReason::Settled);
-            }
+        if self.settled_since.is_some_and(|t0| time - t0 >= SETTLE_HOLD_WINDOWS * self.window) {
+            return Some(StopReason::Settled);
         }
         if self.end.is_some_and(|e| time >= e) {
             return Some(StopReason::EndTime);
@@ -356,6 +430,21 @@ impl Tracker {
             return Some(StopReason::MaxSteps);
         }
         None
+    }
+
+    /// The transient maximum of the crater floor depth (the running median) so far and when
+    /// it was reached: (mm, µs).
+    pub fn max_depth(&self) -> (f64, f64) {
+        (self.units.length_mm(self.max_floor.0), self.units.time_us(self.max_floor.1))
+    }
+
+    /// When the depth reached its plateau, µs: the start of the look-back window at the first
+    /// sample of the stretch over which the settled criterion held (None if it does not hold
+    /// now).
+    pub fn plateau_from_us(&self) -> Option<f64> {
+        let t0 = self.settled_since?;
+        let w = self.window.max(SETTLE_SHARE * t0);
+        Some(self.units.time_us(t0 - w))
     }
 
     /// Whether the projectile has touched the plate yet.
@@ -389,6 +478,10 @@ pub fn run_observed(
                 momentum_kg_m_s: (px * px + py * py + pz * pz).sqrt() * p,
             }
         });
+        ds.plate_thermal_e = match (s.effect_read("thermal_total"), s.effect_read("thermal_count_total")) {
+            (Some(t), Some(c)) => temperature::read(&bytemuck::pod_collect_to_vec::<u8, f32>(t), &bytemuck::pod_collect_to_vec::<u8, f32>(c)),
+            _ => None,
+        };
         ds.damage = s.effect_read("damage_hist").map(|b| {
             let r = damage::read(sys, &bytemuck::pod_collect_to_vec::<u8, u32>(b));
             DamageSample {
@@ -539,6 +632,14 @@ pub fn run_observed(
         h_over_d: last.h_over_d,
         front_mm: last.front_mm,
         front_over_d: last.front_over_d,
+        max_depth_mm: tracker.max_depth().0,
+        max_h_over_d: tracker.max_depth().0 / d_mm,
+        max_depth_us: tracker.max_depth().1,
+        plateau_from_us: if settled { tracker.plateau_from_us() } else { None },
+        impact_offset_a: setup.info.impact_offset,
+        plate_thermal_j: last.plate_thermal_e.map(|e| units.energy_j(e)),
+        plate_thermal_e: last.plate_thermal_e,
+        replicas: None,
         escaped: last.escaped,
         wall_s,
         particle_steps_per_s: last.steps as f64 * sys.n() as f64 / wall_s,

@@ -55,6 +55,10 @@ fn owned(e: Effect) -> (&'static [&'static str], &'static [&'static str]) {
         Effect::CraterProfile => (&["crater_profile"], &["profile_params", "profile_hist"]),
         Effect::Ejecta => (&["ejecta", "sum_partials4 (ejecta)"], &["ejecta_params", "ejecta_partials", "ejecta_total"]),
         Effect::Phases => (&["ball_momentum", "sum_partials (ball momentum)"], &["phase_partials", "phase_total"]),
+        Effect::Temperature => (
+            &["plate_thermal", "sum_partials4 (temperature)", "sum_partials4 (temperature count)"],
+            &["thermal_partials", "thermal_count_partials", "thermal_total", "thermal_count_total"],
+        ),
     }
 }
 

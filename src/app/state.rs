@@ -581,7 +581,7 @@ impl Explorer {
         }
         let size = self.view_size().unwrap_or([1280, 800]);
         let dir = next_free(&self.out_dir, "recording", "");
-        std::fs::create_dir_all(&dir).map_err(|source| Error::Io { path: dir.clone(), source })?;
+        std::fs::create_dir_all(&dir).map_err(|source| Error::Write { path: dir.clone(), source })?;
         self.recording = Some(Recording {
             dir: dir.clone(),
             every_us: self.record_every_us,

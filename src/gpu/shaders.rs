@@ -36,6 +36,7 @@ pub const STAGES: &[(&str, &str)] = &[
     ("ejecta", include_str!("../../shaders/ejecta.wgsl")),
     ("sum_partials4", include_str!("../../shaders/sum_partials4.wgsl")),
     ("ball_momentum", include_str!("../../shaders/ball_momentum.wgsl")),
+    ("plate_thermal", include_str!("../../shaders/plate_thermal.wgsl")),
     ("sphere_vertex", include_str!("../../shaders/sphere_vertex.wgsl")),
     ("sphere_fragment", include_str!("../../shaders/sphere_fragment.wgsl")),
     ("present_vertex", include_str!("../../shaders/present_vertex.wgsl")),

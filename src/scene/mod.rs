@@ -202,6 +202,15 @@ pub struct Run {
     pub stop: StopRule,
     /// Hard limit on the number of steps (`max_steps`), range [1, 1e9], default 200000.
     pub max_steps: u64,
+    /// Independent runs of the scene (`replicas`), range [1, 1000], default 1. Replica k
+    /// differs only in the lateral impact point within one lattice cell, drawn from `seed`
+    /// (see `sim::setup::impact_offset`); results are given as mean, standard deviation and
+    /// standard error over replicas.
+    pub replicas: u32,
+    /// Seed of the replicas' impact points (`seed`), a whole number in [0, 2^53 - 1]. Absent:
+    /// a single run (`replicas = 1`) hits the axis of a lattice column exactly, and several
+    /// replicas draw from seed 1.
+    pub seed: Option<u64>,
 }
 
 /// How the crater depth is measured.
@@ -243,6 +252,8 @@ pub enum Effect {
     Ejecta,
     /// `"phases"`: start times of the impact's four phases (summary.json).
     Phases,
+    /// `"temperature"`: the plate's thermal kinetic energy per particle in its own frame.
+    Temperature,
 }
 
 impl Effect {
@@ -257,6 +268,7 @@ impl Effect {
         Effect::CraterProfile,
         Effect::Ejecta,
         Effect::Phases,
+        Effect::Temperature,
     ];
 
     /// The name used in scene files.
@@ -271,6 +283,7 @@ impl Effect {
             Effect::CraterProfile => "crater_profile",
             Effect::Ejecta => "ejecta",
             Effect::Phases => "phases",
+            Effect::Temperature => "temperature",
         }
     }
 }
@@ -288,6 +301,9 @@ pub struct EffectParams {
     /// `absorbing_boundary.max_rate`: damping rate at the plate's outer faces, per bond
     /// period T0, (0, 50], default 4; it grows as the square of the depth into the layer.
     pub absorbing_max_rate: f64,
+    /// `absorbing_boundary.power`: the power of the layer's damping profile (rate s^power, s
+    /// the depth into the layer over its thickness), range [1, 6], default 3.
+    pub absorbing_power: f64,
     /// `damage.stretch`: a nearest-neighbour bond is broken once longer than `stretch` times
     /// its initial length, (1, 3], default 1.3 (past the LJ force maximum at 1.27 nn).
     pub damage_stretch: f64,
@@ -308,8 +324,9 @@ impl Default for EffectParams {
     fn default() -> Self {
         Self {
             fixed_base_layers: 2,
-            absorbing_thickness_diameters: 0.5,
+            absorbing_thickness_diameters: 1.0,
             absorbing_max_rate: 4.0,
+            absorbing_power: 3.0,
             damage_stretch: 1.3,
             profile_ring_width_a: 1.0,
             profile_max_radius_diameters: 1.5,

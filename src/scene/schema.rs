@@ -30,6 +30,9 @@ pub const DEFAULT_MAX_DISPLACEMENT: f64 = 0.02;
 pub const DEFAULT_MAX_STEP_FRACTION: f64 = 0.05;
 pub const DEFAULT_SETTLE_TOLERANCE: f64 = 0.02;
 pub const DEFAULT_MAX_STEPS: u64 = 200_000;
+pub const DEFAULT_REPLICAS: u32 = 1;
+/// The seed of the replicas' impact points when `run.replicas > 1` and no `run.seed` is given.
+pub const DEFAULT_SEED: u64 = 1;
 pub const DEFAULT_SAMPLE_EVERY: u64 = 50;
 pub const DEFAULT_COLUMN_RADIUS: f64 = 3.0;
 pub const DEFAULT_FILL_FRACTION: f64 = 0.5;
@@ -75,6 +78,8 @@ pub(crate) const RUN_KEYS: &[&str] = &[
     "settle_tolerance",
     "settle_window_us",
     "max_steps",
+    "replicas",
+    "seed",
 ];
 pub(crate) const MEASURE_KEYS: &[&str] = &[
     "sample_every",
@@ -114,11 +119,12 @@ pub(crate) const EFFECTS: &[&str] = &[
     "crater_profile",
     "ejecta",
     "phases",
+    "temperature",
 ];
 /// Keys of each `[effect_params.NAME]` table (effects not listed take no keys).
 pub(crate) const EFFECT_PARAM_KEYS: &[(&str, &[&str])] = &[
     ("fixed_base", &["layers"]),
-    ("absorbing_boundary", &["thickness_diameters", "max_rate"]),
+    ("absorbing_boundary", &["thickness_diameters", "max_rate", "power"]),
     ("damage", &["stretch"]),
     ("crater_profile", &["ring_width_a", "max_radius_diameters", "every_us"]),
     ("ejecta", &["height_a"]),
@@ -255,6 +261,9 @@ pub(crate) const END_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
 pub(crate) const SETTLE_TOLERANCE: Range = Range::new(Open(0.0), Closed(0.5), "(relative)");
 pub(crate) const SETTLE_WINDOW_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
 pub(crate) const MAX_STEPS: Range = Range::new(Closed(1.0), Closed(1e9), "steps");
+pub(crate) const REPLICAS: Range = Range::new(Closed(1.0), Closed(1000.0), "replicas");
+/// Seeds are whole numbers an f64 holds exactly (2^53 - 1).
+pub(crate) const SEED: Range = Range::new(Closed(0.0), Closed(9007199254740991.0), "");
 pub(crate) const EVERY_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
 pub(crate) const FRAME_SIDE: Range = Range::new(Closed(16.0), Closed(8192.0), "pixels");
 pub(crate) const FOV_DEG: Range = Range::new(Closed(1.0), Closed(120.0), "degrees");
@@ -266,6 +275,7 @@ pub const DEFAULT_FOV_DEG: f64 = 30.0;
 pub(crate) const FIXED_LAYERS: Range = Range::new(Closed(1.0), Closed(100.0), "layers");
 pub(crate) const ABSORB_THICKNESS: Range = Range::new(Open(0.0), Closed(2.0), "ball diameters");
 pub(crate) const ABSORB_RATE: Range = Range::new(Open(0.0), Closed(50.0), "per bond period T0");
+pub(crate) const ABSORB_POWER: Range = Range::new(Closed(1.0), Closed(6.0), "");
 pub(crate) const DAMAGE_STRETCH: Range = Range::new(Open(1.0), Closed(3.0), "of the initial bond length");
 pub(crate) const RING_WIDTH_A: Range = Range::new(Closed(0.25), Closed(10.0), "a (lattice spacings)");
 pub(crate) const PROFILE_RADIUS: Range = Range::new(Open(0.0), Closed(10.0), "ball diameters");

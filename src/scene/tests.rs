@@ -58,7 +58,9 @@ fn minimal_scene_gets_all_defaults() {
                 tolerance: 0.02,
                 window_us: None
             },
-            max_steps: 200_000
+            max_steps: 200_000,
+            replicas: 1,
+            seed: None
         }
     );
     assert_eq!(

@@ -724,10 +724,17 @@ fn run(root: &Sec<'_>) -> Result<Run, SceneError> {
             }
         }
     };
+    let replicas = r
+        .int("replicas", &s::REPLICAS)?
+        .map(|n| n as u32)
+        .unwrap_or(s::DEFAULT_REPLICAS);
+    let seed = r.int("seed", &s::SEED)?;
     Ok(Run {
         end_us,
         stop,
         max_steps,
+        replicas,
+        seed,
     })
 }
 
@@ -859,6 +866,9 @@ fn effect_params(root: &Sec<'_>, effects: &[Effect]) -> Result<EffectParams, Sce
                 }
                 if let Some(x) = sec.num("max_rate", &s::ABSORB_RATE)? {
                     p.absorbing_max_rate = x;
+                }
+                if let Some(x) = sec.num("power", &s::ABSORB_POWER)? {
+                    p.absorbing_power = x;
                 }
             }
             Effect::Damage => {

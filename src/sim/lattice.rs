@@ -34,19 +34,38 @@ pub fn ball(radius: f64, nn: f64) -> Vec<DVec3> {
 /// axis x = y = 0 passing through a column of sites), z from 0 (the top layer) down to
 /// -thickness. Returns the sites and, for each, whether it is in the top layer.
 pub fn plate(half_width: f64, thickness: f64, nn: f64) -> (Vec<DVec3>, Vec<bool>) {
+    plate_shifted(half_width, thickness, nn, [0.0, 0.0])
+}
+
+/// [`plate`] with the lattice moved sideways by `offset` (a) inside the same box: the impact
+/// axis x = y = 0 then meets the lattice at another point of its cell. The box is the
+/// unshifted plate's (whole half-cells), so the plate's size does not change with the offset;
+/// only which sites fall inside it does.
+pub fn plate_shifted(half_width: f64, thickness: f64, nn: f64, offset: [f64; 2]) -> (Vec<DVec3>, Vec<bool>) {
     let h = nn / std::f64::consts::SQRT_2;
     let nw = (half_width / h).round().max(1.0) as i64;
     let nt = (thickness / h).round().max(1.0) as i64;
+    let edge = nw as f64 * h * (1.0 + 1e-12);
+    // Index ranges wide enough for any offset of up to a whole cube edge (2h) either way.
+    let (sx, sy) = ((offset[0] / h).round() as i64, (offset[1] / h).round() as i64);
     let mut sites = Vec::new();
     let mut top = Vec::new();
     for kz in 0..=nt {
         let iz = -kz;
-        for iy in -nw..=nw {
-            for ix in -nw..=nw {
+        for iy in (-nw - sy - 2)..=(nw - sy + 2) {
+            let y = iy as f64 * h + offset[1];
+            if y.abs() > edge {
+                continue;
+            }
+            for ix in (-nw - sx - 2)..=(nw - sx + 2) {
                 if (ix + iy + iz).rem_euclid(2) != 0 {
                     continue;
                 }
-                sites.push(DVec3::new(ix as f64 * h, iy as f64 * h, iz as f64 * h));
+                let x = ix as f64 * h + offset[0];
+                if x.abs() > edge {
+                    continue;
+                }
+                sites.push(DVec3::new(x, y, iz as f64 * h));
                 top.push(kz == 0);
             }
         }
@@ -54,6 +73,12 @@ pub fn plate(half_width: f64, thickness: f64, nn: f64) -> (Vec<DVec3>, Vec<bool>
     // Top layer first and y increasing within a layer: the renderer's preset cameras (above,
     // and at -y for the section) then draw roughly front to back.
     (sites, top)
+}
+
+/// The edge of the FCC lattice's cubic cell, a: the lattice repeats sideways (along x and
+/// y) with this period, so impact points within one such square cover every distinct one.
+pub fn cube_edge(nn: f64) -> f64 {
+    nn * std::f64::consts::SQRT_2
 }
 
 /// Number density of an FCC lattice with nearest-neighbour distance `nn`, 1/a^3.

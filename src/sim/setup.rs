@@ -157,6 +157,8 @@ pub struct SetupInfo {
     pub gap: f64,
     /// The LJ bond period T0, tau.
     pub lj_period: f64,
+    /// The replica's lateral impact point in the plate's lattice (see [`impact_offset`]), a.
+    pub impact_offset: [f64; 2],
     /// Nearest-neighbour distance of the lattice (gamma), a.
     pub nn: f64,
 }
@@ -201,8 +203,41 @@ fn closest_pair(ball: &[DVec3], dz: f64, plate: &[DVec3]) -> f64 {
     best
 }
 
-/// Builds the lattice, grid and policies of a scene.
+/// A deterministic 64-bit mix (splitmix64): the replicas' random numbers, the same on every
+/// machine and in every build.
+fn splitmix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// The lateral impact point of replica `k` of a scene, a: where the impact axis meets the
+/// plate's lattice, as an offset of the lattice drawn uniformly within one cubic cell (edge
+/// `lattice::cube_edge(nn)`) from `run.seed` and `k`. A single run without a seed
+/// (`replicas = 1`, no `seed`) is not perturbed: the axis passes through a column of sites.
+/// Nothing else differs between replicas.
+pub fn impact_offset(scene: &Scene, k: u32) -> [f64; 2] {
+    if scene.run.replicas <= 1 && scene.run.seed.is_none() {
+        return [0.0, 0.0];
+    }
+    let seed = scene.run.seed.unwrap_or(crate::scene::schema::DEFAULT_SEED);
+    let edge = lattice::cube_edge(scene.model.gamma);
+    let a = splitmix64(seed ^ splitmix64(k as u64 ^ 0xC7A7_E500_0000_0000));
+    let b = splitmix64(a);
+    // 53 random bits to a uniform number in [0, 1).
+    let unit = |x: u64| (x >> 11) as f64 / (1u64 << 53) as f64;
+    [unit(a) * edge, unit(b) * edge]
+}
+
+/// Builds the lattice, grid and policies of a scene (its first replica).
 pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
+    build_replica(scene, 0)
+}
+
+/// Builds replica `k` of a scene: the scene with the plate's lattice moved by
+/// [`impact_offset`].
+pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
     if scene.projectile.metal.name != scene.target.metal.name {
         return Err(SceneError {
             origin: scene.origin.clone(),
@@ -221,8 +256,10 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
     let speed = units.from_m_s(scene.projectile.speed_m_s);
 
     let ball = lattice::ball(0.5 * d, nn);
-    let (plate, top) = lattice::plate(0.5 * units.from_mm(scene.target.width_mm), units.from_mm(scene.target.thickness_mm), nn);
-    let plate_half_width = plate.iter().map(|p| p.x).fold(0.0, f64::max);
+    let offset = impact_offset(scene, k);
+    let (plate, top) =
+        lattice::plate_shifted(0.5 * units.from_mm(scene.target.width_mm), units.from_mm(scene.target.thickness_mm), nn, offset);
+    let plate_half_width = plate.iter().map(|p| p.x.abs().max(p.y.abs())).fold(0.0, f64::max);
     let plate_bottom = plate.iter().map(|p| p.z).fold(0.0, f64::min);
     let ball_low = ball.iter().map(|p| p.z).fold(0.0, f64::min);
     let ball_high = ball.iter().map(|p| p.z).fold(0.0, f64::max);
@@ -322,6 +359,7 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
             ball_diameter: d,
             absorb_thickness: ep.absorbing_thickness_diameters * d,
             absorb_rate: ep.absorbing_max_rate / lj_period(),
+            absorb_power: ep.absorbing_power,
             damage_stretch: ep.damage_stretch,
             ring_width: ep.profile_ring_width_a,
             profile_radius: ep.profile_max_radius_diameters * d,
@@ -339,6 +377,7 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
         gap,
         lj_period: lj_period(),
         nn,
+        impact_offset: offset,
     };
     Ok(Setup { system, units, info })
 }

@@ -1,7 +1,7 @@
 //! `absorbing_boundary`: a damping layer `thickness` deep at the plate's four sides and its
 //! bottom. A plate particle at depth s (0 at the layer's inner edge, 1 at the plate's face)
-//! feels a drag -rate s^2 m v with rate = `max_rate` / T0 at the faces; the quadratic ramp
-//! keeps the layer's own reflection small, and outgoing waves are absorbed instead of coming
+//! feels a drag -rate s^power m v with rate = `max_rate` / T0 at the faces; the gradual ramp
+//! keeps the layer's own reflection small (`crate::absorber` measures it), and outgoing waves are absorbed instead of coming
 //! back from the free faces, so a small plate behaves more like a massive one. Runs every
 //! step after the second kick; ball particles and anything above the plate's top are never
 //! damped.
@@ -20,7 +20,8 @@ pub struct AbsorbParams {
     pub inv_thickness: f32,
     pub max_rate: f32,
     pub top_z: f32,
-    pub _pad: [f32; 3],
+    pub power: f32,
+    pub _pad: [f32; 2],
 }
 const _: () = assert!(std::mem::size_of::<AbsorbParams>() == 32);
 
@@ -33,7 +34,8 @@ pub fn params(sys: &System) -> AbsorbParams {
         inv_thickness: (1.0 / t) as f32,
         max_rate: c.absorb_rate as f32,
         top_z: (c.plate_top + 0.5 * c.nn) as f32,
-        _pad: [0.0; 3],
+        power: c.absorb_power as f32,
+        _pad: [0.0; 2],
     }
 }
 
@@ -45,7 +47,7 @@ pub fn rate_at(p: &AbsorbParams, x: f64, y: f64, z: f64) -> f64 {
     let side = x.abs().max(y.abs()) - p.inner_half_width as f64;
     let bottom = p.inner_bottom as f64 - z;
     let s = (side.max(bottom) * p.inv_thickness as f64).clamp(0.0, 1.0);
-    p.max_rate as f64 * s * s
+    p.max_rate as f64 * s.powf(p.power as f64)
 }
 
 pub fn register(b: &mut Builder<'_>) {

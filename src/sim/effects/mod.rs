@@ -18,6 +18,7 @@ pub mod energy;
 pub mod fixed_base;
 pub mod phases;
 pub mod profile;
+pub mod temperature;
 
 use crate::scene::Effect;
 use crate::sim::plan::Builder;
@@ -40,6 +41,8 @@ pub struct Config {
     /// Absorbing layer: thickness, a, and the damping rate at the plate's faces, 1/tau.
     pub absorb_thickness: f64,
     pub absorb_rate: f64,
+    /// Absorbing layer: the power of its profile (rate s^power).
+    pub absorb_power: f64,
     /// A bond is broken beyond `damage_stretch` x its initial length.
     pub damage_stretch: f64,
     /// Crater profile: ring width and outer radius, a.
@@ -62,6 +65,7 @@ impl Default for Config {
             ball_diameter: 0.0,
             absorb_thickness: 0.0,
             absorb_rate: 0.0,
+            absorb_power: p.absorbing_power,
             damage_stretch: p.damage_stretch,
             ring_width: p.profile_ring_width_a,
             profile_radius: 0.0,
@@ -83,6 +87,7 @@ pub fn register(e: Effect, b: &mut Builder<'_>, partials: u64) {
         Effect::CraterProfile => profile::register(b),
         Effect::Ejecta => ejecta::register(b, partials),
         Effect::Phases => phases::register(b, partials),
+        Effect::Temperature => temperature::register(b, partials),
     }
 }
 
