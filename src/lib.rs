@@ -1,8 +1,75 @@
 //! crater: a GPU discrete-element simulator of a metal ball penetrating a massive metal plate.
 //!
-//! Data flows Scene (TOML, physical units) -> `sim::setup` (lattice, grid, reduced units via
-//! `units`) -> `sim::Simulation` (GPU passes on one wgpu device, scheduled by `sim::plan`)
-//! -> depth samples -> `run` (settling, summary) -> `report` (files).
+//! Ball and plate, of the same metal, are particles on face-centred-cubic lattices that interact
+//! through a Lennard-Jones 12-6 pair potential, integrated with velocity Verlet in wgpu compute
+//! shaders. A run reports the final crater depth as h/d against the impact parameter
+//! B = ρv²/H. The `crater` command line (`main.rs`: arguments, progress bars, exit codes) is a
+//! thin layer over this library.
+//!
+//! # Data flow
+//!
+//! 1. **Scene.** A TOML file in physical units is parsed with spans, `--set` overrides are
+//!    applied and every key is checked against the schema ([`scene::Scene::load`]); an error
+//!    names the file, line, column and key ([`SceneError`]).
+//! 2. **Set-up.** [`sim::setup::build`] turns the scene into reduced units (through [`units`]):
+//!    the FCC lattices of ball and plate, the cell grid, the time-step policy and the depth
+//!    probe's geometry: a [`sim::setup::System`], with the units, in a [`sim::setup::Setup`].
+//! 3. **Schedule.** [`sim::plan::Plan`] lists the buffers and the GPU passes and when each runs
+//!    (once at the start, every step, on sample steps, on request). The core (binning, forces,
+//!    Verlet, the depth probe, the fixed step's guard) is always there; each effect the scene
+//!    names ([`sim::effects`]) registers its own buffers and passes at its stages through
+//!    [`sim::plan::Builder`], and an effect not named allocates and dispatches nothing. The plan
+//!    is what `crater run --dry-run` prints and what the tests inspect.
+//! 4. **Simulation.** [`sim::Simulation`] checks the plan against the adapter's limits, creates
+//!    exactly what it lists on the one wgpu device ([`gpu`]) and encodes its passes; the host
+//!    keeps the clock in f64.
+//! 5. **Depth samples.** Every `measure.sample_every` steps only small results come back
+//!    (histograms, counters, sums; never particle state), and [`sim::depth`] turns them into
+//!    the crater floor and the projectile front, measured in the recoiling plate's frame.
+//! 6. **Run.** [`run::run`] drives the sample loop; its [`run::Tracker`] applies the stability
+//!    guards, the running median, contact and the stop rules (settled, end time, step limit),
+//!    the effects' read-outs (each decoded by its effect) are added to the samples, and the run
+//!    ends with a [`run::RunOutcome`]: the [`run::Summary`] and every sample. It writes no files.
+//! 7. **Consumers.** [`report`] writes summary.json, depth.csv and the effects' CSVs. The
+//!    [`campaign`] (calibrate, sweep) and the [`study`] run many scenes through [`run`]. The
+//!    renderer ([`render`]) draws the simulation's position and velocity buffers on the same
+//!    device between samples (`crater render`), and `app` (`crater view`) runs the same
+//!    `Simulation`, `Tracker` and renderer live in a window.
+//!
+//! # Modules
+//!
+//! - [`scene`]: scene files: the TOML tree with spans, `--set` overrides, the schema (keys,
+//!   defaults, ranges, `DEFAULT_KAPPA`), validation and warnings, the built-in metals.
+//! - [`units`]: the one place that converts between physical units and the reduced units
+//!   (length a, energy E, mass m, time τ).
+//! - [`sim`]: the simulation on the GPU: [`sim::setup`] (scene to system), [`sim::lattice`]
+//!   (FCC ball and plate), [`sim::plan`] (the schedule), [`sim::effects`] (one unit per
+//!   optional effect), [`sim::depth`] (crater floor, front, running median, settled rule),
+//!   [`sim::params`] (structs shared with WGSL), [`sim::reference`] (the f64 CPU reference the
+//!   tests check the GPU against).
+//! - [`gpu`]: adapter and device selection, the registry of embedded WGSL stages (with
+//!   `//#include`), read-back of small buffers.
+//! - [`run`]: a scene run to its end: the sample loop, the stop rules, the stability guard and
+//!   the summary; progress through a callback.
+//! - [`report`]: the output files, each written atomically, and the summary table of the CLI.
+//! - [`campaign`]: the paper's campaign: reference curves h/d(B) (the shipped one is a
+//!   stand-in), the one-point calibration of κ, the metal × speed sweep and its figures.
+//! - [`study`]: the accuracy–cost study: a matrix of settings around the scene's own, a
+//!   reference run, errors, Richardson extrapolation, the Pareto front.
+//! - [`plot`]: charts as PNG files, for the campaign's and the study's figures.
+//! - [`render`]: the renderer: instanced sphere impostors from the simulation's buffers,
+//!   cameras, the egui overlay, frames to PNG and animated PNG.
+//! - `app` (cargo feature `gui`, on by default): the interactive explorer, `crater view`: a
+//!   winit window with an egui control panel driving a live run.
+//! - [`bench`]: `crater bench`: particle-steps per second at several sizes, per-pass and
+//!   per-effect GPU times.
+//! - [`error`]: the one error type; the CLI maps it to exit codes (2 for bad input, 1 for
+//!   everything else).
+//!
+//! The file tree, the passes of a scene step by step and the design notes (the force kernel,
+//! deterministic binning, memory) are in `docs/architecture.md` in the repository; the other
+//! files in `docs/` cover scenes, outputs, effects, the model, rendering, the campaign, the
+//! explorer, accuracy, tests, performance and limitations.
 
 #[cfg(feature = "gui")]
 pub mod app;
