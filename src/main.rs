@@ -462,7 +462,15 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, fre
         .or_else(|| scene.output.dir.clone())
         .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     // Before any step: a run must not be lost at the end to a folder it cannot write.
-    report::check_writable(&out_dir)?;
+    let created = report::check_writable(&out_dir)?;
+    let result = run_and_write(path, &scene, &out_dir, set, fresh, quiet);
+    if result.is_err() {
+        report::remove_created(&created);
+    }
+    result
+}
+
+fn run_and_write(path: &Path, scene: &Scene, out_dir: &Path, set: &[String], fresh: bool, quiet: bool) -> anyhow::Result<()> {
     let n = scene.run.replicas;
     if fresh && n > 1 {
         let dir = out_dir.join("replicas");
@@ -478,7 +486,7 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, fre
         set.join("\n")
     );
     let mut bar = None;
-    let set_result = crater::replicas::run_replicas(ctx, &scene, Some(&out_dir), &inputs, |ev| match ev {
+    let set_result = crater::replicas::run_replicas(ctx, scene, Some(out_dir), &inputs, |ev| match ev {
         crater::replicas::Event::Start { index, total } => {
             let b = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
             if total > 1 {
@@ -540,7 +548,7 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, fre
             r.replicas_settled
         );
     }
-    let files = report::write_replica_set(&out_dir, &set_result).with_context(|| "writing the results")?;
+    let files = report::write_replica_set(out_dir, &set_result).with_context(|| "writing the results")?;
     for f in files {
         println!("wrote {}", f.display());
     }
@@ -591,9 +599,10 @@ fn cmd_calibrate(
     eprintln!("calibrating kappa on {} at B = {} (each trial is a full run)", spec.metal, spec.b);
     let cal = campaign::calibrate(ctx, path, set, &reference, spec, Some(&trials), |i, t| {
         eprintln!(
-            "  trial {i:2}: kappa = {:.6}  h/d = {:.4}{}  ({} steps, {:.1} s)",
+            "  trial {i:2}: kappa = {:.6}  h/d = {:.4}{}{}  ({} steps, {:.1} s)",
             t.kappa,
             t.h_over_d,
+            t.stderr.map(|se| format!(" ± {se:.4} ({} replicas)", t.replicas)).unwrap_or_default(),
             if t.settled { "" } else { " (not settled)" },
             t.steps,
             t.wall_s
@@ -601,9 +610,10 @@ fn cmd_calibrate(
     })?;
     cal.write(&out)?;
     println!(
-        "kappa = {:.6}: h/d = {:.4} against {:.4} ({}) at B = {} ({} at {:.1} m/s), {:+.2}%, {} runs, {}",
+        "kappa = {:.6}: h/d = {:.4}{} against {:.4} ({}) at B = {} ({} at {:.1} m/s), {:+.2}%, {} runs, {}",
         cal.kappa,
         cal.achieved_h_over_d,
+        cal.achieved_stderr.map(|se| format!(" ± {se:.4}")).unwrap_or_default(),
         cal.target_h_over_d,
         cal.reference,
         cal.b,
@@ -611,7 +621,7 @@ fn cmd_calibrate(
         cal.speed_m_s,
         100.0 * cal.relative_error,
         cal.iterations,
-        if cal.converged { format!("converged (tolerance {})", cal.tolerance) } else { "NOT converged".into() }
+        if cal.converged { format!("converged (tolerance max({}, 2 SE))", cal.tolerance) } else { "NOT converged".into() }
     );
     println!(
         "resolution: scene {}, {} ball particles (requested {}), {} plate particles; {:.0} s",

@@ -249,13 +249,29 @@ pub fn write_replica_set(dir: &Path, set: &crate::replicas::ReplicaSet) -> Resul
 
 /// Checks, before anything is computed, that `dir` can be created and written: creates it
 /// and writes and removes a probe file. The error names the folder and says "cannot write".
-pub fn check_writable(dir: &Path) -> Result<()> {
+/// Returns the folders it created (outermost first), for [`remove_created`] should the run
+/// then fail.
+pub fn check_writable(dir: &Path) -> Result<Vec<PathBuf>> {
     let err = |source| Error::Write { path: dir.to_path_buf(), source };
+    let mut created = Vec::new();
+    let mut p = Some(dir);
+    while let Some(d) = p.filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
+        created.insert(0, d.to_path_buf());
+        p = d.parent();
+    }
     std::fs::create_dir_all(dir).map_err(err)?;
     let probe = dir.join(format!(".crater-write-check.{}.tmp", std::process::id()));
     std::fs::write(&probe, b"").map_err(err)?;
     let _ = std::fs::remove_file(&probe);
-    Ok(())
+    Ok(created)
+}
+
+/// Removes the folders [`check_writable`] created, innermost first, as long as they are
+/// empty: a run that fails leaves nothing behind.
+pub fn remove_created(created: &[PathBuf]) {
+    for d in created.iter().rev() {
+        let _ = std::fs::remove_dir(d);
+    }
 }
 
 /// The summary as an aligned two-column table.

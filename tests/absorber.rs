@@ -12,7 +12,7 @@ const QUICK_D_A: f64 = 7.25;
 fn default_layer(sigma: f64) -> PulseSpec {
     let p = EffectParams::default();
     PulseSpec {
-        thickness: p.absorbing_thickness_diameters * QUICK_D_A,
+        thickness: p.absorbing_thickness.in_a(QUICK_D_A),
         rate_per_t0: p.absorbing_max_rate,
         power: p.absorbing_power,
         sigma,

@@ -225,6 +225,7 @@ fn fitted_energy_follows_hardness_when_the_model_matches_the_reference() {
                 thickness_mm: s.target.thickness_mm,
                 summary: serde_json::from_str(&json).unwrap(),
                 depth: vec![],
+                depth_std: vec![],
                 reused: false,
             });
         }

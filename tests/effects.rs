@@ -8,7 +8,7 @@ use std::path::Path;
 
 use common::{gpu, gpu_lock};
 use crater::scene::{Effect, Scene};
-use crater::sim::effects::{absorbing, damage, ejecta, fixed_base, phases, profile};
+use crater::sim::effects::{absorbing, damage, ejecta, fixed_base, phases, profile, temperature};
 use crater::sim::params::flags;
 use crater::sim::plan::{Op, Plan};
 use crater::sim::setup::{self, Setup};
@@ -284,6 +284,41 @@ fn ejecta_appear_only_after_the_impact_and_move_up() {
     // Each counted particle moves up: the summed upward momentum is at least count x (a
     // small speed) and at most count x the impact speed's order.
     assert!(after.momentum[2] < after.count as f64 * 100.0);
+}
+
+#[test]
+fn the_plate_temperature_is_its_thermal_energy_in_its_own_frame() {
+    let _g = gpu_lock();
+    let (st, mut sim) = build(&with_effects(&["temperature"], &[]));
+    let read = |s: &crater::sim::Sample| {
+        temperature::read(
+            &bytemuck::pod_collect_to_vec(s.effect_read("thermal_total").unwrap()),
+            &bytemuck::pod_collect_to_vec(s.effect_read("thermal_count_total").unwrap()),
+        )
+        .unwrap()
+    };
+    // At rest before contact: no thermal energy (the ball moves, but it is not the plate).
+    let before = read(&sim.sample().unwrap());
+    assert!(before.abs() < 1e-9, "plate at rest: {before} E per particle");
+    sim.advance(600).unwrap();
+    let s = sim.sample().unwrap();
+    let hot = read(&s);
+    // Against the f64 sum over the read-back velocities of the plate's particles in their
+    // centre-of-mass frame.
+    let pos = sim.read_positions().unwrap();
+    let vel = sim.read_velocities().unwrap();
+    let plate: Vec<[f64; 3]> = pos
+        .iter()
+        .zip(&vel)
+        .filter(|(p, _)| (p[3] as u32 & (flags::BALL | flags::ESCAPED | flags::NONFINITE)) == 0)
+        .map(|(_, v)| [v[0] as f64, v[1] as f64, v[2] as f64])
+        .collect();
+    let n = plate.len() as f64;
+    let mean: Vec<f64> = (0..3).map(|k| plate.iter().map(|v| v[k]).sum::<f64>() / n).collect();
+    let thermal = plate.iter().map(|v| (0..3).map(|k| (v[k] - mean[k]).powi(2)).sum::<f64>()).sum::<f64>() / (2.0 * n);
+    eprintln!("plate thermal KE after the impact: {hot:.5} E per particle (f64 from the state: {thermal:.5}); {} plate particles", st.info.plate_particles);
+    assert!(hot > 1e-3, "the impact heats the plate: {hot}");
+    assert!((hot / thermal - 1.0).abs() < 1e-3, "GPU {hot} against f64 {thermal}");
 }
 
 #[test]

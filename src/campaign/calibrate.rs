@@ -3,8 +3,10 @@
 //! curve at that B. A bracketed root search on ln kappa against ln h/d: secant steps (clamped
 //! to a factor of 4) until the root is bracketed, then Illinois false position, with a
 //! bisection step whenever false position would land near an end of the bracket. Each trial is
-//! a full run to the scene's stop rule. The result is a JSON file later runs load
-//! (`--calibration FILE`).
+//! a full run to the scene's stop rule, or with `run.replicas > 1` a set of replicas whose
+//! mean h/d is the trial's value. A trial meets the target when |h/d − reference| is within
+//! max(tolerance · reference, 2 standard errors of the mean) and every replica settled. The
+//! result is a JSON file later runs load (`--calibration FILE`).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -44,7 +46,14 @@ impl CalibrationSpec {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Trial {
     pub kappa: f64,
+    /// The run's h/d, or the replicas' mean.
     pub h_over_d: f64,
+    /// The standard error of the replicas' mean (None for one run).
+    #[serde(default)]
+    pub stderr: Option<f64>,
+    #[serde(default = "one")]
+    pub replicas: u32,
+    /// Every replica settled.
     pub settled: bool,
     pub steps: u64,
     pub wall_s: f64,
@@ -61,6 +70,12 @@ pub struct Calibration {
     /// The reference's h/d at B, and the h/d the chosen kappa gave.
     pub target_h_over_d: f64,
     pub achieved_h_over_d: f64,
+    /// The standard error of the achieved h/d (the replicas' mean; None for one run each).
+    #[serde(default)]
+    pub achieved_stderr: Option<f64>,
+    /// Replicas per trial.
+    #[serde(default = "one")]
+    pub replicas: u32,
     /// (achieved − target) / target.
     pub relative_error: f64,
     pub tolerance: f64,
@@ -148,28 +163,41 @@ pub fn calibrate(
 
     let mut trials: Vec<Trial> = Vec::new();
     let mut counts = (0usize, 0usize);
-    let mut run_trial = |kappa: f64, trials: &mut Vec<Trial>| -> Result<f64> {
+    let mut run_trial = |kappa: f64, trials: &mut Vec<Trial>| -> Result<Eval> {
         let scene = scene_with(path, overrides, &spec.metal, Some(speed), Some(kappa))?;
         let st = setup::build(&scene)?;
         counts = (st.info.ball_particles, st.info.plate_particles);
-        let out = crate::run::run(ctx.clone(), &scene, &st, |_| {})?;
-        if let Some(dir) = trial_dir {
-            crate::report::write_run(&dir.join(format!("trial-{:02}", trials.len() + 1)), &out)?;
+        let dir = trial_dir.map(|d| d.join(format!("trial-{:02}", trials.len() + 1)));
+        let set = crate::replicas::run_replicas(ctx.clone(), &scene, dir.as_deref(), &format!("kappa {kappa:?}\n"), |_| {})?;
+        if let Some(dir) = &dir {
+            crate::report::write_replica_set(dir, &set)?;
         }
-        let s = &out.summary;
+        let s = &set.summary;
         if !s.h_over_d.is_finite() {
             return Err(Error::Campaign(format!("the run with kappa = {kappa} gave h/d = {}", s.h_over_d)));
         }
-        let t = Trial { kappa, h_over_d: s.h_over_d, settled: s.settled, steps: s.steps, wall_s: s.wall_s };
+        let stats = set.stats();
+        let t = Trial {
+            kappa,
+            h_over_d: s.h_over_d,
+            stderr: stats.h_over_d_stderr,
+            replicas: stats.replicas,
+            settled: s.settled,
+            steps: s.steps,
+            wall_s: s.wall_s,
+        };
         trials.push(t.clone());
         on_trial(trials.len() as u32, &t);
-        Ok(s.h_over_d)
+        Ok(Eval { h_over_d: s.h_over_d, stderr: stats.h_over_d_stderr.unwrap_or(0.0), settled: s.settled })
     };
 
-    let (converged, note) = search(kappa0, target, spec, |k| run_trial(k, &mut trials))?;
+    let (converged, note) = search_with_error(kappa0, target, spec, |k| run_trial(k, &mut trials))?;
+    // The closest trial, preferring those whose replicas all settled.
     let best = trials
         .iter()
-        .min_by(|a, b| (a.h_over_d / target - 1.0).abs().total_cmp(&(b.h_over_d / target - 1.0).abs()))
+        .min_by(|a, b| {
+            (!a.settled, (a.h_over_d / target - 1.0).abs()).partial_cmp(&(!b.settled, (b.h_over_d / target - 1.0).abs())).unwrap_or(std::cmp::Ordering::Equal)
+        })
         .expect("at least one trial")
         .clone();
     let scene = scene_with(path, overrides, &spec.metal, Some(speed), Some(best.kappa))?;
@@ -180,6 +208,8 @@ pub fn calibrate(
         speed_m_s: speed,
         target_h_over_d: target,
         achieved_h_over_d: best.h_over_d,
+        achieved_stderr: best.stderr,
+        replicas: best.replicas,
         relative_error: best.h_over_d / target - 1.0,
         tolerance: spec.tolerance,
         iterations: trials.len() as u32,
@@ -197,21 +227,53 @@ pub fn calibrate(
     })
 }
 
+fn one() -> u32 {
+    1
+}
+
+/// One trial's outcome for the search: h/d (a run's, or the replicas' mean), its standard
+/// error (0 for one run) and whether every replica settled.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eval {
+    pub h_over_d: f64,
+    pub stderr: f64,
+    pub settled: bool,
+}
+
 /// The root search of [`calibrate`] on any response: `eval(kappa)` gives h/d (one run);
 /// returns whether |h/d − target| ≤ tolerance · target was reached, and why not otherwise.
 /// Each call of `eval` counts against `spec.max_trials`.
 pub fn search(kappa0: f64, target: f64, spec: &CalibrationSpec, mut eval: impl FnMut(f64) -> Result<f64>) -> Result<(bool, String)> {
+    search_with_error(kappa0, target, spec, |k| Ok(Eval { h_over_d: eval(k)?, stderr: 0.0, settled: true }))
+}
+
+/// [`search`] on a response with errors: a trial meets the target when it settled and
+/// |h/d − target| ≤ max(tolerance · target, 2 stderr).
+pub fn search_with_error(
+    kappa0: f64,
+    target: f64,
+    spec: &CalibrationSpec,
+    mut eval: impl FnMut(f64) -> Result<Eval>,
+) -> Result<(bool, String)> {
     let count = std::cell::Cell::new(0u32);
+    // The last trial's standard error and settledness, for `close`: it is always asked about
+    // the trial just made.
+    let last = std::cell::Cell::new((0.0f64, true));
     let mut eval = |k: f64| -> Result<f64> {
         count.set(count.get() + 1);
-        eval(k)
+        let e = eval(k)?;
+        last.set((e.stderr, e.settled));
+        Ok(e.h_over_d)
     };
     // g(x) = ln h/d − ln target, x = ln kappa; g decreases with kappa (a stiffer crystal
     // makes a shallower crater).
     // No crater (h/d = 0: the ball stuck on the surface) counts as far too shallow: one
     // hundredth of the target, so the search steps down by its largest factor.
     let g_of = |h: f64| (h.max(0.01 * target) / target).ln();
-    let close = |h: f64| (h / target - 1.0).abs() <= spec.tolerance;
+    let close = |h: f64| {
+        let (se, settled) = last.get();
+        settled && (h - target).abs() <= (spec.tolerance * target).max(2.0 * se)
+    };
     let mut converged = false;
     let mut note = String::new();
     let (mut x0, mut g0) = (kappa0.ln(), g_of(eval(kappa0)?));

@@ -1,6 +1,8 @@
-//! The campaign's figures, after the paper's: h/d against B with the reference curve (Fig. 3),
-//! crater depth against time for aluminium, copper and steel at one speed (Fig. 2), and the
-//! fitted binding energy against hardness with a linear fit (Fig. 4).
+//! The campaign's figures, after the paper's: h/d against B with the reference curve (Fig. 3,
+//! with error bars of ± one standard error of the replicas' mean), crater depth against time
+//! for aluminium, copper and steel at one speed (Fig. 2, the replicas' mean with a band of ±
+//! one standard deviation), and the fitted binding energy against hardness with a linear fit
+//! (Fig. 4).
 
 use std::path::{Path, PathBuf};
 
@@ -48,8 +50,27 @@ pub fn hd_vs_b(rows: &[SweepRow], reference: &ReferenceCurve) -> Chart {
     });
     for (k, m) in metals(rows).iter().enumerate() {
         let (color, shape) = look(m, k);
-        let pts = rows.iter().filter(|r| &r.metal == m && r.floor_found()).map(|r| (r.b, r.summary.h_over_d)).collect();
+        let used: Vec<&SweepRow> = rows.iter().filter(|r| &r.metal == m && r.usable()).collect();
+        // Error bars: ± one standard error of the mean, as unnamed vertical segments.
+        for r in &used {
+            if let Some(se) = r.stderr() {
+                let h = r.summary.h_over_d;
+                let lo = (h - se).max(0.02 * h);
+                c = c.with(Series { name: String::new(), points: vec![(r.b, lo), (r.b, h + se)], style: Style::Line { width: 1, dashed: false }, color: Some(color) });
+            }
+        }
+        let pts = used.iter().map(|r| (r.b, r.summary.h_over_d)).collect();
         c = c.with(Series { name: m.clone(), points: pts, style: Style::Markers { shape, size: 6, filled: true }, color: Some(color) });
+    }
+    let unsettled: Vec<(f64, f64)> =
+        rows.iter().filter(|r| r.floor_found() && !r.summary.settled).map(|r| (r.b, r.summary.h_over_d)).collect();
+    if !unsettled.is_empty() {
+        c = c.with(Series {
+            name: "not settled by the end time (left out of the analysis)".into(),
+            points: unsettled,
+            style: Style::Markers { shape: Marker::Cross, size: 6, filled: false },
+            color: Some(Rgb(150, 150, 150)),
+        });
     }
     let lost: Vec<(f64, f64)> =
         rows.iter().filter(|r| r.summary.h_over_d > 0.0 && !r.floor_found()).map(|r| (r.b, r.summary.h_over_d)).collect();
@@ -89,6 +110,18 @@ pub fn depth_vs_time(rows: &[SweepRow], wanted: f64) -> Chart {
         let (color, _) = look(m, k);
         let floor = r.depth.iter().map(|d| (d.0, d.1)).collect();
         let front = r.depth.iter().filter(|d| d.2 >= 0.0).map(|d| (d.0, d.2)).collect();
+        if r.depth_std.len() == r.depth.len() && !r.depth_std.is_empty() {
+            // The replicas' band: mean ± one standard deviation of the floor depth.
+            for sign in [-1.0, 1.0] {
+                let edge = r.depth.iter().zip(&r.depth_std).map(|(d, s)| (d.0, (d.1 + sign * s).max(0.0))).collect();
+                c = c.with(Series {
+                    name: if sign > 0.0 { format!("{m}, ± 1 std over {} replicas", r.replicas().0) } else { String::new() },
+                    points: edge,
+                    style: Style::Line { width: 1, dashed: false },
+                    color: Some(Rgb(color.0 / 2 + 127, color.1 / 2 + 127, color.2 / 2 + 127)),
+                });
+            }
+        }
         c = c.with(Series {
             name: format!("{m}, crater floor (B = {:.1})", r.b),
             points: floor,

@@ -1,8 +1,11 @@
-//! The metal × speed campaign: every combination is an independent run of the scene, written
-//! to its own folder (`runs/<metal>-<speed>/`: summary.json, depth.csv, inputs.txt). A run
-//! whose folder holds a summary made from the same inputs (scene text and overrides) is not
-//! redone, so an interrupted sweep resumes where it stopped. Then `sweep.csv`, `sweep.md` and
-//! the figures (see `figures`).
+//! The metal × speed campaign: every combination is an independent run of the scene (or a set
+//! of `run.replicas` replicas), written to its own folder (`runs/<metal>-<speed>/`:
+//! summary.json, depth.csv, inputs.txt, and with replicas depth_band.csv and
+//! `replicas/NN/`). A run (or replica) whose folder holds a summary made from the same inputs
+//! (scene text and overrides) is not redone, so an interrupted sweep resumes where it stopped.
+//! Then `sweep.csv`, `sweep.md` and the figures (see `figures`). The analysis uses only points
+//! whose every replica settled with a crater floor inside the plate, and judges deviations and
+//! the collapse of metals against the replicas' standard errors.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -35,30 +38,70 @@ pub struct SweepRow {
     /// Plate thickness, mm: a floor deeper than this means none was found (see `floor_found`).
     pub thickness_mm: f64,
     pub summary: Summary,
-    /// (time µs, crater floor depth mm, projectile-front depth mm) per sample.
+    /// (time µs, crater floor depth mm, projectile-front depth mm) per sample (the replicas'
+    /// mean).
     pub depth: Vec<(f64, f64, f64)>,
+    /// The replicas' standard deviation of the floor depth, mm, at each time of `depth`
+    /// (empty for one replica).
+    pub depth_std: Vec<f64>,
     /// Whether this run was loaded from an earlier sweep rather than run now.
     pub reused: bool,
 }
 
 impl SweepRow {
-    /// A crater with a floor inside the plate. h/d = 0 is no crater (the ball stayed on the
-    /// surface); a floor at or below the plate's thickness means the probe found no filled
-    /// material under the crater down to the plate's bottom (the column became under-dense,
-    /// e.g. a hot, expanded or perforated plate), so the depth is not a crater depth.
-    pub fn floor_found(&self) -> bool {
-        self.summary.h_over_d > 0.0 && self.summary.depth_mm < self.thickness_mm
+    /// The final h/d of each replica (one value without replicas).
+    pub fn replica_h_over_d(&self) -> Vec<f64> {
+        match &self.summary.replicas {
+            Some(r) => r.replica_h_over_d.clone(),
+            None => vec![self.summary.h_over_d],
+        }
     }
 
-    /// "" for a crater with a floor, else what went wrong.
-    pub fn remark(&self) -> &'static str {
-        if self.summary.h_over_d <= 0.0 {
-            "no crater"
-        } else if !self.floor_found() {
-            "no floor found"
-        } else {
-            ""
+    /// The standard error of the mean h/d over the replicas (None for one run).
+    pub fn stderr(&self) -> Option<f64> {
+        self.summary.replicas.as_ref().and_then(|r| r.h_over_d_stderr)
+    }
+
+    /// Replicas (1 without) and how many of them settled.
+    pub fn replicas(&self) -> (u32, u32) {
+        match &self.summary.replicas {
+            Some(r) => (r.replicas, r.replicas_settled),
+            None => (1, self.summary.settled as u32),
         }
+    }
+
+    /// A crater with a floor inside the plate in every replica. h/d = 0 is no crater (the ball
+    /// stayed on the surface); a floor at or below the plate's thickness means the probe found
+    /// no filled material under the crater down to the plate's bottom (the column became
+    /// under-dense, e.g. a hot, expanded or perforated plate), so the depth is not a crater
+    /// depth.
+    pub fn floor_found(&self) -> bool {
+        let d = self.summary.ball_diameter_mm;
+        self.replica_h_over_d().iter().all(|&h| h > 0.0 && h * d < self.thickness_mm)
+    }
+
+    /// Whether the analysis uses this point: every replica settled, with a crater floor.
+    pub fn usable(&self) -> bool {
+        self.floor_found() && self.summary.settled
+    }
+
+    /// "" for a settled crater with a floor, else what went wrong.
+    pub fn remark(&self) -> String {
+        let h = self.replica_h_over_d();
+        let (n, settled) = self.replicas();
+        let mut parts = Vec::new();
+        if h.iter().all(|&x| x <= 0.0) {
+            parts.push("no crater".to_string());
+        } else if h.iter().any(|&x| x <= 0.0) {
+            parts.push("no crater in some replicas".to_string());
+        }
+        if h.iter().any(|&x| x > 0.0) && !self.floor_found() && h.iter().any(|&x| x * self.summary.ball_diameter_mm >= self.thickness_mm) {
+            parts.push("no floor found".to_string());
+        }
+        if settled < n {
+            parts.push(if n > 1 { format!("not settled ({settled} of {n})") } else { "not settled".to_string() });
+        }
+        parts.join("; ")
     }
 }
 
@@ -129,16 +172,27 @@ pub fn run_sweep(
     for (i, (scene, name, inputs)) in jobs.into_iter().enumerate() {
         let dir = spec.out.join("runs").join(&name);
         on_event(i, total, &name, None);
-        let reused = load_finished(&dir, &inputs)?;
-        let (summary, depth, reused) = match reused {
-            Some((s, d)) => (s, d, true),
-            None => {
-                let st = setup::build(&scene)?;
-                let out = crate::run::run(ctx.clone(), &scene, &st, |_| {})?;
-                crate::report::write_run(&dir, &out)?;
-                crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
-                let depth = out.samples.iter().map(|d| (d.time_us, d.depth_mm, d.front_mm)).collect();
-                (out.summary, depth, false)
+        let (summary, depth, depth_std, reused) = if scene.run.replicas > 1 {
+            // Replicas: each is reused from runs/<name>/replicas/NN/ when its inputs match.
+            let set = crate::replicas::run_replicas(ctx.clone(), &scene, Some(&dir), &inputs, |_| {})?;
+            crate::report::write_replica_set(&dir, &set)?;
+            crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
+            let d = set.summary.ball_diameter_mm;
+            let depth = set.band.iter().map(|b| (b.time_us, b.h_over_d.mean * d, b.front_over_d.mean * d)).collect();
+            let std = set.band.iter().map(|b| b.h_over_d.std * d).collect();
+            let reused = set.runs.iter().all(|r| r.reused);
+            (set.summary, depth, std, reused)
+        } else {
+            match load_finished(&dir, &inputs)? {
+                Some((s, d)) => (s, d, Vec::new(), true),
+                None => {
+                    let st = setup::build(&scene)?;
+                    let out = crate::run::run(ctx.clone(), &scene, &st, |_| {})?;
+                    crate::report::write_run(&dir, &out)?;
+                    crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
+                    let depth = out.samples.iter().map(|d| (d.time_us, d.depth_mm, d.front_mm)).collect();
+                    (out.summary, depth, Vec::new(), false)
+                }
             }
         };
         let row = SweepRow {
@@ -150,6 +204,7 @@ pub fn run_sweep(
             thickness_mm: scene.target.thickness_mm,
             summary,
             depth,
+            depth_std,
             reused,
         };
         on_event(i, total, &name, Some(&row));
@@ -185,12 +240,12 @@ fn load_finished(dir: &Path, inputs: &str) -> Result<Option<(Summary, Vec<(f64, 
 /// `sweep.csv`: one row per run.
 pub fn csv(rows: &[SweepRow]) -> String {
     let mut s = String::from(
-        "metal,speed_m_s,B,ball_particles,plate_particles,kappa,E_J,h_over_d,floor_depth_mm,front_depth_mm,front_over_d,settled,steps,simulated_us,wall_s\n",
+        "metal,speed_m_s,B,ball_particles,plate_particles,kappa,E_J,h_over_d,floor_depth_mm,front_depth_mm,front_over_d,settled,steps,simulated_us,wall_s,replicas,replicas_settled,h_over_d_std,h_over_d_stderr,max_h_over_d,usable\n",
     );
     for r in rows {
         let m = &r.summary;
         s += &format!(
-            "{},{},{:.5},{},{},{},{:.6e},{:.5},{:.5},{:.5},{:.5},{},{},{:.4},{:.2}\n",
+            "{},{},{:.5},{},{},{},{:.6e},{:.5},{:.5},{:.5},{:.5},{},{},{:.4},{:.2},{},{},{},{},{:.5},{}\n",
             r.metal,
             r.speed_m_s,
             r.b,
@@ -205,7 +260,13 @@ pub fn csv(rows: &[SweepRow]) -> String {
             m.settled,
             m.steps,
             m.simulated_us,
-            m.wall_s
+            m.wall_s,
+            r.replicas().0,
+            r.replicas().1,
+            m.replicas.as_ref().and_then(|x| x.h_over_d_std).map(|v| format!("{v:.5}")).unwrap_or_default(),
+            r.stderr().map(|v| format!("{v:.5}")).unwrap_or_default(),
+            m.max_h_over_d,
+            r.usable()
         );
     }
     s
@@ -218,17 +279,37 @@ pub struct Analysis {
     /// run: (relative deviation, metal, speed, B).
     pub max_deviation: Option<(f64, String, f64, f64)>,
     /// Largest relative gap between two metals' h/d at the same B (each metal's points
-    /// interpolated in log–log where their B ranges overlap): (gap, metal a, metal b, B).
-    pub collapse_gap: Option<(f64, String, String, f64)>,
+    /// interpolated in log–log where their B ranges overlap): (gap, metal a, metal b, B, gap
+    /// in combined standard errors, None without replicas).
+    pub collapse_gap: Option<(f64, String, String, f64, Option<f64>)>,
+    /// The same pair of metals at every B where both have points: (B, metal a, metal b, h/d a,
+    /// h/d b, gap in combined standard errors).
+    pub collapse: Vec<(f64, String, String, f64, f64, Option<f64>)>,
+    /// Deviation from the reference over the usable points: (metal, speed, B, h/d, SE,
+    /// reference, deviation in SE).
+    pub deviations: Vec<(String, f64, f64, f64, Option<f64>, f64, Option<f64>)>,
     /// Per metal: (metal, H Pa, fitted E J, fitted kappa) at the fit speed.
     pub fitted: Vec<(String, f64, f64, f64)>,
     /// E = intercept + slope · H over the fitted points, and R².
     pub fit: Option<(f64, f64, f64)>,
     pub fit_speed_m_s: f64,
     pub runs_settled: usize,
-    /// Runs with a crater floor inside the plate: the only ones the deviation, collapse gap
-    /// and fit use.
+    /// Points whose every replica settled with a crater floor inside the plate: the only ones
+    /// the deviation, collapse gap and fit use.
     pub runs_with_floor: usize,
+}
+
+/// Linear interpolation of sorted (x, y) at `x` in ln x; `None` outside.
+fn interp_logx(pts: &[(f64, f64)], x: f64) -> Option<f64> {
+    if pts.len() < 2 || x < pts[0].0 || x > pts[pts.len() - 1].0 {
+        return None;
+    }
+    let k = pts.partition_point(|p| p.0 < x).clamp(1, pts.len() - 1);
+    let ((x0, y0), (x1, y1)) = (pts[k - 1], pts[k]);
+    if x1 == x0 {
+        return Some(y0);
+    }
+    Some(y0 + (x / x0).ln() / (x1 / x0).ln() * (y1 - y0))
 }
 
 /// Log–log interpolation of sorted (x, y) at `x`; `None` outside.
@@ -301,7 +382,7 @@ pub fn metals(rows: &[SweepRow]) -> Vec<String> {
 pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) -> Analysis {
     let hd = |r: &SweepRow| r.summary.h_over_d;
     let all = rows;
-    let valid: Vec<SweepRow> = rows.iter().filter(|r| r.floor_found()).cloned().collect();
+    let valid: Vec<SweepRow> = rows.iter().filter(|r| r.usable()).cloned().collect();
     let rows = &valid[..];
     let max_deviation = rows
         .iter()
@@ -309,21 +390,38 @@ pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) ->
         .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs()))
         .map(|(d, r)| (d, r.metal.clone(), r.speed_m_s, r.b));
 
+    let deviations = rows
+        .iter()
+        .filter_map(|r| {
+            let h = reference.h_over_d(r.b)?;
+            let se = r.stderr();
+            Some((r.metal.clone(), r.speed_m_s, r.b, hd(r), se, h, se.filter(|s| *s > 0.0).map(|s| (hd(r) - h) / s)))
+        })
+        .collect();
     let names = metals(rows);
     let curve = |m: &str| {
-        let mut p: Vec<(f64, f64)> = rows.iter().filter(|r| r.metal == m && hd(r) > 0.0).map(|r| (r.b, hd(r))).collect();
+        let mut p: Vec<(f64, f64, f64)> =
+            rows.iter().filter(|r| r.metal == m && hd(r) > 0.0).map(|r| (r.b, hd(r), r.stderr().unwrap_or(f64::NAN))).collect();
         p.sort_by(|a, b| a.0.total_cmp(&b.0));
         p
     };
-    let mut collapse_gap: Option<(f64, String, String, f64)> = None;
+    let mut collapse_gap: Option<(f64, String, String, f64, Option<f64>)> = None;
+    let mut collapse = Vec::new();
     for (i, a) in names.iter().enumerate() {
         for b in &names[i + 1..] {
             let (ca, cb) = (curve(a), curve(b));
-            for &(x, ya) in &ca {
-                if let Some(yb) = interp_loglog(&cb, x) {
+            let cb_h: Vec<(f64, f64)> = cb.iter().map(|p| (p.0, p.1)).collect();
+            let cb_se: Vec<(f64, f64)> = cb.iter().map(|p| (p.0, p.2)).collect();
+            for &(x, ya, sa) in &ca {
+                if let Some(yb) = interp_loglog(&cb_h, x) {
                     let gap = (ya - yb).abs() / (0.5 * (ya + yb));
+                    // The interpolated point's SE: interpolated between its neighbours' SEs.
+                    let sb = interp_logx(&cb_se, x).unwrap_or(f64::NAN);
+                    let combined = (sa * sa + sb * sb).sqrt();
+                    let in_se = (combined.is_finite() && combined > 0.0).then(|| (ya - yb).abs() / combined);
+                    collapse.push((x, a.clone(), b.clone(), ya, yb, in_se));
                     if collapse_gap.as_ref().is_none_or(|g| gap > g.0) {
-                        collapse_gap = Some((gap, a.clone(), b.clone(), x));
+                        collapse_gap = Some((gap, a.clone(), b.clone(), x, in_se));
                     }
                 }
             }
@@ -358,6 +456,8 @@ pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) ->
     Analysis {
         max_deviation,
         collapse_gap,
+        collapse,
+        deviations,
         fitted,
         fit,
         fit_speed_m_s: fit_speed,
@@ -381,27 +481,32 @@ pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wal
         );
     }
     s += &format!("Reference: {}.\n\n", reference.label);
-    s += "| metal | v, m/s | B | h/d | reference h/d | deviation | front/d | settled | steps | wall s | remark |\n";
-    s += "|---|---:|---:|---:|---:|---:|---:|---|---:|---:|---|\n";
+    s += "| metal | v, m/s | B | h/d (± SE) | reference h/d | deviation | deepest h/d | front/d | settled | steps | wall s | remark |\n";
+    s += "|---|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|---|\n";
     for r in rows {
         let refh = reference.h_over_d(r.b);
+        let (n, settled) = r.replicas();
         s += &format!(
-            "| {} | {} | {:.2} | {:.3} | {} | {} | {:.3} | {} | {} | {:.1} | {} |\n",
+            "| {} | {} | {:.2} | {} | {} | {} | {:.3} | {:.3} | {} | {} | {:.1} | {} |\n",
             r.metal,
             r.speed_m_s,
             r.b,
-            r.summary.h_over_d,
+            match r.stderr() {
+                Some(se) => format!("{:.3} ± {se:.3}", r.summary.h_over_d),
+                None => format!("{:.3}", r.summary.h_over_d),
+            },
             refh.map(|h| format!("{h:.3}")).unwrap_or_else(|| "–".into()),
             refh.map(|h| format!("{:+.1}%", 100.0 * (r.summary.h_over_d / h - 1.0))).unwrap_or_else(|| "–".into()),
+            r.summary.max_h_over_d,
             r.summary.front_over_d,
-            if r.summary.settled { "yes" } else { "no" },
+            if n > 1 { format!("{settled}/{n}") } else if settled == 1 { "yes".into() } else { "no".into() },
             r.summary.steps,
             r.summary.wall_s,
             r.remark()
         );
     }
     s += &format!(
-        "\nRuns settled: {} of {}. Runs with a crater floor inside the plate (used below): {}.\n",
+        "\nPoints settled (every replica): {} of {}. Points used below (every replica settled, with a crater floor inside the plate): {}.\n",
         a.runs_settled,
         rows.len(),
         a.runs_with_floor
@@ -409,8 +514,22 @@ pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wal
     if let Some((d, m, v, b)) = &a.max_deviation {
         s += &format!("Largest deviation from the reference: {:+.1}% ({m} at {v} m/s, B = {b:.2}).\n", 100.0 * d);
     }
-    if let Some((g, ma, mb, b)) = &a.collapse_gap {
-        s += &format!("Largest collapse gap between metals at equal B: {:.1}% ({ma} vs {mb} at B = {b:.2}).\n", 100.0 * g);
+    let in_se: Vec<f64> = a.deviations.iter().filter_map(|d| d.6).collect();
+    if !in_se.is_empty() {
+        let within = in_se.iter().filter(|x| x.abs() <= 2.0).count();
+        s += &format!("Deviation in standard errors of the mean: {within} of {} points within 2 SE of the reference.\n", in_se.len());
+    }
+    if let Some((g, ma, mb, b, se)) = &a.collapse_gap {
+        s += &format!(
+            "Largest collapse gap between metals at equal B: {:.1}% ({ma} vs {mb} at B = {b:.2}){}.\n",
+            100.0 * g,
+            se.map(|x| format!(", {x:.1} combined SE")).unwrap_or_default()
+        );
+    }
+    let gaps: Vec<f64> = a.collapse.iter().filter_map(|c| c.5).collect();
+    if !gaps.is_empty() {
+        let within = gaps.iter().filter(|x| **x <= 2.0).count();
+        s += &format!("Collapse: {within} of {} metal pairs at equal B agree within 2 combined SE.\n", gaps.len());
     }
     if !a.fitted.is_empty() {
         s += &format!("\nFitted binding energy at {} m/s (from the collapsed curve, see `campaign::sweep::analyse`):\n\n", a.fit_speed_m_s);

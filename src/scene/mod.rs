@@ -288,6 +288,23 @@ impl Effect {
     }
 }
 
+/// The absorbing layer's thickness, in lattice spacings or in ball diameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum AbsorbThickness {
+    Lattice(f64),
+    Diameters(f64),
+}
+
+impl AbsorbThickness {
+    /// The thickness in a, for a ball `d` a wide.
+    pub fn in_a(self, d: f64) -> f64 {
+        match self {
+            AbsorbThickness::Lattice(t) => t,
+            AbsorbThickness::Diameters(k) => k * d,
+        }
+    }
+}
+
 /// Parameters of the effects (`[effect_params.NAME]`); each table is allowed only when its
 /// effect is listed in `effects`. Defaults apply to effects listed without a table.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -295,14 +312,15 @@ pub struct EffectParams {
     /// `fixed_base.layers`: lattice layers at the plate's bottom held fixed, whole, [1, 100],
     /// default 2.
     pub fixed_base_layers: u32,
-    /// `absorbing_boundary.thickness_diameters`: depth of the damping layer in from the
-    /// plate's sides and bottom, in ball diameters, (0, 2], default 0.5.
-    pub absorbing_thickness_diameters: f64,
+    /// Depth of the damping layer in from the plate's sides and bottom:
+    /// `absorbing_boundary.thickness_a` in lattice spacings, (0, 100], default 4, or
+    /// `thickness_diameters` in ball diameters, (0, 2] (at most one of the two).
+    pub absorbing_thickness: AbsorbThickness,
     /// `absorbing_boundary.max_rate`: damping rate at the plate's outer faces, per bond
-    /// period T0, (0, 50], default 4; it grows as the square of the depth into the layer.
+    /// period T0, (0, 50], default 7.
     pub absorbing_max_rate: f64,
     /// `absorbing_boundary.power`: the power of the layer's damping profile (rate s^power, s
-    /// the depth into the layer over its thickness), range [1, 6], default 3.
+    /// the depth into the layer over its thickness), range [1, 6], default 5.
     pub absorbing_power: f64,
     /// `damage.stretch`: a nearest-neighbour bond is broken once longer than `stretch` times
     /// its initial length, (1, 3], default 1.3 (past the LJ force maximum at 1.27 nn).
@@ -324,9 +342,9 @@ impl Default for EffectParams {
     fn default() -> Self {
         Self {
             fixed_base_layers: 2,
-            absorbing_thickness_diameters: 1.0,
-            absorbing_max_rate: 4.0,
-            absorbing_power: 3.0,
+            absorbing_thickness: AbsorbThickness::Lattice(4.0),
+            absorbing_max_rate: 7.0,
+            absorbing_power: 5.0,
             damage_stretch: 1.3,
             profile_ring_width_a: 1.0,
             profile_max_radius_diameters: 1.5,

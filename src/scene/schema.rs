@@ -124,7 +124,7 @@ pub(crate) const EFFECTS: &[&str] = &[
 /// Keys of each `[effect_params.NAME]` table (effects not listed take no keys).
 pub(crate) const EFFECT_PARAM_KEYS: &[(&str, &[&str])] = &[
     ("fixed_base", &["layers"]),
-    ("absorbing_boundary", &["thickness_diameters", "max_rate", "power"]),
+    ("absorbing_boundary", &["thickness_a", "thickness_diameters", "max_rate", "power"]),
     ("damage", &["stretch"]),
     ("crater_profile", &["ring_width_a", "max_radius_diameters", "every_us"]),
     ("ejecta", &["height_a"]),
@@ -275,6 +275,7 @@ pub const DEFAULT_FOV_DEG: f64 = 30.0;
 pub(crate) const FIXED_LAYERS: Range = Range::new(Closed(1.0), Closed(100.0), "layers");
 pub(crate) const ABSORB_THICKNESS: Range = Range::new(Open(0.0), Closed(2.0), "ball diameters");
 pub(crate) const ABSORB_RATE: Range = Range::new(Open(0.0), Closed(50.0), "per bond period T0");
+pub(crate) const ABSORB_THICKNESS_A: Range = Range::new(Open(0.0), Closed(100.0), "a");
 pub(crate) const ABSORB_POWER: Range = Range::new(Closed(1.0), Closed(6.0), "");
 pub(crate) const DAMAGE_STRETCH: Range = Range::new(Open(1.0), Closed(3.0), "of the initial bond length");
 pub(crate) const RING_WIDTH_A: Range = Range::new(Closed(0.25), Closed(10.0), "a (lattice spacings)");

@@ -862,7 +862,14 @@ fn effect_params(root: &Sec<'_>, effects: &[Effect]) -> Result<EffectParams, Sce
             }
             Effect::AbsorbingBoundary => {
                 if let Some(x) = sec.num("thickness_diameters", &s::ABSORB_THICKNESS)? {
-                    p.absorbing_thickness_diameters = x;
+                    sec.forbid(
+                        "thickness_a",
+                        "give the layer's thickness once: `thickness_a` (lattice spacings) or `thickness_diameters` (ball diameters), not both",
+                    )?;
+                    p.absorbing_thickness = super::AbsorbThickness::Diameters(x);
+                }
+                if let Some(x) = sec.num("thickness_a", &s::ABSORB_THICKNESS_A)? {
+                    p.absorbing_thickness = super::AbsorbThickness::Lattice(x);
                 }
                 if let Some(x) = sec.num("max_rate", &s::ABSORB_RATE)? {
                     p.absorbing_max_rate = x;

@@ -357,7 +357,7 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
             plate_top: 0.0,
             nn,
             ball_diameter: d,
-            absorb_thickness: ep.absorbing_thickness_diameters * d,
+            absorb_thickness: ep.absorbing_thickness.in_a(d),
             absorb_rate: ep.absorbing_max_rate / lj_period(),
             absorb_power: ep.absorbing_power,
             damage_stretch: ep.damage_stretch,
