@@ -226,10 +226,61 @@ pub fn depth_band_csv(set: &crate::replicas::ReplicaSet) -> String {
     s
 }
 
+/// `depth.png` of a replica set: each replica's h/d against time (thin), the mean (thick) and
+/// the band of ± one standard deviation, and the projectile front's mean (dashed).
+pub fn depth_chart(set: &crate::replicas::ReplicaSet) -> crate::plot::Chart {
+    use crate::plot::{Axis, Chart, Corner, Rgb, Scale, Series, Style};
+    let s = &set.summary;
+    let st = set.stats();
+    let mut c = Chart::new(
+        format!("Crater depth against time: {} replicas of {}", st.replicas, s.scene),
+        Axis::new("time, µs", Scale::Linear),
+        Axis::new("h/d", Scale::Linear),
+    )
+    .legend_at(Corner::UpperRight)
+    .notes_at(Corner::LowerRight);
+    for (k, r) in set.runs.iter().enumerate() {
+        c = c.with(Series {
+            name: if k == 0 { "each replica".into() } else { String::new() },
+            points: r.samples.iter().map(|d| (d.time_us, d.h_over_d)).collect(),
+            style: Style::Line { width: 1, dashed: false },
+            color: Some(Rgb(190, 190, 205)),
+        });
+    }
+    for sign in [-1.0, 1.0] {
+        c = c.with(Series {
+            name: if sign > 0.0 { "mean ± 1 std".into() } else { String::new() },
+            points: set.band.iter().map(|b| (b.time_us, b.h_over_d.mean + sign * b.h_over_d.std)).collect(),
+            style: Style::Line { width: 1, dashed: true },
+            color: Some(Rgb(31, 119, 180)),
+        });
+    }
+    c = c.with(Series {
+        name: "mean h/d".into(),
+        points: set.band.iter().map(|b| (b.time_us, b.h_over_d.mean)).collect(),
+        style: Style::Line { width: 3, dashed: false },
+        color: Some(Rgb(31, 119, 180)),
+    });
+    c = c.with(Series {
+        name: "mean projectile front / d".into(),
+        points: set.band.iter().filter(|b| b.front_over_d.mean >= 0.0).map(|b| (b.time_us, b.front_over_d.mean)).collect(),
+        style: Style::Line { width: 2, dashed: true },
+        color: Some(Rgb(214, 39, 40)),
+    });
+    c = c.note(format!(
+        "final h/d {:.4} ± {:.4} (SE), {} of {} settled",
+        st.h_over_d_mean,
+        st.h_over_d_stderr.unwrap_or(0.0),
+        st.replicas_settled,
+        st.replicas
+    ));
+    c.note(format!("B = {:.2}, {} ball + {} plate particles", s.b, s.ball_particles, s.plate_particles))
+}
+
 /// Writes a replica set's results to `dir`. One replica: the run's files, as
 /// [`write_run`], with the statistics in summary.json. Several: summary.json (the set's),
-/// depth.csv (the mean curve) and depth_band.csv at the top; each replica's own files are
-/// already in `replicas/NN/` (written as it finished).
+/// depth.csv (the mean curve), depth_band.csv and depth.png at the top; each replica's own
+/// files are already in `replicas/NN/` (written as it finished).
 pub fn write_replica_set(dir: &Path, set: &crate::replicas::ReplicaSet) -> Result<Vec<PathBuf>> {
     let json = serde_json::to_string_pretty(&set.summary).map_err(|e| Error::Gpu(e.to_string()))?;
     if set.runs.len() == 1 {
@@ -239,9 +290,15 @@ pub fn write_replica_set(dir: &Path, set: &crate::replicas::ReplicaSet) -> Resul
         }
     }
     let mut written = Vec::new();
-    for (name, text) in [("depth.csv", mean_depth_csv(set)), ("depth_band.csv", depth_band_csv(set)), ("summary.json", json + "\n")] {
+    let png = depth_chart(set).png()?;
+    for (name, bytes) in [
+        ("depth.csv", mean_depth_csv(set).into_bytes()),
+        ("depth_band.csv", depth_band_csv(set).into_bytes()),
+        ("depth.png", png),
+        ("summary.json", (json + "\n").into_bytes()),
+    ] {
         let p = dir.join(name);
-        write_atomic(&p, text.as_bytes())?;
+        write_atomic(&p, &bytes)?;
         written.push(p);
     }
     Ok(written)

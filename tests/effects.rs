@@ -191,39 +191,37 @@ fn a_fixed_base_does_not_move() {
 }
 
 #[test]
-fn an_absorbing_layer_lowers_the_reflected_wave_energy() {
+fn an_absorbing_layer_drains_the_impact_energy_from_the_plate() {
     let _g = gpu_lock();
-    // A plate 5 d wide, 2.5 d thick; the wave from the impact reaches the faces and, without
-    // the layer, comes back. Kinetic energy of the plate's interior (inside the layer) away
-    // from the crater (beyond 1.25 d of the impact point) once the wave has had time to
-    // cross to the farthest face and back and half again (at the sound speed, 9.30 a/tau):
-    // mostly reflected waves.
+    // A plate 5 d wide, 2.5 d thick. Without the layer the impact's energy stays in the
+    // plate, bouncing between its free faces; the layer takes it out as the waves reach the
+    // sides and bottom. The plate's kinetic energy in its own frame (every plate particle) after the waves
+    // have crossed to the farthest face and back five times (at the sound speed, 9.30 a/tau),
+    // with the layer against without it. (The pulse test in tests/absorber.rs measures the
+    // layer's reflection itself.)
     let sets = ["target.width_diameters=5", "target.thickness_diameters=2.5", "integrator.max_displacement=0.05"];
     let run = |names: &[&str]| {
         let (st, mut sim) = build(&with_effects(names, &sets));
         let far = st.info.plate_half_width.max(st.info.plate_thickness);
-        let t_end = st.info.gap / st.info.speed + 3.0 * far / 9.30;
+        let t_end = st.info.gap / st.info.speed + 10.0 * far / 9.30;
         while sim.time() < t_end {
             sim.advance(25).unwrap();
         }
-        let p = absorbing::params(&setup::build(&with_effects(&["absorbing_boundary"], &sets)).unwrap().system);
         let (pos, vel) = (sim.read_positions().unwrap(), sim.read_velocities().unwrap());
-        let d = st.info.ball_diameter;
-        let mut ke = 0.0;
-        for i in 0..st.system.n() {
-            let [x, y, z, f] = pos[i].map(|c| c as f64);
-            let r = (x * x + y * y + z * z).sqrt();
-            if (f as u32 & flags::BALL) == 0 && absorbing::rate_at(&p, x, y, z) == 0.0 && r > 1.25 * d {
-                let v = vel[i];
-                ke += 0.5 * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]) as f64;
-            }
-        }
+        // In the plate's own frame: the free plate's recoil is not wave energy.
+        let plate: Vec<[f64; 3]> = (0..st.system.n())
+            .filter(|&i| (pos[i][3] as u32 & (flags::BALL | flags::ESCAPED)) == 0)
+            .map(|i| [vel[i][0] as f64, vel[i][1] as f64, vel[i][2] as f64])
+            .collect();
+        let n = plate.len() as f64;
+        let mean: Vec<f64> = (0..3).map(|k| plate.iter().map(|v| v[k]).sum::<f64>() / n).collect();
+        let ke: f64 = plate.iter().map(|v| 0.5 * (0..3).map(|k| (v[k] - mean[k]).powi(2)).sum::<f64>()).sum();
         (ke, sim.time())
     };
     let (free, t) = run(&[]);
     let (damped, _) = run(&["absorbing_boundary"]);
-    eprintln!("absorbing layer: interior KE at t = {t:.3} tau: {free:.4} E free, {damped:.4} E with the layer ({:.2})", damped / free);
-    assert!(damped < 0.6 * free, "free faces {free} E, absorbing layer {damped} E");
+    eprintln!("absorbing layer: plate KE at t = {t:.3} tau: {free:.4} E free, {damped:.4} E with the layer ({:.2})", damped / free);
+    assert!(damped < 0.5 * free, "free faces {free} E, absorbing layer {damped} E");
 }
 
 #[test]

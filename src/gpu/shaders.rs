@@ -30,6 +30,7 @@ pub const STAGES: &[(&str, &str)] = &[
     ("energy_terms", include_str!("../../shaders/energy_terms.wgsl")),
     ("fixed_base", include_str!("../../shaders/fixed_base.wgsl")),
     ("absorbing_boundary", include_str!("../../shaders/absorbing_boundary.wgsl")),
+    ("absorbing_boundary_f64", include_str!("../../shaders/absorbing_boundary_f64.wgsl")),
     ("damage_bonds", include_str!("../../shaders/damage_bonds.wgsl")),
     ("damage_zone", include_str!("../../shaders/damage_zone.wgsl")),
     ("crater_profile", include_str!("../../shaders/crater_profile.wgsl")),

@@ -335,9 +335,9 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         ));
     }
     if precision == Precision::F64 {
-        // These effects correct the f32 positions or velocities after a Verlet half, which the
-        // f64 state would overwrite on the next step.
-        for e in [Effect::FixedBase, Effect::AbsorbingBoundary] {
+        // This effect corrects the f32 positions and velocities after a Verlet half, which the
+        // f64 state would overwrite on the next step (absorbing_boundary has an f64 stage).
+        for e in [Effect::FixedBase] {
             if let Some(item) = effect_item(&root, e) {
                 return Err(ctx.at(
                     item,

@@ -52,12 +52,18 @@ pub fn rate_at(p: &AbsorbParams, x: f64, y: f64, z: f64) -> f64 {
 
 pub fn register(b: &mut Builder<'_>) {
     b.buffer("absorbing_params", 32, BufferKind::Uniform, None);
-    let pass = b.pass(
-        "absorbing_boundary",
-        "absorbing_boundary",
-        &["params", "absorbing_params", "step", "pos", "vel"],
-        Dispatch::Particles,
-    );
+    // With the integrator state in f64 the damping acts on that state (and its f32 copy), so
+    // the next Verlet half does not undo it.
+    let pass = if b.has_buffer("state64") {
+        b.pass(
+            "absorbing_boundary",
+            "absorbing_boundary_f64",
+            &["params", "absorbing_params", "step", "pos", "vel", "state64"],
+            Dispatch::Particles,
+        )
+    } else {
+        b.pass("absorbing_boundary", "absorbing_boundary", &["params", "absorbing_params", "step", "pos", "vel"], Dispatch::Particles)
+    };
     b.at(Stage::AfterKick, pass);
 }
 
