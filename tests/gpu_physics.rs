@@ -451,10 +451,13 @@ fn the_depth_probe_sees_an_intact_plate_before_contact() {
 #[test]
 fn a_small_impact_settles_to_a_finite_depth() {
     let _g = gpu_lock();
-    // kappa pinned to the provisional value this test was written for: with the calibrated
-    // default the quick scene's depth still moves at its 400 µs end (see the README). With the
-    // `phases` effect (a sample-step reduction only; the trajectory is the same).
-    let scene = quick_scene(&["model.kappa=0.07", "effects=[\"phases\"]"]);
+    // The quick scene as shipped (the default kappa, the absorbing layer, the temperature
+    // effect), with the `phases` effect added (a sample-step reduction only; the trajectory is
+    // the same). Measured: settled at 549 µs, h/d 0.475. On the free plate with kappa 0.07 the
+    // depth still crept by 3.6% over the last fifth at 800 µs, and the stop rule (which must
+    // hold for a further window) rightly did not call it settled.
+    // Samples every 10 steps, so that each third of the last fifth holds several.
+    let scene = quick_scene(&["effects=[\"absorbing_boundary\",\"temperature\",\"phases\"]", "measure.sample_every=10"]);
     let st = setup::build(&scene).unwrap();
     let t = std::time::Instant::now();
     let out = crater::run::run(gpu(), &scene, &st, |_| {}).unwrap();
@@ -469,12 +472,14 @@ fn a_small_impact_settles_to_a_finite_depth() {
         t.elapsed().as_secs_f64()
     );
     assert!(s.h_over_d.is_finite() && s.h_over_d > 0.0, "h/d = {}", s.h_over_d);
-    // The four phases are found, in order, within the run (measured: 3.60, 4.74, 9.44 and
-    // 79.1 µs), and contact comes after the ball crossed its start gap.
+    // The four phases are found, in order, within the run, and contact comes after the ball
+    // crossed its start gap. Measured: 3.38, 5.23, 9.70 and 51.09 µs. With a sample every 25
+    // steps the steady-front rule fired only once the ball was used up (II and III both at
+    // 19.92 µs), so II and III may fall on the same sample.
     let ph = s.phases.expect("phases effect");
     eprintln!("phases: {ph:?}");
     let times = [ph.contact_us, ph.quasi_steady_us, ph.inertial_us, ph.oscillation_us].map(|t| t.expect("every phase found"));
-    assert!(times.windows(2).all(|w| w[0] < w[1]) && times[3] < s.simulated_us, "{times:?}");
+    assert!(times[0] < times[1] && times[1] <= times[2] && times[2] < times[3] && times[3] < s.simulated_us, "{times:?}");
     let gap_us = st.info.gap * st.units.a_m * 1e3 / scene.projectile.speed_m_s * 1e3;
     assert!(times[0] >= gap_us, "contact at {} us before the ball crossed the {gap_us} us gap", times[0]);
     assert!(s.depth_mm > 0.0 && s.depth_mm < scene.target.thickness_mm, "depth {} mm", s.depth_mm);

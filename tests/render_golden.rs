@@ -78,7 +78,9 @@ fn three_views_match_their_references() {
     let _g = gpu_lock();
     // kappa is pinned: the references were made with it, whatever the calibrated default is.
     let sets: Vec<String> =
-        ["projectile.particles=60", "target.width_diameters=3", "target.thickness_diameters=1.5", "model.kappa=0.07"]
+        // No effects: the references were made on the free plate, before the bundled scenes named
+        // the absorbing layer; the renderer, not the physics, is under test here.
+        ["projectile.particles=60", "target.width_diameters=3", "target.thickness_diameters=1.5", "model.kappa=0.07", "effects=[]"]
         .iter()
         .map(|s| s.to_string())
         .collect();

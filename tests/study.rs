@@ -49,6 +49,10 @@ fn a_tiny_study_writes_a_consistent_table_and_plot() {
         "model.kappa=0.07",
         "--set",
         "run.end_us=150",
+        // The free plate: with the absorbing layer energy is not conserved, and the energy
+        // error column would be empty.
+        "--set",
+        "effects=[]",
         "--resolutions",
         "30",
         "--adaptive",

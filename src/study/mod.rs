@@ -317,7 +317,7 @@ pub fn validate_setting(base: &Scene, s: &Setting) -> std::result::Result<(), Sc
     }
     check("--potentials", "model.cutoff", s.potential.cutoff, &sc::CUTOFF)?;
     if s.precision == Precision::F64 {
-        if let Some(e) = base.effects.iter().find(|e| matches!(e, Effect::FixedBase | Effect::AbsorbingBoundary)) {
+        if let Some(e) = base.effects.iter().find(|e| matches!(e, Effect::FixedBase)) {
             return Err(SceneError {
                 origin: "--precisions".into(),
                 line_col: None,
@@ -428,7 +428,12 @@ pub fn run_all(
                     h_over_d: s.h_over_d,
                     front_over_d: s.front_over_d,
                     settled: s.settled,
-                    energy_error: energy_error(&out.samples).unwrap_or(f64::NAN),
+                    // The absorbing layer removes energy by design: no conservation error then.
+                    energy_error: if scene.effects.contains(&Effect::AbsorbingBoundary) {
+                        f64::NAN
+                    } else {
+                        energy_error(&out.samples).unwrap_or(f64::NAN)
+                    },
                     steps: s.steps,
                     simulated_us: s.simulated_us,
                     wall_s: s.wall_s,

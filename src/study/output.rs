@@ -91,7 +91,7 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str) -> String {
         }
     }
     s.push_str("\n★ on the Pareto front of error against wall time. Error: |h/d − h/d_ref| / h/d_ref. ");
-    s.push_str("Energy error: max |E(t) − E(0)| / KE(0) over the run.\n");
+    s.push_str("Energy error: max |E(t) − E(0)| / KE(0) over the run (NaN with the absorbing layer, which removes energy by design).\n");
     if let Some(sc) = study.scatter {
         let _ = writeln!(
             s,
