@@ -192,12 +192,10 @@ pub fn calibrate(
     };
 
     let (converged, note) = search_with_error(kappa0, target, spec, |k| run_trial(k, &mut trials))?;
-    // The closest trial, preferring those whose replicas all settled.
+    // The closest trial (whether it settled is recorded with it, and convergence needs it).
     let best = trials
         .iter()
-        .min_by(|a, b| {
-            (!a.settled, (a.h_over_d / target - 1.0).abs()).partial_cmp(&(!b.settled, (b.h_over_d / target - 1.0).abs())).unwrap_or(std::cmp::Ordering::Equal)
-        })
+        .min_by(|a, b| (a.h_over_d / target - 1.0).abs().total_cmp(&(b.h_over_d / target - 1.0).abs()))
         .expect("at least one trial")
         .clone();
     let scene = scene_with(path, overrides, &spec.metal, Some(speed), Some(best.kappa))?;
@@ -259,10 +257,15 @@ pub fn search_with_error(
     // The last trial's standard error and settledness, for `close`: it is always asked about
     // the trial just made.
     let last = std::cell::Cell::new((0.0f64, true));
+    // Trials within the tolerance whose replicas did not all settle (they do not count).
+    let unsettled_hits = std::cell::Cell::new(0u32);
     let mut eval = |k: f64| -> Result<f64> {
         count.set(count.get() + 1);
         let e = eval(k)?;
         last.set((e.stderr, e.settled));
+        if !e.settled && (e.h_over_d - target).abs() <= (spec.tolerance * target).max(2.0 * e.stderr) {
+            unsettled_hits.set(unsettled_hits.get() + 1);
+        }
         Ok(e.h_over_d)
     };
     // g(x) = ln h/d − ln target, x = ln kappa; g decreases with kappa (a stiffer crystal
@@ -344,7 +347,15 @@ pub fn search_with_error(
         }
     }
     if !converged && note.is_empty() {
-        note = format!("no trial within the tolerance after {} runs", count.get());
+        note = if unsettled_hits.get() > 0 {
+            format!(
+                "{} trials came within max(tolerance, 2 SE) of the target, but not every replica settled in them (raise run.end_us); {} runs",
+                unsettled_hits.get(),
+                count.get()
+            )
+        } else {
+            format!("no trial within the tolerance after {} runs", count.get())
+        };
     }
     Ok((converged, note))
 }
@@ -383,6 +394,24 @@ mod tests {
         })
         .unwrap();
         assert!(ok);
+    }
+
+    #[test]
+    fn search_with_error_accepts_two_standard_errors_and_needs_settled_replicas() {
+        // A noisy response: each trial's mean is 3% off the smooth law, with an SE of 2%. A
+        // 1% tolerance alone would not be met; within 2 SE (4%) it is.
+        let spec = CalibrationSpec { tolerance: 0.01, ..CalibrationSpec::new("copper", 15.0) };
+        let target = 0.8385;
+        let law = |k: f64| 0.3 * (k / 0.07f64).powf(-0.9);
+        let (ok, note) =
+            search_with_error(0.07, target, &spec, |k| Ok(Eval { h_over_d: 1.03 * law(k), stderr: 0.02 * target, settled: true })).unwrap();
+        assert!(ok, "{note}");
+        // The same with replicas that never all settle: never converged, and the note says why.
+        let spec = CalibrationSpec { max_trials: 6, ..spec };
+        let (ok, note) =
+            search_with_error(0.07, target, &spec, |k| Ok(Eval { h_over_d: 1.03 * law(k), stderr: 0.02 * target, settled: false })).unwrap();
+        assert!(!ok);
+        assert!(note.contains("not every replica settled"), "{note}");
     }
 
     #[test]
