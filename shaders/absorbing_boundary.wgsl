@@ -4,18 +4,7 @@
 // the plate's faces); v *= exp(-rate tau) integrates the damping exactly over the step.
 //#include common/params.wgsl
 //#include common/step.wgsl
-
-// Keep in sync with src/sim/effects/absorbing.rs (AbsorbParams).
-struct AbsorbParams {
-    inner_half_width: f32,
-    inner_bottom: f32,
-    inv_thickness: f32,
-    max_rate: f32,
-    top_z: f32,
-    power: f32,
-    _pad1: f32,
-    _pad2: f32,
-}
+//#include common/absorb.wgsl
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<uniform> absorb: AbsorbParams;
@@ -30,15 +19,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if i >= params.n_particles {
         return;
     }
-    let p = pos[i];
-    let flags = flags_of(p);
-    if (flags & (FLAG_BALL | FLAG_ESCAPED)) != 0u || p.z > absorb.top_z {
-        return;
-    }
-    let side = max(abs(p.x), abs(p.y)) - absorb.inner_half_width;
-    let bottom = absorb.inner_bottom - p.z;
-    let s = clamp(max(side, bottom) * absorb.inv_thickness, 0.0, 1.0);
-    if s > 0.0 {
-        vel[i] = vec4<f32>(vel[i].xyz * exp(-absorb.max_rate * pow(s, absorb.power) * step.tau), 0.0);
+    let k = absorb_factor(absorb, pos[i], step.tau);
+    if k < 1.0 {
+        vel[i] = vec4<f32>(vel[i].xyz * k, 0.0);
     }
 }

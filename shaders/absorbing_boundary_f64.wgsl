@@ -1,21 +1,10 @@
 // absorbing_boundary effect with the integrator state in f64 (integrator.precision = "f64"),
-// every step after the second kick: as absorbing_boundary.wgsl, but the damping
-// v *= exp(-max_rate * s^power * tau) is applied to the f64 velocity in `state64`, and `vel`
-// receives the rounded f32 copy. Needs SHADER_F64.
+// every step after the second kick: as absorbing_boundary.wgsl, but the damping factor is
+// applied to the f64 velocity in `state64`, and `vel` receives the rounded f32 copy. Needs
+// SHADER_F64.
 //#include common/params.wgsl
 //#include common/step.wgsl
-
-// Keep in sync with src/sim/effects/absorbing.rs (AbsorbParams).
-struct AbsorbParams {
-    inner_half_width: f32,
-    inner_bottom: f32,
-    inv_thickness: f32,
-    max_rate: f32,
-    top_z: f32,
-    power: f32,
-    _pad1: f32,
-    _pad2: f32,
-}
+//#include common/absorb.wgsl
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<uniform> absorb: AbsorbParams;
@@ -31,18 +20,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if i >= params.n_particles {
         return;
     }
-    let p = pos[i];
-    let flags = flags_of(p);
-    if (flags & (FLAG_BALL | FLAG_ESCAPED)) != 0u || p.z > absorb.top_z {
-        return;
-    }
-    let side = max(abs(p.x), abs(p.y)) - absorb.inner_half_width;
-    let bottom = absorb.inner_bottom - p.z;
-    let s = clamp(max(side, bottom) * absorb.inv_thickness, 0.0, 1.0);
-    if s > 0.0 {
-        let k = f64(exp(-absorb.max_rate * pow(s, absorb.power) * step.tau));
+    let k = absorb_factor(absorb, pos[i], step.tau);
+    if k < 1.0 {
         let b = 6u * i;
-        let v = vec3<f64>(state64[b + 3u], state64[b + 4u], state64[b + 5u]) * k;
+        let v = vec3<f64>(state64[b + 3u], state64[b + 4u], state64[b + 5u]) * f64(k);
         state64[b + 3u] = v.x;
         state64[b + 4u] = v.y;
         state64[b + 5u] = v.z;

@@ -299,21 +299,9 @@ pub struct Analysis {
     pub runs_with_floor: usize,
 }
 
-/// Linear interpolation of sorted (x, y) at `x` in ln x; `None` outside.
-fn interp_logx(pts: &[(f64, f64)], x: f64) -> Option<f64> {
-    if pts.len() < 2 || x < pts[0].0 || x > pts[pts.len() - 1].0 {
-        return None;
-    }
-    let k = pts.partition_point(|p| p.0 < x).clamp(1, pts.len() - 1);
-    let ((x0, y0), (x1, y1)) = (pts[k - 1], pts[k]);
-    if x1 == x0 {
-        return Some(y0);
-    }
-    Some(y0 + (x / x0).ln() / (x1 / x0).ln() * (y1 - y0))
-}
-
-/// Log–log interpolation of sorted (x, y) at `x`; `None` outside.
-fn interp_loglog(pts: &[(f64, f64)], x: f64) -> Option<f64> {
+/// Interpolation of sorted (x, y) at `x`, linear in ln x and in `ln_y ? ln y : y`; `None`
+/// outside.
+fn interp_lnx(pts: &[(f64, f64)], x: f64, ln_y: bool) -> Option<f64> {
     if pts.len() < 2 || x < pts[0].0 || x > pts[pts.len() - 1].0 {
         return None;
     }
@@ -323,7 +311,12 @@ fn interp_loglog(pts: &[(f64, f64)], x: f64) -> Option<f64> {
         return Some(y0);
     }
     let t = (x / x0).ln() / (x1 / x0).ln();
-    Some((y0.ln() + t * (y1 / y0).ln()).exp())
+    Some(if ln_y { (y0.ln() + t * (y1 / y0).ln()).exp() } else { y0 + t * (y1 - y0) })
+}
+
+/// Log–log interpolation of sorted (x, y) at `x`; `None` outside.
+fn interp_loglog(pts: &[(f64, f64)], x: f64) -> Option<f64> {
+    interp_lnx(pts, x, true)
 }
 
 /// Pool-adjacent-violators: the non-decreasing sequence closest (least squares) to `ys`.
@@ -416,7 +409,7 @@ pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) ->
                 if let Some(yb) = interp_loglog(&cb_h, x) {
                     let gap = (ya - yb).abs() / (0.5 * (ya + yb));
                     // The interpolated point's SE: interpolated between its neighbours' SEs.
-                    let sb = interp_logx(&cb_se, x).unwrap_or(f64::NAN);
+                    let sb = interp_lnx(&cb_se, x, false).unwrap_or(f64::NAN);
                     let combined = (sa * sa + sb * sb).sqrt();
                     let in_se = (combined.is_finite() && combined > 0.0).then(|| (ya - yb).abs() / combined);
                     collapse.push((x, a.clone(), b.clone(), ya, yb, in_se));

@@ -7,6 +7,7 @@ const COMMON: &[(&str, &str)] = &[
     ("common/step.wgsl", include_str!("../../shaders/common/step.wgsl")),
     ("common/render.wgsl", include_str!("../../shaders/common/render.wgsl")),
     ("common/shade.wgsl", include_str!("../../shaders/common/shade.wgsl")),
+    ("common/absorb.wgsl", include_str!("../../shaders/common/absorb.wgsl")),
 ];
 
 /// Every stage: (label = file stem, source). One entry point (`main`) per file.

@@ -11,7 +11,7 @@ use bytemuck::{Pod, Zeroable};
 use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
 use crate::sim::setup::System;
 
-/// Keep in sync with shaders/absorbing_boundary.wgsl.
+/// Keep in sync with shaders/common/absorb.wgsl.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct AbsorbParams {
