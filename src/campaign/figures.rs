@@ -62,18 +62,26 @@ pub fn hd_vs_b(rows: &[SweepRow], reference: &ReferenceCurve) -> Chart {
         let pts = used.iter().map(|r| (r.b, r.summary.h_over_d)).collect();
         c = c.with(Series { name: m.clone(), points: pts, style: Style::Markers { shape, size: 6, filled: true }, color: Some(color) });
     }
-    let unsettled: Vec<(f64, f64)> =
-        rows.iter().filter(|r| r.floor_found() && !r.summary.settled).map(|r| (r.b, r.summary.h_over_d)).collect();
-    if !unsettled.is_empty() {
+    // A floor at or below the plate's bottom in some replica: not a crater depth.
+    let no_floor = |r: &SweepRow| {
+        let d = r.summary.ball_diameter_mm;
+        r.replica_h_over_d().iter().any(|&h| h * d >= r.thickness_mm)
+    };
+    let left_out: Vec<(f64, f64)> = rows
+        .iter()
+        .filter(|r| r.summary.h_over_d > 0.0 && !r.usable() && !no_floor(r))
+        .map(|r| (r.b, r.summary.h_over_d))
+        .collect();
+    if !left_out.is_empty() {
         c = c.with(Series {
-            name: "not settled by the end time (left out of the analysis)".into(),
-            points: unsettled,
+            name: "not settled, or no crater in some replicas (left out of the analysis)".into(),
+            points: left_out,
             style: Style::Markers { shape: Marker::Cross, size: 6, filled: false },
             color: Some(Rgb(150, 150, 150)),
         });
     }
     let lost: Vec<(f64, f64)> =
-        rows.iter().filter(|r| r.summary.h_over_d > 0.0 && !r.floor_found()).map(|r| (r.b, r.summary.h_over_d)).collect();
+        rows.iter().filter(|r| r.summary.h_over_d > 0.0 && no_floor(r)).map(|r| (r.b, r.summary.h_over_d)).collect();
     if !lost.is_empty() {
         c = c.with(Series {
             name: "no floor found (probe artifact, any metal)".into(),
