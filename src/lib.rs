@@ -30,8 +30,10 @@
 //!    guards, the running median, contact and the stop rules (settled, end time, step limit),
 //!    the effects' read-outs (each decoded by its effect) are added to the samples, and the run
 //!    ends with a [`run::RunOutcome`]: the [`run::Summary`] and every sample. It writes no files.
-//! 7. **Consumers.** [`report`] writes summary.json, depth.csv and the effects' CSVs. The
-//!    [`campaign`] (calibrate, sweep) and the [`study`] run many scenes through [`run`]. The
+//! 7. **Consumers.** [`replicas`] runs a scene's replicas through [`run`] and forms their
+//!    statistics. [`report`] writes summary.json, depth.csv and the effects' CSVs. The
+//!    [`campaign`] (calibrate, sweep, on replica sets) and the [`study`] run many scenes
+//!    through [`run`]. The
 //!    renderer ([`render`]) draws the simulation's position and velocity buffers on the same
 //!    device between samples (`crater render`), and `app` (`crater view`) runs the same
 //!    `Simulation`, `Tracker` and renderer live in a window.
@@ -51,7 +53,13 @@
 //!   `//#include`), read-back of small buffers.
 //! - [`run`]: a scene run to its end: the sample loop, the stop rules, the stability guard and
 //!   the summary; progress through a callback.
-//! - [`report`]: the output files, each written atomically, and the summary table of the CLI.
+//! - [`replicas`]: `run.replicas`: a scene run several times, each replica with its own lateral
+//!   impact point drawn from `run.seed`; mean, standard deviation, standard error, the band
+//!   over time, and reuse of finished replicas.
+//! - [`absorber`]: the absorbing layer's pulse-reflection test (a chain of lattice planes, CPU
+//!   f64), behind `crater absorber`.
+//! - [`report`]: the output files, each written atomically (a replica set's mean curve, band
+//!   and figure too), the output folder's write check, and the summary table of the CLI.
 //! - [`campaign`]: the paper's campaign: reference curves h/d(B) (the shipped one is a
 //!   stand-in), the one-point calibration of κ, the metal × speed sweep and its figures.
 //! - [`study`]: the accuracy–cost study: a matrix of settings around the scene's own, a
@@ -68,8 +76,8 @@
 //!
 //! The file tree, the passes of a scene step by step and the design notes (the force kernel,
 //! deterministic binning, memory) are in `docs/architecture.md` in the repository; the other
-//! files in `docs/` cover scenes, outputs, effects, the model, rendering, the campaign, the
-//! explorer, accuracy, tests, performance and limitations.
+//! files in `docs/` cover scenes, outputs, effects, the model, rendering, the campaign,
+//! replicas and convergence, the explorer, accuracy, tests, performance and limitations.
 
 #[cfg(feature = "gui")]
 pub mod app;

@@ -116,10 +116,16 @@ pub fn run_replicas(
     mut on_event: impl FnMut(Event<'_>),
 ) -> Result<ReplicaSet> {
     let n = scene.run.replicas.max(1);
-    // Every replica is built first, so a scene that cannot be set up fails before any run.
-    let setups = (0..n).map(|k| setup::build_replica(scene, k)).collect::<std::result::Result<Vec<_>, _>>()?;
+    // The first replica is built before any run, so a scene that cannot be set up fails at
+    // once; the others differ only in the lattice's offset and are built as they come (a
+    // paper-scale set would otherwise hold every replica's particles at once).
+    let mut first = Some(setup::build_replica(scene, 0)?);
     let mut runs = Vec::with_capacity(n as usize);
-    for (k, st) in (0..n).zip(setups) {
+    for k in 0..n {
+        let st = match first.take() {
+            Some(st) => st,
+            None => setup::build_replica(scene, k)?,
+        };
         on_event(Event::Start { index: k, total: n });
         let rdir = dir.map(|d| if n > 1 { replica_dir(d, k) } else { d.to_path_buf() });
         let key = format!("{inputs}# replica {k} of {n}, impact offset {:?} a\n", st.info.impact_offset);
