@@ -243,25 +243,26 @@ enum Command {
         set: Vec<String>,
     },
     /// Measure how much of a longitudinal pulse the absorbing layer reflects, for each
-    /// combination of layer thickness, damping rate and pulse width (a Markdown table).
+    /// combination of layer thickness, damping rate, profile power and pulse width (a Markdown
+    /// table). The defaults measure the scenes' default layer.
     Absorber {
         /// Layer thicknesses, a.
-        #[arg(long, value_delimiter = ',', default_value = "3.6,7.25,10.9,14.5")]
+        #[arg(long, value_delimiter = ',', default_value = "4")]
         thickness: Vec<f64>,
         /// Damping rates at the plate's face, per bond period T0.
-        #[arg(long, value_delimiter = ',', default_value = "1,2,4,8")]
+        #[arg(long, value_delimiter = ',', default_value = "7")]
         rates: Vec<f64>,
         /// Pulse half widths sigma, a (Gaussian strain profile).
-        #[arg(long, value_delimiter = ',', default_value = "1.5,3,6")]
+        #[arg(long, value_delimiter = ',', default_value = "1.5,3,6,12")]
         sigma: Vec<f64>,
         /// Peak strain of the pulse.
         #[arg(long, default_value_t = 0.01)]
         strain: f64,
         /// Powers of the layer's damping profile (rate s^power).
-        #[arg(long, value_delimiter = ',', default_value = "3")]
+        #[arg(long, value_delimiter = ',', default_value = "5")]
         power: Vec<f64>,
         /// Length of the undamped plate above the layer, a.
-        #[arg(long, default_value_t = 48.0)]
+        #[arg(long, default_value_t = 96.0)]
         interior: f64,
     },
     /// List the adapters and their limits.
@@ -995,12 +996,6 @@ fn cmd_absorber(thickness: &[f64], rates: &[f64], sigma: &[f64], strain: f64, po
                         ..Default::default()
                     };
                     let res = crater::absorber::reflection(&spec);
-                    if std::env::var_os("CRATER_DEBUG_CURVE").is_some() {
-                        eprintln!("window {:?} e0 {}", res.window, res.e0);
-                        for (t, k) in &res.curve {
-                            eprintln!("{t:.3} {k:.4}");
-                        }
-                    }
                     println!("| {t} | {r} | {pw} | {sg} | {:.2}% |", 100.0 * res.reflected);
                 }
             }

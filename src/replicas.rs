@@ -199,7 +199,7 @@ pub fn combine(runs: Vec<ReplicaRun>, seed: u64, scene_warnings: &[String]) -> R
         summary.settled = runs.iter().all(|r| r.summary.settled);
         summary.stop_reason = runs.iter().map(|r| r.summary.stop_reason).find(|&s| s != StopReason::Settled).unwrap_or(StopReason::Settled);
         summary.plateau_from_us = if summary.settled {
-            runs.iter().filter_map(|r| r.summary.plateau_from_us).fold(None, |a: Option<f64>, t| Some(a.map_or(t, |a| a.max(t))))
+            runs.iter().filter_map(|r| r.summary.plateau_from_us).reduce(f64::max)
         } else {
             None
         };

@@ -221,8 +221,8 @@ pub struct Summary {
 pub struct ReplicaStats {
     pub replicas: u32,
     pub seed: u64,
-    /// Replicas that settled (the means cover every replica; see `settled_*` for the
-    /// settled ones alone).
+    /// Replicas that settled (the means and errors cover every replica, settled or not; the
+    /// sweep and the calibration use a set only when all settled).
     pub replicas_settled: u32,
     pub h_over_d_mean: f64,
     /// Sample standard deviation (n - 1); None for one replica.
