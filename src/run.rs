@@ -443,8 +443,7 @@ impl Tracker {
     /// now).
     pub fn plateau_from_us(&self) -> Option<f64> {
         let t0 = self.settled_since?;
-        let w = self.window.max(SETTLE_SHARE * t0);
-        Some(self.units.time_us(t0 - w))
+        Some(self.units.time_us(t0 - depth::lookback(self.window, SETTLE_SHARE, t0)))
     }
 
     /// Whether the projectile has touched the plate yet.

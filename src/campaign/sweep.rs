@@ -183,8 +183,12 @@ pub fn run_sweep(
             let reused = set.runs.iter().all(|r| r.reused);
             (set.summary, depth, std, reused)
         } else {
-            match load_finished(&dir, &inputs)? {
-                Some((s, d)) => (s, d, Vec::new(), true),
+            // A finished run is read back as a replica is (summary.json, depth.csv, inputs.txt).
+            match crate::replicas::load_finished(&dir, &inputs) {
+                Some((s, samples)) => {
+                    let depth = samples.iter().map(|d| (d.time_us, d.depth_mm, d.front_mm)).collect();
+                    (s, depth, Vec::new(), true)
+                }
                 None => {
                     let st = setup::build(&scene)?;
                     let out = crate::run::run(ctx.clone(), &scene, &st, |_| {})?;
@@ -211,30 +215,6 @@ pub fn run_sweep(
         rows.push(row);
     }
     Ok(rows)
-}
-
-/// A finished run in `dir` made from `inputs`, if there is one.
-fn load_finished(dir: &Path, inputs: &str) -> Result<Option<(Summary, Vec<(f64, f64, f64)>)>> {
-    let same = std::fs::read_to_string(dir.join("inputs.txt")).map(|t| t == inputs).unwrap_or(false);
-    if !same {
-        return Ok(None);
-    }
-    let (Ok(sj), Ok(csv)) = (std::fs::read_to_string(dir.join("summary.json")), std::fs::read_to_string(dir.join("depth.csv")))
-    else {
-        return Ok(None);
-    };
-    let Ok(summary) = serde_json::from_str::<Summary>(&sj) else {
-        return Ok(None);
-    };
-    let mut depth = Vec::new();
-    for line in csv.lines().skip(1) {
-        let f: Vec<f64> = line.split(',').map(|x| x.parse().unwrap_or(f64::NAN)).collect();
-        if f.len() < 5 || f.iter().take(5).any(|v| !v.is_finite()) {
-            return Ok(None);
-        }
-        depth.push((f[0], f[1], f[4]));
-    }
-    Ok(Some((summary, depth)))
 }
 
 /// `sweep.csv`: one row per run.

@@ -139,6 +139,11 @@ pub fn quantile_height(cfg: &ProbeConfig, ball: &[u32], from_top: bool) -> f64 {
     cfg.hist_z0
 }
 
+/// How far back [`settled`] looks at time `t`: `max(window, share * t)`.
+pub fn lookback(window: f64, share: f64, t: f64) -> f64 {
+    window.max(share * t)
+}
+
 /// Whether a depth curve has settled: over the last `max(window, share * t)` of the run,
 /// the median depths of the window's three thirds agree within `tolerance` of the last one,
 /// and that level is positive. Medians of thirds measure the trend and ignore the
@@ -147,7 +152,7 @@ pub fn quantile_height(cfg: &ProbeConfig, ball: &[u32], from_top: bool) -> f64 {
 /// span the whole window.
 pub fn settled(samples: &[(f64, f64)], tolerance: f64, window: f64, share: f64) -> bool {
     let Some(&(t, _)) = samples.last() else { return false };
-    let w = window.max(share * t);
+    let w = lookback(window, share, t);
     let start = t - w;
     if samples[0].0 > start {
         return false;
