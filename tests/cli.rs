@@ -280,3 +280,54 @@ fn f64_precision_on_an_adapter_without_f64_is_a_clear_error() {
     assert!(err.contains("integrator.precision = \"f64\"") && err.contains("SHADER_F64"), "unclear error:\n{err}");
     assert!(!out_dir.exists(), "a refused run created {}", out_dir.display());
 }
+
+#[test]
+fn a_scene_that_cannot_fit_is_refused_from_its_counts_without_building_it() {
+    // 5e7 requested ball particles is inside the key's range, but the plate around it would
+    // hold about 3.8e9 particles: refused at once (counted, not built), exit 2.
+    for extra in [&["--dry-run"][..], &["--out", "/tmp/crater-never-written"][..]] {
+        let started = std::time::Instant::now();
+        let mut args = vec!["run", "scenes/quick.toml", "--set", "projectile.particles=5e7"];
+        args.extend_from_slice(extra);
+        let out = crater(&args);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "stderr:\n{err}");
+        assert!(err.contains("`projectile.particles`") && err.contains("cannot fit"), "{err}");
+        assert!(err.contains("particles (") && err.contains("B per particle"), "no count or bytes in: {err}");
+        assert!(err.contains("this machine allows"), "no limit in: {err}");
+        assert!(started.elapsed().as_secs_f64() < 10.0, "the refusal took {:?}", started.elapsed());
+    }
+    // One that fits the machine but not the adapter's storage-buffer limit (128 MiB on
+    // lavapipe; the estimate names the buffer): about 1.6e7 particles.
+    let out = crater(&["run", "scenes/quick.toml", "--dry-run", "--set", "projectile.particles=2e5"]);
+    let err = text(&out.stderr);
+    if err.contains("exceeds the") {
+        assert_eq!(out.status.code(), Some(2), "stderr:\n{err}");
+        assert!(err.contains("largest buffer (`pos`") && err.contains("per storage buffer"), "{err}");
+    } else {
+        // An adapter with larger buffers: the dry run describes the plan.
+        assert!(out.status.success(), "stderr:\n{err}");
+    }
+}
+
+#[test]
+fn every_writing_command_refuses_an_unwritable_folder_before_it_starts() {
+    let bad = "/proc/crater-cannot-write";
+    let tiny = ["--set", "projectile.particles=60", "--set", "run.end_us=5", "--set", "run.stop=end_time"];
+    let cases: Vec<Vec<&str>> = vec![
+        vec!["render", "scenes/quick.toml", "--final", "--out", bad],
+        vec!["view", "scenes/quick.toml", "--frames", "1", "--out", bad],
+        vec!["sweep", "scenes/quick.toml", "--metals", "copper", "--speeds", "1000", "--out", bad],
+        vec!["calibrate", "scenes/quick.toml", "--max-trials", "1", "--out", "/proc/crater-cannot-write/cal.json"],
+        vec!["study", "scenes/quick.toml", "--resolutions", "60", "--fixed-steps", "none", "--adaptive", "none", "--potentials", "none", "--precisions", "none", "--out", bad],
+    ];
+    for case in cases {
+        let mut args = case.clone();
+        args.extend_from_slice(&tiny);
+        let out = crater(&args);
+        let err = text(&out.stderr);
+        assert!(!out.status.success(), "{case:?} succeeded");
+        assert!(err.contains("cannot write /proc/crater-cannot-write"), "{case:?}: {err}");
+        assert!(!err.contains("adapter:"), "{case:?} started before checking its folder: {err}");
+    }
+}

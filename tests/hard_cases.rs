@@ -105,7 +105,7 @@ fn a_ball_overlapping_the_plate_is_refused_at_setup() {
 #[test]
 fn a_fixed_step_far_too_large_stops_with_a_clear_error() {
     let _g = gpu_lock();
-    let s = scene(&["integrator.kind=fixed", "integrator.step_fraction=0.3", "run.end_us=20"]);
+    let s = scene(&["integrator.kind=fixed", "integrator.step_fraction=0.1", "run.end_us=20"]);
     let st = setup::build(&s).unwrap();
     match run::run(gpu(), &s, &st, |_| {}) {
         Err(Error::Unstable { reason, .. }) => {
@@ -113,7 +113,7 @@ fn a_fixed_step_far_too_large_stops_with_a_clear_error() {
             assert!(reason.contains("moves a particle") && reason.contains("0.25 a"), "{reason}");
         }
         Err(e) => panic!("wrong error: {e}"),
-        Ok(o) => panic!("a step of 0.3 T0 at 1046 m/s ran to the end (h/d {})", o.summary.h_over_d),
+        Ok(o) => panic!("a step of 0.1 T0 at 1046 m/s ran to the end (h/d {})", o.summary.h_over_d),
     }
 }
 

@@ -247,6 +247,26 @@ fn good_and_bundled_scenes_build_a_setup() {
         let st = crater::sim::setup::build(&scene).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         assert!(st.info.ball_particles >= 13, "{}", path.display());
         assert!(st.info.plate_particles > st.info.ball_particles, "{}", path.display());
+        // The size counted before the build (what refuses a scene that cannot fit) agrees
+        // with the lattice built: the plate exactly or from above, the ball and the GPU bytes
+        // within a few per cent.
+        let est = crater::sim::setup::estimate(&scene);
+        let (ball, plate) = (st.info.ball_particles as f64, st.info.plate_particles as f64);
+        let plan = crater::sim::plan::Plan::new(&st.system);
+        let gpu = plan.total_bytes() as f64;
+        println!(
+            "{}: ball {} (counted {}), plate {} (counted {}), GPU {} B (counted {})",
+            path.display(),
+            ball,
+            est.ball,
+            plate,
+            est.plate,
+            gpu,
+            est.gpu_bytes
+        );
+        assert!((est.ball as f64 - ball).abs() <= 0.12 * ball + 8.0, "{}: ball {ball} counted {}", path.display(), est.ball);
+        assert!(est.plate as f64 >= plate && est.plate as f64 <= 1.02 * plate, "{}: plate {plate} counted {}", path.display(), est.plate);
+        assert!((est.gpu_bytes as f64 - gpu).abs() <= 0.05 * gpu, "{}: GPU bytes {gpu} counted {}", path.display(), est.gpu_bytes);
     }
 }
 

@@ -376,7 +376,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         ));
     }
 
-    Ok(Scene {
+    let scene = Scene {
         name,
         description,
         origin: ctx.origin.to_string(),
@@ -392,7 +392,22 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         output,
         render,
         warnings,
-    })
+    };
+    meaningful(&scene).map_err(|(key, message)| locate(ctx, &root, key, message))?;
+    Ok(scene)
+}
+
+/// An error about the dotted `key`, at its line where the scene names it.
+fn locate(ctx: &Ctx<'_>, root: &Sec<'_>, key: &str, message: String) -> SceneError {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut sec = Ok(Sec { ctx: root.ctx, path: root.path.clone(), node: root.node, entries: root.entries });
+    for p in &parts[..parts.len() - 1] {
+        sec = sec.and_then(|s| s.sub(p));
+    }
+    match sec.ok().and_then(|s| s.get(parts[parts.len() - 1])) {
+        Some(node) => ctx.at(node, key, message),
+        None => SceneError { origin: ctx.origin.to_string(), line_col: None, key: Some(key.to_string()), message },
+    }
 }
 
 /// c_l = 9.30 · sqrt(E / m); see [`Scene::sound_speed_m_s`].
@@ -1014,4 +1029,81 @@ fn render(root: &Sec<'_>) -> Result<Render, SceneError> {
         size,
         cut: cut_on.then_some(([normal[0], normal[1], normal[2]], offset)),
     })
+}
+
+/// The most kinetic energy per ball particle a scene may bring, E: B / (2 kappa) in the
+/// paper's terms. The binding energy is about 7.9 E per particle and the paper's campaign
+/// brings 10–1000 E; beyond this bound the run would measure nothing but numerical heat.
+pub const MAX_KINETIC_PER_PARTICLE: f64 = 1e6;
+
+/// Refuses a scene that is valid key by key but whose run would mean nothing: a ball whose
+/// kinetic energy per particle dwarfs the binding energy by more than
+/// [`MAX_KINETIC_PER_PARTICLE`], a fixed step that moves the ball past the cutoff in one step,
+/// or a ball so slow that it would not reach the plate within `run.max_steps`.
+/// Returns the key to blame and the message.
+fn meaningful(scene: &Scene) -> Result<(), (&'static str, String)> {
+    let err = |key: &'static str, message: String| (key, message);
+    let units = crate::units::Units::from_scene(scene);
+    let binding_key = match scene.model.binding {
+        Binding::Kappa(_) => "model.kappa",
+        Binding::EnergyJ(_) => "model.energy_j",
+    };
+    let binding = match scene.model.binding {
+        Binding::Kappa(k) => format!("model.kappa = {}", fmt_num(k)),
+        Binding::EnergyJ(e) => format!("model.energy_j = {}", fmt_num(e)),
+    };
+    let v = units.from_m_s(scene.projectile.speed_m_s); // a/tau
+    let kinetic = 0.5 * v * v; // E per ball particle (mass 1)
+    if !(kinetic.is_finite() && kinetic <= MAX_KINETIC_PER_PARTICLE) || !units.tau_s.is_finite() || units.tau_s <= 0.0 {
+        return Err(err(
+            "projectile.speed_m_s",
+            format!(
+                "{} m/s with {binding} and the metal's density {} kg/m^3 and hardness {} Pa gives each ball particle a kinetic energy of {:.3e} E (reduced speed {:.3e} a/tau, Mach {:.3e}): allowed up to {:.0e} E (the binding energy is about 7.9 E per particle); lower the speed or raise {binding_key}",
+                fmt_num(scene.projectile.speed_m_s),
+                fmt_num(scene.projectile.metal.density),
+                fmt_num(scene.target.metal.hardness_pa),
+                kinetic,
+                v,
+                v / crate::units::SOUND_SPEED,
+                MAX_KINETIC_PER_PARTICLE
+            ),
+        ));
+    }
+    let period = crate::units::lj_period();
+    let (tau_max, step_key) = match scene.integrator {
+        Integrator::Fixed { step_fraction } => (step_fraction * period, "integrator.step_fraction"),
+        Integrator::Adaptive { max_step_fraction, .. } => (max_step_fraction * period, "integrator.max_step_fraction"),
+    };
+    if let Integrator::Fixed { step_fraction } = scene.integrator {
+        let disp = v * tau_max;
+        if disp >= scene.model.cutoff {
+            return Err(err(
+                step_key,
+                format!(
+                    "{} T0 at {} m/s moves the ball {disp:.3} a in the first step, past the cutoff of {} a (the particles would jump through each other's range); use a smaller step_fraction or integrator.kind = \"adaptive\"",
+                    fmt_num(step_fraction),
+                    fmt_num(scene.projectile.speed_m_s),
+                    fmt_num(scene.model.cutoff)
+                ),
+            ));
+        }
+    }
+    // The ball flies freely until it comes within about a bond length of the plate.
+    let gap = scene.projectile.gap_a.unwrap_or(scene.model.cutoff + 0.1);
+    let flight = (gap - 1.0).max(0.1);
+    let steps_to_contact = flight / (v * tau_max);
+    if steps_to_contact > scene.run.max_steps as f64 {
+        return Err(err(
+            "run.max_steps",
+            format!(
+                "{} steps is too few: at {} m/s (reduced speed {:.3e} a/tau) with steps of at most {:.3e} tau ({step_key}) the ball needs about {:.3e} steps just to reach the plate; raise the speed, lower {binding_key} or raise run.max_steps",
+                scene.run.max_steps,
+                fmt_num(scene.projectile.speed_m_s),
+                v,
+                tau_max,
+                steps_to_contact
+            ),
+        ));
+    }
+    Ok(())
 }

@@ -236,22 +236,13 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
 }
 
 /// Builds replica `k` of a scene: the scene with the plate's lattice moved by
-/// [`impact_offset`].
+/// [`impact_offset`]. Refuses, before building anything, a scene whose lattice would not fit
+/// the machine's memory ([`estimate`]).
 pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
-    if scene.projectile.metal.name != scene.target.metal.name {
-        return Err(SceneError {
-            origin: scene.origin.clone(),
-            line_col: None,
-            key: Some("target.metal".into()),
-            message: format!(
-                "ball ({}) and plate ({}) must be the same metal: the model uses one kind of particle for both",
-                scene.projectile.metal.name, scene.target.metal.name
-            ),
-        });
-    }
+    same_metal(scene)?;
+    estimate(scene).check_host(scene)?;
     let units = Units::from_scene(scene);
     let nn = scene.model.gamma; // nearest-neighbour distance, a
-    let cutoff = scene.model.cutoff;
     let d = units.from_mm(scene.projectile.diameter_mm);
     let speed = units.from_m_s(scene.projectile.speed_m_s);
 
@@ -259,13 +250,16 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
     let offset = impact_offset(scene, k);
     let (plate, top) =
         lattice::plate_shifted(0.5 * units.from_mm(scene.target.width_mm), units.from_mm(scene.target.thickness_mm), nn, offset);
-    let plate_half_width = plate.iter().map(|p| p.x.abs().max(p.y.abs())).fold(0.0, f64::max);
-    let plate_bottom = plate.iter().map(|p| p.z).fold(0.0, f64::min);
-    let ball_low = ball.iter().map(|p| p.z).fold(0.0, f64::min);
-    let ball_high = ball.iter().map(|p| p.z).fold(0.0, f64::max);
-    // By default just outside the cutoff: no pair interacts before the ball moves.
-    let gap = scene.projectile.gap_a.unwrap_or(cutoff + 0.1);
-    let centre_z = gap - ball_low;
+    let ext = Extents {
+        plate_half_width: plate.iter().map(|p| p.x.abs().max(p.y.abs())).fold(0.0, f64::max),
+        plate_bottom: plate.iter().map(|p| p.z).fold(0.0, f64::min),
+        ball_low: ball.iter().map(|p| p.z).fold(0.0, f64::min),
+        ball_high: ball.iter().map(|p| p.z).fold(0.0, f64::max),
+        n_ball: ball.len() as u64,
+        n_plate: plate.len() as u64,
+    };
+    let plate_half_width = ext.plate_half_width;
+    let (gap, centre_z) = ext.gap_and_centre(scene);
     if gap < MIN_SEPARATION {
         let closest = closest_pair(&ball, centre_z, &plate);
         if closest < MIN_SEPARATION {
@@ -281,39 +275,10 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
         }
     }
 
-    let step = match scene.integrator {
-        Integrator::Fixed { step_fraction } => StepPolicy::Fixed { tau: step_fraction * lj_period() },
-        Integrator::Adaptive { max_displacement, max_step_fraction } => {
-            StepPolicy::Adaptive { max_displacement, tau_cap: max_step_fraction * lj_period() }
-        }
-    };
-    let tau_max = match step {
-        StepPolicy::Fixed { tau } => tau,
-        StepPolicy::Adaptive { tau_cap, .. } => tau_cap,
-    };
-
-    // The free plate recoils: leave room below it for its drift over the longest possible run
-    // (momentum conservation gives its final speed), bounded by one plate thickness.
-    let thickness = -plate_bottom;
-    let n_ball = ball.len();
-    let n_plate = plate.len();
-    let t_bound = scene
-        .run
-        .end_us
-        .map(|us| units.from_us(us))
-        .unwrap_or(f64::INFINITY)
-        .min(scene.run.max_steps as f64 * tau_max);
-    let drift_speed = speed * n_ball as f64 / (n_ball + n_plate) as f64;
-    let drift = (1.2 * drift_speed * t_bound).min(thickness);
-    let side = 2.0 * cutoff;
-    let lo = DVec3::new(-plate_half_width - side, -plate_half_width - side, plate_bottom - drift - side);
-    let hi = DVec3::new(plate_half_width + side, plate_half_width + side, centre_z + ball_high + side);
-    let grid = Grid::covering(lo, hi, cutoff);
-
     let r_in = SURFACE_REF_BAND.0 * plate_half_width;
     let r_out = SURFACE_REF_BAND.1 * plate_half_width;
-    let mut pos = Vec::with_capacity(n_ball + n_plate);
-    let mut vel = Vec::with_capacity(n_ball + n_plate);
+    let mut pos = Vec::with_capacity(ball.len() + plate.len());
+    let mut vel = Vec::with_capacity(ball.len() + plate.len());
     for (p, is_top) in plate.iter().zip(&top) {
         let r = p.x.abs().max(p.y.abs());
         let f = if *is_top && r >= r_in && r <= r_out { flags::SURFACE_REF } else { 0 };
@@ -324,6 +289,92 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
         pos.push([p.x as f32, p.y as f32, (p.z + centre_z) as f32, flags::BALL as f32]);
         vel.push([0.0, 0.0, -speed as f32, 0.0]);
     }
+    let system = assemble(scene, &units, &ext, pos, vel);
+    let thickness = -ext.plate_bottom;
+    let n_ball = ball.len();
+    let n_plate = plate.len();
+    let info = SetupInfo {
+        requested_ball_particles: scene.projectile.particles,
+        ball_particles: n_ball,
+        plate_particles: n_plate,
+        ball_diameter: d,
+        speed,
+        plate_half_width,
+        plate_thickness: thickness,
+        gap,
+        lj_period: lj_period(),
+        nn,
+        impact_offset: offset,
+    };
+    Ok(Setup { system, units, info })
+}
+
+/// Ball and plate must be one metal: the model has one kind of particle.
+fn same_metal(scene: &Scene) -> Result<(), SceneError> {
+    if scene.projectile.metal.name == scene.target.metal.name {
+        return Ok(());
+    }
+    Err(SceneError {
+        origin: scene.origin.clone(),
+        line_col: None,
+        key: Some("target.metal".into()),
+        message: format!(
+            "ball ({}) and plate ({}) must be the same metal: the model uses one kind of particle for both",
+            scene.projectile.metal.name, scene.target.metal.name
+        ),
+    })
+}
+
+/// The extent of the lattices, a, and their particle counts: what the grid, the probe and
+/// the effects' geometry are made from.
+#[derive(Debug, Clone, Copy)]
+struct Extents {
+    plate_half_width: f64,
+    plate_bottom: f64,
+    ball_low: f64,
+    ball_high: f64,
+    n_ball: u64,
+    n_plate: u64,
+}
+
+impl Extents {
+    /// The initial gap between ball and plate, a, and the ball centre's height.
+    fn gap_and_centre(&self, scene: &Scene) -> (f64, f64) {
+        // By default just outside the cutoff: no pair interacts before the ball moves.
+        let gap = scene.projectile.gap_a.unwrap_or(scene.model.cutoff + 0.1);
+        (gap, gap - self.ball_low)
+    }
+}
+
+/// The system of a scene around the given particles: grid, step policy, probe and effects.
+fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel: Vec<[f32; 4]>) -> System {
+    let nn = scene.model.gamma;
+    let cutoff = scene.model.cutoff;
+    let d = units.from_mm(scene.projectile.diameter_mm);
+    let speed = units.from_m_s(scene.projectile.speed_m_s);
+    let (_, centre_z) = ext.gap_and_centre(scene);
+    let step = step_policy(scene);
+    let tau_max = match step {
+        StepPolicy::Fixed { tau } => tau,
+        StepPolicy::Adaptive { tau_cap, .. } => tau_cap,
+    };
+
+    // The free plate recoils: leave room below it for its drift over the longest possible run
+    // (momentum conservation gives its final speed), bounded by one plate thickness.
+    let thickness = -ext.plate_bottom;
+    let t_bound = scene
+        .run
+        .end_us
+        .map(|us| units.from_us(us))
+        .unwrap_or(f64::INFINITY)
+        .min(scene.run.max_steps as f64 * tau_max);
+    let drift_speed = speed * ext.n_ball as f64 / (ext.n_ball + ext.n_plate) as f64;
+    let drift = (1.2 * drift_speed * t_bound).min(thickness);
+    let side = 2.0 * cutoff;
+    let w = ext.plate_half_width;
+    let lo = DVec3::new(-w - side, -w - side, ext.plate_bottom - drift - side);
+    let hi = DVec3::new(w + side, w + side, centre_z + ext.ball_high + side);
+    let grid = Grid::covering(lo, hi, cutoff);
 
     let (z0, z1) = grid.z_range();
     let n_hist = ((z1 - z0) / HIST_DZ).ceil() as u32;
@@ -339,7 +390,7 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
         lattice_density: lattice::density(nn),
         ball_diameter: d,
     };
-    let system = System {
+    System {
         pos,
         vel,
         grid,
@@ -352,8 +403,8 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
         effects: scene.active_effects(),
         effect_config: effects::Config {
             fixed_layers: ep.fixed_base_layers,
-            plate_half_width,
-            plate_bottom,
+            plate_half_width: w,
+            plate_bottom: ext.plate_bottom,
             plate_top: 0.0,
             nn,
             ball_diameter: d,
@@ -365,19 +416,161 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
             profile_radius: ep.profile_max_radius_diameters * d,
             ejecta_height: ep.ejecta_height_a,
         },
+    }
+}
+
+fn step_policy(scene: &Scene) -> StepPolicy {
+    match scene.integrator {
+        Integrator::Fixed { step_fraction } => StepPolicy::Fixed { tau: step_fraction * lj_period() },
+        Integrator::Adaptive { max_displacement, max_step_fraction } => {
+            StepPolicy::Adaptive { max_displacement, tau_cap: max_step_fraction * lj_period() }
+        }
+    }
+}
+
+/// Host memory a run may hold per particle, bytes: the set-up's f64 lattice sites (about
+/// 60 B per particle, measured at the dry run's peak), the f32 state and the read-back copies
+/// of positions and velocities, and the tracker's per-particle arrays, with room to spare.
+pub const HOST_BYTES_PER_PARTICLE: u64 = 200;
+
+/// Share of the machine's available memory a run may plan to use.
+const HOST_MEMORY_SHARE: f64 = 0.8;
+
+/// The size of a scene, counted from its geometry without building a lattice: what the dry
+/// run prints and what every command checks before it allocates anything.
+#[derive(Debug, Clone)]
+pub struct Estimate {
+    /// Ball particles (within a few per cent: sites inside a sphere) and plate particles (an
+    /// upper bound: sites in the plate's box).
+    pub ball: u64,
+    pub plate: u64,
+    /// GPU memory, all buffers, bytes.
+    pub gpu_bytes: u64,
+    /// The largest storage buffer: its name and bytes.
+    pub largest: (&'static str, u64),
+    /// Host memory the run may hold, bytes ([`HOST_BYTES_PER_PARTICLE`] per particle).
+    pub host_bytes: u64,
+}
+
+impl Estimate {
+    pub fn particles(&self) -> u64 {
+        self.ball + self.plate
+    }
+
+    /// Refuses a scene whose run would not fit the machine's available memory (when the
+    /// machine says how much it has).
+    pub fn check_host(&self, scene: &Scene) -> Result<(), SceneError> {
+        let Some(avail) = available_memory() else { return Ok(()) };
+        let allowed = (avail as f64 * HOST_MEMORY_SHARE) as u64;
+        if self.host_bytes <= allowed {
+            return Ok(());
+        }
+        Err(self.refusal(
+            scene,
+            format!(
+                "it needs about {} of host memory ({HOST_BYTES_PER_PARTICLE} B per particle), more than the {} this machine allows a run ({:.0}% of the {} available)",
+                crate::sim::plan::human_bytes(self.host_bytes),
+                crate::sim::plan::human_bytes(allowed),
+                100.0 * HOST_MEMORY_SHARE,
+                crate::sim::plan::human_bytes(avail)
+            ),
+        ))
+    }
+
+    /// Refuses a scene whose buffers would not fit the adapter's limits: the largest storage
+    /// buffer against the binding and buffer limits, and the dispatch size.
+    pub fn check_adapter(&self, scene: &Scene, limits: &wgpu::Limits, adapter: &str) -> Result<(), SceneError> {
+        let allowed = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+        let (name, big) = self.largest;
+        if big > allowed {
+            return Err(self.refusal(
+                scene,
+                format!(
+                    "its largest buffer (`{name}`, {}) exceeds the {} per storage buffer that adapter `{adapter}` allows ({} on the GPU in all)",
+                    crate::sim::plan::human_bytes(big),
+                    crate::sim::plan::human_bytes(allowed),
+                    crate::sim::plan::human_bytes(self.gpu_bytes)
+                ),
+            ));
+        }
+        let max_dim = limits.max_compute_workgroups_per_dimension as u64;
+        let groups = self.particles().div_ceil(crate::sim::params::WG as u64);
+        if groups > max_dim * max_dim || self.particles() >= u32::MAX as u64 {
+            return Err(self.refusal(
+                scene,
+                format!(
+                    "it needs {groups} workgroups per pass, more than the {} adapter `{adapter}` can dispatch (or more particles than 32-bit indices count)",
+                    max_dim * max_dim
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    fn refusal(&self, scene: &Scene, why: String) -> SceneError {
+        SceneError {
+            origin: scene.origin.clone(),
+            line_col: None,
+            key: Some("projectile.particles".into()),
+            message: format!(
+                "the scene cannot fit: about {} particles ({} ball, {} plate): {why}. Lower projectile.particles or the plate size (target.width_*, target.thickness_*)",
+                self.particles(),
+                self.ball,
+                self.plate
+            ),
+        }
+    }
+}
+
+/// The size of a scene's run, counted from its geometry alone (see [`Estimate`]): no lattice
+/// is built and no buffer is allocated.
+pub fn estimate(scene: &Scene) -> Estimate {
+    let units = Units::from_scene(scene);
+    let nn = scene.model.gamma;
+    let h = nn / std::f64::consts::SQRT_2; // half the cube edge
+    let d = units.from_mm(scene.projectile.diameter_mm);
+    let r = 0.5 * d;
+    let ball = (4.0 / 3.0 * std::f64::consts::PI * r * r * r * lattice::density(nn)).round().max(1.0);
+    // The plate's box as `lattice::plate_shifted` rounds it: (2 nw + 1)^2 sites per layer,
+    // half of them on the lattice, nt + 1 layers.
+    let nw = (0.5 * units.from_mm(scene.target.width_mm) / h).round().max(1.0);
+    let nt = (units.from_mm(scene.target.thickness_mm) / h).round().max(1.0);
+    let per_layer = (2.0 * nw + 1.0) * (2.0 * nw + 1.0);
+    let plate = ((per_layer + 1.0) / 2.0).floor() * (nt + 1.0);
+    let to_u64 = |x: f64| if x.is_finite() && x < 1.8e19 { x as u64 } else { u64::MAX / 4 };
+    let (n_ball, n_plate) = (to_u64(ball), to_u64(plate));
+    let n = n_ball.saturating_add(n_plate);
+    let ext = Extents {
+        plate_half_width: nw * h,
+        plate_bottom: -nt * h,
+        ball_low: -r,
+        ball_high: r,
+        n_ball,
+        n_plate,
     };
-    let info = SetupInfo {
-        requested_ball_particles: scene.projectile.particles,
-        ball_particles: n_ball,
-        plate_particles: n_plate,
-        ball_diameter: d,
-        speed,
-        plate_half_width,
-        plate_thickness: thickness,
-        gap,
-        lj_period: lj_period(),
-        nn,
-        impact_offset: offset,
-    };
-    Ok(Setup { system, units, info })
+    // The plan of a system without particles, its per-particle buffers scaled to n.
+    let skeleton = assemble(scene, &units, &ext, Vec::new(), Vec::new());
+    let plan = crate::sim::plan::Plan::new(&skeleton);
+    let mut gpu_bytes = 0u64;
+    let mut largest = ("", 0u64);
+    for b in &plan.buffers {
+        let size = match b.per_particle {
+            Some(pp) => pp.saturating_mul(n),
+            None => b.size,
+        };
+        gpu_bytes = gpu_bytes.saturating_add(size);
+        if b.kind == crate::sim::plan::BufferKind::Storage && size > largest.1 {
+            largest = (b.name, size);
+        }
+    }
+    Estimate { ball: n_ball, plate: n_plate, gpu_bytes, largest, host_bytes: n.saturating_mul(HOST_BYTES_PER_PARTICLE) }
+}
+
+/// The memory the machine has available now, bytes (Linux: MemAvailable of /proc/meminfo);
+/// None elsewhere.
+fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb.saturating_mul(1024))
 }

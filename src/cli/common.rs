@@ -1,0 +1,172 @@
+//! What the commands share: loading a scene, opening the adapter and checking the scene fits
+//! it, progress bars, and the parsers of command-line values.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use crater::campaign::{Calibration, ReferenceCurve};
+use crater::gpu::GpuContext;
+use crater::scene::Scene;
+use crater::Error;
+
+/// A comma-separated list on the command line (`none` for an empty one).
+#[derive(Debug, Clone)]
+pub struct ListArg<T>(pub Vec<T>);
+
+pub fn parse_list<T: std::str::FromStr + Clone + Send + Sync + 'static>(s: &str) -> Result<ListArg<T>, String>
+where
+    T::Err: std::fmt::Display,
+{
+    if s.trim() == "none" {
+        return Ok(ListArg(Vec::new()));
+    }
+    s.split(',')
+        .map(|x| {
+            let x = x.trim();
+            x.parse::<T>().map_err(|e| {
+                let e = e.to_string();
+                if e.contains(&format!("`{x}`")) {
+                    e
+                } else {
+                    format!("`{x}`: {e}")
+                }
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map(ListArg)
+}
+
+/// `f32` or `f64`.
+#[derive(Debug, Clone, Copy)]
+pub struct PrecisionArg(pub crater::scene::Precision);
+
+impl std::str::FromStr for PrecisionArg {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "f32" => Ok(PrecisionArg(crater::scene::Precision::F32)),
+            "f64" => Ok(PrecisionArg(crater::scene::Precision::F64)),
+            _ => Err("expected f32 or f64".into()),
+        }
+    }
+}
+
+/// Mesa's drivers complain unless XDG_RUNTIME_DIR names a private directory.
+pub fn ensure_runtime_dir() {
+    let ok = std::env::var_os("XDG_RUNTIME_DIR").map(|d| Path::new(&d).is_dir()).unwrap_or(false);
+    if !ok {
+        // One private folder reused by every run, so runs leave nothing new behind.
+        let dir = std::env::temp_dir().join("crater-xdg-runtime");
+        if std::fs::create_dir_all(&dir).is_ok() {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::PermissionsExt;
+                let _ = std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700));
+            }
+            // Single-threaded here: nothing else reads the environment yet.
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    }
+}
+
+pub fn load_scene(path: &Path, set: &[String]) -> anyhow::Result<Scene> {
+    let scene = Scene::load(path, set).map_err(Error::Scene)?;
+    for w in &scene.warnings {
+        eprintln!("warning: {w}");
+    }
+    Ok(scene)
+}
+
+/// Prepends the calibration file's kappa to the overrides (so --set model.kappa wins).
+pub fn with_calibration(file: Option<&Path>, set: &[String]) -> anyhow::Result<Vec<String>> {
+    let Some(file) = file else { return Ok(set.to_vec()) };
+    let cal = Calibration::load(file)?;
+    eprintln!(
+        "kappa = {} from {} (calibrated on {} at B = {}, {} requested ball particles)",
+        cal.kappa,
+        file.display(),
+        cal.metal,
+        cal.b,
+        cal.ball_particles_requested
+    );
+    let mut v = vec![format!("model.kappa={:?}", cal.kappa)];
+    v.extend(set.iter().cloned());
+    Ok(v)
+}
+
+pub fn load_reference(file: Option<&Path>) -> anyhow::Result<ReferenceCurve> {
+    Ok(match file {
+        Some(f) => ReferenceCurve::load(f)?,
+        None => ReferenceCurve::standin(),
+    })
+}
+
+pub fn parse_size(s: &str) -> Result<[u32; 2], String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let p = |v: &str| v.trim().parse::<u32>().ok().filter(|&n| (16..=8192).contains(&n));
+    match (p(w), p(h)) {
+        (Some(w), Some(h)) => Ok([w, h]),
+        _ => Err(format!("`{s}`: width and height must be whole numbers in 16..=8192")),
+    }
+}
+
+pub fn parse_resolution(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(r) if (0.25..=1.0).contains(&r) => Ok(r),
+        _ => Err(format!("`{s}`: expected a number from 0.25 to 1")),
+    }
+}
+
+pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s.split_once(':').ok_or_else(|| format!("`{s}`: expected LOW:HIGH"))?;
+    match (a.trim().parse::<f64>(), b.trim().parse::<f64>()) {
+        (Ok(a), Ok(b)) if a.is_finite() && b.is_finite() && b > a => Ok((a, b)),
+        _ => Err(format!("`{s}`: expected two numbers LOW:HIGH with LOW < HIGH")),
+    }
+}
+
+pub fn parse_vec3(s: &str) -> Result<[f32; 3], String> {
+    let v: Vec<f32> = s.split(',').filter_map(|x| x.trim().parse().ok()).collect();
+    match v.as_slice() {
+        [x, y, z] if (x * x + y * y + z * z) > 0.0 && [x, y, z].iter().all(|c| c.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(format!("`{s}`: expected a non-zero vector X,Y,Z")),
+    }
+}
+
+pub fn progress_bar(end_us: Option<f64>) -> indicatif::ProgressBar {
+    let bar = match end_us {
+        Some(_) => indicatif::ProgressBar::new(1000),
+        None => indicatif::ProgressBar::new_spinner(),
+    };
+    let style = indicatif::ProgressStyle::with_template("{spinner} {prefix} [{elapsed_precise}] {bar:30} {msg}")
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    bar.set_style(style);
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    bar
+}
+
+/// A refused command-line value (exit 2, like a scene error).
+pub fn usage(option: &str, message: String) -> anyhow::Error {
+    Error::Scene(crater::SceneError { origin: format!("--{option}"), line_col: None, key: None, message }).into()
+}
+
+/// Opens the adapter and refuses, before anything is built, a scene that cannot fit it or the
+/// machine's memory (counted from the scene's geometry: see `setup::estimate`).
+pub fn open_for(scene: &Scene) -> anyhow::Result<Arc<GpuContext>> {
+    check_host(scene)?;
+    let ctx = Arc::new(GpuContext::new()?);
+    check_adapter(scene, &ctx)?;
+    Ok(ctx)
+}
+
+/// The machine's memory check of [`open_for`] alone.
+pub fn check_host(scene: &Scene) -> anyhow::Result<()> {
+    crater::sim::setup::estimate(scene).check_host(scene).map_err(Error::Scene)?;
+    Ok(())
+}
+
+/// The adapter's check of [`open_for`] alone.
+pub fn check_adapter(scene: &Scene, ctx: &GpuContext) -> anyhow::Result<()> {
+    crater::sim::setup::estimate(scene).check_adapter(scene, &ctx.limits, &ctx.adapter_name()).map_err(Error::Scene)?;
+    Ok(())
+}

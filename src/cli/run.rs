@@ -1,0 +1,170 @@
+//! `crater run`: a scene (or its replicas) to its end; summary.json, depth.csv and figures.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use crater::gpu::GpuContext;
+use crater::scene::Scene;
+use crater::sim::plan::Plan;
+use crater::sim::setup;
+use crater::{report, Error};
+use std::sync::Arc;
+
+use super::common::{check_adapter, check_host, load_scene, open_for, progress_bar, with_calibration};
+
+/// Arguments of `crater run`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene file (TOML).
+    pub scene: PathBuf,
+    /// Output folder (default: the scene's output.dir, else out/<scene name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Override a scene key: --set projectile.speed_m_s=1500 (value parsed as TOML).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Use the kappa of this calibration file (written by `crater calibrate`); --set
+    /// model.kappa still overrides it.
+    #[arg(long)]
+    pub calibration: Option<PathBuf>,
+    /// Print the passes and buffers the run would create, then exit.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// With run.replicas > 1: run every replica again instead of reusing the finished
+    /// ones in OUT/replicas/ that were made from the same inputs.
+    #[arg(long)]
+    pub fresh: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let set = with_calibration(a.calibration.as_deref(), &a.set)?;
+    cmd_run(&a.scene, a.out, &set, a.dry_run, a.fresh, a.quiet)
+}
+
+fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, fresh: bool, quiet: bool) -> anyhow::Result<()> {
+    let scene = load_scene(path, set)?;
+    if dry_run {
+        // Counted first, built only once it is known to fit.
+        check_host(&scene)?;
+        match GpuContext::new() {
+            Ok(ctx) => check_adapter(&scene, &ctx)?,
+            Err(e) => eprintln!("warning: the scene was checked against this machine's memory only: {e}"),
+        }
+        let st = setup::build(&scene).map_err(Error::Scene)?;
+        let plan = Plan::new(&st.system);
+        println!(
+            "scene {}: {} particles ({} ball, {} plate), grid {}x{}x{} cells{}",
+            scene.name,
+            st.system.n(),
+            st.info.ball_particles,
+            st.info.plate_particles,
+            st.system.grid.dims[0],
+            st.system.grid.dims[1],
+            st.system.grid.dims[2],
+            if scene.run.replicas > 1 { format!(", {} replicas run one after another", scene.run.replicas) } else { String::new() }
+        );
+        print!("{}", plan.describe());
+        return Ok(());
+    }
+    let out_dir = out
+        .or_else(|| scene.output.dir.clone())
+        .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    // Before any step: a run must not be lost at the end to a folder it cannot write, nor
+    // start one that cannot fit.
+    let created = report::check_writable(&out_dir)?;
+    let result = open_for(&scene).and_then(|ctx| run_and_write(ctx, path, &scene, &out_dir, set, fresh, quiet));
+    if result.is_err() {
+        report::remove_created(&created);
+    }
+    result
+}
+
+fn run_and_write(ctx: Arc<GpuContext>, path: &Path, scene: &Scene, out_dir: &Path, set: &[String], fresh: bool, quiet: bool) -> anyhow::Result<()> {
+    let n = scene.run.replicas;
+    if fresh && n > 1 {
+        let dir = out_dir.join("replicas");
+        if dir.exists() {
+            std::fs::remove_dir_all(&dir).map_err(|source| Error::Write { path: dir.clone(), source })?;
+        }
+    }
+    eprintln!("adapter: {}", ctx.adapter_name());
+    let scene_text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let inputs = format!(
+        "# the inputs of this replica; a rerun reuses it only if they match\n{scene_text}\n# overrides\n{}\n",
+        set.join("\n")
+    );
+    let mut bar = None;
+    let set_result = crater::replicas::run_replicas(ctx, scene, Some(out_dir), &inputs, |ev| match ev {
+        crater::replicas::Event::Start { index, total } => {
+            let b = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
+            if total > 1 {
+                b.set_prefix(format!("replica {index} of {total}"));
+            }
+            bar = Some(b);
+        }
+        crater::replicas::Event::Sample { progress: p, .. } => {
+            let s = &p.sample;
+            if let Some(b) = &bar {
+                if let Some(end) = p.end_us {
+                    b.set_position((s.time_us / end * 1000.0).min(1000.0) as u64);
+                }
+                b.set_message(format!(
+                    "t = {:.2} µs  {:.0} steps/s  depth {:.2} mm (h/d {:.3}), front {:.2} mm",
+                    s.time_us, p.steps_per_s, s.depth_mm, s.h_over_d, s.front_mm
+                ));
+            }
+        }
+        crater::replicas::Event::Done { run, total } => {
+            if let Some(b) = bar.take() {
+                b.finish_and_clear();
+            }
+            if total > 1 {
+                let r = &run.summary;
+                eprintln!(
+                    "replica {:2} of {total}: h/d = {:.4}, front/d = {:.4}, deepest {:.4} at {:.1} µs, {}{} ({} steps, {:.1} s), offset ({:.3}, {:.3}) a",
+                    run.index,
+                    r.h_over_d,
+                    r.front_over_d,
+                    r.max_h_over_d,
+                    r.max_depth_us,
+                    if r.settled { "settled" } else { "NOT settled" },
+                    if run.reused { ", done earlier" } else { "" },
+                    r.steps,
+                    r.wall_s,
+                    r.impact_offset_a[0],
+                    r.impact_offset_a[1]
+                );
+            }
+        }
+    });
+    if let Some(b) = bar.take() {
+        b.finish_and_clear();
+    }
+    let set_result = set_result?;
+    for w in set_result.summary.warnings.iter().skip(scene.warnings.len()) {
+        eprintln!("warning: {w}");
+    }
+    print!("{}", report::summary_table(&set_result.summary));
+    if n > 1 {
+        let r = set_result.stats();
+        println!(
+            "h/d = {:.4} ± {:.4} (mean ± standard error over {n} replicas), front/d = {:.4} ± {:.4}; {} of {n} settled",
+            r.h_over_d_mean,
+            r.h_over_d_stderr.unwrap_or(0.0),
+            r.front_over_d_mean,
+            r.front_over_d_stderr.unwrap_or(0.0),
+            r.replicas_settled
+        );
+    }
+    let files = report::write_replica_set(out_dir, &set_result).with_context(|| "writing the results")?;
+    for f in files {
+        println!("wrote {}", f.display());
+    }
+    if n > 1 {
+        println!("wrote {} (each replica's own files)", out_dir.join("replicas").display());
+    }
+    Ok(())
+}
