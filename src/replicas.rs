@@ -138,6 +138,7 @@ pub fn run_replicas(
             None => {
                 let out = crate::run::run(ctx.clone(), scene, &st, |p| on_event(Event::Sample { index: k, progress: p }))?;
                 if let (Some(d), true) = (&rdir, n > 1) {
+                    crate::report::forget_inputs(d)?;
                     crate::report::write_run(d, &out)?;
                     crate::report::write_atomic(&d.join("inputs.txt"), key.as_bytes())?;
                 }

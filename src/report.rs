@@ -27,6 +27,17 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     result.map_err(io)
 }
 
+/// Removes a cached run's `inputs.txt` before its other files are rewritten: the folder then
+/// counts as unfinished until the new inputs.txt is written last, so a run killed between its
+/// files is never mistaken for the old one (or the old inputs for the new files).
+pub fn forget_inputs(dir: &Path) -> Result<()> {
+    let path = dir.join("inputs.txt");
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::Write { path, source: e }),
+        _ => Ok(()),
+    }
+}
+
 pub fn depth_csv(out: &RunOutcome) -> String {
     let mut s =
         String::from("time_us,depth_mm,h_over_d,depth_raw_mm,front_depth_mm,front_over_d,surface_z_mm,escaped,steps\n");

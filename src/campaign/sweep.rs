@@ -175,6 +175,7 @@ pub fn run_sweep(
         let (summary, depth, depth_std, reused) = if scene.run.replicas > 1 {
             // Replicas: each is reused from runs/<name>/replicas/NN/ when its inputs match.
             let set = crate::replicas::run_replicas(ctx.clone(), &scene, Some(&dir), &inputs, |_| {})?;
+            crate::report::forget_inputs(&dir)?;
             crate::report::write_replica_set(&dir, &set)?;
             crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
             let d = set.summary.ball_diameter_mm;
@@ -192,6 +193,7 @@ pub fn run_sweep(
                 None => {
                     let st = setup::build(&scene)?;
                     let out = crate::run::run(ctx.clone(), &scene, &st, |_| {})?;
+                    crate::report::forget_inputs(&dir)?;
                     crate::report::write_run(&dir, &out)?;
                     crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
                     let depth = out.samples.iter().map(|d| (d.time_us, d.depth_mm, d.front_mm)).collect();

@@ -10,7 +10,7 @@ use glam::Vec3;
 use crate::error::Result;
 use crate::gpu::GpuContext;
 use crate::render::output::{write_apng, FrameReader, PngWriter};
-use crate::render::{Bounds, Camera, ColorMode, OverlayContent, Preset, Renderer, View};
+use crate::render::{Bounds, Camera, ColorMode, OverlayContent, OverlayLine, Preset, Renderer, View};
 use crate::run::{self, DepthSample, Progress, RunOutcome, Watcher};
 use crate::scene::Scene;
 use crate::sim::setup::Setup;
@@ -135,13 +135,23 @@ pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_
         )),
     };
     let a_per_px = view.camera.units_per_pixel(size[1]);
+    // Rank: the time and the depth are kept longest, then the scene, then the phase.
     let mut lines = vec![
-        format!("{}: {} ball into {}, {} m/s, B = {:.1}", scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b),
-        format!("t = {t_us:8.2} µs"),
-        format!("crater depth {:.2} mm (h/d {:.3}), projectile front {:.2} mm", d.depth_mm, d.h_over_d, d.front_mm),
+        OverlayLine::new(
+            format!("{}: {} ball into {}, {} m/s, B = {:.1}", scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b),
+            format!("{} {} m/s B={:.1}", p.metal.name, p.speed_m_s, b),
+            2,
+        ),
+        OverlayLine::new(format!("t = {t_us:8.2} µs"), format!("t={t_us:.1} µs"), 0),
+        OverlayLine::new(
+            format!("crater depth {:.2} mm (h/d {:.3}), projectile front {:.2} mm", d.depth_mm, d.h_over_d, d.front_mm),
+            format!("h/d {:.3}", d.h_over_d),
+            1,
+        ),
     ];
     if let Some(phase) = d.phase {
-        lines.push(format!("phase: {}", crate::sim::effects::phases::phase_name(phase)));
+        let name = crate::sim::effects::phases::phase_name(phase);
+        lines.push(OverlayLine::new(format!("phase: {name}"), name.to_string(), 3));
     }
     OverlayContent {
         lines,

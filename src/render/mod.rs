@@ -15,7 +15,7 @@ use crate::error::{Error, Result};
 use crate::gpu::{shaders, GpuContext};
 use crate::sim::Simulation;
 pub use camera::{Bounds, Camera, Preset};
-pub use overlay::{Overlay, OverlayContent};
+pub use overlay::{Overlay, OverlayContent, OverlayLine};
 
 /// Keep in sync with shaders/common/render.wgsl.
 #[repr(C)]

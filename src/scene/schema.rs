@@ -6,9 +6,11 @@ use std::fmt;
 
 /// Default binding parameter kappa = E / (H V_s / N): the bond energy in units of the target's
 /// hardness times the volume per particle. Calibrated by `crater calibrate scenes/quick.toml
-/// --metal copper --at-b 15 --tolerance 0.05` (file: `assets/calibration/quick.json`) at the
-/// quick scene's resolution (300 requested ball particles): it belongs to that resolution.
-pub const DEFAULT_KAPPA: f64 = 0.0474128081034731;
+/// --metal copper --at-b 15 --tolerance 0.05 --kappa-start 0.03 --set run.replicas=8` (file:
+/// `assets/calibration/quick.json`: h/d 0.836 ± 0.016 over 8 replicas, all settled, against the
+/// stand-in 0.8385) at the quick scene's resolution (300 requested ball particles) with its
+/// absorbing layer: it belongs to that resolution.
+pub const DEFAULT_KAPPA: f64 = 0.03;
 
 /// c_l = SOUND_SPEED_FACTOR * sqrt(E / m): the longitudinal sound speed of the model's FCC
 /// lattice with the given bond energy E and particle mass m.

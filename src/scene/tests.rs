@@ -99,7 +99,7 @@ width_mm = 20
 thickness_diameters = 1.5
 [model]
 cutoff = 1.5
-energy_j = 1e-6
+energy_j = 1e-5
 potential = "shifted"
 [integrator]
 kind = "fixed"
@@ -131,7 +131,7 @@ hardness_pa = 1e9
     assert_eq!(s.target.metal.name, "steel");
     assert_eq!(s.target.width_mm, 20.0);
     assert_eq!(s.target.thickness_mm, 7.5);
-    assert_eq!(s.model.binding, Binding::EnergyJ(1e-6));
+    assert_eq!(s.model.binding, Binding::EnergyJ(1e-5));
     assert_eq!(s.model.potential, Potential::Shifted);
     assert_eq!(
         s.integrator,
