@@ -453,7 +453,8 @@ fn a_small_impact_settles_to_a_finite_depth() {
     let _g = gpu_lock();
     // The quick scene as shipped (the default kappa, the absorbing layer, the temperature
     // effect), with the `phases` effect added (a sample-step reduction only; the trajectory is
-    // the same). Measured: settled at 549 µs, h/d 0.475. On the free plate with kappa 0.07 the
+    // the same). Measured with kappa 0.030: settled at 526 µs, h/d 0.753 (with 0.0474: 549 µs,
+    // 0.475). On the free plate with kappa 0.07 the
     // depth still crept by 3.6% over the last fifth at 800 µs, and the stop rule (which must
     // hold for a further window) rightly did not call it settled.
     // Samples every 10 steps, so that each third of the last fifth holds several.
@@ -473,7 +474,7 @@ fn a_small_impact_settles_to_a_finite_depth() {
     );
     assert!(s.h_over_d.is_finite() && s.h_over_d > 0.0, "h/d = {}", s.h_over_d);
     // The four phases are found, in order, within the run, and contact comes after the ball
-    // crossed its start gap. Measured: 3.38, 5.23, 9.70 and 51.09 µs. With a sample every 25
+    // crossed its start gap. Measured with kappa 0.030: 2.93, 12.94, 12.94 and 98.41 µs. With a sample every 25
     // steps the steady-front rule fired only once the ball was used up (II and III both at
     // 19.92 µs), so II and III may fall on the same sample.
     let ph = s.phases.expect("phases effect");

@@ -1088,6 +1088,22 @@ fn meaningful(scene: &Scene) -> Result<(), (&'static str, String)> {
             ));
         }
     }
+    // A fixed end time that not even steps of the largest size reach within max_steps.
+    if let (StopRule::EndTime, Some(end_us)) = (&scene.run.stop, scene.run.end_us) {
+        let least = units.from_us(end_us) / tau_max;
+        if least > scene.run.max_steps as f64 {
+            return Err(err(
+                "run.max_steps",
+                format!(
+                    "{} steps is too few: stop = \"end_time\" at end_us = {} needs at least {:.3e} steps of at most {:.3e} tau ({step_key}); raise run.max_steps or lower run.end_us",
+                    scene.run.max_steps,
+                    fmt_num(end_us),
+                    least.ceil(),
+                    tau_max
+                ),
+            ));
+        }
+    }
     // The ball flies freely until it comes within about a bond length of the plate.
     let gap = scene.projectile.gap_a.unwrap_or(scene.model.cutoff + 0.1);
     let flight = (gap - 1.0).max(0.1);
