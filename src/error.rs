@@ -69,6 +69,10 @@ pub enum Error {
         allowed: String,
     },
 
+    /// An input file other than a scene (a LAMMPS dump, ...) is malformed: file, line, what.
+    #[error("{0}")]
+    Input(String),
+
     /// The scene asks for something this adapter cannot do.
     #[error("{0}")]
     Unsupported(String),

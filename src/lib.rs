@@ -86,6 +86,7 @@ pub mod bench;
 pub mod campaign;
 pub mod error;
 pub mod gpu;
+pub mod interop;
 pub mod plot;
 pub mod render;
 pub mod replicas;

@@ -15,7 +15,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             let code = match e.downcast_ref::<Error>() {
-                Some(Error::Scene(_)) => 2,
+                Some(Error::Scene(_) | Error::Input(_)) => 2,
                 _ => 1,
             };
             eprintln!("error: {e:#}");

@@ -464,7 +464,6 @@ pub fn run_observed(
     let units = &setup.units;
     let sys = &setup.system;
     let probe = sys.probe.ok_or_else(|| Error::Gpu("a scene run needs the depth probe".into()))?;
-    let d_mm = scene.projectile.diameter_mm;
     // The effects' read-outs of a sample, added to the tracker's depth sample.
     let effect_reads = |s: &crate::sim::Sample, ds: &mut DepthSample| {
         ds.ejecta = s.effect_read("ejecta_total").map(|b| {            let r = ejecta::read(&bytemuck::pod_collect_to_vec::<u8, f32>(b));
@@ -583,6 +582,45 @@ pub fn run_observed(
         (w.watch)(&sim, units.time_us(sim.time()), &last, true)?;
     }
     let wall_s = start.elapsed().as_secs_f64();
+    let mut summary = summarise(scene, setup, &tracker, &last, reason, wall_s);
+    summary.particle_steps_per_s = last.steps as f64 * sys.n() as f64 / wall_s;
+    summary.adapter = ctx.adapter_name();
+    summary.gpu_bytes = sim.plan().total_bytes();
+    summary.phases = with_phases.then(|| PhaseTimes {
+        contact_us: phase_starts.contact.map(|t| units.time_us(t)),
+        quasi_steady_us: phase_starts.quasi_steady.map(|t| units.time_us(t)),
+        inertial_us: phase_starts.inertial.map(|t| units.time_us(t)),
+        oscillation_us: phase_starts.oscillation.map(|t| units.time_us(t)),
+    });
+    summary.ejecta = last.ejecta;
+    summary.damage = last.damage;
+    summary.crater_radius_mm = profiles.last().and_then(|p| p.crater_radius_mm());
+    let obs = phases::observables(&phase_inputs, setup.info.ball_diameter, nn);
+    let pressure_pa = units.energy_j / units.a_m.powi(3);
+    let phase_rows = phase_inputs
+        .iter()
+        .zip(&obs)
+        .map(|(x, o)| PhaseRow {
+            time_us: units.time_us(x.time),
+            phase: phase_starts.at(x.time),
+            front_mm: units.length_mm(x.front),
+            rear_mm: units.length_mm(x.rear),
+            ball_momentum_kg_m_s: x.momentum_z * units.mass_kg * units.speed_m_s(1.0),
+            contact_pressure_pa: o.pressure * pressure_pa,
+            rear_speed_m_s: units.speed_m_s(o.rear_speed),
+            front_speed_m_s: units.speed_m_s(o.front_speed),
+        })
+        .collect();
+    Ok(RunOutcome { summary, samples, profiles, phase_rows })
+}
+
+/// The summary of a run from its tracker and last sample: the scene's facts, the final and
+/// deepest depths, the stop reason and its warnings. The GPU's figures (adapter, bytes, speed)
+/// and the effects' summaries are left empty for the caller (`run::run` fills them; `crater
+/// analyze` of a LAMMPS dump has none).
+pub fn summarise(scene: &Scene, setup: &Setup, tracker: &Tracker, last: &DepthSample, reason: StopReason, wall_s: f64) -> Summary {
+    let units = &setup.units;
+    let d_mm = scene.projectile.diameter_mm;
     let mut warnings = scene.warnings.clone();
     let settled = reason == StopReason::Settled;
     if matches!(scene.run.stop, StopRule::Settled { .. }) && !settled {
@@ -599,7 +637,7 @@ pub fn run_observed(
         warnings.push(format!("{} particles left the grid (escaped ejecta); they fly free and are counted", last.escaped));
     }
     let p = &scene.projectile;
-    let summary = Summary {
+    Summary {
         scene: scene.name.clone(),
         metal: p.metal.name.clone(),
         speed_m_s: p.speed_m_s,
@@ -641,36 +679,14 @@ pub fn run_observed(
         replicas: None,
         escaped: last.escaped,
         wall_s,
-        particle_steps_per_s: last.steps as f64 * sys.n() as f64 / wall_s,
-        adapter: ctx.adapter_name(),
-        gpu_bytes: sim.plan().total_bytes(),
-        effects: sys.effects.iter().map(|e| e.name().to_string()).collect(),
-        phases: with_phases.then(|| PhaseTimes {
-            contact_us: phase_starts.contact.map(|t| units.time_us(t)),
-            quasi_steady_us: phase_starts.quasi_steady.map(|t| units.time_us(t)),
-            inertial_us: phase_starts.inertial.map(|t| units.time_us(t)),
-            oscillation_us: phase_starts.oscillation.map(|t| units.time_us(t)),
-        }),
-        ejecta: last.ejecta,
-        damage: last.damage,
-        crater_radius_mm: profiles.last().and_then(|p| p.crater_radius_mm()),
+        particle_steps_per_s: 0.0,
+        adapter: String::new(),
+        gpu_bytes: 0,
+        effects: setup.system.effects.iter().map(|e| e.name().to_string()).collect(),
+        phases: None,
+        ejecta: None,
+        damage: None,
+        crater_radius_mm: None,
         warnings,
-    };
-    let obs = phases::observables(&phase_inputs, setup.info.ball_diameter, nn);
-    let pressure_pa = units.energy_j / units.a_m.powi(3);
-    let phase_rows = phase_inputs
-        .iter()
-        .zip(&obs)
-        .map(|(x, o)| PhaseRow {
-            time_us: units.time_us(x.time),
-            phase: phase_starts.at(x.time),
-            front_mm: units.length_mm(x.front),
-            rear_mm: units.length_mm(x.rear),
-            ball_momentum_kg_m_s: x.momentum_z * units.mass_kg * units.speed_m_s(1.0),
-            contact_pressure_pa: o.pressure * pressure_pa,
-            rear_speed_m_s: units.speed_m_s(o.rear_speed),
-            front_speed_m_s: units.speed_m_s(o.front_speed),
-        })
-        .collect();
-    Ok(RunOutcome { summary, samples, profiles, phase_rows })
+    }
 }

@@ -2,9 +2,11 @@
 //! `main.rs` only parses and dispatches.
 
 mod absorber;
+mod analyze;
 mod bench;
 mod calibrate;
 pub mod common;
+mod export;
 mod info;
 mod render;
 mod run;
@@ -42,6 +44,11 @@ enum Command {
     /// combination of layer thickness, damping rate, profile power and pulse width (a Markdown
     /// table). The defaults measure the scenes' default layer.
     Absorber(absorber::Args),
+    /// Write a scene for another code: `crater export lammps SCENE DIR` writes a LAMMPS data
+    /// file and input deck in crater's reduced units.
+    Export(export::Args),
+    /// Apply crater's depth probe to LAMMPS dumps and write depth.csv and summary.json.
+    Analyze(analyze::Args),
     /// List the adapters and their limits.
     Info,
 }
@@ -57,6 +64,8 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Calibrate(a) => calibrate::run(a),
         Command::Sweep(a) => sweep::run(a),
         Command::Absorber(a) => absorber::run(a),
+        Command::Export(a) => export::run(a),
+        Command::Analyze(a) => analyze::run(a),
         Command::Info => info::run(),
     }
 }

@@ -1,0 +1,92 @@
+//! `crater analyze`: crater's depth probe over LAMMPS dumps; depth.csv and summary.json.
+
+use std::path::PathBuf;
+
+use anyhow::Context;
+use crater::interop::{analyze, lammps};
+use crater::report;
+
+use super::common::{load_scene, usage};
+
+/// Arguments of `crater analyze`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// LAMMPS text dumps (`id type x y z`, optionally `vx vy vz`), one per replica.
+    #[arg(required = true)]
+    pub dumps: Vec<PathBuf>,
+    /// The scene the dumps ran (its units, ball diameter, probe geometry and stop rule).
+    #[arg(long)]
+    pub scene: PathBuf,
+    /// Output folder for depth.csv and summary.json (with several dumps, also depth_band.csv
+    /// and replicas/NN/).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The ball's atom type.
+    #[arg(long, default_value_t = lammps::TYPE_BALL)]
+    pub ball_type: u32,
+    /// The dump's length unit: a (crater's, as the exported deck writes) or sigma (a deck with
+    /// sigma = 1, where a = 2^(1/6) sigma).
+    #[arg(long, default_value = "a", value_parser = ["a", "sigma"])]
+    pub length: String,
+    /// Time step in the dump's time unit, for dumps without `ITEM: TIME`.
+    #[arg(long)]
+    pub dt: Option<f64>,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    if let Some(dt) = a.dt {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(usage("dt", format!("{dt} is out of range: allowed > 0")));
+        }
+    }
+    let scene = load_scene(&a.scene, &a.set)?;
+    // With sigma = 1, lengths are in sigma = 2^(-1/6) a and times in sigma sqrt(m/E).
+    let (length_a, time_tau) = if a.length == "sigma" { (1.0 / lammps::sigma(), lammps::sigma()) } else { (1.0, 1.0) };
+    let spec = analyze::AnalyzeSpec { ball_type: a.ball_type, length_a, time_tau, dt: a.dt };
+    let created = report::check_writable(&a.out)?;
+    let result = (|| -> anyhow::Result<Vec<PathBuf>> {
+        let mut dumps = Vec::new();
+        for d in &a.dumps {
+            dumps.push((d.clone(), lammps::read_dump(d)?));
+        }
+        if dumps.len() == 1 {
+            let (path, frames) = &dumps[0];
+            let out = analyze::analyze_frames(&scene, frames, &spec, path)?;
+            print!("{}", report::summary_table(&out.summary));
+            Ok(report::write_run(&a.out, &out).with_context(|| "writing the results")?)
+        } else {
+            let set = analyze::analyze_replicas(&scene, &dumps, &spec)?;
+            for (k, r) in set.runs.iter().enumerate() {
+                let dir = crater::replicas::replica_dir(&a.out, k as u32);
+                if let Some(o) = &r.outcome {
+                    report::write_run(&dir, o)?;
+                }
+            }
+            let s = set.stats();
+            println!(
+                "h/d = {:.4} ± {:.4} (mean ± standard error over {} dumps), front/d = {:.4} ± {:.4}; {} settled",
+                s.h_over_d_mean,
+                s.h_over_d_stderr.unwrap_or(0.0),
+                dumps.len(),
+                s.front_over_d_mean,
+                s.front_over_d_stderr.unwrap_or(0.0),
+                s.replicas_settled
+            );
+            Ok(report::write_replica_set(&a.out, &set).with_context(|| "writing the results")?)
+        }
+    })();
+    match result {
+        Ok(files) => {
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+            Ok(())
+        }
+        Err(e) => {
+            report::remove_created(&created);
+            Err(e)
+        }
+    }
+}

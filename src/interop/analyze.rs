@@ -1,0 +1,184 @@
+//! `crater analyze`: crater's depth probe, on the CPU in f64, over the frames of LAMMPS dumps
+//! (written by an exported deck or by hand). The probe is the GPU's definition: the same
+//! histograms of the axial column and of the ball, the same surface-reference band, and the
+//! same [`run::Tracker`] (running median of the floor, contact, the settled rule), so
+//! depth.csv and summary.json mean what they mean for `crater run`.
+
+use std::path::Path;
+
+use crate::error::{Error, Result};
+use crate::interop::lammps::{Frame, TYPE_BALL};
+use crate::replicas::{ReplicaRun, ReplicaSet};
+use crate::run::{self, DepthSample, RunOutcome, StopReason, Tracker};
+use crate::scene::Scene;
+use crate::sim::depth::ProbeData;
+use crate::sim::setup::{self, Setup};
+
+/// How a dump's numbers map to crater's frame.
+#[derive(Debug, Clone, Copy)]
+pub struct AnalyzeSpec {
+    /// The ball's atom type (2 in exported decks and the peers' deck).
+    pub ball_type: u32,
+    /// a per dump length unit: 1 for crater's exported decks, 2^(1/6) for a deck in sigma.
+    pub length_a: f64,
+    /// tau per dump time unit (1 for exported decks).
+    pub time_tau: f64,
+    /// The time step, dump time units, for dumps without `ITEM: TIME` (time = step x dt).
+    pub dt: Option<f64>,
+}
+
+impl Default for AnalyzeSpec {
+    fn default() -> Self {
+        Self { ball_type: TYPE_BALL, length_a: 1.0, time_tau: 1.0, dt: None }
+    }
+}
+
+/// What frame 0 fixes: the shift into crater's frame (axis through the ball's centre, the
+/// plate's top layer at z = 0), which particles are ball, and the surface-reference band.
+struct Reference {
+    shift: [f64; 3],
+    ball: Vec<bool>,
+    surface_ref: Vec<bool>,
+}
+
+fn reference(frame: &Frame, spec: &AnalyzeSpec, nn: f64, path: &Path) -> Result<Reference> {
+    let s = spec.length_a;
+    let ball: Vec<bool> = frame.types.iter().map(|t| *t == spec.ball_type).collect();
+    let n_ball = ball.iter().filter(|b| **b).count();
+    if n_ball == 0 || n_ball == ball.len() {
+        return Err(Error::Input(format!(
+            "{}: the first frame has {n_ball} atoms of the ball's type {} among {}: give the ball's type with --ball-type",
+            path.display(),
+            spec.ball_type,
+            ball.len()
+        )));
+    }
+    let (mut cx, mut cy) = (0.0, 0.0);
+    let mut top = f64::MIN;
+    for (p, b) in frame.pos.iter().zip(&ball) {
+        if *b {
+            cx += p[0] * s;
+            cy += p[1] * s;
+        } else {
+            top = top.max(p[2] * s);
+        }
+    }
+    let shift = [-cx / n_ball as f64, -cy / n_ball as f64, -top];
+    let at = |p: &[f64; 3]| [p[0] * s + shift[0], p[1] * s + shift[1], p[2] * s + shift[2]];
+    let half_width = frame.pos.iter().zip(&ball).filter(|(_, b)| !**b).map(|(p, _)| {
+        let q = at(p);
+        q[0].abs().max(q[1].abs())
+    });
+    let half_width = half_width.fold(0.0, f64::max);
+    // The top layer (z = 0 in crater's frame, within a quarter of a layer spacing) in the
+    // band 70-95% of the half width, as `setup::build` marks it.
+    let surface_ref = frame
+        .pos
+        .iter()
+        .zip(&ball)
+        .map(|(p, b)| {
+            let q = at(p);
+            let r = q[0].abs().max(q[1].abs());
+            !*b && q[2] > -0.25 * nn && r >= 0.7 * half_width && r <= 0.95 * half_width
+        })
+        .collect();
+    Ok(Reference { shift, ball, surface_ref })
+}
+
+/// The probe's read-out of one frame, computed as `shaders/depth_histogram.wgsl` does.
+fn probe(setup: &Setup, r: &Reference, frame: &Frame, spec: &AnalyzeSpec) -> ProbeData {
+    let cfg = setup.system.probe.expect("a scene's set-up has a probe");
+    let n = cfg.n_hist as usize;
+    let mut d = ProbeData { column_hist: vec![0; n], ball_hist: vec![0; n], ..Default::default() };
+    let r2 = cfg.column_radius * cfg.column_radius;
+    for (i, p) in frame.pos.iter().enumerate() {
+        let x = p[0] * spec.length_a + r.shift[0];
+        let y = p[1] * spec.length_a + r.shift[1];
+        let z = p[2] * spec.length_a + r.shift[2];
+        let b = ((z - cfg.hist_z0) / cfg.hist_dz).floor().clamp(0.0, (n - 1) as f64) as usize;
+        if x * x + y * y < r2 {
+            d.column_hist[b] += 1;
+        }
+        if r.ball[i] {
+            d.ball_hist[b] += 1;
+            d.ball_active += 1;
+        }
+        if r.surface_ref[i] {
+            d.surface_sum += z;
+            d.surface_count += 1.0;
+        }
+    }
+    d
+}
+
+/// One dump's analysis: a depth sample per frame and the run's summary, as `crater run` gives.
+pub fn analyze_frames(scene: &Scene, frames: &[Frame], spec: &AnalyzeSpec, path: &Path) -> Result<RunOutcome> {
+    let started = std::time::Instant::now();
+    let setup = setup::build(scene)?;
+    let first = frames.first().ok_or_else(|| Error::Input(format!("{}: no frames", path.display())))?;
+    let r = reference(first, spec, setup.info.nn, path)?;
+    let mut tracker = Tracker::new(scene, &setup)?;
+    let mut samples: Vec<DepthSample> = Vec::with_capacity(frames.len());
+    let mut reason = StopReason::EndTime;
+    let mut settled_at: Option<usize> = None;
+    for (k, f) in frames.iter().enumerate() {
+        if f.ids != first.ids {
+            return Err(Error::Input(format!(
+                "{}: frame {k} (timestep {}) holds other atoms than the first ({} against {}); crater analyzes dumps of every atom",
+                path.display(),
+                f.timestep,
+                f.ids.len(),
+                first.ids.len()
+            )));
+        }
+        let time = match (f.time, spec.dt) {
+            (Some(t), _) => t * spec.time_tau,
+            (None, Some(dt)) => f.timestep as f64 * dt * spec.time_tau,
+            (None, None) => {
+                return Err(Error::Input(format!(
+                    "{}: the dump has no `ITEM: TIME` (dump_modify time yes): give the time step with --dt",
+                    path.display()
+                )))
+            }
+        };
+        let sample = crate::sim::Sample {
+            steps: f.timestep,
+            time,
+            probe: Some(probe(&setup, &r, f, spec)),
+            energy: None,
+            step_displacement: None,
+            effect_reads: Vec::new(),
+        };
+        samples.push(tracker.observe(&sample)?);
+        if settled_at.is_none() && tracker.stop_reason(f.timestep, time) == Some(StopReason::Settled) {
+            settled_at = Some(k);
+        }
+    }
+    // A dump runs on past the plateau (LAMMPS has no settled rule): the run is judged at the
+    // first frame crater's rule would have stopped at, and the later frames are kept in
+    // depth.csv.
+    let last_k = match settled_at {
+        Some(k) => {
+            reason = StopReason::Settled;
+            k
+        }
+        None => samples.len() - 1,
+    };
+    let last = samples[last_k].clone();
+    let mut summary = run::summarise(scene, &setup, &tracker, &last, reason, started.elapsed().as_secs_f64());
+    summary.adapter = format!("LAMMPS dump {} (crater analyze, CPU f64)", path.display());
+    summary.effects = Vec::new();
+    Ok(RunOutcome { summary, samples, phase_rows: Vec::new(), profiles: Vec::new() })
+}
+
+/// Several dumps of one scene's replicas (in replica order), analyzed and combined as
+/// `crater run` combines replicas.
+pub fn analyze_replicas(scene: &Scene, dumps: &[(std::path::PathBuf, Vec<Frame>)], spec: &AnalyzeSpec) -> Result<ReplicaSet> {
+    let mut runs = Vec::new();
+    for (k, (path, frames)) in dumps.iter().enumerate() {
+        let out = analyze_frames(scene, frames, spec, path)?;
+        runs.push(ReplicaRun { index: k as u32, summary: out.summary.clone(), samples: out.samples.clone(), outcome: Some(out), reused: false });
+    }
+    let seed = scene.run.seed.unwrap_or(crate::scene::schema::DEFAULT_SEED);
+    Ok(crate::replicas::combine(runs, seed, &scene.warnings))
+}

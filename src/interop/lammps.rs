@@ -1,0 +1,384 @@
+//! LAMMPS: a scene as a data file and an input deck in `units lj` with crater's reduced units
+//! (length a, energy E, mass m, time tau = a sqrt(m/E)), and LAMMPS text dumps read back.
+//!
+//! Atom types of an exported deck: 1 plate, 2 ball, 3 the fixed base (with `fixed_base`), then
+//! one type per bin of the absorbing layer (with `absorbing_boundary`). The same types in a
+//! hand-written deck (plate 1, ball 2) are what `crater analyze` expects by default.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::scene::{Effect, Potential, Scene, StopRule};
+use crate::sim::effects::{absorbing, fixed_base};
+use crate::sim::params::flags;
+use crate::sim::setup::{Setup, StepPolicy};
+
+pub const TYPE_PLATE: u32 = 1;
+pub const TYPE_BALL: u32 = 2;
+pub const TYPE_BASE: u32 = 3;
+/// Bins of the absorbing layer (each a `fix viscous` of its own).
+pub const LAYER_BINS: usize = 8;
+
+/// The file names of an exported deck.
+pub const DATA_FILE: &str = "data.lmp";
+pub const DECK_FILE: &str = "in.crater.lmp";
+pub const DUMP_FILE: &str = "dump.lammpstrj";
+
+/// sigma of the 12-6 potential whose minimum is at 1 a: 2^(-1/6) a.
+pub fn sigma() -> f64 {
+    2f64.powf(-1.0 / 6.0)
+}
+
+/// One replica's deck: the data file and the input deck's text.
+pub struct Deck {
+    pub data: String,
+    pub input: String,
+    pub atoms: usize,
+}
+
+/// Each particle's type and, for the layer's types, the drag rate (1/tau) of its `fix viscous`.
+fn atom_types(setup: &Setup) -> (Vec<u32>, Vec<(u32, f64, usize)>) {
+    let sys = &setup.system;
+    let held: std::collections::HashSet<u32> =
+        if sys.has_effect(Effect::FixedBase) { fixed_base::held(sys).into_iter().collect() } else { Default::default() };
+    let absorb = sys.has_effect(Effect::AbsorbingBoundary).then(|| absorbing::params(sys));
+    let first_layer = TYPE_BASE + 1;
+    let mut types = Vec::with_capacity(sys.n());
+    // Per layer bin: the sum of the rates of its particles and their count.
+    let mut bins = vec![(0.0f64, 0usize); LAYER_BINS];
+    for (i, p) in sys.pos.iter().enumerate() {
+        let f = p[3] as u32;
+        let t = if f & flags::BALL != 0 {
+            TYPE_BALL
+        } else if held.contains(&(i as u32)) {
+            TYPE_BASE
+        } else if let Some(a) = &absorb {
+            let rate = absorbing::rate_at(a, p[0] as f64, p[1] as f64, p[2] as f64);
+            if rate > 0.0 {
+                // The bin of s, the depth into the layer (rate = max_rate s^power).
+                let s = (rate / a.max_rate as f64).powf(1.0 / a.power as f64);
+                let b = ((s * LAYER_BINS as f64).ceil() as usize).clamp(1, LAYER_BINS) - 1;
+                bins[b].0 += rate;
+                bins[b].1 += 1;
+                first_layer + b as u32
+            } else {
+                TYPE_PLATE
+            }
+        } else {
+            TYPE_PLATE
+        };
+        types.push(t);
+    }
+    let layers = bins
+        .iter()
+        .enumerate()
+        .filter(|(_, (_, n))| *n > 0)
+        .map(|(b, (sum, n))| (first_layer + b as u32, sum / *n as f64, *n))
+        .collect();
+    (types, layers)
+}
+
+/// The data file and the deck of one replica of `scene` (its set-up `setup`), to be run in the
+/// folder they are written to.
+pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
+    let sys = &setup.system;
+    let u = &setup.units;
+    let (types, layers) = atom_types(setup);
+    let n_types = TYPE_BASE + LAYER_BINS as u32;
+    let g = &sys.grid;
+    let hi = |k: usize| g.origin[k] + g.dims[k] as f64 * g.cell;
+
+    let mut data = String::new();
+    let _ = writeln!(
+        data,
+        "LAMMPS data file: crater scene `{}`, replica {replica} (crater's reduced units: length a, energy E, mass m)\n",
+        scene.name
+    );
+    let _ = writeln!(data, "{} atoms\n{n_types} atom types\n", sys.n());
+    let _ = writeln!(data, "{} {} xlo xhi\n{} {} ylo yhi\n{} {} zlo zhi\n", g.origin[0], hi(0), g.origin[1], hi(1), g.origin[2], hi(2));
+    let _ = writeln!(data, "Masses\n");
+    for t in 1..=n_types {
+        let _ = writeln!(data, "{t} 1.0");
+    }
+    let _ = writeln!(data, "\nAtoms # atomic\n");
+    for (i, p) in sys.pos.iter().enumerate() {
+        // f32 values printed as the f64 they are: LAMMPS reads crater's exact start.
+        let _ = writeln!(data, "{} {} {} {} {}", i + 1, types[i], p[0] as f64, p[1] as f64, p[2] as f64);
+    }
+    let _ = writeln!(data, "\nVelocities\n");
+    for (i, v) in sys.vel.iter().enumerate() {
+        let _ = writeln!(data, "{} {} {} {}", i + 1, v[0] as f64, v[1] as f64, v[2] as f64);
+    }
+
+    let (tau, adaptive) = match sys.step {
+        StepPolicy::Fixed { tau } => (tau, None),
+        StepPolicy::Adaptive { max_displacement, tau_cap } => (tau_cap, Some(max_displacement)),
+    };
+    let end_tau = scene.run.end_us.map(|us| u.from_us(us));
+    let mut d = String::new();
+    let _ = writeln!(d, "# crater scene `{}` ({}), replica {replica}, exported for LAMMPS by crater {}.", scene.name, scene.description, env!("CARGO_PKG_VERSION"));
+    let _ = writeln!(d, "#");
+    let _ = writeln!(d, "# Units: `units lj` with crater's reduced units. Length a = {:.6e} mm (the LJ minimum;", u.a_m * 1e3);
+    let _ = writeln!(d, "#   sigma = 2^(-1/6) a), energy E = {:.6e} J (epsilon), mass m = {:.6e} kg (one particle),", u.energy_j, u.mass_kg);
+    let _ = writeln!(d, "#   time tau = a sqrt(m/E) = {:.6e} us, speed a/tau = {:.6e} m/s.", u.tau_s * 1e6, u.speed_unit_m_s());
+    let _ = writeln!(d, "# Ball: {} particles, d = {:.4} a, {} m/s = {:.6} a/tau; plate: {} particles.", setup.info.ball_particles, setup.info.ball_diameter, scene.projectile.speed_m_s, setup.info.speed, setup.info.plate_particles);
+    let _ = writeln!(d, "# Atom types: 1 plate, 2 ball, 3 fixed base, 4-{} the absorbing layer's bins.", n_types);
+    let _ = writeln!(d, "#");
+    let _ = writeln!(d, "# Run it in this folder, on one machine or many:");
+    let _ = writeln!(d, "#   mpirun -np 4 lmp -in {DECK_FILE}");
+    let _ = writeln!(d, "# and read its dump back with crater's depth probe:");
+    let _ = writeln!(d, "#   crater analyze {DUMP_FILE} --scene SCENE.toml --out DIR");
+    let _ = writeln!(d, "#");
+    let _ = writeln!(d, "# Differences from crater's own run: the absorbing layer is {} `fix viscous` groups assigned", layers.len());
+    let _ = writeln!(d, "# from the start positions (crater damps by the current position, exp(-rate tau) per step);");
+    let _ = writeln!(d, "# `fix dt/reset` sets the next step from this one's motion (crater from the step's start);");
+    let _ = writeln!(d, "# the run ends at end_us (crater's stop = \"settled\" is applied afterwards by crater analyze).");
+    let _ = writeln!(d);
+    let _ = writeln!(d, "units        lj\natom_style   atomic\nboundary     s s s\natom_modify  map array");
+    let _ = writeln!(d, "read_data    {DATA_FILE}");
+    let _ = writeln!(d, "pair_style   lj/cut {}", sys.cutoff);
+    let _ = writeln!(d, "pair_coeff   * * 1.0 {:.16}", sigma());
+    let _ = writeln!(d, "pair_modify  shift {}", if matches!(sys.potential, Potential::Shifted) { "yes" } else { "no" });
+    let _ = writeln!(d, "neighbor     0.3 bin\nneigh_modify every 1 delay 0 check yes");
+    let _ = writeln!(d, "group        ball type {TYPE_BALL}");
+    let _ = writeln!(d, "group        base type {TYPE_BASE}");
+    let _ = writeln!(d, "group        mobile subtract all base");
+    let _ = writeln!(d, "fix          integrate mobile nve");
+    for (t, rate, n) in &layers {
+        let _ = writeln!(d, "group        layer{t} type {t}");
+        let _ = writeln!(d, "fix          drag{t} layer{t} viscous {rate:.9e}    # {n} particles, mean rate of crater's profile over the bin");
+    }
+    let _ = writeln!(d, "timestep     {tau:.9e}");
+    if let Some(x) = adaptive {
+        let _ = writeln!(d, "fix          adapt all dt/reset 1 NULL {tau:.9e} {x} units box");
+    }
+    let every = sys.sample_every.max(1);
+    let _ = writeln!(d, "thermo_style custom step time dt pe ke etotal\nthermo       {}", every * 10);
+    let _ = writeln!(d, "dump         frames all custom {every} {DUMP_FILE} id type x y z vx vy vz");
+    let _ = writeln!(d, "dump_modify  frames sort id time yes format float %.9g");
+    if let Some(t) = end_tau {
+        let _ = writeln!(d, "variable     t equal time");
+        let _ = writeln!(d, "fix          stop all halt {every} v_t >= {t:.9e} error continue    # end_us = {}", scene.run.end_us.unwrap_or(0.0));
+    }
+    if matches!(scene.run.stop, StopRule::Settled { .. }) {
+        let _ = writeln!(d, "# stop = \"settled\": this deck runs to end_us or max_steps; crater analyze finds the plateau.");
+    }
+    let _ = writeln!(d, "run          {}", scene.run.max_steps);
+    Deck { data, input: d, atoms: sys.n() }
+}
+
+/// Writes the decks of every replica of `scene` under `dir` (the folder itself for one
+/// replica, `replicas/NN/` for several); returns the folders.
+pub fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>> {
+    let n = scene.run.replicas.max(1);
+    let mut out = Vec::new();
+    for k in 0..n {
+        let setup = crate::sim::setup::build_replica(scene, k)?;
+        let d = if n > 1 { crate::replicas::replica_dir(dir, k) } else { dir.to_path_buf() };
+        let deck = deck(scene, &setup, k);
+        crate::report::write_atomic(&d.join(DATA_FILE), deck.data.as_bytes())?;
+        crate::report::write_atomic(&d.join(DECK_FILE), deck.input.as_bytes())?;
+        out.push(d);
+    }
+    Ok(out)
+}
+
+/// One frame of a LAMMPS text dump, atoms sorted by id.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub timestep: u64,
+    /// `ITEM: TIME` when the dump has it (`dump_modify time yes`).
+    pub time: Option<f64>,
+    pub ids: Vec<u64>,
+    pub types: Vec<u32>,
+    pub pos: Vec<[f64; 3]>,
+    pub vel: Option<Vec<[f64; 3]>>,
+}
+
+fn bad(path: &Path, line: usize, message: String) -> Error {
+    Error::Input(format!("{}:{line}: {message}", path.display()))
+}
+
+/// Reads every frame of a LAMMPS text dump (`dump custom` with at least `id type x y z`, or
+/// the scaled `xs ys zs`; `vx vy vz` if present).
+pub fn read_dump(path: &Path) -> Result<Vec<Frame>> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    parse_dump(&text, path)
+}
+
+pub fn parse_dump(text: &str, path: &Path) -> Result<Vec<Frame>> {
+    let lines: Vec<&str> = text.lines().collect();
+    let mut frames = Vec::new();
+    let mut i = 0;
+    let next_number = |i: usize, what: &str| -> Result<f64> {
+        lines
+            .get(i)
+            .and_then(|l| l.split_whitespace().next())
+            .and_then(|w| w.parse::<f64>().ok())
+            .ok_or_else(|| bad(path, i + 1, format!("expected {what}")))
+    };
+    while i < lines.len() {
+        if lines[i].trim().is_empty() {
+            i += 1;
+            continue;
+        }
+        if !lines[i].trim().starts_with("ITEM:") {
+            return Err(bad(path, i + 1, format!("expected `ITEM: TIMESTEP`, found `{}`", lines[i].trim())));
+        }
+        let frame_line = i + 1;
+        let mut timestep = None;
+        let mut time = None;
+        let mut box_lo = [0.0f64; 3];
+        let mut box_len = [1.0f64; 3];
+        let mut n = None;
+        // Header items (TIME comes before TIMESTEP in LAMMPS's own dumps) up to ATOMS.
+        loop {
+            let l = lines.get(i).ok_or_else(|| bad(path, i + 1, "the frame ends before `ITEM: ATOMS`".into()))?.trim();
+            if l == "ITEM: TIMESTEP" {
+                timestep = Some(next_number(i + 1, "the timestep")? as u64);
+                i += 2;
+            } else if l == "ITEM: TIME" {
+                time = Some(next_number(i + 1, "the time")?);
+                i += 2;
+            } else if l == "ITEM: NUMBER OF ATOMS" {
+                let v = next_number(i + 1, "the number of atoms")?;
+                if !(v >= 0.0 && v < 4.0e9) {
+                    return Err(bad(path, i + 2, format!("{v} atoms is out of range")));
+                }
+                n = Some(v as usize);
+                i += 2;
+            } else if l.starts_with("ITEM: BOX BOUNDS") {
+                for k in 0..3 {
+                    let w: Vec<f64> = lines
+                        .get(i + 1 + k)
+                        .map(|l| l.split_whitespace().filter_map(|w| w.parse().ok()).collect())
+                        .unwrap_or_default();
+                    if w.len() < 2 {
+                        return Err(bad(path, i + 2 + k, "expected the box bounds `lo hi`".into()));
+                    }
+                    box_lo[k] = w[0];
+                    box_len[k] = w[1] - w[0];
+                }
+                i += 4;
+            } else if l.starts_with("ITEM: ATOMS") {
+                break;
+            } else if l.starts_with("ITEM:") {
+                // Another item (units, ...): skip its value line.
+                i += 2;
+            } else {
+                return Err(bad(path, i + 1, format!("unexpected line `{l}`")));
+            }
+        }
+        let n = n.ok_or_else(|| bad(path, i + 1, "`ITEM: NUMBER OF ATOMS` missing before `ITEM: ATOMS`".into()))?;
+        let timestep = timestep.ok_or_else(|| bad(path, frame_line, "the frame has no `ITEM: TIMESTEP`".into()))?;
+        let cols: Vec<&str> = lines[i].split_whitespace().skip(2).collect();
+        let col = |name: &str| cols.iter().position(|c| *c == name);
+        let id_c = col("id").ok_or_else(|| bad(path, i + 1, "the dump has no `id` column".into()))?;
+        let type_c = col("type").ok_or_else(|| bad(path, i + 1, "the dump has no `type` column".into()))?;
+        let (xyz, scaled) = match (col("x"), col("y"), col("z"), col("xs"), col("ys"), col("zs")) {
+            (Some(x), Some(y), Some(z), ..) => ([x, y, z], false),
+            (.., Some(x), Some(y), Some(z)) => ([x, y, z], true),
+            _ => return Err(bad(path, i + 1, "the dump has no `x y z` (or `xs ys zs`) columns".into())),
+        };
+        let v_c = match (col("vx"), col("vy"), col("vz")) {
+            (Some(a), Some(b), Some(c)) => Some([a, b, c]),
+            _ => None,
+        };
+        i += 1;
+        if i + n > lines.len() {
+            return Err(bad(path, lines.len(), format!("the frame at timestep {timestep} has {} of its {n} atom lines", lines.len() - i)));
+        }
+        let mut rows: Vec<(u64, u32, [f64; 3], [f64; 3])> = Vec::with_capacity(n);
+        for k in 0..n {
+            let w: Vec<&str> = lines[i + k].split_whitespace().collect();
+            let get = |c: usize| w.get(c).and_then(|s| s.parse::<f64>().ok()).filter(|x| x.is_finite());
+            let line = i + k + 1;
+            let id = get(id_c).ok_or_else(|| bad(path, line, "bad `id`".into()))? as u64;
+            let ty = get(type_c).ok_or_else(|| bad(path, line, "bad `type`".into()))? as u32;
+            let mut p = [0.0; 3];
+            for a in 0..3 {
+                let x = get(xyz[a]).ok_or_else(|| bad(path, line, "bad coordinate".into()))?;
+                p[a] = if scaled { box_lo[a] + x * box_len[a] } else { x };
+            }
+            let mut v = [0.0; 3];
+            if let Some(vc) = v_c {
+                for a in 0..3 {
+                    v[a] = get(vc[a]).ok_or_else(|| bad(path, line, "bad velocity".into()))?;
+                }
+            }
+            rows.push((id, ty, p, v));
+        }
+        i += n;
+        rows.sort_by_key(|r| r.0);
+        frames.push(Frame {
+            timestep,
+            time,
+            ids: rows.iter().map(|r| r.0).collect(),
+            types: rows.iter().map(|r| r.1).collect(),
+            pos: rows.iter().map(|r| r.2).collect(),
+            vel: v_c.map(|_| rows.iter().map(|r| r.3).collect()),
+        });
+    }
+    if frames.is_empty() {
+        return Err(bad(path, 1, "no frames".into()));
+    }
+    Ok(frames)
+}
+
+/// Writes one frame of a LAMMPS text dump (`id type x y z vx vy vz`, time included).
+pub fn write_dump_frame(out: &mut String, timestep: u64, time: f64, bounds: [[f64; 2]; 3], types: &[u32], pos: &[[f64; 3]], vel: &[[f64; 3]]) {
+    let _ = writeln!(out, "ITEM: TIMESTEP\n{timestep}\nITEM: TIME\n{time:.9e}\nITEM: NUMBER OF ATOMS\n{}", pos.len());
+    let _ = writeln!(out, "ITEM: BOX BOUNDS ss ss ss");
+    for b in bounds {
+        let _ = writeln!(out, "{} {}", b[0], b[1]);
+    }
+    let _ = writeln!(out, "ITEM: ATOMS id type x y z vx vy vz");
+    for (i, (p, v)) in pos.iter().zip(vel).enumerate() {
+        let _ = writeln!(out, "{} {} {} {} {} {} {} {}", i + 1, types[i], p[0], p[1], p[2], v[0], v[1], v[2]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_written_frame_parses_back_to_the_same_numbers() {
+        let pos = vec![[0.1, -2.5, 3.0], [1e-7, 4.25, -0.0625]];
+        let vel = vec![[0.0, 0.0, -22.5], [1.5, -0.25, 0.0]];
+        let mut text = String::new();
+        write_dump_frame(&mut text, 0, 0.0, [[-1.0, 1.0]; 3], &[2, 1], &pos, &vel);
+        write_dump_frame(&mut text, 10, 0.37, [[-1.0, 1.0]; 3], &[2, 1], &pos, &vel);
+        let f = parse_dump(&text, Path::new("t.lammpstrj")).unwrap();
+        assert_eq!(f.len(), 2);
+        assert_eq!((f[1].timestep, f[1].time), (10, Some(0.37)));
+        assert_eq!(f[0].pos, pos);
+        assert_eq!(f[0].vel.as_ref().unwrap(), &vel);
+        assert_eq!(f[0].types, vec![2, 1]);
+    }
+
+    #[test]
+    fn lammps_own_order_scaled_coordinates_and_unsorted_ids_are_read() {
+        let text = "ITEM: TIME\n0.5\nITEM: TIMESTEP\n7\nITEM: NUMBER OF ATOMS\n2\nITEM: BOX BOUNDS ss ss ss\n0 10\n0 10\n-5 5\nITEM: ATOMS id type xs ys zs\n2 1 0.5 0.5 0.5\n1 2 0.1 0.2 0.0\n";
+        let f = parse_dump(text, Path::new("t")).unwrap();
+        assert_eq!(f[0].ids, vec![1, 2]);
+        assert_eq!(f[0].pos[0], [1.0, 2.0, -5.0]);
+        assert_eq!(f[0].time, Some(0.5));
+        assert!(f[0].vel.is_none());
+    }
+
+    #[test]
+    fn a_malformed_dump_names_its_line() {
+        for (text, want) in [
+            ("", "no frames"),
+            ("hello\n", ":1: expected `ITEM: TIMESTEP`"),
+            ("ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n2\nITEM: ATOMS id type x y z\n1 1 0 0 0\n", "has 1 of its 2 atom lines"),
+            ("ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n1\nITEM: ATOMS id x y z\n1 0 0 0\n", "no `type` column"),
+            ("ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n1\nITEM: ATOMS id type x y z\n1 1 0 nan 0\n", ":6: bad coordinate"),
+        ] {
+            let e = parse_dump(text, Path::new("d.lammpstrj")).unwrap_err().to_string();
+            assert!(e.contains(want) && e.starts_with("d.lammpstrj:"), "{e:?} lacks {want:?}");
+        }
+    }
+}

@@ -1,0 +1,116 @@
+//! crater against LAMMPS itself: a small scene exported with `crater export lammps`, run by the
+//! LAMMPS binary of the PyPI wheel, read back with `crater analyze`, against `crater run` of
+//! the same scene. Both sides use one definition of depth (crater's probe: on the GPU for the
+//! run, on the CPU for the dump) and the same fixed step, so the samples fall at the same
+//! times. Asserted: the projectile front agrees within 2% of d at every sample of the first
+//! transit (contact until the ball has gone one diameter further).
+//!
+//! LAMMPS comes from `CRATER_LAMMPS_VENV` (a venv with `lammps[mpi]==2025.7.22.4.0`), else from
+//! `target/lammps-venv`, which the test creates with `python3 -m venv` and pip if it is missing.
+//! Without LAMMPS the test fails; it never skips.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const WHEEL: &str = "lammps[mpi]==2025.7.22.4.0";
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// The venv's `lmp` binary (installing the wheel when the venv lacks it).
+fn lammps() -> (PathBuf, PathBuf) {
+    let venv = std::env::var_os("CRATER_LAMMPS_VENV").map(PathBuf::from).unwrap_or_else(|| root().join("target/lammps-venv"));
+    let find = |venv: &Path| -> Option<PathBuf> {
+        let lib = venv.join("lib");
+        std::fs::read_dir(&lib).ok()?.filter_map(|e| e.ok()).map(|e| e.path().join("site-packages/lammps/lmp")).find(|p| p.is_file())
+    };
+    if find(&venv).is_none() {
+        eprintln!("installing {WHEEL} into {}", venv.display());
+        let ok = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().is_ok_and(|s| s.success());
+        assert!(ok, "`python3 -m venv {}` failed: LAMMPS cannot be installed (Debian: apt-get install python3-venv)", venv.display());
+        let ok = Command::new(venv.join("bin/pip")).args(["install", "--quiet", WHEEL]).status().is_ok_and(|s| s.success());
+        assert!(ok, "`pip install {WHEEL}` into {} failed: LAMMPS cannot be installed", venv.display());
+    }
+    let lmp = find(&venv).unwrap_or_else(|| panic!("no lammps/lmp under {}/lib after installing {WHEEL}", venv.display()));
+    (lmp, venv.join("lib"))
+}
+
+fn crater(args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_crater")).args(args).current_dir(root()).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "crater {args:?} failed:\n{text}");
+    text
+}
+
+/// (steps, time µs, front/d, h/d) per row of a depth.csv.
+fn depth_rows(path: &Path) -> Vec<(u64, f64, f64, f64)> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| head.iter().position(|h| *h == n).unwrap_or_else(|| panic!("{n} missing in {}", path.display()));
+    let (cs, ct, cf, ch) = (col("steps"), col("time_us"), col("front_over_d"), col("h_over_d"));
+    lines
+        .map(|l| {
+            let w: Vec<&str> = l.split(',').collect();
+            (w[cs].parse().unwrap(), w[ct].parse().unwrap(), w[cf].parse().unwrap(), w[ch].parse().unwrap())
+        })
+        .collect()
+}
+
+#[test]
+fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
+    let (lmp, lib) = lammps();
+    let tmp = std::env::temp_dir().join(format!("crater-lammps-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (deck, analysed, ours) = (tmp.join("deck"), tmp.join("analysed"), tmp.join("crater"));
+    // About 5000 particles, a fixed step of 0.005 T0, 40 µs (through contact and one transit).
+    let set = [
+        "--set", "projectile.particles=60", "--set", "integrator.kind=fixed", "--set", "integrator.step_fraction=0.005",
+        "--set", "run.stop=end_time", "--set", "run.end_us=40", "--set", "measure.sample_every=10",
+        "--set", "effects=[\"absorbing_boundary\"]",
+    ];
+    let mut args = vec!["export", "lammps", "tests/scenes/good/minimal.toml", deck.to_str().unwrap()];
+    args.extend_from_slice(&set);
+    crater(&args);
+
+    let t = std::time::Instant::now();
+    let out = Command::new(&lmp).args(["-in", "in.crater.lmp", "-log", "log.lammps"]).env("LD_LIBRARY_PATH", &lib).current_dir(&deck).output().unwrap();
+    let lammps_s = t.elapsed().as_secs_f64();
+    assert!(out.status.success(), "LAMMPS failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+
+    let dump = deck.join("dump.lammpstrj");
+    let mut args = vec!["analyze", dump.to_str().unwrap(), "--scene", "tests/scenes/good/minimal.toml", "--out", analysed.to_str().unwrap()];
+    args.extend_from_slice(&set);
+    crater(&args);
+    let t = std::time::Instant::now();
+    let mut args = vec!["run", "tests/scenes/good/minimal.toml", "-q", "--out", ours.to_str().unwrap()];
+    args.extend_from_slice(&set);
+    crater(&args);
+    let crater_s = t.elapsed().as_secs_f64();
+
+    let l = depth_rows(&analysed.join("depth.csv"));
+    let c = depth_rows(&ours.join("depth.csv"));
+    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(ours.join("summary.json")).unwrap()).unwrap();
+    let speed_mm_us = summary["speed_m_s"].as_f64().unwrap() * 1e-3;
+    let d_mm = summary["ball_diameter_mm"].as_f64().unwrap();
+    // Contact: the first crater sample with the front below the surface.
+    let contact = c.iter().find(|r| r.2 > 0.0).expect("contact within the run").1;
+    let transit_end = contact + d_mm / speed_mm_us;
+    eprintln!("LAMMPS {lammps_s:.1} s, crater {crater_s:.1} s; contact {contact:.2} µs, first transit until {transit_end:.2} µs");
+    eprintln!("| step | t, µs | front/d LAMMPS | front/d crater | h/d LAMMPS | h/d crater |");
+    let mut compared = 0;
+    let mut worst: f64 = 0.0;
+    for (a, b) in l.iter().zip(&c) {
+        assert_eq!(a.0, b.0, "the samples are at other steps: {a:?} against {b:?}");
+        assert!((a.1 - b.1).abs() < 1e-3 * b.1.max(1.0), "the same step at other times: {a:?} against {b:?}");
+        eprintln!("| {} | {:.2} | {:.4} | {:.4} | {:.4} | {:.4} |", a.0, a.1, a.2, b.2, a.3, b.3);
+        if b.1 <= transit_end {
+            worst = worst.max((a.2 - b.2).abs());
+            compared += 1;
+        }
+    }
+    assert!(compared >= 10, "only {compared} samples in the first transit");
+    assert!(worst <= 0.02, "the projectile fronts differ by {worst:.4} d (allowed 0.02 d)");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
