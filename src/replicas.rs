@@ -113,6 +113,27 @@ pub fn run_replicas(
     scene: &Scene,
     dir: Option<&Path>,
     inputs: &str,
+    on_event: impl FnMut(Event<'_>),
+) -> Result<ReplicaSet> {
+    run_replicas_dumped(ctx, scene, dir, inputs, None, on_event)
+}
+
+/// What `--dump-every-us` asks for: frames every `every_us` into each run's `dumps/`.
+#[derive(Debug, Clone, Copy)]
+pub struct DumpSpec {
+    pub every_us: f64,
+    pub format: crate::interop::dump::DumpFormat,
+    pub units: crate::interop::dump::DumpUnits,
+}
+
+/// [`run_replicas`] with trajectory dumps: each replica that runs (not one reused) writes its
+/// frames to its folder's `dumps/` (the set's folder for a single run).
+pub fn run_replicas_dumped(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    dir: Option<&Path>,
+    inputs: &str,
+    dump: Option<DumpSpec>,
     mut on_event: impl FnMut(Event<'_>),
 ) -> Result<ReplicaSet> {
     let n = scene.run.replicas.max(1);
@@ -136,7 +157,19 @@ pub fn run_replicas(
         let run = match cached {
             Some((summary, samples)) => ReplicaRun { index: k, summary, samples, outcome: None, reused: true },
             None => {
-                let out = crate::run::run(ctx.clone(), scene, &st, |p| on_event(Event::Sample { index: k, progress: p }))?;
+                let progress = |p: &Progress| on_event(Event::Sample { index: k, progress: p });
+                let out = match (dump, &rdir) {
+                    (Some(spec), Some(d)) => {
+                        let mut dumper = crate::interop::dump::Dumper::new(&d.join("dumps"), spec.every_us, spec.format, spec.units, &st);
+                        let mut watch = |sim: &crate::sim::Simulation, t_us: f64, _: &DepthSample, last: bool| dumper.watch(sim, t_us, last);
+                        let every_steps = (st.system.sample_every as u64 / 5).max(1);
+                        let watcher = crate::run::Watcher { every_steps, watch: &mut watch };
+                        let out = crate::run::run_observed(ctx.clone(), scene, &st, progress, Some(watcher))?;
+                        dumper.finish()?;
+                        out
+                    }
+                    _ => crate::run::run(ctx.clone(), scene, &st, progress)?,
+                };
                 if let (Some(d), true) = (&rdir, n > 1) {
                     crate::report::forget_inputs(d)?;
                     crate::report::write_run(d, &out)?;

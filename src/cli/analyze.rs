@@ -11,7 +11,9 @@ use super::common::{load_scene, usage};
 /// Arguments of `crater analyze`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// LAMMPS text dumps (`id type x y z`, optionally `vx vy vz`), one per replica.
+    /// LAMMPS text dumps (`id type x y z`, optionally `vx vy vz`), one per replica; a folder
+    /// stands for one run whose frames are its `*.lammpstrj` files in name order (as
+    /// `crater run --dump-every-us` writes them).
     #[arg(required = true)]
     pub dumps: Vec<PathBuf>,
     /// The scene the dumps ran (its units, ball diameter, probe geometry and stop rule).
@@ -49,7 +51,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let result = (|| -> anyhow::Result<Vec<PathBuf>> {
         let mut dumps = Vec::new();
         for d in &a.dumps {
-            dumps.push((d.clone(), lammps::read_dump(d)?));
+            dumps.push((d.clone(), read_run(d)?));
         }
         if dumps.len() == 1 {
             let (path, frames) = &dumps[0];
@@ -89,4 +91,25 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             Err(e)
         }
     }
+}
+
+/// The frames of one run: a dump file, or a folder of one-frame files.
+fn read_run(path: &std::path::Path) -> anyhow::Result<Vec<lammps::Frame>> {
+    if !path.is_dir() {
+        return Ok(lammps::read_dump(path)?);
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+        .with_context(|| format!("reading {}", path.display()))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "lammpstrj"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(crater::Error::Input(format!("{}: a folder without .lammpstrj dumps", path.display())).into());
+    }
+    let mut frames = Vec::new();
+    for f in files {
+        frames.extend(lammps::read_dump(&f)?);
+    }
+    Ok(frames)
 }

@@ -50,9 +50,20 @@ pub struct Args {
     pub set: Vec<String>,
     #[arg(long, short)]
     pub quiet: bool,
+    /// Also write the particles every this many µs of simulated time to OUT/dumps/ (see
+    /// `crater run --dump-every-us`).
+    #[arg(long)]
+    pub dump_every_us: Option<f64>,
+    /// Format of the dumps: lammps or xyz.
+    #[arg(long, default_value = "lammps")]
+    pub dump_format: crater::interop::dump::DumpFormat,
+    /// Length unit of the dumps: a or mm.
+    #[arg(long, default_value = "a")]
+    pub dump_units: crater::interop::dump::DumpUnits,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
+    let dump = super::run::dump_spec(a.dump_every_us, a.dump_format, a.dump_units)?;
     let flags = RenderFlags {
         size: a.size,
         color: a.color,
@@ -62,7 +73,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         cut_offset_mm: a.cut_offset_mm,
         no_cut: a.no_cut,
     };
-    cmd_render(&a.scene, a.out, a.every_us, a.final_only, &flags, &a.set, a.quiet)
+    cmd_render(&a.scene, a.out, a.every_us, a.final_only, &flags, &a.set, a.quiet, dump)
 }
 
 /// `crater render` options given on the command line; each overrides its `[render]` key.
@@ -101,6 +112,7 @@ impl RenderFlags {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn cmd_render(
     path: &Path,
     out: Option<PathBuf>,
@@ -109,6 +121,7 @@ fn cmd_render(
     flags: &RenderFlags,
     set: &[String],
     quiet: bool,
+    dump: Option<crater::replicas::DumpSpec>,
 ) -> anyhow::Result<()> {
     if let Some(e) = every_us {
         if !(e.is_finite() && e > 0.0) {
@@ -134,13 +147,14 @@ fn cmd_render(
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("frames"));
     // Before any step: the frames' folder must be writable, and the scene must fit.
     let created = report::check_writable(&out_dir)?;
-    let result = render_into(&scene, opts, &out_dir, every_us, final_only, quiet);
+    let result = render_into(&scene, opts, &out_dir, every_us, final_only, quiet, dump);
     if result.is_err() {
         report::remove_created(&created);
     }
     result
 }
 
+#[allow(clippy::too_many_arguments)]
 fn render_into(
     scene: &crater::scene::Scene,
     opts: &crater::render::job::FrameOptions,
@@ -148,6 +162,7 @@ fn render_into(
     every_us: Option<f64>,
     final_only: bool,
     quiet: bool,
+    dump: Option<crater::replicas::DumpSpec>,
 ) -> anyhow::Result<()> {
     let ctx = open_for(scene)?;
     let st = setup::build(scene).map_err(Error::Scene)?;
@@ -156,7 +171,7 @@ fn render_into(
     let every = every_us.unwrap_or(span_us / 60.0);
     eprintln!("adapter: {}", ctx.adapter_name());
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
-    let result = crater::render::job::render_scene(ctx, scene, &st, opts, out_dir, every, final_only, |p| {
+    let result = crater::render::job::render_scene(ctx, scene, &st, opts, out_dir, every, final_only, dump, |p| {
         let s = &p.sample;
         if let Some(end) = p.end_us {
             bar.set_position((s.time_us / end * 1000.0).min(1000.0) as u64);

@@ -37,14 +37,47 @@ pub struct Args {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Write the particles every this many µs of simulated time (and at the end) to
+    /// OUT/dumps/ (each replica's folder with replicas), for OVITO or LAMMPS tools.
+    #[arg(long)]
+    pub dump_every_us: Option<f64>,
+    /// Format of the dumps: lammps (text dump, `id type x y z vx vy vz`) or xyz (extended XYZ).
+    #[arg(long, default_value = "lammps")]
+    pub dump_format: crater::interop::dump::DumpFormat,
+    /// Length unit of the dumps: a (crater's reduced units; velocity a/tau, time tau) or mm
+    /// (m/s, µs).
+    #[arg(long, default_value = "a")]
+    pub dump_units: crater::interop::dump::DumpUnits,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let set = with_calibration(a.calibration.as_deref(), &a.set)?;
-    cmd_run(&a.scene, a.out, &set, a.dry_run, a.fresh, a.quiet)
+    let dump = dump_spec(a.dump_every_us, a.dump_format, a.dump_units)?;
+    cmd_run(&a.scene, a.out, &set, a.dry_run, a.fresh, a.quiet, dump)
 }
 
-fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, fresh: bool, quiet: bool) -> anyhow::Result<()> {
+/// The dump request of `--dump-every-us` and its options, checked.
+pub fn dump_spec(
+    every_us: Option<f64>,
+    format: crater::interop::dump::DumpFormat,
+    units: crater::interop::dump::DumpUnits,
+) -> anyhow::Result<Option<crater::replicas::DumpSpec>> {
+    match every_us {
+        None => Ok(None),
+        Some(e) if e.is_finite() && e > 0.0 && e <= 1e6 => Ok(Some(crater::replicas::DumpSpec { every_us: e, format, units })),
+        Some(e) => Err(super::common::usage("dump-every-us", format!("{e} is out of range: allowed (0, 1e6] µs"))),
+    }
+}
+
+fn cmd_run(
+    path: &Path,
+    out: Option<PathBuf>,
+    set: &[String],
+    dry_run: bool,
+    fresh: bool,
+    quiet: bool,
+    dump: Option<crater::replicas::DumpSpec>,
+) -> anyhow::Result<()> {
     let scene = load_scene(path, set)?;
     if dry_run {
         // Counted first, built only once it is known to fit.
@@ -75,14 +108,24 @@ fn cmd_run(path: &Path, out: Option<PathBuf>, set: &[String], dry_run: bool, fre
     // Before any step: a run must not be lost at the end to a folder it cannot write, nor
     // start one that cannot fit.
     let created = report::check_writable(&out_dir)?;
-    let result = open_for(&scene).and_then(|ctx| run_and_write(ctx, path, &scene, &out_dir, set, fresh, quiet));
+    let result = open_for(&scene).and_then(|ctx| run_and_write(ctx, path, &scene, &out_dir, set, fresh, quiet, dump));
     if result.is_err() {
         report::remove_created(&created);
     }
     result
 }
 
-fn run_and_write(ctx: Arc<GpuContext>, path: &Path, scene: &Scene, out_dir: &Path, set: &[String], fresh: bool, quiet: bool) -> anyhow::Result<()> {
+#[allow(clippy::too_many_arguments)]
+fn run_and_write(
+    ctx: Arc<GpuContext>,
+    path: &Path,
+    scene: &Scene,
+    out_dir: &Path,
+    set: &[String],
+    fresh: bool,
+    quiet: bool,
+    dump: Option<crater::replicas::DumpSpec>,
+) -> anyhow::Result<()> {
     let n = scene.run.replicas;
     if fresh && n > 1 {
         let dir = out_dir.join("replicas");
@@ -97,7 +140,7 @@ fn run_and_write(ctx: Arc<GpuContext>, path: &Path, scene: &Scene, out_dir: &Pat
         set.join("\n")
     );
     let mut bar = None;
-    let set_result = crater::replicas::run_replicas(ctx, scene, Some(out_dir), &inputs, |ev| match ev {
+    let set_result = crater::replicas::run_replicas_dumped(ctx, scene, Some(out_dir), &inputs, dump, |ev| match ev {
         crater::replicas::Event::Start { index, total } => {
             let b = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
             if total > 1 {
@@ -165,6 +208,10 @@ fn run_and_write(ctx: Arc<GpuContext>, path: &Path, scene: &Scene, out_dir: &Pat
     }
     if n > 1 {
         println!("wrote {} (each replica's own files)", out_dir.join("replicas").display());
+    }
+    if dump.is_some() {
+        let d = if n > 1 { out_dir.join("replicas/NN/dumps") } else { out_dir.join("dumps") };
+        println!("wrote the dumps to {}", d.display());
     }
     Ok(())
 }

@@ -2,4 +2,5 @@
 //! and an input deck, and LAMMPS dumps analyzed with crater's depth probe).
 
 pub mod analyze;
+pub mod dump;
 pub mod lammps;

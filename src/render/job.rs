@@ -169,7 +169,8 @@ pub struct RenderOutcome {
 }
 
 /// Runs `scene` and writes `frame_NNNNN.png` every `every_us` of simulated time (or only the
-/// last frame with `final_only`) and `crater.apng` into `out`.
+/// last frame with `final_only`) and `crater.apng` into `out`, and with `dump` the particles
+/// into `out/dumps/`.
 #[allow(clippy::too_many_arguments)]
 pub fn render_scene(
     ctx: Arc<GpuContext>,
@@ -179,8 +180,10 @@ pub fn render_scene(
     out: &Path,
     every_us: f64,
     final_only: bool,
+    dump: Option<crate::replicas::DumpSpec>,
     on_progress: impl FnMut(&Progress),
 ) -> Result<RenderOutcome> {
+    let mut dumper = dump.map(|d| crate::interop::dump::Dumper::new(&out.join("dumps"), d.every_us, d.format, d.units, setup));
     let mut renderer = Renderer::new(&ctx, opts.size)?;
     let mut reader: FrameReader<PathBuf> = FrameReader::new(&ctx, opts.size);
     let writer = PngWriter::new();
@@ -191,6 +194,9 @@ pub fn render_scene(
     let size = opts.size;
     let mut last_drawn: Option<f64> = None;
     let mut watch = |sim: &Simulation, t_us: f64, d: &DepthSample, last: bool| -> Result<()> {
+        if let Some(dm) = dumper.as_mut() {
+            dm.watch(sim, t_us, last)?;
+        }
         // The end of the run gets a frame unless one was just drawn at that very time.
         let due = if final_only { last } else { (last && last_drawn != Some(t_us)) || t_us >= next_us };
         if !due {
@@ -225,6 +231,9 @@ pub fn render_scene(
     let steps = (setup.system.sample_every as u64 / 5).max(1);
     let run = run::run_observed(ctx.clone(), scene, setup, on_progress, Some(Watcher { every_steps: steps, watch: &mut watch }))?;
     let frames = writer.finish()?;
+    if let Some(d) = dumper {
+        d.finish()?;
+    }
     let animation = if frames.len() > 1 {
         let p = out.join("crater.apng");
         write_apng(&frames, &p, 12)?;
