@@ -170,3 +170,32 @@ pub fn check_adapter(scene: &Scene, ctx: &GpuContext) -> anyhow::Result<()> {
     crater::sim::setup::estimate(scene).check_adapter(scene, &ctx.limits, &ctx.adapter_name()).map_err(Error::Scene)?;
     Ok(())
 }
+
+/// `--dump-every-us` and its options, shared by `run` and `render`.
+#[derive(clap::Args)]
+pub struct DumpArgs {
+    /// Write the particles every this many µs of simulated time (and at the end) to
+    /// OUT/dumps/ (each replica's folder with replicas), for OVITO or LAMMPS tools.
+    #[arg(long)]
+    pub dump_every_us: Option<f64>,
+    /// Format of the dumps: lammps (text dump, `id type x y z vx vy vz`) or xyz (extended XYZ).
+    #[arg(long, default_value = "lammps")]
+    pub dump_format: crater::interop::dump::DumpFormat,
+    /// Length unit of the dumps: a (crater's reduced units; velocity a/tau, time tau) or mm
+    /// (m/s, µs).
+    #[arg(long, default_value = "a")]
+    pub dump_units: crater::interop::dump::DumpUnits,
+}
+
+impl DumpArgs {
+    /// The dump request, checked (exit 2 for a bad interval).
+    pub fn spec(&self) -> anyhow::Result<Option<crater::replicas::DumpSpec>> {
+        match self.dump_every_us {
+            None => Ok(None),
+            Some(e) if e.is_finite() && e > 0.0 && e <= 1e6 => {
+                Ok(Some(crater::replicas::DumpSpec { every_us: e, format: self.dump_format, units: self.dump_units }))
+            }
+            Some(e) => Err(usage("dump-every-us", format!("{e} is out of range: allowed (0, 1e6] µs"))),
+        }
+    }
+}

@@ -50,20 +50,12 @@ pub struct Args {
     pub set: Vec<String>,
     #[arg(long, short)]
     pub quiet: bool,
-    /// Also write the particles every this many µs of simulated time to OUT/dumps/ (see
-    /// `crater run --dump-every-us`).
-    #[arg(long)]
-    pub dump_every_us: Option<f64>,
-    /// Format of the dumps: lammps or xyz.
-    #[arg(long, default_value = "lammps")]
-    pub dump_format: crater::interop::dump::DumpFormat,
-    /// Length unit of the dumps: a or mm.
-    #[arg(long, default_value = "a")]
-    pub dump_units: crater::interop::dump::DumpUnits,
+    #[command(flatten)]
+    pub dump: super::common::DumpArgs,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let dump = super::run::dump_spec(a.dump_every_us, a.dump_format, a.dump_units)?;
+    let dump = a.dump.spec()?;
     let flags = RenderFlags {
         size: a.size,
         color: a.color,

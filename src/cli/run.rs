@@ -37,36 +37,14 @@ pub struct Args {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
-    /// Write the particles every this many µs of simulated time (and at the end) to
-    /// OUT/dumps/ (each replica's folder with replicas), for OVITO or LAMMPS tools.
-    #[arg(long)]
-    pub dump_every_us: Option<f64>,
-    /// Format of the dumps: lammps (text dump, `id type x y z vx vy vz`) or xyz (extended XYZ).
-    #[arg(long, default_value = "lammps")]
-    pub dump_format: crater::interop::dump::DumpFormat,
-    /// Length unit of the dumps: a (crater's reduced units; velocity a/tau, time tau) or mm
-    /// (m/s, µs).
-    #[arg(long, default_value = "a")]
-    pub dump_units: crater::interop::dump::DumpUnits,
+    #[command(flatten)]
+    pub dump: super::common::DumpArgs,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let set = with_calibration(a.calibration.as_deref(), &a.set)?;
-    let dump = dump_spec(a.dump_every_us, a.dump_format, a.dump_units)?;
+    let dump = a.dump.spec()?;
     cmd_run(&a.scene, a.out, &set, a.dry_run, a.fresh, a.quiet, dump)
-}
-
-/// The dump request of `--dump-every-us` and its options, checked.
-pub fn dump_spec(
-    every_us: Option<f64>,
-    format: crater::interop::dump::DumpFormat,
-    units: crater::interop::dump::DumpUnits,
-) -> anyhow::Result<Option<crater::replicas::DumpSpec>> {
-    match every_us {
-        None => Ok(None),
-        Some(e) if e.is_finite() && e > 0.0 && e <= 1e6 => Ok(Some(crater::replicas::DumpSpec { every_us: e, format, units })),
-        Some(e) => Err(super::common::usage("dump-every-us", format!("{e} is out of range: allowed (0, 1e6] µs"))),
-    }
 }
 
 fn cmd_run(
