@@ -237,8 +237,17 @@ fn shorten(text: &str) -> String {
 
 fn overrides(rng: &mut Rng) -> Vec<String> {
     (0..rng.below(4))
-        .map(|_| match rng.below(8) {
+        .map(|_| match rng.below(9) {
             0 => rng.pick(KEYS).to_string(), // no `=`
+            8 => {
+                // A key thousands of tables deep, or a value nested as deep.
+                let depth = 1 + rng.below(3000);
+                if rng.below(2) == 0 {
+                    format!("{}=1", vec!["a"; depth].join("."))
+                } else {
+                    format!("{}={}1{}", rng.pick(KEYS), "[".repeat(depth), "]".repeat(depth))
+                }
+            }
             1 => format!("={}", rng.pick(NASTY)),
             2 => format!("{}={}=", rng.pick(KEYS), rng.pick(NASTY)),
             _ => format!("{}={}", rng.pick(KEYS), rng.pick(NASTY)),
