@@ -84,6 +84,7 @@ pub mod app;
 pub mod absorber;
 pub mod bench;
 pub mod campaign;
+pub mod checkpoint;
 pub mod error;
 pub mod gpu;
 pub mod interop;

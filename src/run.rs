@@ -33,7 +33,7 @@ pub const SETTLE_HOLD_WINDOWS: f64 = 1.0;
 
 /// One depth sample, in physical units (and h/d). `Default` is the state before any sample: an
 /// intact plate at rest.
-#[derive(Debug, Clone, Default, serde::Serialize)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct DepthSample {
     pub steps: u64,
     pub time_us: f64,
@@ -95,7 +95,7 @@ pub struct PhaseTimes {
 }
 
 /// One crater profile (the `crater_profile` effect): depth against radius at one time.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProfileSnapshot {
     pub time_us: f64,
     /// (ring centre radius, depth below the surface), mm; depth negative above the surface,
@@ -289,6 +289,40 @@ pub struct Watcher<'a> {
     pub watch: &'a mut dyn FnMut(&Simulation, f64, &DepthSample, bool) -> Result<()>,
 }
 
+/// A [`Tracker`]'s accumulated state (a checkpoint's part of it).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrackerState {
+    pub raw: Vec<f64>,
+    pub curve: Vec<(f64, f64)>,
+    pub contact: Option<f64>,
+    pub settled_since: Option<f64>,
+    pub max_floor: (f64, f64),
+    pub last: Option<(Depths, f64)>,
+}
+
+/// The host's half of a checkpoint: everything `run` has gathered up to a sample.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct RunState {
+    pub tracker: TrackerState,
+    pub samples: Vec<DepthSample>,
+    pub profiles: Vec<ProfileSnapshot>,
+    pub profile_base: Vec<profile::ProfilePoint>,
+    /// The next profile's time, tau (None: no more profiles).
+    pub next_profile: Option<f64>,
+    pub phase_inputs: Vec<phases::PhaseInput>,
+    pub phase_starts: phases::PhaseStarts,
+    /// Wall time spent so far, s.
+    pub wall_s: f64,
+}
+
+/// Checkpoints of a run: `save` is called with the host's and the device's state at the
+/// first sample past every `every_us` of simulated time; `resume` starts from one.
+pub struct Checkpointing<'a> {
+    pub every_us: Option<f64>,
+    pub resume: Option<(RunState, crate::sim::SimState)>,
+    pub save: &'a mut dyn FnMut(&RunState, &crate::sim::SimState) -> Result<()>,
+}
+
 /// Turns the simulation's samples into [`DepthSample`]s and applies the stop rules: the
 /// stability guards, the running median of the floor, contact, and the settled / end time /
 /// step limit checks. One per run; `crater run`, `crater render` and the interactive explorer
@@ -412,6 +446,28 @@ impl Tracker {
         })
     }
 
+    /// What the tracker has accumulated, for a checkpoint.
+    pub fn state(&self) -> TrackerState {
+        TrackerState {
+            raw: self.raw.clone(),
+            curve: self.curve.clone(),
+            contact: self.contact,
+            settled_since: self.settled_since,
+            max_floor: self.max_floor,
+            last: self.last,
+        }
+    }
+
+    /// Puts back what [`state`](Self::state) took.
+    pub fn set_state(&mut self, s: TrackerState) {
+        self.raw = s.raw;
+        self.curve = s.curve;
+        self.contact = s.contact;
+        self.settled_since = s.settled_since;
+        self.max_floor = s.max_floor;
+        self.last = s.last;
+    }
+
     /// The latest observed sample's depths (reduced units) and its running-median floor, a.
     pub fn last_depths(&self) -> Option<(Depths, f64)> {
         self.last
@@ -458,8 +514,31 @@ pub fn run_observed(
     ctx: Arc<GpuContext>,
     scene: &Scene,
     setup: &Setup,
+    on_progress: impl FnMut(&Progress),
+    watcher: Option<Watcher<'_>>,
+) -> Result<RunOutcome> {
+    run_inner(ctx, scene, setup, on_progress, watcher, None)
+}
+
+/// [`run`] with checkpoints (and from one): the outputs of a resumed run are bitwise those of
+/// the uninterrupted run on the same adapter (the wall times aside).
+pub fn run_checkpointed(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    setup: &Setup,
+    on_progress: impl FnMut(&Progress),
+    checkpointing: Checkpointing<'_>,
+) -> Result<RunOutcome> {
+    run_inner(ctx, scene, setup, on_progress, None, Some(checkpointing))
+}
+
+fn run_inner(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    setup: &Setup,
     mut on_progress: impl FnMut(&Progress),
     mut watcher: Option<Watcher<'_>>,
+    mut checkpointing: Option<Checkpointing<'_>>,
 ) -> Result<RunOutcome> {
     let units = &setup.units;
     let sys = &setup.system;
@@ -517,46 +596,85 @@ pub fn run_observed(
     let start = Instant::now();
     let mut sim = Simulation::new(ctx.clone(), sys)?;
     let mut samples = Vec::new();
+    let mut wall_before = 0.0;
+    // Resuming: the state right after a checkpoint's sample; the loop goes on with the
+    // advance that followed it.
+    let mut resumed = false;
+    if let Some((host, device)) = checkpointing.as_mut().and_then(|c| c.resume.take()) {
+        sim.restore(&device)?;
+        tracker.set_state(host.tracker);
+        samples = host.samples;
+        profiles = host.profiles;
+        profile_base = host.profile_base;
+        next_profile = host.next_profile.unwrap_or(f64::INFINITY);
+        phase_inputs = host.phase_inputs;
+        phase_starts = host.phase_starts;
+        wall_before = host.wall_s;
+        resumed = true;
+    }
+    let every_ck = checkpointing.as_ref().and_then(|c| c.every_us).map(|us| units.from_us(us));
+    let mut next_ck = every_ck.map(|e| (sim.time() / e).floor() * e + e);
     let reason;
     loop {
-        let s = sim.sample()?;
-        let mut ds = tracker.observe(&s)?;
-        effect_reads(&s, &mut ds);
-        let data = s.probe.as_ref().ok_or_else(|| Error::Gpu("depth probe returned nothing".into()))?;
-        let (dep, floor) = tracker.last_depths().expect("a sample was just observed");
-        if with_phases {
-            if let Some(b) = s.effect_read("phase_total") {
-                let m: Vec<f32> = bytemuck::pod_collect_to_vec(b);
-                phase_inputs.push(phases::PhaseInput {
-                    time: s.time,
-                    front: dep.front,
-                    rear: phases::rear_height(&probe, &data.ball_hist) - dep.surface_z,
-                    momentum_z: m.first().copied().unwrap_or(0.0) as f64,
-                    depth: floor,
-                });
-                phase_starts = phases::detect(&phase_inputs, setup.info.ball_diameter, nn, transit);
-                ds.phase = Some(phase_starts.at(s.time));
+        if resumed {
+            resumed = false;
+        } else {
+            let s = sim.sample()?;
+            let mut ds = tracker.observe(&s)?;
+            effect_reads(&s, &mut ds);
+            let data = s.probe.as_ref().ok_or_else(|| Error::Gpu("depth probe returned nothing".into()))?;
+            let (dep, floor) = tracker.last_depths().expect("a sample was just observed");
+            if with_phases {
+                if let Some(b) = s.effect_read("phase_total") {
+                    let m: Vec<f32> = bytemuck::pod_collect_to_vec(b);
+                    phase_inputs.push(phases::PhaseInput {
+                        time: s.time,
+                        front: dep.front,
+                        rear: phases::rear_height(&probe, &data.ball_hist) - dep.surface_z,
+                        momentum_z: m.first().copied().unwrap_or(0.0) as f64,
+                        depth: floor,
+                    });
+                    phase_starts = phases::detect(&phase_inputs, setup.info.ball_diameter, nn, transit);
+                    ds.phase = Some(phase_starts.at(s.time));
+                }
             }
-        }
-        if samples.is_empty() {
-            // The intact plate's profile, the zero of every later one.
-            profile_base = raw_profile(&mut sim, dep.surface_z)?.unwrap_or_default();
-        }
-        if s.time >= next_profile {
-            if let Some(p) = take_profile(&mut sim, dep.surface_z, &profile_base)? {
-                profiles.push(p);
+            if samples.is_empty() {
+                // The intact plate's profile, the zero of every later one.
+                profile_base = raw_profile(&mut sim, dep.surface_z)?.unwrap_or_default();
             }
-            next_profile += profile_every.unwrap_or(f64::INFINITY);
-        }
-        let elapsed = start.elapsed().as_secs_f64();
-        on_progress(&Progress { sample: ds.clone(), end_us: scene.run.end_us, steps_per_s: s.steps as f64 / elapsed });
-        samples.push(ds);
+            if s.time >= next_profile {
+                if let Some(p) = take_profile(&mut sim, dep.surface_z, &profile_base)? {
+                    profiles.push(p);
+                }
+                next_profile += profile_every.unwrap_or(f64::INFINITY);
+            }
+            let elapsed = start.elapsed().as_secs_f64();
+            on_progress(&Progress { sample: ds.clone(), end_us: scene.run.end_us, steps_per_s: s.steps as f64 / elapsed });
+            samples.push(ds);
 
-        if let Some(r) = tracker.stop_reason(s.steps, s.time) {
-            reason = r;
-            break;
+            if let Some(r) = tracker.stop_reason(s.steps, s.time) {
+                reason = r;
+                break;
+            }
+            if let (Some(t), Some(e), Some(c)) = (next_ck, every_ck, checkpointing.as_mut()) {
+                if s.time >= t {
+                    let host = RunState {
+                        tracker: tracker.state(),
+                        samples: samples.clone(),
+                        profiles: profiles.clone(),
+                        profile_base: profile_base.clone(),
+                        next_profile: next_profile.is_finite().then_some(next_profile),
+                        phase_inputs: phase_inputs.clone(),
+                        phase_starts,
+                        wall_s: wall_before + start.elapsed().as_secs_f64(),
+                    };
+                    let device = sim.snapshot()?;
+                    (c.save)(&host, &device)?;
+                    next_ck = Some((s.time / e).floor() * e + e);
+                }
+            }
         }
-        let n = (sys.sample_every as u64).min(scene.run.max_steps - s.steps);
+        let n = (sys.sample_every as u64).min(scene.run.max_steps - sim.steps());
         match watcher.as_mut() {
             None => sim.advance(n)?,
             Some(w) => {
@@ -581,7 +699,7 @@ pub fn run_observed(
     if let Some(w) = watcher.as_mut() {
         (w.watch)(&sim, units.time_us(sim.time()), &last, true)?;
     }
-    let wall_s = start.elapsed().as_secs_f64();
+    let wall_s = wall_before + start.elapsed().as_secs_f64();
     let mut summary = summarise(scene, setup, &tracker, &last, reason, wall_s);
     summary.particle_steps_per_s = last.steps as f64 * sys.n() as f64 / wall_s;
     summary.adapter = ctx.adapter_name();

@@ -10,13 +10,14 @@ use crater::sim::setup;
 use crater::{report, Error};
 use std::sync::Arc;
 
-use super::common::{check_adapter, check_host, load_scene, open_for, progress_bar, with_calibration};
+use super::common::{check_adapter, check_host, load_scene, open_for, progress_bar, usage, with_calibration};
 
 /// Arguments of `crater run`.
 #[derive(clap::Args)]
 pub struct Args {
-    /// Scene file (TOML).
-    pub scene: PathBuf,
+    /// Scene file (TOML); not with --resume, whose checkpoint holds the scene.
+    #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+    pub scene: Option<PathBuf>,
     /// Output folder (default: the scene's output.dir, else out/<scene name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -39,12 +40,121 @@ pub struct Args {
     pub quiet: bool,
     #[command(flatten)]
     pub dump: super::common::DumpArgs,
+    /// Write the run's whole state to OUT/checkpoint.bin (atomically) at the first sample past
+    /// every this many µs of simulated time; `--resume OUT` continues from the last one. A
+    /// single run only (run.replicas = 1; replica sets resume per finished replica).
+    #[arg(long)]
+    pub checkpoint_every_us: Option<f64>,
+    /// Continue the run whose checkpoint is in this folder, and write its outputs there.
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["set", "calibration", "out", "dry_run", "fresh"])]
+    pub resume: Option<PathBuf>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let set = with_calibration(a.calibration.as_deref(), &a.set)?;
     let dump = a.dump.spec()?;
-    cmd_run(&a.scene, a.out, &set, a.dry_run, a.fresh, a.quiet, dump)
+    let every = match a.checkpoint_every_us {
+        Some(e) if !(e.is_finite() && e > 0.0 && e <= 1e6) => {
+            return Err(usage("checkpoint-every-us", format!("{e} is out of range: allowed (0, 1e6] µs")))
+        }
+        e => e,
+    };
+    if every.is_some() && dump.is_some() {
+        return Err(usage("checkpoint-every-us", "cannot be combined with --dump-every-us".into()));
+    }
+    if let Some(dir) = &a.resume {
+        return resume(dir, every, a.quiet);
+    }
+    let path = a.scene.expect("clap requires a scene without --resume");
+    match every {
+        Some(e) => checkpointed(&path, a.out, &set, e, a.quiet),
+        None => cmd_run(&path, a.out, &set, a.dry_run, a.fresh, a.quiet, dump),
+    }
+}
+
+/// A single run that writes checkpoints.
+fn checkpointed(path: &Path, out: Option<PathBuf>, set: &[String], every_us: f64, quiet: bool) -> anyhow::Result<()> {
+    let scene = load_scene(path, set)?;
+    if scene.run.replicas > 1 {
+        return Err(usage(
+            "checkpoint-every-us",
+            format!("checkpoints a single run, but run.replicas = {} (a replica set resumes per finished replica)", scene.run.replicas),
+        ));
+    }
+    let out_dir = out.or_else(|| scene.output.dir.clone()).unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let created = report::check_writable(&out_dir)?;
+    let result = open_for(&scene)
+        .and_then(|ctx| single_run(ctx, &scene, &out_dir, &text, &path.display().to_string(), set, Some(every_us), None, quiet));
+    if result.is_err() {
+        report::remove_created(&created);
+    }
+    result
+}
+
+/// `--resume DIR`: the checkpoint's scene, continued from its state.
+fn resume(dir: &Path, every_us: Option<f64>, quiet: bool) -> anyhow::Result<()> {
+    let ck = crater::checkpoint::read(&crater::checkpoint::path_in(dir))?;
+    let scene = crater::scene::Scene::from_toml_str(&ck.scene_text, &ck.origin, &ck.overrides).map_err(Error::Scene)?;
+    eprintln!(
+        "resuming {} from {} at step {} ({:.2} µs)",
+        scene.name,
+        crater::checkpoint::path_in(dir).display(),
+        ck.sim.steps,
+        ck.run.samples.last().map(|s| s.time_us).unwrap_or(0.0)
+    );
+    report::check_writable(dir)?;
+    let ctx = open_for(&scene)?;
+    let (text, origin, overrides) = (ck.scene_text.clone(), ck.origin.clone(), ck.overrides.clone());
+    single_run(ctx, &scene, dir, &text, &origin, &overrides, every_us, Some((ck.run, ck.sim)), quiet)
+}
+
+/// One run with checkpoints (and from one), written as `crater run` writes a single run; the
+/// checkpoint is removed once the outputs are written.
+#[allow(clippy::too_many_arguments)]
+fn single_run(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    out_dir: &Path,
+    text: &str,
+    origin: &str,
+    overrides: &[String],
+    every_us: Option<f64>,
+    resume: Option<(crater::run::RunState, crater::sim::SimState)>,
+    quiet: bool,
+) -> anyhow::Result<()> {
+    eprintln!("adapter: {}", ctx.adapter_name());
+    let st = setup::build(scene).map_err(Error::Scene)?;
+    let ck_path = crater::checkpoint::path_in(out_dir);
+    let mut save = |host: &crater::run::RunState, device: &crater::sim::SimState| {
+        if !crater::checkpoint::write(&ck_path, text, origin, overrides, host, device)? {
+            eprintln!("warning: no checkpoint at step {}: the state holds a non-finite value", device.steps);
+        }
+        Ok(())
+    };
+    let bar = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
+    let checkpointing = crater::run::Checkpointing { every_us, resume, save: &mut save };
+    let out = crater::run::run_checkpointed(ctx, scene, &st, |p| {
+        let s = &p.sample;
+        if let Some(end) = p.end_us {
+            bar.set_position((s.time_us / end * 1000.0).min(1000.0) as u64);
+        }
+        bar.set_message(format!("t = {:.2} µs  depth {:.2} mm (h/d {:.3})", s.time_us, s.depth_mm, s.h_over_d));
+    }, checkpointing);
+    bar.finish_and_clear();
+    let out = out?;
+    let seed = scene.run.seed.unwrap_or(crater::scene::schema::DEFAULT_SEED);
+    let run = crater::replicas::ReplicaRun { index: 0, summary: out.summary.clone(), samples: out.samples.clone(), outcome: Some(out), reused: false };
+    let set = crater::replicas::combine(vec![run], seed, &scene.warnings);
+    print!("{}", report::summary_table(&set.summary));
+    for f in report::write_replica_set(out_dir, &set).with_context(|| "writing the results")? {
+        println!("wrote {}", f.display());
+    }
+    if ck_path.exists() {
+        std::fs::remove_file(&ck_path).map_err(|source| Error::Write { path: ck_path.clone(), source })?;
+        println!("removed {} (the run is finished)", ck_path.display());
+    }
+    Ok(())
 }
 
 fn cmd_run(

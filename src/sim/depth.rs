@@ -37,7 +37,7 @@ pub struct ProbeData {
 }
 
 /// Depths of one sample, a.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Depths {
     /// Height of the plate's undisturbed surface, a.
     pub surface_z: f64,

@@ -28,6 +28,16 @@ struct Kernel {
     groups: [u32; 3],
 }
 
+/// A simulation's state for a checkpoint (see [`Simulation::snapshot`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimState {
+    pub steps: u64,
+    /// Simulated time, tau.
+    pub time: f64,
+    /// Each storage buffer's name and bytes, sorted by name.
+    pub buffers: Vec<(String, Vec<u8>)>,
+}
+
 /// What a sample step read back.
 #[derive(Debug, Clone)]
 pub struct Sample {
@@ -358,6 +368,46 @@ impl Simulation {
     }
 
     /// The current step state (tau and the step counter).
+    /// The whole state of the run for a checkpoint: every storage buffer (positions,
+    /// velocities, forces, the step state and log, the effects' buffers), the step count and
+    /// the host's clock (brought up to date first). Uniform buffers are set once from the
+    /// system and are not part of it.
+    pub fn snapshot(&mut self) -> Result<SimState> {
+        self.read_clock()?;
+        let mut names: Vec<&'static str> =
+            self.plan.buffers.iter().filter(|b| b.kind == BufferKind::Storage).map(|b| b.name).collect();
+        names.sort_unstable();
+        let sources: Vec<(&wgpu::Buffer, u64)> =
+            names.iter().map(|n| (&self.buffers[n], self.plan.buffer(n).map(|b| b.size).unwrap_or(0))).collect();
+        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        Ok(SimState { steps: self.steps, time: self.time, buffers: names.iter().map(|n| n.to_string()).zip(parts).collect() })
+    }
+
+    /// Puts back a [`snapshot`](Self::snapshot) of a simulation built from the same system.
+    pub fn restore(&mut self, state: &SimState) -> Result<()> {
+        for (name, bytes) in &state.buffers {
+            let spec = self
+                .plan
+                .buffers
+                .iter()
+                .find(|b| b.name == name && b.kind == BufferKind::Storage)
+                .ok_or_else(|| Error::Input(format!("the checkpoint has a buffer `{name}` this run does not")))?;
+            if spec.size != bytes.len() as u64 {
+                return Err(Error::Input(format!(
+                    "the checkpoint's buffer `{name}` has {} bytes, this run's {}: it belongs to another scene",
+                    bytes.len(),
+                    spec.size
+                )));
+            }
+            self.ctx.queue.write_buffer(&self.buffers[spec.name], 0, bytes);
+        }
+        self.ctx.queue.submit([]);
+        self.steps = state.steps;
+        self.time = state.time;
+        self.unclocked = 0;
+        Ok(())
+    }
+
     pub fn step_state(&self) -> Result<StepState> {
         let parts = readback::read_buffers(&self.ctx, &[(&self.buffers["step"], 16)])?;
         Ok(bytemuck::pod_read_unaligned(&parts[0]))

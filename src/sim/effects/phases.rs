@@ -49,7 +49,7 @@ pub fn rear_height(cfg: &ProbeConfig, ball: &[u32]) -> f64 {
 }
 
 /// What the detector needs from one sample, reduced units (a, tau; m = 1).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseInput {
     pub time: f64,
     /// Projectile-front depth below the surface, a (negative before contact).
@@ -63,7 +63,7 @@ pub struct PhaseInput {
 }
 
 /// Start times of the phases, tau (`None`: not reached, or not yet recognisable).
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseStarts {
     pub contact: Option<f64>,
     pub quasi_steady: Option<f64>,

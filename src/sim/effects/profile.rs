@@ -49,7 +49,7 @@ pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
 }
 
 /// One ring of the profile, a.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProfilePoint {
     /// Ring centre radius, a.
     pub radius: f64,

@@ -1,0 +1,105 @@
+//! Checkpoint files: a run's whole state at a sample, written atomically, so that `crater run
+//! --resume DIR` continues it with outputs bitwise equal to the uninterrupted run's (on the
+//! same adapter; wall times aside).
+//!
+//! Layout: the line `CRATER-CHECKPOINT 1`, the byte length of a JSON header as 16 hex digits
+//! and a newline, the header (the scene's text, origin and overrides, the host's [`RunState`],
+//! the step count, the clock, and each buffer's name and length), then each GPU buffer's bytes
+//! in the header's order.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::run::RunState;
+use crate::sim::SimState;
+
+const MAGIC: &str = "CRATER-CHECKPOINT 1\n";
+/// The checkpoint's file name in a run's output folder.
+pub const FILE: &str = "checkpoint.bin";
+
+/// What a checkpoint holds besides the device's buffers.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct Header {
+    scene_text: String,
+    origin: String,
+    overrides: Vec<String>,
+    run: RunState,
+    steps: u64,
+    time: f64,
+    buffers: Vec<(String, u64)>,
+}
+
+/// A checkpoint read back.
+pub struct Checkpoint {
+    /// The scene file's text, its origin and the `--set` overrides the run was started with.
+    pub scene_text: String,
+    pub origin: String,
+    pub overrides: Vec<String>,
+    pub run: RunState,
+    pub sim: SimState,
+}
+
+pub fn path_in(dir: &Path) -> PathBuf {
+    dir.join(FILE)
+}
+
+/// Writes a checkpoint atomically (the previous one stays until the new one is whole).
+/// Returns false, writing nothing, when the state holds a non-finite number the header cannot
+/// carry (JSON has no NaN); the next checkpoint is tried as usual.
+pub fn write(path: &Path, scene_text: &str, origin: &str, overrides: &[String], run: &RunState, sim: &SimState) -> Result<bool> {
+    let header = Header {
+        scene_text: scene_text.to_string(),
+        origin: origin.to_string(),
+        overrides: overrides.to_vec(),
+        run: run.clone(),
+        steps: sim.steps,
+        time: sim.time,
+        buffers: sim.buffers.iter().map(|(n, b)| (n.clone(), b.len() as u64)).collect(),
+    };
+    let json = serde_json::to_vec(&header).map_err(|e| Error::Gpu(format!("encoding the checkpoint: {e}")))?;
+    if serde_json::from_slice::<Header>(&json).is_err() {
+        return Ok(false);
+    }
+    let mut bytes = Vec::with_capacity(json.len() + sim.buffers.iter().map(|b| b.1.len()).sum::<usize>() + 64);
+    bytes.extend_from_slice(MAGIC.as_bytes());
+    bytes.extend_from_slice(format!("{:016x}\n", json.len()).as_bytes());
+    bytes.extend_from_slice(&json);
+    for (_, b) in &sim.buffers {
+        bytes.extend_from_slice(b);
+    }
+    crate::report::write_atomic(path, &bytes)?;
+    Ok(true)
+}
+
+/// Reads a checkpoint; a file that is not one, or is cut short, is refused with its path.
+pub fn read(path: &Path) -> Result<Checkpoint> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let bad = |what: &str| Error::Input(format!("{}: not a crater checkpoint ({what})", path.display()));
+    if !bytes.starts_with(MAGIC.as_bytes()) || bytes.len() < MAGIC.len() + 17 {
+        return Err(bad("no header"));
+    }
+    let at = MAGIC.len();
+    let len_text = std::str::from_utf8(&bytes[at..at + 16]).map_err(|_| bad("bad header length"))?;
+    let len = usize::from_str_radix(len_text, 16).map_err(|_| bad("bad header length"))?;
+    let start = at + 17;
+    let json = bytes.get(start..start.saturating_add(len)).ok_or_else(|| bad("cut short"))?;
+    let h: Header = serde_json::from_slice(json).map_err(|e| bad(&format!("header: {e}")))?;
+    let mut off = start + len;
+    let mut buffers = Vec::with_capacity(h.buffers.len());
+    for (name, n) in &h.buffers {
+        let end = off.checked_add(*n as usize).ok_or_else(|| bad("cut short"))?;
+        let b = bytes.get(off..end).ok_or_else(|| bad("cut short"))?;
+        buffers.push((name.clone(), b.to_vec()));
+        off = end;
+    }
+    if off != bytes.len() {
+        return Err(bad("trailing bytes"));
+    }
+    Ok(Checkpoint {
+        scene_text: h.scene_text,
+        origin: h.origin,
+        overrides: h.overrides,
+        run: h.run,
+        sim: SimState { steps: h.steps, time: h.time, buffers },
+    })
+}

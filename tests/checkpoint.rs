@@ -1,0 +1,100 @@
+//! Checkpoint and resume: `crater run --checkpoint-every-us T` killed (SIGKILL) after a
+//! checkpoint, then `crater run --resume DIR`, gives outputs bitwise equal to an uninterrupted
+//! run on the same adapter: every CSV byte for byte, and summary.json but for its wall times.
+//! The scene carries every effect with host-side state (phases, energy, damage, ejecta,
+//! temperature, the absorbing layer) and the adaptive step's clock.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("crater-checkpoint-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+const SET: &[&str] = &[
+    "--set", "projectile.particles=60", "--set", "run.stop=end_time", "--set", "run.end_us=60", "--set", "measure.sample_every=10",
+    "--set", "effects=[\"absorbing_boundary\",\"temperature\",\"phases\",\"energy\",\"damage\",\"ejecta\"]",
+];
+
+fn crater(args: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_crater"));
+    c.args(args).current_dir(root());
+    c
+}
+
+fn summary_without_wall_times(dir: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for k in ["wall_s", "particle_steps_per_s", "replica_wall_s"] {
+        v.as_object_mut().unwrap().remove(k);
+    }
+    v
+}
+
+#[test]
+fn a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_outputs() {
+    let (reference, resumed) = (scratch("reference"), scratch("resumed"));
+    let mut args = vec!["run", "scenes/quick.toml", "-q", "--out", reference.to_str().unwrap()];
+    args.extend_from_slice(SET);
+    assert!(crater(&args).stdout(Stdio::null()).stderr(Stdio::null()).status().unwrap().success());
+
+    let mut args = vec!["run", "scenes/quick.toml", "-q", "--checkpoint-every-us", "5", "--out", resumed.to_str().unwrap()];
+    args.extend_from_slice(SET);
+    let mut child = crater(&args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let ck = resumed.join("checkpoint.bin");
+    let t = Instant::now();
+    // Kill it a little after its first checkpoint (about 4 of them come before the end).
+    while !ck.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before its first checkpoint");
+        assert!(t.elapsed() < Duration::from_secs(120), "no checkpoint within 2 minutes");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let killed = child.try_wait().unwrap().is_none();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(killed, "the run finished before it could be killed: make it longer");
+    assert!(!resumed.join("summary.json").exists(), "the killed run wrote its outputs");
+
+    let out = crater(&["run", "--resume", resumed.to_str().unwrap(), "-q"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    eprintln!("{}", err.lines().find(|l| l.starts_with("resuming")).unwrap_or("?"));
+    assert!(!ck.exists(), "the checkpoint of a finished run is removed");
+
+    let mut csvs = 0;
+    for e in std::fs::read_dir(&reference).unwrap() {
+        let p = e.unwrap().path();
+        if p.extension().is_some_and(|x| x == "csv") {
+            let name = p.file_name().unwrap();
+            let (a, b) = (std::fs::read(&p).unwrap(), std::fs::read(resumed.join(name)).unwrap());
+            assert!(a == b, "{name:?} differs after the resume");
+            csvs += 1;
+        }
+    }
+    assert!(csvs >= 5, "only {csvs} CSV files compared");
+    assert_eq!(summary_without_wall_times(&resumed), summary_without_wall_times(&reference));
+    let _ = std::fs::remove_dir_all(&reference);
+    let _ = std::fs::remove_dir_all(&resumed);
+}
+
+#[test]
+fn a_damaged_checkpoint_is_refused_with_its_path() {
+    let dir = scratch("damaged");
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("checkpoint.bin"), b"CRATER-CHECKPOINT 1\n00000000000000ff\n{").unwrap();
+    let out = crater(&["run", "--resume", dir.to_str().unwrap()]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("checkpoint.bin: not a crater checkpoint (cut short)"), "{err}");
+    let out = crater(&["run", "scenes/quick.toml", "--checkpoint-every-us", "5", "--set", "run.replicas=2", "--out", dir.to_str().unwrap()]).output().unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("checkpoints a single run"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
