@@ -20,6 +20,10 @@ pub const FILE: &str = "checkpoint.bin";
 /// What a checkpoint holds besides the device's buffers.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct Header {
+    /// What the run must match to be resumed from this checkpoint (a campaign run's inputs;
+    /// empty for `crater run`, which resumes from the scene stored here).
+    #[serde(default)]
+    key: String,
     scene_text: String,
     origin: String,
     overrides: Vec<String>,
@@ -31,6 +35,8 @@ struct Header {
 
 /// A checkpoint read back.
 pub struct Checkpoint {
+    /// The inputs a campaign run must match to resume from it (empty for `crater run`).
+    pub key: String,
     /// The scene file's text, its origin and the `--set` overrides the run was started with.
     pub scene_text: String,
     pub origin: String,
@@ -46,8 +52,9 @@ pub fn path_in(dir: &Path) -> PathBuf {
 /// Writes a checkpoint atomically (the previous one stays until the new one is whole).
 /// Returns false, writing nothing, when the state holds a non-finite number the header cannot
 /// carry (JSON has no NaN); the next checkpoint is tried as usual.
-pub fn write(path: &Path, scene_text: &str, origin: &str, overrides: &[String], run: &RunState, sim: &SimState) -> Result<bool> {
+pub fn write(path: &Path, key: &str, scene_text: &str, origin: &str, overrides: &[String], run: &RunState, sim: &SimState) -> Result<bool> {
     let header = Header {
+        key: key.to_string(),
         scene_text: scene_text.to_string(),
         origin: origin.to_string(),
         overrides: overrides.to_vec(),
@@ -96,6 +103,7 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
         return Err(bad("trailing bytes"));
     }
     Ok(Checkpoint {
+        key: h.key,
         scene_text: h.scene_text,
         origin: h.origin,
         overrides: h.overrides,

@@ -115,7 +115,42 @@ pub fn run_replicas(
     inputs: &str,
     on_event: impl FnMut(Event<'_>),
 ) -> Result<ReplicaSet> {
-    run_replicas_dumped(ctx, scene, dir, inputs, None, on_event)
+    run_replicas_with(ctx, scene, dir, inputs, RunOptions::default(), on_event)
+}
+
+/// How the runs of a set are written besides their results.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Trajectory dumps into each run's `dumps/`.
+    pub dump: Option<DumpSpec>,
+    /// Checkpoints into each run's folder every this many µs of simulated time; a run whose
+    /// folder holds a checkpoint of the same inputs resumes from it.
+    pub checkpoint_every_us: Option<f64>,
+}
+
+/// Runs one replica in `dir` with checkpoints every `every_us` µs (`checkpoint.bin`, keyed by
+/// `key`), resuming from a checkpoint there that has the same key, and removing it when the
+/// run is done. The outcome is bitwise that of an uninterrupted run.
+pub fn run_resumable(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    st: &crate::sim::setup::Setup,
+    dir: &Path,
+    key: &str,
+    every_us: f64,
+    on_progress: impl FnMut(&Progress),
+) -> Result<RunOutcome> {
+    let ck_path = crate::checkpoint::path_in(dir);
+    let resume = crate::checkpoint::read(&ck_path).ok().filter(|c| c.key == key).map(|c| (c.run, c.sim));
+    let mut save = |host: &crate::run::RunState, device: &crate::sim::SimState| -> Result<()> {
+        crate::checkpoint::write(&ck_path, key, "", "", &[], host, device).map(|_| ())
+    };
+    let ck = crate::run::Checkpointing { every_us: Some(every_us), resume, save: &mut save };
+    let out = crate::run::run_checkpointed(ctx, scene, st, on_progress, ck)?;
+    if ck_path.exists() {
+        std::fs::remove_file(&ck_path).map_err(|source| crate::error::Error::Write { path: ck_path.clone(), source })?;
+    }
+    Ok(out)
 }
 
 /// What `--dump-every-us` asks for: frames every `every_us` into each run's `dumps/`.
@@ -126,16 +161,18 @@ pub struct DumpSpec {
     pub units: crate::interop::dump::DumpUnits,
 }
 
-/// [`run_replicas`] with trajectory dumps: each replica that runs (not one reused) writes its
-/// frames to its folder's `dumps/` (the set's folder for a single run).
-pub fn run_replicas_dumped(
+/// [`run_replicas`] with options: trajectory dumps (each replica that runs, not one reused,
+/// writes its frames to its folder's `dumps/`, the set's folder for a single run) or
+/// checkpoints in each replica's folder.
+pub fn run_replicas_with(
     ctx: Arc<GpuContext>,
     scene: &Scene,
     dir: Option<&Path>,
     inputs: &str,
-    dump: Option<DumpSpec>,
+    opts: RunOptions,
     mut on_event: impl FnMut(Event<'_>),
 ) -> Result<ReplicaSet> {
+    let dump = opts.dump;
     let n = scene.run.replicas.max(1);
     // The first replica is built before any run, so a scene that cannot be set up fails at
     // once; the others differ only in the lattice's offset and are built as they come (a
@@ -167,6 +204,10 @@ pub fn run_replicas_dumped(
                         let out = crate::run::run_observed(ctx.clone(), scene, &st, progress, Some(watcher))?;
                         dumper.finish()?;
                         out
+                    }
+                    (None, Some(d)) if opts.checkpoint_every_us.is_some() => {
+                        let every = opts.checkpoint_every_us.unwrap_or(f64::INFINITY);
+                        run_resumable(ctx.clone(), scene, &st, d, &key, every, progress)?
                     }
                     _ => crate::run::run(ctx.clone(), scene, &st, progress)?,
                 };

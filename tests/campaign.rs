@@ -152,6 +152,7 @@ fn every_run_of_a_small_sweep_settles_and_a_rerun_reuses_them() {
         speeds: vec![1250.0, 2000.0],
         kappa: Some(TINY_KAPPA),
         out: out.clone(),
+        checkpoint_every_us: None,
     };
     let rows = campaign::run_sweep(gpu(), &quick(), &tiny(), &spec, |_, _, _, _| {}).unwrap();
     assert_eq!(rows.len(), 4);

@@ -98,3 +98,42 @@ fn a_damaged_checkpoint_is_refused_with_its_path() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("checkpoints a single run"));
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_sweep_killed_inside_a_run_resumes_from_that_run_s_checkpoint() {
+    let (reference, resumed) = (scratch("sweep-reference"), scratch("sweep-resumed"));
+    let sweep = |out: &Path, ck: bool| {
+        let mut args = vec!["sweep", "scenes/quick.toml", "--metals", "copper", "--speeds", "1046", "--out", out.to_str().unwrap()];
+        if ck {
+            args.extend_from_slice(&["--checkpoint-every-us", "5"]);
+        }
+        args.extend_from_slice(SET);
+        crater(&args)
+    };
+    assert!(sweep(&reference, false).stdout(Stdio::null()).stderr(Stdio::null()).status().unwrap().success());
+    let mut child = sweep(&resumed, true).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let run = resumed.join("runs/copper-1046");
+    let ck = run.join("checkpoint.bin");
+    let t = Instant::now();
+    while !ck.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the sweep ended before its first checkpoint");
+        assert!(t.elapsed() < Duration::from_secs(120), "no checkpoint within 2 minutes");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let killed = child.try_wait().unwrap().is_none();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(killed, "the sweep finished before it could be killed");
+    let out = sweep(&resumed, true).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("copper-1046 (resuming from its checkpoint)"), "{err}");
+    assert!(!ck.exists(), "the finished run's checkpoint is removed");
+    for f in ["depth.csv", "temperature.csv", "phases.csv"] {
+        let (a, b) = (std::fs::read(reference.join("runs/copper-1046").join(f)).unwrap(), std::fs::read(run.join(f)).unwrap());
+        assert!(a == b, "{f} differs after the resume");
+    }
+    let _ = std::fs::remove_dir_all(&reference);
+    let _ = std::fs::remove_dir_all(&resumed);
+}

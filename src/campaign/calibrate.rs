@@ -34,11 +34,14 @@ pub struct CalibrationSpec {
     pub max_trials: u32,
     /// First kappa tried (default: the scene's kappa).
     pub kappa_start: Option<f64>,
+    /// Checkpoints inside each trial's runs every this many µs (a killed calibration resumes
+    /// from the last checkpoint of the run it was in; needs a trials folder).
+    pub checkpoint_every_us: Option<f64>,
 }
 
 impl CalibrationSpec {
     pub fn new(metal: impl Into<String>, b: f64) -> Self {
-        CalibrationSpec { metal: metal.into(), b, tolerance: 0.01, kappa_tolerance: 1e-3, max_trials: 12, kappa_start: None }
+        CalibrationSpec { metal: metal.into(), b, tolerance: 0.01, kappa_tolerance: 1e-3, max_trials: 12, kappa_start: None, checkpoint_every_us: None }
     }
 }
 
@@ -168,7 +171,8 @@ pub fn calibrate(
         let st = setup::build(&scene)?;
         counts = (st.info.ball_particles, st.info.plate_particles);
         let dir = trial_dir.map(|d| d.join(format!("trial-{:02}", trials.len() + 1)));
-        let set = crate::replicas::run_replicas(ctx.clone(), &scene, dir.as_deref(), &format!("kappa {kappa:?}\n"), |_| {})?;
+        let opts = crate::replicas::RunOptions { dump: None, checkpoint_every_us: spec.checkpoint_every_us };
+        let set = crate::replicas::run_replicas_with(ctx.clone(), &scene, dir.as_deref(), &format!("kappa {kappa:?}\n"), opts, |_| {})?;
         if let Some(dir) = &dir {
             crate::report::write_replica_set(dir, &set)?;
         }

@@ -25,6 +25,9 @@ pub struct SweepSpec {
     pub kappa: Option<f64>,
     /// The output folder.
     pub out: PathBuf,
+    /// Checkpoints inside each run every this many µs (a killed sweep resumes from the last
+    /// checkpoint of the run it was in).
+    pub checkpoint_every_us: Option<f64>,
 }
 
 /// One finished run of the sweep.
@@ -174,7 +177,8 @@ pub fn run_sweep(
         on_event(i, total, &name, None);
         let (summary, depth, depth_std, reused) = if scene.run.replicas > 1 {
             // Replicas: each is reused from runs/<name>/replicas/NN/ when its inputs match.
-            let set = crate::replicas::run_replicas(ctx.clone(), &scene, Some(&dir), &inputs, |_| {})?;
+            let opts = crate::replicas::RunOptions { dump: None, checkpoint_every_us: spec.checkpoint_every_us };
+            let set = crate::replicas::run_replicas_with(ctx.clone(), &scene, Some(&dir), &inputs, opts, |_| {})?;
             crate::report::forget_inputs(&dir)?;
             crate::report::write_replica_set(&dir, &set)?;
             crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
@@ -192,8 +196,11 @@ pub fn run_sweep(
                 }
                 None => {
                     let st = setup::build(&scene)?;
-                    let out = crate::run::run(ctx.clone(), &scene, &st, |_| {})?;
                     crate::report::forget_inputs(&dir)?;
+                    let out = match spec.checkpoint_every_us {
+                        Some(every) => crate::replicas::run_resumable(ctx.clone(), &scene, &st, &dir, &inputs, every, |_| {})?,
+                        None => crate::run::run(ctx.clone(), &scene, &st, |_| {})?,
+                    };
                     crate::report::write_run(&dir, &out)?;
                     crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
                     let depth = out.samples.iter().map(|d| (d.time_us, d.depth_mm, d.front_mm)).collect();

@@ -35,6 +35,10 @@ pub struct Args {
     pub out: Option<PathBuf>,
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Checkpoint each run every this many µs of simulated time, so that a killed calibration
+    /// resumes inside the run it was in.
+    #[arg(long)]
+    pub checkpoint_every_us: Option<f64>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
@@ -42,6 +46,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     spec.tolerance = a.tolerance;
     spec.max_trials = a.max_trials;
     spec.kappa_start = a.kappa_start;
+    spec.checkpoint_every_us = super::common::checkpoint_interval(a.checkpoint_every_us)?;
     cmd_calibrate(&a.scene, &spec, a.reference.as_deref(), a.out, &a.set)
 }
 

@@ -199,3 +199,13 @@ impl DumpArgs {
         }
     }
 }
+
+/// `--checkpoint-every-us`, checked: (0, 1e6] µs.
+pub fn checkpoint_interval(every: Option<f64>) -> anyhow::Result<Option<f64>> {
+    match every {
+        Some(e) if !(e.is_finite() && e > 0.0 && e <= 1e6) => {
+            Err(usage("checkpoint-every-us", format!("{e} is out of range: allowed (0, 1e6] µs")))
+        }
+        e => Ok(e),
+    }
+}

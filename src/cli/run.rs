@@ -53,12 +53,7 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let set = with_calibration(a.calibration.as_deref(), &a.set)?;
     let dump = a.dump.spec()?;
-    let every = match a.checkpoint_every_us {
-        Some(e) if !(e.is_finite() && e > 0.0 && e <= 1e6) => {
-            return Err(usage("checkpoint-every-us", format!("{e} is out of range: allowed (0, 1e6] µs")))
-        }
-        e => e,
-    };
+    let every = super::common::checkpoint_interval(a.checkpoint_every_us)?;
     if every.is_some() && dump.is_some() {
         return Err(usage("checkpoint-every-us", "cannot be combined with --dump-every-us".into()));
     }
@@ -127,7 +122,7 @@ fn single_run(
     let st = setup::build(scene).map_err(Error::Scene)?;
     let ck_path = crater::checkpoint::path_in(out_dir);
     let mut save = |host: &crater::run::RunState, device: &crater::sim::SimState| {
-        if !crater::checkpoint::write(&ck_path, text, origin, overrides, host, device)? {
+        if !crater::checkpoint::write(&ck_path, "", text, origin, overrides, host, device)? {
             eprintln!("warning: no checkpoint at step {}: the state holds a non-finite value", device.steps);
         }
         Ok(())
@@ -228,7 +223,7 @@ fn run_and_write(
         set.join("\n")
     );
     let mut bar = None;
-    let set_result = crater::replicas::run_replicas_dumped(ctx, scene, Some(out_dir), &inputs, dump, |ev| match ev {
+    let set_result = crater::replicas::run_replicas_with(ctx, scene, Some(out_dir), &inputs, crater::replicas::RunOptions { dump, checkpoint_every_us: None }, |ev| match ev {
         crater::replicas::Event::Start { index, total } => {
             let b = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
             if total > 1 {

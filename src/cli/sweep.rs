@@ -35,10 +35,15 @@ pub struct Args {
     pub out: Option<PathBuf>,
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Checkpoint each run every this many µs of simulated time, so that a killed sweep
+    /// resumes inside the run it was in.
+    #[arg(long)]
+    pub checkpoint_every_us: Option<f64>,
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    cmd_sweep(&a.scene, a.metals, &a.speeds, a.calibration.as_deref(), a.reference.as_deref(), a.fit_speed, a.depth_speed, a.out, &a.set)
+    let every = super::common::checkpoint_interval(a.checkpoint_every_us)?;
+    cmd_sweep(&a.scene, a.metals, &a.speeds, a.calibration.as_deref(), a.reference.as_deref(), a.fit_speed, a.depth_speed, a.out, &a.set, every)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -52,6 +57,7 @@ fn cmd_sweep(
     depth_speed: f64,
     out: Option<PathBuf>,
     set: &[String],
+    checkpoint_every_us: Option<f64>,
 ) -> anyhow::Result<()> {
     let reference = load_reference(reference)?;
     let speeds = campaign::sweep::parse_speeds(speeds)?;
@@ -64,12 +70,15 @@ fn cmd_sweep(
     // Before any run: the sweep's folder must be writable.
     let created = report::check_writable(&out)?;
     let result = (|| -> anyhow::Result<()> {
-        let spec = campaign::SweepSpec { metals, speeds, kappa: cal.as_ref().map(|c| c.kappa), out: out.clone() };
+        let spec = campaign::SweepSpec { metals, speeds, kappa: cal.as_ref().map(|c| c.kappa), out: out.clone(), checkpoint_every_us };
         let ctx = open_for(&scene)?;
         eprintln!("adapter: {}", ctx.adapter_name());
         let start = std::time::Instant::now();
         let rows = campaign::run_sweep(ctx, path, set, &spec, |i, n, name, row| match row {
-            None => eprint!("[{:2}/{n}] {name} ... ", i + 1),
+            None => {
+                let resuming = crater::checkpoint::path_in(&out.join("runs").join(name)).exists();
+                eprint!("[{:2}/{n}] {name}{} ... ", i + 1, if resuming { " (resuming from its checkpoint)" } else { "" })
+            }
             Some(r) if r.reused => eprintln!("done earlier: h/d = {:.4} (B = {:.2})", r.summary.h_over_d, r.b),
             Some(r) => eprintln!(
                 "h/d = {:.4} (B = {:.2}), {}{} steps, {:.1} s",
