@@ -5,13 +5,15 @@
 //! `Properties=species:S:1:pos:R:3:velo:R:3`, species Plate/Ball, the units in the comment
 //! line).
 //!
-//! Positions and velocities are read back from the GPU at the frame's sample (a synchronous
-//! copy of 32 B per particle); the text is formatted and written, atomically, on a worker
-//! thread while the simulation goes on.
+//! Positions and velocities are copied on the GPU, in stream order, into a staging buffer at
+//! the frame's sample and mapped asynchronously; the run only waits for a frame's copy when
+//! the next frame is due (by then long done) or at the end. The text is formatted and
+//! written, atomically, on a worker thread while the simulation goes on.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-use std::sync::mpsc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{mpsc, Arc};
 
 use crate::error::{Error, Result};
 use crate::interop::lammps::{self, TYPE_BALL, TYPE_PLATE};
@@ -73,6 +75,11 @@ pub struct Dumper {
     index: u32,
     tx: Option<mpsc::Sender<Job>>,
     worker: Option<std::thread::JoinHandle<Result<Vec<PathBuf>>>>,
+    /// Positions then velocities of the frame in flight, and whether its map is done.
+    staging: Option<(wgpu::Buffer, Arc<AtomicBool>)>,
+    /// The frame in flight: its path, steps and time (tau).
+    pending: Option<(PathBuf, u64, f64)>,
+    ctx: Option<Arc<crate::gpu::GpuContext>>,
     /// Seconds the run waited for read-backs.
     pub readback_s: f64,
 }
@@ -161,8 +168,36 @@ impl Dumper {
             index: 0,
             tx: Some(tx),
             worker: Some(worker),
+            staging: None,
+            pending: None,
+            ctx: None,
             readback_s: 0.0,
         }
+    }
+
+    /// Waits for the frame in flight, if any, and hands it to the writer.
+    fn collect(&mut self) -> Result<()> {
+        let (Some((path, steps, time)), Some((buf, ready)), Some(ctx)) = (self.pending.take(), &self.staging, &self.ctx) else {
+            return Ok(());
+        };
+        let t0 = std::time::Instant::now();
+        while !ready.load(Ordering::SeqCst) {
+            ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Gpu(format!("waiting for a dump frame: {e}")))?;
+        }
+        let (pos, vel) = {
+            let data = buf.slice(..).get_mapped_range().map_err(|e| Error::Gpu(format!("dump map failed: {e:?}")))?;
+            let half = data.len() / 2;
+            (bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&data[..half]), bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&data[half..]))
+        };
+        buf.unmap();
+        self.readback_s += t0.elapsed().as_secs_f64();
+        let job = Job { path, steps, time, pos, vel };
+        if let Some(tx) = &self.tx {
+            if tx.send(job).is_err() {
+                return self.finish_error();
+            }
+        }
+        Ok(())
     }
 
     /// Called by the run's watcher: writes a frame when one is due (and at the end).
@@ -171,10 +206,34 @@ impl Dumper {
         if !due {
             return Ok(());
         }
-        let t0 = std::time::Instant::now();
-        let pos = sim.read_positions()?;
-        let vel = sim.read_velocities()?;
-        self.readback_s += t0.elapsed().as_secs_f64();
+        // The previous frame's copy finished long ago; hand it on before reusing the buffer.
+        self.collect()?;
+        let ctx = sim.context().clone();
+        let n = sim.n_particles() as u64;
+        let (Some(pos), Some(vel)) = (sim.buffer("pos"), sim.buffer("vel")) else {
+            return Err(Error::Gpu("the run has no position or velocity buffer to dump".into()));
+        };
+        if self.staging.is_none() {
+            let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("dump staging"),
+                size: 32 * n.max(1),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            self.staging = Some((buf, Arc::new(AtomicBool::new(false))));
+        }
+        let (buf, ready) = self.staging.as_ref().expect("just made");
+        let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("dump copy") });
+        enc.copy_buffer_to_buffer(pos, 0, buf, 0, 16 * n);
+        enc.copy_buffer_to_buffer(vel, 0, buf, 16 * n, 16 * n);
+        ctx.queue.submit([enc.finish()]);
+        ready.store(false, Ordering::SeqCst);
+        let flag = ready.clone();
+        buf.slice(..).map_async(wgpu::MapMode::Read, move |r| {
+            if r.is_ok() {
+                flag.store(true, Ordering::SeqCst);
+            }
+        });
         let ext = match self.format {
             DumpFormat::Lammps => "lammpstrj",
             DumpFormat::Xyz => "xyz",
@@ -185,12 +244,10 @@ impl Dumper {
         while self.next_us <= t_us {
             self.next_us += self.every_us.max(1e-9);
         }
-        let job = Job { path, steps: sim.steps(), time: sim.time(), pos, vel };
-        if let Some(tx) = &self.tx {
-            if tx.send(job).is_err() {
-                // The worker stopped on an error: finish() reports it.
-                return self.finish_error();
-            }
+        self.pending = Some((path, sim.steps(), sim.time()));
+        self.ctx = Some(ctx);
+        if last {
+            self.collect()?;
         }
         Ok(())
     }
@@ -205,6 +262,7 @@ impl Dumper {
 
     /// Waits for the last frames; the files written.
     pub fn finish(mut self) -> Result<Vec<PathBuf>> {
+        self.collect()?;
         self.tx = None;
         match self.worker.take().map(|w| w.join()) {
             Some(Ok(r)) => r,
