@@ -123,3 +123,54 @@ fn crater_run_dumps_its_frames_and_analyze_reads_back_the_front() {
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_dir_all(&an);
 }
+
+#[test]
+fn the_effects_add_displacement_and_broken_bonds_to_the_frames() {
+    for format in ["lammps", "xyz"] {
+        let out = scratch(&format!("effects-{format}"));
+        let args = [
+            "run", "scenes/quick.toml", "-q", "--dump-every-us", "10", "--dump-format", format, "--out", out.to_str().unwrap(),
+            "--set", "projectile.particles=60", "--set", "run.stop=end_time", "--set", "run.end_us=30",
+            "--set", "effects=[\"displacement\",\"damage\"]",
+        ];
+        let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(args).current_dir(root()).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let mut files: Vec<PathBuf> = std::fs::read_dir(out.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
+        files.sort();
+        // (max |displacement|, broken bonds in all) of the first and the last frame.
+        let read = |f: &Path| -> (f64, u64) {
+            let text = std::fs::read_to_string(f).unwrap();
+            let (head, rows): (&str, Vec<&str>) = if format == "xyz" {
+                let mut l = text.lines();
+                l.next();
+                (l.next().unwrap(), l.collect())
+            } else {
+                let k = text.find("ITEM: ATOMS").unwrap();
+                let rest = &text[k..];
+                let mut l = rest.lines();
+                (l.next().unwrap(), l.collect())
+            };
+            if format == "xyz" {
+                assert!(head.contains("velo:R:3:displacement:R:3:broken_bonds:I:1"), "{head}");
+            } else {
+                assert!(head.ends_with("vx vy vz dx dy dz broken_bonds"), "{head}");
+            }
+            let (mut dmax, mut broken) = (0.0f64, 0u64);
+            for r in rows {
+                let w: Vec<&str> = r.split_whitespace().collect();
+                let n = w.len();
+                let d: Vec<f64> = w[n - 4..n - 1].iter().map(|x| x.parse().unwrap()).collect();
+                dmax = dmax.max((d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt());
+                broken += w[n - 1].parse::<u64>().unwrap();
+            }
+            (dmax, broken)
+        };
+        let first = read(&files[0]);
+        let last = read(files.last().unwrap());
+        // The first frame comes a few steps in (the watcher runs between steps): the ball has
+        // moved a fraction of a lattice spacing and nothing has broken yet.
+        assert!(first.0 < 0.5 && first.1 == 0, "{format}: the first frame has moved or broken too much: {first:?}");
+        assert!(last.0 > 1.0 && last.1 > 0, "{format}: after 30 µs nothing moved or broke: {last:?}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+}

@@ -3,7 +3,9 @@
 //! vz`, types as in an exported deck: 1 plate, 2 ball; `ITEM: UNITS` is `lj` for crater's
 //! reduced units, `crater_mm` for mm, m/s and µs) or `dump_NNNNN.xyz` (extended XYZ:
 //! `Properties=species:S:1:pos:R:3:velo:R:3`, species Plate/Ball, the units in the comment
-//! line).
+//! line). With the `displacement` effect a frame adds each particle's displacement since the
+//! start (`dx dy dz`; `displacement:R:3`), with `damage` its count of broken bonds
+//! (`broken_bonds`; `broken_bonds:I:1`).
 //!
 //! Positions and velocities are copied on the GPU, in stream order, into a staging buffer at
 //! the frame's sample and mapped asynchronously; the run only waits for a frame's copy when
@@ -63,6 +65,16 @@ struct Job {
     time: f64,
     pos: Vec<[f32; 4]>,
     vel: Vec<[f32; 4]>,
+    extra: Extra,
+}
+
+/// What the effects add to a frame: each particle's start position (`displacement`, dumped as
+/// the displacement since the start) and its broken-bond mask (`damage`, dumped as the count
+/// of broken bonds).
+#[derive(Debug, Clone, Default)]
+pub struct Extra {
+    pub pos0: Option<Vec<[f32; 4]>>,
+    pub damage: Option<Vec<u32>>,
 }
 
 /// Writes dump frames every `every_us` of simulated time (and the run's last state).
@@ -80,12 +92,25 @@ pub struct Dumper {
     /// The frame in flight: its path, steps and time (tau).
     pending: Option<(PathBuf, u64, f64)>,
     ctx: Option<Arc<crate::gpu::GpuContext>>,
+    particles: u64,
+    with_pos0: bool,
+    with_damage: bool,
     /// Seconds the run waited for read-backs.
     pub readback_s: f64,
 }
 
 /// One frame's text (lengths as `units` says; `time_tau` in tau).
-pub fn format_frame(format: DumpFormat, units: DumpUnits, u: &Units, steps: u64, time_tau: f64, pos: &[[f32; 4]], vel: &[[f32; 4]]) -> String {
+#[allow(clippy::too_many_arguments)]
+pub fn format_frame(
+    format: DumpFormat,
+    units: DumpUnits,
+    u: &Units,
+    steps: u64,
+    time_tau: f64,
+    pos: &[[f32; 4]],
+    vel: &[[f32; 4]],
+    extra: &Extra,
+) -> String {
     // The LAMMPS header's unit style is one word: `lj` for crater's reduced units (what an
     // exported deck runs in), `crater_mm` for mm, m/s and µs.
     let (l, v, t, lu, vu, tu, style) = match units {
@@ -93,6 +118,29 @@ pub fn format_frame(format: DumpFormat, units: DumpUnits, u: &Units, steps: u64,
         DumpUnits::Mm => (u.a_m * 1e3, u.speed_unit_m_s(), u.time_us(time_tau), "mm", "m/s", "us", "crater_mm"),
     };
     let ball = |p: &[f32; 4]| (p[3] as u32 & flags::BALL) != 0;
+    // The effects' columns of particle i, after x y z vx vy vz.
+    let extra_cols = |i: usize| -> String {
+        let mut t = String::new();
+        if let Some(p0) = &extra.pos0 {
+            for k in 0..3 {
+                let _ = write!(t, " {}", (pos[i][k] as f64 - p0[i][k] as f64) * l);
+            }
+        }
+        if let Some(d) = &extra.damage {
+            let _ = write!(t, " {}", d[i].count_ones());
+        }
+        t
+    };
+    let lammps_names = format!(
+        "{}{}",
+        if extra.pos0.is_some() { " dx dy dz" } else { "" },
+        if extra.damage.is_some() { " broken_bonds" } else { "" }
+    );
+    let xyz_props = format!(
+        "{}{}",
+        if extra.pos0.is_some() { ":displacement:R:3" } else { "" },
+        if extra.damage.is_some() { ":broken_bonds:I:1" } else { "" }
+    );
     let mut s = String::with_capacity(pos.len() * 96);
     match format {
         DumpFormat::Lammps => {
@@ -106,19 +154,20 @@ pub fn format_frame(format: DumpFormat, units: DumpUnits, u: &Units, steps: u64,
             let _ = writeln!(s, "ITEM: UNITS\n{style}");
             let _ = writeln!(s, "ITEM: TIME\n{t}\nITEM: TIMESTEP\n{steps}\nITEM: NUMBER OF ATOMS\n{}", pos.len());
             let _ = writeln!(s, "ITEM: BOX BOUNDS ss ss ss\n{} {}\n{} {}\n{} {}", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
-            let _ = writeln!(s, "ITEM: ATOMS id type x y z vx vy vz");
+            let _ = writeln!(s, "ITEM: ATOMS id type x y z vx vy vz{lammps_names}");
             for (i, (p, w)) in pos.iter().zip(vel).enumerate() {
                 let ty = if ball(p) { TYPE_BALL } else { TYPE_PLATE };
                 let _ = writeln!(
                     s,
-                    "{} {ty} {} {} {} {} {} {}",
+                    "{} {ty} {} {} {} {} {} {}{}",
                     i + 1,
                     p[0] as f64 * l,
                     p[1] as f64 * l,
                     p[2] as f64 * l,
                     w[0] as f64 * v,
                     w[1] as f64 * v,
-                    w[2] as f64 * v
+                    w[2] as f64 * v,
+                    extra_cols(i)
                 );
             }
         }
@@ -126,19 +175,20 @@ pub fn format_frame(format: DumpFormat, units: DumpUnits, u: &Units, steps: u64,
             let _ = writeln!(s, "{}", pos.len());
             let _ = writeln!(
                 s,
-                "Properties=species:S:1:pos:R:3:velo:R:3 Time={t} Step={steps} units=\"length {lu}, velocity {vu}, time {tu}\" pbc=\"F F F\""
+                "Properties=species:S:1:pos:R:3:velo:R:3{xyz_props} Time={t} Step={steps} units=\"length {lu}, velocity {vu}, time {tu}\" pbc=\"F F F\""
             );
-            for (p, w) in pos.iter().zip(vel) {
+            for (i, (p, w)) in pos.iter().zip(vel).enumerate() {
                 let _ = writeln!(
                     s,
-                    "{} {} {} {} {} {} {}",
+                    "{} {} {} {} {} {} {}{}",
                     if ball(p) { "Ball" } else { "Plate" },
                     p[0] as f64 * l,
                     p[1] as f64 * l,
                     p[2] as f64 * l,
                     w[0] as f64 * v,
                     w[1] as f64 * v,
-                    w[2] as f64 * v
+                    w[2] as f64 * v,
+                    extra_cols(i)
                 );
             }
         }
@@ -153,7 +203,7 @@ impl Dumper {
         let worker = std::thread::spawn(move || -> Result<Vec<PathBuf>> {
             let mut written = Vec::new();
             for job in rx {
-                let text = format_frame(format, units, &u, job.steps, job.time, &job.pos, &job.vel);
+                let text = format_frame(format, units, &u, job.steps, job.time, &job.pos, &job.vel, &job.extra);
                 crate::report::write_atomic(&job.path, text.as_bytes())?;
                 written.push(job.path);
             }
@@ -171,6 +221,9 @@ impl Dumper {
             staging: None,
             pending: None,
             ctx: None,
+            particles: 0,
+            with_pos0: false,
+            with_damage: false,
             readback_s: 0.0,
         }
     }
@@ -184,14 +237,18 @@ impl Dumper {
         while !ready.load(Ordering::SeqCst) {
             ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Gpu(format!("waiting for a dump frame: {e}")))?;
         }
-        let (pos, vel) = {
+        let n = self.particles as usize;
+        let (pos, vel, extra) = {
             let data = buf.slice(..).get_mapped_range().map_err(|e| Error::Gpu(format!("dump map failed: {e:?}")))?;
-            let half = data.len() / 2;
-            (bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&data[..half]), bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&data[half..]))
+            let v4 = |a: usize| bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&data[a..a + 16 * n]);
+            let pos0 = self.with_pos0.then(|| v4(32 * n));
+            let d0 = if self.with_pos0 { 48 * n } else { 32 * n };
+            let damage = self.with_damage.then(|| bytemuck::pod_collect_to_vec::<u8, u32>(&data[d0..d0 + 4 * n]));
+            (v4(0), v4(16 * n), Extra { pos0, damage })
         };
         buf.unmap();
         self.readback_s += t0.elapsed().as_secs_f64();
-        let job = Job { path, steps, time, pos, vel };
+        let job = Job { path, steps, time, pos, vel, extra };
         if let Some(tx) = &self.tx {
             if tx.send(job).is_err() {
                 return self.finish_error();
@@ -213,10 +270,16 @@ impl Dumper {
         let (Some(pos), Some(vel)) = (sim.buffer("pos"), sim.buffer("vel")) else {
             return Err(Error::Gpu("the run has no position or velocity buffer to dump".into()));
         };
+        let pos0 = sim.buffer("pos0");
+        let damage = sim.buffer("damage_mask");
+        self.particles = n;
+        self.with_pos0 = pos0.is_some();
+        self.with_damage = damage.is_some();
         if self.staging.is_none() {
+            let size = 32 * n + if pos0.is_some() { 16 * n } else { 0 } + if damage.is_some() { 4 * n } else { 0 };
             let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("dump staging"),
-                size: 32 * n.max(1),
+                size: size.max(16),
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             });
@@ -226,6 +289,12 @@ impl Dumper {
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("dump copy") });
         enc.copy_buffer_to_buffer(pos, 0, buf, 0, 16 * n);
         enc.copy_buffer_to_buffer(vel, 0, buf, 16 * n, 16 * n);
+        if let Some(p0) = pos0 {
+            enc.copy_buffer_to_buffer(p0, 0, buf, 32 * n, 16 * n);
+        }
+        if let Some(d) = damage {
+            enc.copy_buffer_to_buffer(d, 0, buf, if pos0.is_some() { 48 * n } else { 32 * n }, 4 * n);
+        }
         ctx.queue.submit([enc.finish()]);
         ready.store(false, Ordering::SeqCst);
         let flag = ready.clone();
