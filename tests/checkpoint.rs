@@ -29,6 +29,23 @@ fn crater(args: &[&str]) -> Command {
     c
 }
 
+/// Starts `cmd` and kills it (SIGKILL) a little after its first checkpoint `ck` appears
+/// (about 4 come before the end).
+fn kill_after_first_checkpoint(mut cmd: Command, ck: &Path) {
+    let mut child = cmd.stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
+    let t = Instant::now();
+    while !ck.exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the command ended before its first checkpoint");
+        assert!(t.elapsed() < Duration::from_secs(120), "no checkpoint within 2 minutes");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(300));
+    let killed = child.try_wait().unwrap().is_none();
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(killed, "the command finished before it could be killed: make it longer");
+}
+
 fn summary_without_wall_times(dir: &Path) -> serde_json::Value {
     let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     for k in ["wall_s", "particle_steps_per_s", "replica_wall_s"] {
@@ -46,20 +63,8 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_outputs() {
 
     let mut args = vec!["run", "scenes/quick.toml", "-q", "--checkpoint-every-us", "5", "--out", resumed.to_str().unwrap()];
     args.extend_from_slice(SET);
-    let mut child = crater(&args).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
     let ck = resumed.join("checkpoint.bin");
-    let t = Instant::now();
-    // Kill it a little after its first checkpoint (about 4 of them come before the end).
-    while !ck.exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the run ended before its first checkpoint");
-        assert!(t.elapsed() < Duration::from_secs(120), "no checkpoint within 2 minutes");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    let killed = child.try_wait().unwrap().is_none();
-    let _ = child.kill();
-    let _ = child.wait();
-    assert!(killed, "the run finished before it could be killed: make it longer");
+    kill_after_first_checkpoint(crater(&args), &ck);
     assert!(!resumed.join("summary.json").exists(), "the killed run wrote its outputs");
 
     let out = crater(&["run", "--resume", resumed.to_str().unwrap(), "-q"]).output().unwrap();
@@ -111,20 +116,9 @@ fn a_sweep_killed_inside_a_run_resumes_from_that_run_s_checkpoint() {
         crater(&args)
     };
     assert!(sweep(&reference, false).stdout(Stdio::null()).stderr(Stdio::null()).status().unwrap().success());
-    let mut child = sweep(&resumed, true).stdout(Stdio::null()).stderr(Stdio::null()).spawn().unwrap();
     let run = resumed.join("runs/copper-1046");
     let ck = run.join("checkpoint.bin");
-    let t = Instant::now();
-    while !ck.exists() {
-        assert!(child.try_wait().unwrap().is_none(), "the sweep ended before its first checkpoint");
-        assert!(t.elapsed() < Duration::from_secs(120), "no checkpoint within 2 minutes");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    std::thread::sleep(Duration::from_millis(300));
-    let killed = child.try_wait().unwrap().is_none();
-    let _ = child.kill();
-    let _ = child.wait();
-    assert!(killed, "the sweep finished before it could be killed");
+    kill_after_first_checkpoint(sweep(&resumed, true), &ck);
     let out = sweep(&resumed, true).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{err}");
