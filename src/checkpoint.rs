@@ -17,6 +17,15 @@ const MAGIC: &str = "CRATER-CHECKPOINT 1\n";
 /// The checkpoint's file name in a run's output folder.
 pub const FILE: &str = "checkpoint.bin";
 
+/// Where a run's scene came from: the file's text, its origin (for messages) and the `--set`
+/// overrides. A checkpoint keeps it, so `crater run --resume` needs nothing else.
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Source {
+    pub text: String,
+    pub origin: String,
+    pub overrides: Vec<String>,
+}
+
 /// What a checkpoint holds besides the device's buffers.
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 struct Header {
@@ -24,9 +33,9 @@ struct Header {
     /// empty for `crater run`, which resumes from the scene stored here).
     #[serde(default)]
     key: String,
-    scene_text: String,
-    origin: String,
-    overrides: Vec<String>,
+    source: Source,
+    /// The interval the run was checkpointed at, µs.
+    every_us: f64,
     run: RunState,
     steps: u64,
     time: f64,
@@ -37,10 +46,10 @@ struct Header {
 pub struct Checkpoint {
     /// The inputs a campaign run must match to resume from it (empty for `crater run`).
     pub key: String,
-    /// The scene file's text, its origin and the `--set` overrides the run was started with.
-    pub scene_text: String,
-    pub origin: String,
-    pub overrides: Vec<String>,
+    /// The scene the run was started with.
+    pub source: Source,
+    /// The interval it was checkpointed at, µs.
+    pub every_us: f64,
     pub run: RunState,
     pub sim: SimState,
 }
@@ -52,12 +61,11 @@ pub fn path_in(dir: &Path) -> PathBuf {
 /// Writes a checkpoint atomically (the previous one stays until the new one is whole).
 /// Returns false, writing nothing, when the state holds a non-finite number the header cannot
 /// carry (JSON has no NaN); the next checkpoint is tried as usual.
-pub fn write(path: &Path, key: &str, scene_text: &str, origin: &str, overrides: &[String], run: &RunState, sim: &SimState) -> Result<bool> {
+pub fn write(path: &Path, key: &str, source: &Source, every_us: f64, run: &RunState, sim: &SimState) -> Result<bool> {
     let header = Header {
         key: key.to_string(),
-        scene_text: scene_text.to_string(),
-        origin: origin.to_string(),
-        overrides: overrides.to_vec(),
+        source: source.clone(),
+        every_us,
         run: run.clone(),
         steps: sim.steps,
         time: sim.time,
@@ -104,9 +112,8 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     }
     Ok(Checkpoint {
         key: h.key,
-        scene_text: h.scene_text,
-        origin: h.origin,
-        overrides: h.overrides,
+        source: h.source,
+        every_us: h.every_us,
         run: h.run,
         sim: SimState { steps: h.steps, time: h.time, buffers },
     })

@@ -120,17 +120,20 @@ pub fn run_replicas(
 
 /// How the runs of a set are written besides their results.
 #[derive(Debug, Clone, Copy, Default)]
-pub struct RunOptions {
+pub struct RunOptions<'a> {
     /// Trajectory dumps into each run's `dumps/`.
     pub dump: Option<DumpSpec>,
     /// Checkpoints into each run's folder every this many µs of simulated time; a run whose
     /// folder holds a checkpoint of the same inputs resumes from it.
     pub checkpoint_every_us: Option<f64>,
+    /// The scene's source, kept in the checkpoints (what `crater run --resume` reloads).
+    pub source: Option<&'a crate::checkpoint::Source>,
 }
 
 /// Runs one replica in `dir` with checkpoints every `every_us` µs (`checkpoint.bin`, keyed by
-/// `key`), resuming from a checkpoint there that has the same key, and removing it when the
-/// run is done. The outcome is bitwise that of an uninterrupted run.
+/// `key`, holding `source`), resuming from a checkpoint there that has the same key, and
+/// removing it when the run is done. The outcome is bitwise that of an uninterrupted run.
+#[allow(clippy::too_many_arguments)]
 pub fn run_resumable(
     ctx: Arc<GpuContext>,
     scene: &Scene,
@@ -138,12 +141,17 @@ pub fn run_resumable(
     dir: &Path,
     key: &str,
     every_us: f64,
+    source: Option<&crate::checkpoint::Source>,
     on_progress: impl FnMut(&Progress),
 ) -> Result<RunOutcome> {
     let ck_path = crate::checkpoint::path_in(dir);
     let resume = crate::checkpoint::read(&ck_path).ok().filter(|c| c.key == key).map(|c| (c.run, c.sim));
+    let source = source.cloned().unwrap_or_default();
     let mut save = |host: &crate::run::RunState, device: &crate::sim::SimState| -> Result<()> {
-        crate::checkpoint::write(&ck_path, key, "", "", &[], host, device).map(|_| ())
+        if !crate::checkpoint::write(&ck_path, key, &source, every_us, host, device)? {
+            eprintln!("warning: no checkpoint at step {}: the state holds a non-finite value", device.steps);
+        }
+        Ok(())
     };
     let ck = crate::run::Checkpointing { every_us: Some(every_us), resume, save: &mut save };
     let out = crate::run::run_checkpointed(ctx, scene, st, on_progress, ck)?;
@@ -207,7 +215,7 @@ pub fn run_replicas_with(
                     }
                     (None, Some(d)) if opts.checkpoint_every_us.is_some() => {
                         let every = opts.checkpoint_every_us.unwrap_or(f64::INFINITY);
-                        run_resumable(ctx.clone(), scene, &st, d, &key, every, progress)?
+                        run_resumable(ctx.clone(), scene, &st, d, &key, every, opts.source, progress)?
                     }
                     _ => crate::run::run(ctx.clone(), scene, &st, progress)?,
                 };

@@ -171,7 +171,7 @@ pub fn calibrate(
         let st = setup::build(&scene)?;
         counts = (st.info.ball_particles, st.info.plate_particles);
         let dir = trial_dir.map(|d| d.join(format!("trial-{:02}", trials.len() + 1)));
-        let opts = crate::replicas::RunOptions { dump: None, checkpoint_every_us: spec.checkpoint_every_us };
+        let opts = crate::replicas::RunOptions { checkpoint_every_us: spec.checkpoint_every_us, ..Default::default() };
         let set = crate::replicas::run_replicas_with(ctx.clone(), &scene, dir.as_deref(), &format!("kappa {kappa:?}\n"), opts, |_| {})?;
         if let Some(dir) = &dir {
             crate::report::write_replica_set(dir, &set)?;

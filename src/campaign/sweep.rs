@@ -177,7 +177,7 @@ pub fn run_sweep(
         on_event(i, total, &name, None);
         let (summary, depth, depth_std, reused) = if scene.run.replicas > 1 {
             // Replicas: each is reused from runs/<name>/replicas/NN/ when its inputs match.
-            let opts = crate::replicas::RunOptions { dump: None, checkpoint_every_us: spec.checkpoint_every_us };
+            let opts = crate::replicas::RunOptions { checkpoint_every_us: spec.checkpoint_every_us, ..Default::default() };
             let set = crate::replicas::run_replicas_with(ctx.clone(), &scene, Some(&dir), &inputs, opts, |_| {})?;
             crate::report::forget_inputs(&dir)?;
             crate::report::write_replica_set(&dir, &set)?;
@@ -198,7 +198,7 @@ pub fn run_sweep(
                     let st = setup::build(&scene)?;
                     crate::report::forget_inputs(&dir)?;
                     let out = match spec.checkpoint_every_us {
-                        Some(every) => crate::replicas::run_resumable(ctx.clone(), &scene, &st, &dir, &inputs, every, |_| {})?,
+                        Some(every) => crate::replicas::run_resumable(ctx.clone(), &scene, &st, &dir, &inputs, every, None, |_| {})?,
                         None => crate::run::run(ctx.clone(), &scene, &st, |_| {})?,
                     };
                     crate::report::write_run(&dir, &out)?;

@@ -153,9 +153,10 @@ pub fn usage(option: &str, message: String) -> anyhow::Error {
 /// Opens the adapter and refuses, before anything is built, a scene that cannot fit it or the
 /// machine's memory (counted from the scene's geometry: see `setup::estimate`).
 pub fn open_for(scene: &Scene) -> anyhow::Result<Arc<GpuContext>> {
-    check_host(scene)?;
+    let est = crater::sim::setup::estimate(scene);
+    est.check_host(scene).map_err(Error::Scene)?;
     let ctx = Arc::new(GpuContext::new()?);
-    check_adapter(scene, &ctx)?;
+    est.check_adapter(scene, &ctx.limits, &ctx.adapter_name()).map_err(Error::Scene)?;
     Ok(ctx)
 }
 

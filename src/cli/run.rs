@@ -61,36 +61,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         return resume(dir, every, a.quiet);
     }
     let path = a.scene.expect("clap requires a scene without --resume");
-    match every {
-        Some(e) => checkpointed(&path, a.out, &set, e, a.quiet),
-        None => cmd_run(&path, a.out, &set, a.dry_run, a.fresh, a.quiet, dump),
-    }
+    cmd_run(&path, a.out, &set, a.dry_run, a.fresh, a.quiet, dump, every)
 }
 
-/// A single run that writes checkpoints.
-fn checkpointed(path: &Path, out: Option<PathBuf>, set: &[String], every_us: f64, quiet: bool) -> anyhow::Result<()> {
-    let scene = load_scene(path, set)?;
-    if scene.run.replicas > 1 {
-        return Err(usage(
-            "checkpoint-every-us",
-            format!("checkpoints a single run, but run.replicas = {} (a replica set resumes per finished replica)", scene.run.replicas),
-        ));
-    }
-    let out_dir = out.or_else(|| scene.output.dir.clone()).unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
-    let created = report::check_writable(&out_dir)?;
-    let result = open_for(&scene)
-        .and_then(|ctx| single_run(ctx, &scene, &out_dir, &text, &path.display().to_string(), set, Some(every_us), None, quiet));
-    if result.is_err() {
-        report::remove_created(&created);
-    }
-    result
-}
-
-/// `--resume DIR`: the checkpoint's scene, continued from its state.
+/// `--resume DIR`: the checkpoint's scene, continued from its state (at its interval unless
+/// `--checkpoint-every-us` gives another).
 fn resume(dir: &Path, every_us: Option<f64>, quiet: bool) -> anyhow::Result<()> {
     let ck = crater::checkpoint::read(&crater::checkpoint::path_in(dir))?;
-    let scene = crater::scene::Scene::from_toml_str(&ck.scene_text, &ck.origin, &ck.overrides).map_err(Error::Scene)?;
+    let src = ck.source;
+    let scene = crater::scene::Scene::from_toml_str(&src.text, &src.origin, &src.overrides).map_err(Error::Scene)?;
     eprintln!(
         "resuming {} from {} at step {} ({:.2} µs)",
         scene.name,
@@ -100,58 +79,10 @@ fn resume(dir: &Path, every_us: Option<f64>, quiet: bool) -> anyhow::Result<()> 
     );
     report::check_writable(dir)?;
     let ctx = open_for(&scene)?;
-    let (text, origin, overrides) = (ck.scene_text.clone(), ck.origin.clone(), ck.overrides.clone());
-    single_run(ctx, &scene, dir, &text, &origin, &overrides, every_us, Some((ck.run, ck.sim)), quiet)
+    run_and_write(ctx, &scene, dir, &src, false, quiet, None, Some(every_us.unwrap_or(ck.every_us)))
 }
 
-/// One run with checkpoints (and from one), written as `crater run` writes a single run; the
-/// checkpoint is removed once the outputs are written.
 #[allow(clippy::too_many_arguments)]
-fn single_run(
-    ctx: Arc<GpuContext>,
-    scene: &Scene,
-    out_dir: &Path,
-    text: &str,
-    origin: &str,
-    overrides: &[String],
-    every_us: Option<f64>,
-    resume: Option<(crater::run::RunState, crater::sim::SimState)>,
-    quiet: bool,
-) -> anyhow::Result<()> {
-    eprintln!("adapter: {}", ctx.adapter_name());
-    let st = setup::build(scene).map_err(Error::Scene)?;
-    let ck_path = crater::checkpoint::path_in(out_dir);
-    let mut save = |host: &crater::run::RunState, device: &crater::sim::SimState| {
-        if !crater::checkpoint::write(&ck_path, "", text, origin, overrides, host, device)? {
-            eprintln!("warning: no checkpoint at step {}: the state holds a non-finite value", device.steps);
-        }
-        Ok(())
-    };
-    let bar = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
-    let checkpointing = crater::run::Checkpointing { every_us, resume, save: &mut save };
-    let out = crater::run::run_checkpointed(ctx, scene, &st, |p| {
-        let s = &p.sample;
-        if let Some(end) = p.end_us {
-            bar.set_position((s.time_us / end * 1000.0).min(1000.0) as u64);
-        }
-        bar.set_message(format!("t = {:.2} µs  depth {:.2} mm (h/d {:.3})", s.time_us, s.depth_mm, s.h_over_d));
-    }, checkpointing);
-    bar.finish_and_clear();
-    let out = out?;
-    let seed = scene.run.seed.unwrap_or(crater::scene::schema::DEFAULT_SEED);
-    let run = crater::replicas::ReplicaRun { index: 0, summary: out.summary.clone(), samples: out.samples.clone(), outcome: Some(out), reused: false };
-    let set = crater::replicas::combine(vec![run], seed, &scene.warnings);
-    print!("{}", report::summary_table(&set.summary));
-    for f in report::write_replica_set(out_dir, &set).with_context(|| "writing the results")? {
-        println!("wrote {}", f.display());
-    }
-    if ck_path.exists() {
-        std::fs::remove_file(&ck_path).map_err(|source| Error::Write { path: ck_path.clone(), source })?;
-        println!("removed {} (the run is finished)", ck_path.display());
-    }
-    Ok(())
-}
-
 fn cmd_run(
     path: &Path,
     out: Option<PathBuf>,
@@ -160,8 +91,15 @@ fn cmd_run(
     fresh: bool,
     quiet: bool,
     dump: Option<crater::replicas::DumpSpec>,
+    checkpoint_every_us: Option<f64>,
 ) -> anyhow::Result<()> {
     let scene = load_scene(path, set)?;
+    if checkpoint_every_us.is_some() && scene.run.replicas > 1 {
+        return Err(usage(
+            "checkpoint-every-us",
+            format!("checkpoints a single run, but run.replicas = {} (a replica set resumes per finished replica)", scene.run.replicas),
+        ));
+    }
     if dry_run {
         // Counted first, built only once it is known to fit.
         check_host(&scene)?;
@@ -191,7 +129,9 @@ fn cmd_run(
     // Before any step: a run must not be lost at the end to a folder it cannot write, nor
     // start one that cannot fit.
     let created = report::check_writable(&out_dir)?;
-    let result = open_for(&scene).and_then(|ctx| run_and_write(ctx, path, &scene, &out_dir, set, fresh, quiet, dump));
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let source = crater::checkpoint::Source { text, origin: path.display().to_string(), overrides: set.to_vec() };
+    let result = open_for(&scene).and_then(|ctx| run_and_write(ctx, &scene, &out_dir, &source, fresh, quiet, dump, checkpoint_every_us));
     if result.is_err() {
         report::remove_created(&created);
     }
@@ -199,15 +139,19 @@ fn cmd_run(
 }
 
 #[allow(clippy::too_many_arguments)]
+/// Runs the scene (its replicas, with dumps or checkpoints as asked) and writes the outputs;
+/// `source` is the scene's text and overrides, which key the reuse of finished replicas and
+/// of checkpoints.
+#[allow(clippy::too_many_arguments)]
 fn run_and_write(
     ctx: Arc<GpuContext>,
-    path: &Path,
     scene: &Scene,
     out_dir: &Path,
-    set: &[String],
+    source: &crater::checkpoint::Source,
     fresh: bool,
     quiet: bool,
     dump: Option<crater::replicas::DumpSpec>,
+    checkpoint_every_us: Option<f64>,
 ) -> anyhow::Result<()> {
     let n = scene.run.replicas;
     if fresh && n > 1 {
@@ -217,13 +161,14 @@ fn run_and_write(
         }
     }
     eprintln!("adapter: {}", ctx.adapter_name());
-    let scene_text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let inputs = format!(
-        "# the inputs of this replica; a rerun reuses it only if they match\n{scene_text}\n# overrides\n{}\n",
-        set.join("\n")
+        "# the inputs of this replica; a rerun reuses it only if they match\n{}\n# overrides\n{}\n",
+        source.text,
+        source.overrides.join("\n")
     );
+    let opts = crater::replicas::RunOptions { dump, checkpoint_every_us, source: Some(source) };
     let mut bar = None;
-    let set_result = crater::replicas::run_replicas_with(ctx, scene, Some(out_dir), &inputs, crater::replicas::RunOptions { dump, checkpoint_every_us: None }, |ev| match ev {
+    let set_result = crater::replicas::run_replicas_with(ctx, scene, Some(out_dir), &inputs, opts, |ev| match ev {
         crater::replicas::Event::Start { index, total } => {
             let b = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };
             if total > 1 {

@@ -18,7 +18,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 
 use crate::error::{Error, Result};
-use crate::interop::lammps::{self, TYPE_BALL, TYPE_PLATE};
+use crate::interop::lammps::{TYPE_BALL, TYPE_PLATE};
 use crate::sim::params::flags;
 use crate::sim::setup::Setup;
 use crate::sim::Simulation;
@@ -95,8 +95,6 @@ pub struct Dumper {
     particles: u64,
     with_pos0: bool,
     with_damage: bool,
-    /// Seconds the run waited for read-backs.
-    pub readback_s: f64,
 }
 
 /// One frame's text (lengths as `units` says; `time_tau` in tau).
@@ -224,7 +222,6 @@ impl Dumper {
             particles: 0,
             with_pos0: false,
             with_damage: false,
-            readback_s: 0.0,
         }
     }
 
@@ -233,7 +230,6 @@ impl Dumper {
         let (Some((path, steps, time)), Some((buf, ready)), Some(ctx)) = (self.pending.take(), &self.staging, &self.ctx) else {
             return Ok(());
         };
-        let t0 = std::time::Instant::now();
         while !ready.load(Ordering::SeqCst) {
             ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Gpu(format!("waiting for a dump frame: {e}")))?;
         }
@@ -247,7 +243,6 @@ impl Dumper {
             (v4(0), v4(16 * n), Extra { pos0, damage })
         };
         buf.unmap();
-        self.readback_s += t0.elapsed().as_secs_f64();
         let job = Job { path, steps, time, pos, vel, extra };
         if let Some(tx) = &self.tx {
             if tx.send(job).is_err() {
@@ -338,11 +333,4 @@ impl Dumper {
             _ => Err(Error::Gpu("the dump writer panicked".into())),
         }
     }
-}
-
-/// The particles and time of a frame read back from a dump written here (for tests and
-/// `crater analyze`): LAMMPS dumps through [`lammps::read_dump`].
-pub fn read_lammps(path: &Path) -> Result<lammps::Frame> {
-    let mut f = lammps::read_dump(path)?;
-    Ok(f.remove(0))
 }

@@ -34,7 +34,6 @@ pub fn sigma() -> f64 {
 pub struct Deck {
     pub data: String,
     pub input: String,
-    pub atoms: usize,
 }
 
 /// Each particle's type and, for the layer's types, the drag rate (1/tau) of its `fix viscous`.
@@ -165,7 +164,7 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
         let _ = writeln!(d, "# stop = \"settled\": this deck runs to end_us or max_steps; crater analyze finds the plateau.");
     }
     let _ = writeln!(d, "run          {}", scene.run.max_steps);
-    Deck { data, input: d, atoms: sys.n() }
+    Deck { data, input: d }
 }
 
 /// Writes the decks of every replica of `scene` under `dir` (the folder itself for one
@@ -326,35 +325,26 @@ pub fn parse_dump(text: &str, path: &Path) -> Result<Vec<Frame>> {
     Ok(frames)
 }
 
-/// Writes one frame of a LAMMPS text dump (`id type x y z vx vy vz`, time included).
-pub fn write_dump_frame(out: &mut String, timestep: u64, time: f64, bounds: [[f64; 2]; 3], types: &[u32], pos: &[[f64; 3]], vel: &[[f64; 3]]) {
-    let _ = writeln!(out, "ITEM: TIMESTEP\n{timestep}\nITEM: TIME\n{time:.9e}\nITEM: NUMBER OF ATOMS\n{}", pos.len());
-    let _ = writeln!(out, "ITEM: BOX BOUNDS ss ss ss");
-    for b in bounds {
-        let _ = writeln!(out, "{} {}", b[0], b[1]);
-    }
-    let _ = writeln!(out, "ITEM: ATOMS id type x y z vx vy vz");
-    for (i, (p, v)) in pos.iter().zip(vel).enumerate() {
-        let _ = writeln!(out, "{} {} {} {} {} {} {} {}", i + 1, types[i], p[0], p[1], p[2], v[0], v[1], v[2]);
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn a_written_frame_parses_back_to_the_same_numbers() {
-        let pos = vec![[0.1, -2.5, 3.0], [1e-7, 4.25, -0.0625]];
-        let vel = vec![[0.0, 0.0, -22.5], [1.5, -0.25, 0.0]];
-        let mut text = String::new();
-        write_dump_frame(&mut text, 0, 0.0, [[-1.0, 1.0]; 3], &[2, 1], &pos, &vel);
-        write_dump_frame(&mut text, 10, 0.37, [[-1.0, 1.0]; 3], &[2, 1], &pos, &vel);
+        use crate::interop::dump::{format_frame, DumpFormat, DumpUnits, Extra};
+        // Flags in w: the first particle is ball, the second plate.
+        let ball = crate::sim::params::flags::BALL as f32;
+        let pos = vec![[0.1f32, -2.5, 3.0, ball], [1e-7, 4.25, -0.0625, 0.0]];
+        let vel = vec![[0.0f32, 0.0, -22.5, 0.0], [1.5, -0.25, 0.0, 0.0]];
+        let u = crate::units::Units { a_m: 1e-3, energy_j: 1.0, mass_kg: 1.0, tau_s: 1e-6, particle_volume_m3: 1e-9 };
+        let mut text = format_frame(DumpFormat::Lammps, DumpUnits::A, &u, 0, 0.0, &pos, &vel, &Extra::default());
+        text += &format_frame(DumpFormat::Lammps, DumpUnits::A, &u, 10, 0.37, &pos, &vel, &Extra::default());
         let f = parse_dump(&text, Path::new("t.lammpstrj")).unwrap();
         assert_eq!(f.len(), 2);
         assert_eq!((f[1].timestep, f[1].time), (10, Some(0.37)));
-        assert_eq!(f[0].pos, pos);
-        assert_eq!(f[0].vel.as_ref().unwrap(), &vel);
+        let as64 = |v: &[[f32; 4]]| v.iter().map(|p| [p[0] as f64, p[1] as f64, p[2] as f64]).collect::<Vec<_>>();
+        assert_eq!(f[0].pos, as64(&pos));
+        assert_eq!(f[0].vel.as_ref().unwrap(), &as64(&vel));
         assert_eq!(f[0].types, vec![2, 1]);
     }
 

@@ -130,7 +130,6 @@ pub fn layout(size: [u32; 2], content: &OverlayContent, width_of: &dyn Fn(&str, 
 pub struct Overlay {
     egui: egui::Context,
     renderer: egui_wgpu::Renderer,
-    last_layout: Option<Layout>,
 }
 
 const VIRIDIS: [[u8; 3]; 9] = [
@@ -156,12 +155,7 @@ fn viridis(t: f32) -> egui::Color32 {
 impl Overlay {
     pub fn new(ctx: &GpuContext, format: wgpu::TextureFormat) -> Self {
         let renderer = egui_wgpu::Renderer::new(&ctx.device, format, egui_wgpu::RendererOptions::default());
-        Self { egui: egui::Context::default(), renderer, last_layout: None }
-    }
-
-    /// The layout of the last frame painted.
-    pub fn last_layout(&self) -> Option<&Layout> {
-        self.last_layout.as_ref()
+        Self { egui: egui::Context::default(), renderer }
     }
 
     /// Paints `content` over `target` (already holding the particles).
@@ -185,7 +179,6 @@ impl Overlay {
             ..Default::default()
         };
         self.egui.set_pixels_per_point(ppp);
-        let mut placed = None;
         let out = self.egui.run_pass(input, |c| {
             let lay = layout(size, content, &width_of);
             let painter = c.layer_painter(egui::LayerId::new(egui::Order::Foreground, egui::Id::unique("overlay")));
@@ -229,9 +222,7 @@ impl Overlay {
                     painter.text(egui::pos2(x + len + 8.0, y), egui::Align2::LEFT_CENTER, format!("{mm} mm"), egui::FontId::monospace(lay.small_pt.max(14.0)), text);
                 }
             }
-            placed = Some(lay);
         });
-        self.last_layout = placed;
         let prims = self.egui.tessellate(out.shapes, ppp);
         for (id, deltas) in &out.textures_delta.set {
             for delta in deltas.iter() {
