@@ -1,5 +1,6 @@
-// Cell binning, stage 2: count the particles of each cell and remember each particle's cell
-// and its arrival rank in it (the rank order is not deterministic; bin_order fixes that).
+// Cell binning, stage 2: count the particles of each bin (a cell, or with a neighbour list a
+// cell's octant) and remember each particle's bin and its arrival rank in it (the rank order
+// is not deterministic; bin_order fixes that).
 //#include common/params.wgsl
 
 @group(0) @binding(0) var<uniform> params: SimParams;
@@ -21,7 +22,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         cell_of[i] = INVALID;
         return;
     }
-    let ci = cell_index(c, params);
+    let ci = bin_index(p.xyz, c, params);
     cell_of[i] = ci;
     rank[i] = atomicAdd(&cell_count[ci], 1u);
 }

@@ -1,6 +1,8 @@
-// Cell binning, stage 5: sort each cell's slice by particle index, so that the binning (and
+// Cell binning, stage 5: sort each bin's slice by particle index, so that the binning (and
 // with it every force sum) is the same in every run, then gather the positions in that
-// order for the force kernel.
+// order for the force kernel. The bins of the last cell of each row are never occupied; with
+// a neighbour list nlist_pad may have given the very last one padding slots, which get no
+// particle (INVALID) and a position far from everything.
 //#include common/params.wgsl
 
 @group(0) @binding(0) var<uniform> params: SimParams;
@@ -18,6 +20,13 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let s0 = cell_start[c];
     let s1 = cell_start[c + 1u];
+    if c / params.sub_bins % params.dim_x == params.dim_x - 1u {
+        for (var s = s0; s < s1; s++) {
+            sorted[s] = INVALID;
+            pos_sorted[s] = vec4<f32>(1.0e18, 1.0e18, 1.0e18, f32(FLAG_ESCAPED));
+        }
+        return;
+    }
     // Insertion sort: cells hold ~15 particles.
     for (var s = s0 + 1u; s < s1; s++) {
         let key = sorted[s];

@@ -22,20 +22,23 @@ const PER_THREAD: u32 = 5u;
 @group(0) @binding(3) var<storage, read> pos_sorted: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> force: array<vec4<f32>>;
 
-fn pair(pi: vec3<f32>, pj: vec3<f32>, rc2: f32) -> vec3<f32> {
+// The pair force in xyz; w is 1 when pj lies within params.coord_r2 (the renderer's
+// neighbour count, see sphere_cull.wgsl).
+fn pair(pi: vec3<f32>, pj: vec3<f32>, rc2: f32) -> vec4<f32> {
     let d = pi - pj;
     let r2 = dot(d, d);
     // r2 > 0 skips the particle itself.
     let near = r2 < rc2 && r2 > 0.0;
     let inv2 = 1.0 / select(1.0, r2, near);
     let s6 = inv2 * inv2 * inv2;
+    let close = select(0.0, 1.0, r2 < params.coord_r2 && r2 > 0.0);
     // f(r)/r = 12 (r^-14 - r^-8), positive = repulsive.
-    return d * select(0.0, 12.0 * inv2 * s6 * (s6 - 1.0), near);
+    return vec4<f32>(d * select(0.0, 12.0 * inv2 * s6 * (s6 - 1.0), near), close);
 }
 
 // Force on one particle at p from the 27 cells around cell c.
-fn single(p: vec3<f32>, c: vec3<i32>, rc2: f32) -> vec3<f32> {
-    var f = vec3<f32>(0.0);
+fn single(p: vec3<f32>, c: vec3<i32>, rc2: f32) -> vec4<f32> {
+    var f = vec4<f32>(0.0);
     for (var dz = -1; dz <= 1; dz++) {
         for (var dy = -1; dy <= 1; dy++) {
             let row = cell_index(vec3<i32>(c.x, c.y + dy, c.z + dz), params);
@@ -69,11 +72,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let c3 = cell_coords(p3, params);
     let c4 = cell_coords(p4, params);
     let rc2 = params.rc2;
-    var f0 = vec3<f32>(0.0);
-    var f1 = vec3<f32>(0.0);
-    var f2 = vec3<f32>(0.0);
-    var f3 = vec3<f32>(0.0);
-    var f4 = vec3<f32>(0.0);
+    var f0 = vec4<f32>(0.0);
+    var f1 = vec4<f32>(0.0);
+    var f2 = vec4<f32>(0.0);
+    var f3 = vec4<f32>(0.0);
+    var f4 = vec4<f32>(0.0);
     let same_row = all(c0.yz == c1.yz) && all(c0.yz == c2.yz) && all(c0.yz == c3.yz) && all(c0.yz == c4.yz);
     if same_row {
         // Sorted order runs along x, so c0.x <= c1.x <= c2.x <= c3.x.
@@ -98,17 +101,17 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         f3 = single(p3, c3, rc2);
         f4 = single(p4, c4, rc2);
     }
-    force[sorted[t0]] = vec4<f32>(f0, 0.0);
+    force[sorted[t0]] = f0;
     if t0 + 1u <= last {
-        force[sorted[t0 + 1u]] = vec4<f32>(f1, 0.0);
+        force[sorted[t0 + 1u]] = f1;
     }
     if t0 + 2u <= last {
-        force[sorted[t0 + 2u]] = vec4<f32>(f2, 0.0);
+        force[sorted[t0 + 2u]] = f2;
     }
     if t0 + 3u <= last {
-        force[sorted[t0 + 3u]] = vec4<f32>(f3, 0.0);
+        force[sorted[t0 + 3u]] = f3;
     }
     if t0 + 4u <= last {
-        force[sorted[t0 + 4u]] = vec4<f32>(f4, 0.0);
+        force[sorted[t0 + 4u]] = f4;
     }
 }

@@ -27,6 +27,19 @@ pub struct BenchRow {
     pub steps: u64,
     pub seconds: f64,
     pub particle_steps_per_s: f64,
+    /// Neighbour list (skin > 0): builds during the timed steps, the largest cluster list,
+    /// clusters that overflowed it.
+    pub list: Option<ListStats>,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct ListStats {
+    pub skin: f64,
+    pub builds: u32,
+    pub max_count: u32,
+    pub overflows: u32,
+    /// Pair evaluations per particle of the force kernel: listed neighbours per cluster.
+    pub pairs_per_particle: f64,
 }
 
 /// The standard scene for `total` particles: `base` with its ball particle count scaled so
@@ -56,10 +69,19 @@ pub fn bench_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u64)
     let plan = sim.plan().clone();
     sim.advance(warmup)?;
     ctx.wait()?;
+    let before = sim.list_state()?;
     let t0 = Instant::now();
     sim.advance(steps)?;
     ctx.wait()?;
     let seconds = t0.elapsed().as_secs_f64();
+    let after = sim.list_state()?;
+    let list = before.zip(after).map(|(b, a)| ListStats {
+        skin: st.system.skin,
+        builds: a.builds - b.builds,
+        max_count: a.max_count,
+        overflows: a.overflows,
+        pairs_per_particle: a.last_pairs as f64 / a.last_clusters.max(1) as f64,
+    });
     let n = st.system.n();
     Ok(BenchRow {
         particles: n,
@@ -71,6 +93,7 @@ pub fn bench_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u64)
         steps,
         seconds,
         particle_steps_per_s: (n as f64 * steps as f64) / seconds,
+        list,
     })
 }
 
@@ -92,6 +115,21 @@ pub fn table(adapter: &str, rows: &[BenchRow]) -> String {
             r.particle_steps_per_s
         );
     }
+    for r in rows {
+        if let Some(l) = &r.list {
+            t += &format!(
+                "neighbour list at {} particles: skin {} a, {} builds in {} steps, {:.1} pair evaluations per particle (clusters of {}), at most {} neighbours per cluster, {} overflowed clusters\n",
+                r.particles,
+                l.skin,
+                l.builds,
+                r.steps,
+                l.pairs_per_particle,
+                crate::sim::params::CLUSTER,
+                l.max_count,
+                l.overflows
+            );
+        }
+    }
     t
 }
 
@@ -100,41 +138,58 @@ pub fn table(adapter: &str, rows: &[BenchRow]) -> String {
 pub struct RenderRow {
     pub particles: usize,
     pub size: [u32; 2],
-    /// Draw (spheres + overlay) and read-back to the host, waiting for the GPU.
+    /// Particles the culled frame drew.
+    pub drawn: u32,
+    /// Draw (cull pass, spheres, overlay) and read-back to the host, waiting for the GPU.
     pub draw_readback_ms: f64,
+    /// The same drawing every particle (culling off).
+    pub unculled_ms: f64,
     /// PNG encoding of one frame on the host.
     pub encode_ms: f64,
+    /// The encoded frame, bytes.
+    pub png_bytes: usize,
 }
 
-/// Times `frames` section frames of `scene`'s initial state at `size`.
+/// Times `frames` section frames of `scene`'s initial state at `size`, culled and not. The
+/// physics runs without the neighbour list (integrator.skin = 0), so that a million particles
+/// fit lavapipe's 128 MiB buffers; the renderer does not depend on it.
 pub fn bench_render(ctx: Arc<GpuContext>, scene: &Scene, size: [u32; 2], frames: u32) -> Result<RenderRow> {
     use crate::render::job::{overlay_for, view_for, FrameOptions};
     use crate::render::output::{encode_png, FrameReader};
-    let st = setup::build(scene)?;
+    let mut scene = scene.clone();
+    scene.skin = 0.0;
+    let st = setup::build(&scene)?;
     let sim = Simulation::new(ctx.clone(), &st.system)?;
     let opts = FrameOptions { size, ..Default::default() };
     let view = view_for(&st, &opts);
     let mut renderer = crate::render::Renderer::new(&ctx, size)?;
     let mut reader: FrameReader<()> = FrameReader::new(&ctx, size);
     let sample = crate::run::DepthSample::default();
-    let overlay = overlay_for(scene, &st, &view, size, 0.0, &sample);
-    // One untimed frame compiles the pipelines and uploads the font atlas.
-    renderer.draw(&ctx, &sim, &view, &overlay)?;
-    reader.push(&ctx, renderer.target(), ())?;
-    let mut rgba = reader.take(&ctx)?.map(|f| f.0).unwrap_or_default();
-    let t0 = Instant::now();
-    for _ in 0..frames {
+    let overlay = overlay_for(&scene, &st, &view, size, 0.0, &sample);
+    let mut time = |renderer: &mut crate::render::Renderer, culling: bool| -> Result<(f64, Vec<u8>)> {
+        renderer.culling = culling;
+        // One untimed frame compiles the pipelines and uploads the font atlas.
         renderer.draw(&ctx, &sim, &view, &overlay)?;
         reader.push(&ctx, renderer.target(), ())?;
-        rgba = reader.take(&ctx)?.map(|f| f.0).unwrap_or_default();
-    }
-    let draw_readback_ms = t0.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
+        let mut rgba = reader.take(&ctx)?.map(|f| f.0).unwrap_or_default();
+        let t0 = Instant::now();
+        for _ in 0..frames {
+            renderer.draw(&ctx, &sim, &view, &overlay)?;
+            reader.push(&ctx, renderer.target(), ())?;
+            rgba = reader.take(&ctx)?.map(|f| f.0).unwrap_or_default();
+        }
+        Ok((t0.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64, rgba))
+    };
+    let (unculled_ms, _) = time(&mut renderer, false)?;
+    let (draw_readback_ms, rgba) = time(&mut renderer, true)?;
+    let drawn = renderer.last_drawn(&ctx)?.unwrap_or(0);
     let t1 = Instant::now();
+    let mut png_bytes = 0;
     for _ in 0..frames {
-        encode_png(&rgba, size)?;
+        png_bytes = encode_png(&rgba, size)?.len();
     }
     let encode_ms = t1.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
-    Ok(RenderRow { particles: st.system.n(), size, draw_readback_ms, encode_ms })
+    Ok(RenderRow { particles: st.system.n(), size, drawn, draw_readback_ms, unculled_ms, encode_ms, png_bytes })
 }
 
 /// What one effect costs on a scene (`crater bench --effects`).

@@ -108,9 +108,15 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
     let plan = dry_run("scenes/quick.toml", &[]);
     let p = passes(&plan);
     assert!(plan.contains("particles"), "no particle count in:\n{plan}");
-    for want in ["lj_force", "verlet_kick_drift", "verlet_kick", "bin_order", "motion_max", "step_size", "depth_histogram"] {
+    for want in ["lj_force_list", "verlet_kick_drift", "verlet_kick", "bin_order", "motion_max", "step_size", "depth_histogram"] {
         assert!(p.iter().any(|x| x == want), "adaptive plan lacks `{want}`:\n{plan}");
     }
+    // The neighbour list (the default skin): binning and the build only on rebuilds.
+    for want in ["nlist_check", "nlist_decide", "nlist_build  (on rebuilds)", "bin_count  (on rebuilds)", "nlist_gather"] {
+        assert!(plan.contains(want), "the list's plan lacks `{want}`:\n{plan}");
+    }
+    let cells = passes(&dry_run("scenes/quick.toml", &["integrator.skin=0"]));
+    assert!(cells.iter().any(|x| x == "lj_force") && !cells.iter().any(|x| x.starts_with("nlist")), "skin 0: {cells:?}");
     assert!(!plan.contains("energy_terms"), "energy passes without the energy effect:\n{plan}");
     // A dry run creates nothing.
     let out = crater(&["run", "scenes/quick.toml", "--dry-run", "--out", od]);
@@ -121,7 +127,7 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
     // integrator rejects, so the override goes on the minimal scene.)
     let plan = dry_run("tests/scenes/good/minimal.toml", &["integrator.kind=fixed"]);
     let p = passes(&plan);
-    assert!(p.iter().any(|x| x == "lj_force"), "fixed plan lacks lj_force:\n{plan}");
+    assert!(p.iter().any(|x| x == "lj_force_list"), "fixed plan lacks lj_force_list:\n{plan}");
     let every = section(&plan, "passes every step:");
     assert!(
         !every.iter().any(|x| x == "motion_max" || x == "step_size"),
@@ -137,10 +143,13 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
 
     // The energy effect adds its passes (and only then).
     let plan = dry_run("scenes/quick.toml", &["effects=[\"energy\"]"]);
-    assert!(passes(&plan).iter().any(|x| x == "energy_terms"), "no energy_terms with effects = [\"energy\"]:\n{plan}");
+    assert!(passes(&plan).iter().any(|x| x == "energy_terms_list"), "no energy_terms_list with effects = [\"energy\"]:\n{plan}");
     assert!(plan.contains("energy_total"));
     // Each pass and buffer of an effect names its owner.
-    assert!(plan.contains("energy_terms  [energy]") && plan.contains("step_size  [adaptive_step]"), "{plan}");
+    assert!(plan.contains("energy_terms_list  [energy]") && plan.contains("step_size  [adaptive_step]"), "{plan}");
+    // Without the neighbour list the energy pass walks the cells.
+    let plan = dry_run("scenes/quick.toml", &["effects=[\"energy\"]", "integrator.skin=0"]);
+    assert!(plan.contains("energy_terms  [energy]") && !plan.contains("energy_terms_list"), "{plan}");
     let plan = dry_run("scenes/quick.toml", &["effects=[\"crater_profile\"]"]);
     assert_eq!(section(&plan, "passes on request (crater_profile):"), ["clear profile_hist", "crater_profile"], "{plan}");
 }
@@ -298,15 +307,21 @@ fn a_scene_that_cannot_fit_is_refused_from_its_counts_without_building_it() {
         assert!(started.elapsed().as_secs_f64() < 10.0, "the refusal took {:?}", started.elapsed());
     }
     // One that fits the machine but not the adapter's storage-buffer limit (128 MiB on
-    // lavapipe; the estimate names the buffer): about 1.6e7 particles.
-    let out = crater(&["run", "scenes/quick.toml", "--dry-run", "--set", "projectile.particles=2e5"]);
-    let err = text(&out.stderr);
-    if err.contains("exceeds the") {
-        assert_eq!(out.status.code(), Some(2), "stderr:\n{err}");
-        assert!(err.contains("largest buffer (`pos`") && err.contains("per storage buffer"), "{err}");
-    } else {
-        // An adapter with larger buffers: the dry run describes the plan.
-        assert!(out.status.success(), "stderr:\n{err}");
+    // lavapipe; the estimate names the buffer): about 1.6e7 particles. With the neighbour list
+    // (the default) its list is the largest buffer, and the refusal says how to do without.
+    // (Without the list `pos` and `pos_sorted`, 16 B per particle each, are the largest.)
+    for (skin, buffer) in [("0.3", "nl_list"), ("0", "pos")] {
+        let set_skin = format!("integrator.skin={skin}");
+        let out = crater(&["run", "scenes/quick.toml", "--dry-run", "--set", "projectile.particles=2e5", "--set", &set_skin]);
+        let err = text(&out.stderr);
+        if err.contains("exceeds the") {
+            assert_eq!(out.status.code(), Some(2), "stderr:\n{err}");
+            assert!(err.contains(&format!("largest buffer (`{buffer}")) && err.contains("per storage buffer"), "{err}");
+            assert_eq!(err.contains("integrator.skin = 0"), buffer == "nl_list", "{err}");
+        } else {
+            // An adapter with larger buffers: the dry run describes the plan.
+            assert!(out.status.success(), "stderr:\n{err}");
+        }
     }
 }
 

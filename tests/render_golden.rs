@@ -122,3 +122,51 @@ fn the_metric_rejects_a_different_picture() {
     assert!(compare("section-body", &shifted).is_err(), "a picture shifted by 10 rows passed");
     assert!(compare("section-body", &img).is_ok());
 }
+
+/// The culled draw (only surface layers, the cut face and ejecta) gives the same picture as
+/// drawing every particle, from fewer instances, in the views and colour modes of the goldens,
+/// after the impact has deformed the plate.
+#[test]
+fn culling_draws_fewer_particles_and_the_same_picture() {
+    use crater::render::job::{overlay_for, view_for};
+    use crater::render::output::FrameReader;
+    use crater::render::Renderer;
+    let _g = gpu_lock();
+    let sets: Vec<String> = ["projectile.particles=300", "target.width_diameters=3", "target.thickness_diameters=1.5", "effects=[]"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let scene = Scene::load(&root().join("scenes/quick.toml"), &sets).unwrap();
+    let st = setup::build(&scene).unwrap();
+    let ctx = gpu();
+    let mut sim = Simulation::new(ctx.clone(), &st.system).unwrap();
+    sim.advance(400).unwrap();
+    let n = sim.n_particles();
+    let size = [320, 240];
+    for (color, camera) in [(ColorMode::Body, Preset::Section), (ColorMode::Speed, Preset::Section), (ColorMode::Body, Preset::Oblique)] {
+        let opts = FrameOptions { size, color, camera, ..Default::default() };
+        let view = view_for(&st, &opts);
+        let overlay = overlay_for(&scene, &st, &view, size, 0.0, &DepthSample::default());
+        let mut frame = |culling: bool| {
+            let mut r = Renderer::new(&ctx, size).unwrap();
+            r.culling = culling;
+            r.draw(&ctx, &sim, &view, &overlay).unwrap();
+            let drawn = r.last_drawn(&ctx).unwrap();
+            let mut reader: FrameReader<()> = FrameReader::new(&ctx, size);
+            reader.push(&ctx, r.target(), ()).unwrap();
+            (reader.take(&ctx).unwrap().unwrap().0, drawn)
+        };
+        let (all, none) = frame(false);
+        let (culled, drawn) = frame(true);
+        assert_eq!(none, None);
+        let drawn = drawn.expect("a culled frame counts its instances") as usize;
+        let differing = all.chunks(4).zip(culled.chunks(4)).filter(|(a, b)| a[..3].iter().zip(&b[..3]).any(|(x, y)| x.abs_diff(*y) > 48)).count();
+        let mean = all.iter().zip(&culled).map(|(a, b)| a.abs_diff(*b) as f64).sum::<f64>() / all.len() as f64;
+        eprintln!("{color:?} {camera:?}: drew {drawn} of {n} particles; mean difference {mean:.4}, {differing} pixels beyond 48");
+        assert!(drawn < n / 2, "culling kept {drawn} of {n}");
+        // Measured: mean 0.005, 3 to 5 of 76800 pixels beyond 48 (sphere edges where two
+        // spheres meet at nearly the same depth, drawn in another order). A culled particle
+        // that shows would leave a hole of ~30 pixels at this size.
+        assert!(mean < 0.05 && differing <= 20, "the culled frame differs: mean {mean}, {differing} pixels");
+    }
+}

@@ -21,7 +21,21 @@ struct SimParams {
     column_r2: f32,
     hist_z0: f32,
     hist_inv_dz: f32,
-    _pad0: f32,
+    // Neighbour list (with a skin > 0): squared list radius (cutoff + skin), a^2; squared half
+    // skin, a^2; entries per cluster; clusters.
+    rl2: f32,
+    half_skin2: f32,
+    list_cap: u32,
+    n_clusters: u32,
+    // Bins per cell: 1, or 8 with a neighbour list (the cell's octants, so that consecutive
+    // sorted particles are close together); `cell_start` is indexed by bin.
+    sub_bins: u32,
+    // Squared radius within which the force kernels count neighbours into force.w (1.5
+    // nearest-neighbour distances; 0 counts none), a^2.
+    coord_r2: f32,
+    _pad1: u32,
+    _pad2: u32,
+    _pad3: u32,
 }
 
 // Particle flags live in pos.w as a small integer stored in a float.
@@ -54,6 +68,19 @@ fn cell_coords(p: vec3<f32>, params: SimParams) -> vec3<i32> {
 fn in_interior(c: vec3<i32>, params: SimParams) -> bool {
     return c.x >= 1 && c.y >= 1 && c.z >= 1 &&
         c.x < i32(params.dim_x) - 1 && c.y < i32(params.dim_y) - 1 && c.z < i32(params.dim_z) - 1;
+}
+
+// The bin of a position in cell c: the cell index times params.sub_bins plus, with 8 bins per
+// cell, the octant (x fastest). A cell's bins are consecutive, so a row of cells is still one
+// contiguous range of sorted slots.
+fn bin_index(p: vec3<f32>, c: vec3<i32>, params: SimParams) -> u32 {
+    var b = cell_index(c, params) * params.sub_bins;
+    if params.sub_bins == 8u {
+        let o = vec3<f32>(params.origin_x, params.origin_y, params.origin_z);
+        let f = (p - o) * params.inv_cell - vec3<f32>(c);
+        b += select(0u, 1u, f.x >= 0.5) + select(0u, 2u, f.y >= 0.5) + select(0u, 4u, f.z >= 0.5);
+    }
+    return b;
 }
 
 fn cell_index(c: vec3<i32>, params: SimParams) -> u32 {

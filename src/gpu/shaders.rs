@@ -8,6 +8,7 @@ const COMMON: &[(&str, &str)] = &[
     ("common/render.wgsl", include_str!("../../shaders/common/render.wgsl")),
     ("common/shade.wgsl", include_str!("../../shaders/common/shade.wgsl")),
     ("common/absorb.wgsl", include_str!("../../shaders/common/absorb.wgsl")),
+    ("common/nlist.wgsl", include_str!("../../shaders/common/nlist.wgsl")),
 ];
 
 /// Every stage: (label = file stem, source). One entry point (`main`) per file.
@@ -20,6 +21,14 @@ pub const STAGES: &[(&str, &str)] = &[
     ("bin_scatter", include_str!("../../shaders/bin_scatter.wgsl")),
     ("bin_order", include_str!("../../shaders/bin_order.wgsl")),
     ("lj_force", include_str!("../../shaders/lj_force.wgsl")),
+    ("lj_force_list", include_str!("../../shaders/lj_force_list.wgsl")),
+    ("nlist_ref", include_str!("../../shaders/nlist_ref.wgsl")),
+    ("nlist_pad", include_str!("../../shaders/nlist_pad.wgsl")),
+    ("nlist_gather", include_str!("../../shaders/nlist_gather.wgsl")),
+    ("nlist_expand", include_str!("../../shaders/nlist_expand.wgsl")),
+    ("nlist_build", include_str!("../../shaders/nlist_build.wgsl")),
+    ("nlist_check", include_str!("../../shaders/nlist_check.wgsl")),
+    ("nlist_decide", include_str!("../../shaders/nlist_decide.wgsl")),
     ("verlet_kick_drift", include_str!("../../shaders/verlet_kick_drift.wgsl")),
     ("verlet_kick", include_str!("../../shaders/verlet_kick.wgsl")),
     ("verlet_kick_drift_f64", include_str!("../../shaders/verlet_kick_drift_f64.wgsl")),
@@ -29,6 +38,7 @@ pub const STAGES: &[(&str, &str)] = &[
     ("depth_histogram", include_str!("../../shaders/depth_histogram.wgsl")),
     ("sum_partials", include_str!("../../shaders/sum_partials.wgsl")),
     ("energy_terms", include_str!("../../shaders/energy_terms.wgsl")),
+    ("energy_terms_list", include_str!("../../shaders/energy_terms_list.wgsl")),
     ("fixed_base", include_str!("../../shaders/fixed_base.wgsl")),
     ("absorbing_boundary", include_str!("../../shaders/absorbing_boundary.wgsl")),
     ("absorbing_boundary_f64", include_str!("../../shaders/absorbing_boundary_f64.wgsl")),
@@ -39,6 +49,7 @@ pub const STAGES: &[(&str, &str)] = &[
     ("sum_partials4", include_str!("../../shaders/sum_partials4.wgsl")),
     ("ball_momentum", include_str!("../../shaders/ball_momentum.wgsl")),
     ("plate_thermal", include_str!("../../shaders/plate_thermal.wgsl")),
+    ("sphere_cull", include_str!("../../shaders/sphere_cull.wgsl")),
     ("sphere_vertex", include_str!("../../shaders/sphere_vertex.wgsl")),
     ("sphere_fragment", include_str!("../../shaders/sphere_fragment.wgsl")),
     ("present_vertex", include_str!("../../shaders/present_vertex.wgsl")),

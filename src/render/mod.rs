@@ -1,7 +1,9 @@
-//! The renderer: instanced sphere impostors drawn straight from the simulation's position and
-//! velocity buffers on the same device (the buffers are the instance inputs; nothing goes
-//! through the CPU), into an off-screen target with 4x MSAA, then the egui overlay, then an
-//! optional read-back to RGBA8. Knows nothing of windows: the interactive explorer wraps it.
+//! The renderer: instanced sphere impostors drawn from the simulation's buffers on the same
+//! device (nothing goes through the CPU), into an off-screen target with 4x MSAA, then the
+//! egui overlay, then an optional read-back to RGBA8. A compute pass first copies the
+//! particles that can show (surface layers, the cut face, ejecta; `sphere_cull.wgsl`) into
+//! compact instance buffers and counts them for an indirect draw. Knows nothing of windows:
+//! the interactive explorer wraps it.
 
 pub mod camera;
 pub mod job;
@@ -88,8 +90,42 @@ const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const MSAA: u32 = 4;
 const BACKGROUND: wgpu::Color = wgpu::Color { r: 0.035, g: 0.04, b: 0.05, a: 1.0 };
 
+/// Keep in sync with shaders/sphere_cull.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+struct CullParams {
+    plane: [f32; 4],
+    cut: u32,
+    n_particles: u32,
+    min_count: u32,
+    layer: f32,
+}
+
+/// Neighbours within 1.5 nearest-neighbour distances of a particle in the bulk of an FCC
+/// lattice (12 + 6); fewer means one of the top two layers of a free surface.
+const BULK_COUNT: u32 = 18;
+/// Depth of the cut face that is drawn, a (two layers of the lattice and then some).
+const CUT_LAYER: f32 = 2.0;
+
+/// The compact instance buffers of the culled draw, sized for `capacity` particles.
+struct Instances {
+    capacity: usize,
+    pos: wgpu::Buffer,
+    vel: wgpu::Buffer,
+    pos0: wgpu::Buffer,
+    damage: wgpu::Buffer,
+}
+
 pub struct Renderer {
     pipeline: wgpu::RenderPipeline,
+    cull: wgpu::ComputePipeline,
+    cull_uniform: wgpu::Buffer,
+    args: wgpu::Buffer,
+    instances: Option<Instances>,
+    /// Whether hidden particles are skipped (on by default).
+    pub culling: bool,
+    /// Instances of the last culled draw, when read back (`last_drawn`).
+    drawn: Option<u32>,
     uniform: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     msaa: wgpu::TextureView,
@@ -221,10 +257,47 @@ impl Renderer {
         );
         let target_view = target.create_view(&Default::default());
         let overlay = Overlay::new(ctx, TARGET_FORMAT);
+        let cs = module(ctx, "sphere_cull")?;
+        let cull = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("sphere_cull"),
+            layout: None,
+            module: &cs,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let cull_uniform = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("cull params"),
+            size: std::mem::size_of::<CullParams>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let args = d.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("draw args"),
+            size: 16,
+            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu(format!("creating the renderer failed validation: {e}")));
         }
-        Ok(Self { pipeline, uniform, bind_group, msaa, depth, target, target_view, overlay, size })
+        Ok(Self {
+            pipeline,
+            cull,
+            cull_uniform,
+            args,
+            instances: None,
+            culling: true,
+            drawn: None,
+            uniform,
+            bind_group,
+            msaa,
+            depth,
+            target,
+            target_view,
+            overlay,
+            size,
+        })
     }
 
     pub fn target(&self) -> &wgpu::Texture {
@@ -285,6 +358,15 @@ impl Renderer {
         };
         ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&params));
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        let n = sim.n_particles();
+        // The culled instances need the force kernels' neighbour counts (`force`).
+        let culled = match (self.culling, sim.buffer("force")) {
+            (true, Some(force)) => {
+                self.cull_into(ctx, &mut enc, [pos, vel, pos0, damage, force], n, plane, cut);
+                true
+            }
+            _ => false,
+        };
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("spheres"),
@@ -305,14 +387,78 @@ impl Renderer {
             });
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &self.bind_group, &[]);
-            pass.set_vertex_buffer(0, pos.slice(..));
-            pass.set_vertex_buffer(1, vel.slice(..));
-            pass.set_vertex_buffer(2, pos0.slice(..));
-            pass.set_vertex_buffer(3, damage.slice(..));
-            pass.draw(0..4, 0..sim.n_particles() as u32);
+            match (culled, &self.instances) {
+                (true, Some(inst)) => {
+                    pass.set_vertex_buffer(0, inst.pos.slice(..));
+                    pass.set_vertex_buffer(1, inst.vel.slice(..));
+                    pass.set_vertex_buffer(2, inst.pos0.slice(..));
+                    pass.set_vertex_buffer(3, inst.damage.slice(..));
+                    pass.draw_indirect(&self.args, 0);
+                }
+                _ => {
+                    pass.set_vertex_buffer(0, pos.slice(..));
+                    pass.set_vertex_buffer(1, vel.slice(..));
+                    pass.set_vertex_buffer(2, pos0.slice(..));
+                    pass.set_vertex_buffer(3, damage.slice(..));
+                    pass.draw(0..4, 0..n as u32);
+                }
+            }
         }
         self.overlay.paint(ctx, &mut enc, &self.target_view, self.size, overlay);
         ctx.queue.submit([enc.finish()]);
+        self.drawn = None;
         Ok(())
+    }
+
+    /// Records the cull pass: the particles that can show, copied into the compact instance
+    /// buffers, their count in the indirect draw's arguments.
+    fn cull_into(&mut self, ctx: &GpuContext, enc: &mut wgpu::CommandEncoder, src: [&wgpu::Buffer; 5], n: usize, plane: [f32; 4], cut: u32) {
+        let d = &ctx.device;
+        if self.instances.as_ref().is_none_or(|i| i.capacity < n) {
+            let buf = |label, bytes: usize| {
+                d.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some(label),
+                    size: (bytes * n.max(1)) as u64,
+                    usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::VERTEX,
+                    mapped_at_creation: false,
+                })
+            };
+            self.instances = Some(Instances {
+                capacity: n,
+                pos: buf("instances pos", 16),
+                vel: buf("instances vel", 16),
+                pos0: buf("instances pos0", 16),
+                damage: buf("instances damage", 4),
+            });
+        }
+        let Some(inst) = &self.instances else { return };
+        let params = CullParams { plane, cut, n_particles: n as u32, min_count: BULK_COUNT, layer: CUT_LAYER };
+        ctx.queue.write_buffer(&self.cull_uniform, 0, bytemuck::bytes_of(&params));
+        ctx.queue.write_buffer(&self.args, 0, bytemuck::cast_slice(&[4u32, 0, 0, 0]));
+        let entries: Vec<wgpu::BindGroupEntry> = [&self.cull_uniform, src[0], src[1], src[2], src[3], src[4], &inst.pos, &inst.vel, &inst.pos0, &inst.damage, &self.args]
+            .iter()
+            .enumerate()
+            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+            .collect();
+        let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("sphere_cull"),
+            layout: &self.cull.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        let groups = crate::sim::plan::dispatch_1d(n as u64, crate::sim::params::WG as u64, ctx.limits.max_compute_workgroups_per_dimension);
+        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sphere_cull"), timestamp_writes: None });
+        pass.set_pipeline(&self.cull);
+        pass.set_bind_group(0, &bind, &[]);
+        pass.dispatch_workgroups(groups[0], groups[1], groups[2]);
+    }
+
+    /// The number of particles the last culled frame drew (a read-back; for benchmarks and
+    /// tests). `None` when the last frame was not culled.
+    pub fn last_drawn(&mut self, ctx: &GpuContext) -> Result<Option<u32>> {
+        if self.drawn.is_none() && self.culling && self.instances.is_some() {
+            let v: Vec<u32> = crate::gpu::readback::read_vec(ctx, &self.args, 4)?;
+            self.drawn = Some(v[1]);
+        }
+        Ok(self.drawn)
     }
 }

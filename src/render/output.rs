@@ -107,6 +107,10 @@ pub fn encode_png(rgba: &[u8], size: [u32; 2]) -> Result<Vec<u8>> {
         let mut enc = png::Encoder::new(&mut bytes, size[0], size[1]);
         enc.set_color(png::ColorType::Rgba);
         enc.set_depth(png::BitDepth::Eight);
+        // fdeflate's fast mode: on a 1280x720 frame of 500k particles 3 ms instead of the
+        // default's 58 ms, for a file of 778 KiB instead of 511 (measured on lavapipe's
+        // machine, see performance.md).
+        enc.set_compression(png::Compression::Fast);
         let mut w = enc.write_header().map_err(|e| Error::Gpu(format!("PNG encoding: {e}")))?;
         w.write_image_data(rgba).map_err(|e| Error::Gpu(format!("PNG encoding: {e}")))?;
     }

@@ -42,6 +42,10 @@ pub struct Scene {
     /// Floating-point precision of the integrator state (`integrator.precision`): `"f32"`
     /// (default) or `"f64"` (needs an adapter with 64-bit floats).
     pub precision: Precision,
+    /// Neighbour-list skin in a (`integrator.skin`), range [0, 1], default 0.3: forces come
+    /// from lists of the particles within cutoff + skin, rebuilt once some particle has moved
+    /// more than half the skin; 0 bins the particles and walks the cells every step.
+    pub skin: f64,
     /// When to stop (`[run]`).
     pub run: Run,
     /// How the crater depth is measured (`[measure]`).

@@ -30,6 +30,8 @@ pub const DEFAULT_BETA: f64 = 1.0;
 pub const DEFAULT_STEP_FRACTION: f64 = 0.02;
 pub const DEFAULT_MAX_DISPLACEMENT: f64 = 0.02;
 pub const DEFAULT_MAX_STEP_FRACTION: f64 = 0.05;
+/// Neighbour-list skin, a (LAMMPS's `neighbor 0.3 bin` in lattice units).
+pub const DEFAULT_SKIN: f64 = 0.3;
 pub const DEFAULT_SETTLE_TOLERANCE: f64 = 0.02;
 pub const DEFAULT_MAX_STEPS: u64 = 200_000;
 pub const DEFAULT_REPLICAS: u32 = 1;
@@ -73,6 +75,7 @@ pub(crate) const INTEGRATOR_KEYS: &[&str] = &[
     "max_displacement",
     "max_step_fraction",
     "precision",
+    "skin",
 ];
 pub(crate) const RUN_KEYS: &[&str] = &[
     "stop",
@@ -259,6 +262,7 @@ pub(crate) const STEP_FRACTION: Range = Range::new(Open(0.0), Closed(0.5), "of t
 pub(crate) const MAX_DISPLACEMENT: Range =
     Range::new(Open(0.0), Closed(0.5), "a (lattice spacings)");
 pub(crate) const MAX_STEP_FRACTION: Range = Range::new(Open(0.0), Closed(0.5), "of the period T0");
+pub(crate) const SKIN: Range = Range::new(Closed(0.0), Closed(1.0), "a (lattice spacings; 0 = no neighbour list)");
 pub(crate) const END_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
 pub(crate) const SETTLE_TOLERANCE: Range = Range::new(Open(0.0), Closed(0.5), "(relative)");
 pub(crate) const SETTLE_WINDOW_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");

@@ -323,6 +323,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         Some(("f64", _)) => Precision::F64,
         _ => Precision::F32,
     };
+    let skin = root.sub("integrator")?.num("skin", &s::SKIN)?.unwrap_or(s::DEFAULT_SKIN);
     let run = run(&root)?;
     let measure = measure(&root)?;
     let effects = effects(&root)?;
@@ -385,6 +386,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         model,
         integrator,
         precision,
+        skin,
         run,
         measure,
         effects,

@@ -16,7 +16,7 @@ use std::sync::Arc;
 use crate::error::{Error, Result};
 use crate::gpu::{readback, shaders, GpuContext};
 use depth::ProbeData;
-use params::{SimParams, StepState, FORCE_SLOTS, MOTION_CHUNK, SCAN_BLOCK, WG};
+use params::{NlState, SimParams, StepState, CLUSTER, FORCE_SLOTS, MOTION_CHUNK, NL_ARGS, SCAN_BLOCK, WG};
 use plan::{dispatch_1d, human_bytes, BufferKind, Dispatch, Op, Plan};
 use setup::{StepPolicy, System};
 
@@ -26,6 +26,33 @@ struct Kernel {
     pipeline: wgpu::ComputePipeline,
     bind_group: wgpu::BindGroup,
     groups: [u32; 3],
+    /// Byte offset of its sizes in `nl_args` when dispatched as `Op::IfRebuild`.
+    indirect: Option<u64>,
+}
+
+/// What the dispatch sizes of a plan's passes are counted in.
+#[derive(Clone, Copy)]
+struct Sizes {
+    particles: u64,
+    bins: u64,
+    blocks: u64,
+    clusters: u64,
+    rows: u64,
+}
+
+/// Workgroups of a pass of this kind.
+fn groups_of(kind: Dispatch, z: Sizes, max_dim: u32) -> [u32; 3] {
+    match kind {
+        Dispatch::Particles => dispatch_1d(z.particles, WG as u64, max_dim),
+        Dispatch::Cells => dispatch_1d(z.bins, WG as u64, max_dim),
+        Dispatch::ScanBlocks => dispatch_1d(z.blocks, 1, max_dim),
+        Dispatch::Single => [1, 1, 1],
+        Dispatch::ForceSlots => dispatch_1d(z.particles, (FORCE_SLOTS * WG) as u64, max_dim),
+        Dispatch::MotionChunks => dispatch_1d(z.particles, (MOTION_CHUNK * WG) as u64, max_dim),
+        Dispatch::Items(k) => dispatch_1d(k, WG as u64, max_dim),
+        Dispatch::Clusters => dispatch_1d(z.clusters, WG as u64, max_dim),
+        Dispatch::Rows => dispatch_1d(z.rows, WG as u64, max_dim),
+    }
 }
 
 /// A simulation's state for a checkpoint (see [`Simulation::snapshot`]).
@@ -137,6 +164,8 @@ impl Simulation {
             };
             // Positions, velocities and initial sites are also the renderer's instance inputs.
             let usage = if matches!(spec.name, "pos" | "vel" | "pos0" | "damage_mask") { usage | wgpu::BufferUsages::VERTEX } else { usage };
+            // The neighbour list's rebuild passes take their sizes from it.
+            let usage = if spec.name == "nl_args" { usage | wgpu::BufferUsages::INDIRECT } else { usage };
             let buf = device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(spec.name),
                 size: spec.size,
@@ -146,7 +175,7 @@ impl Simulation {
             buffers.insert(spec.name, buf);
         }
 
-        let n_cells = sys.grid.n_cells();
+        let n_cells = sys.grid.n_bins();
         let n_blocks = n_cells.div_ceil(SCAN_BLOCK as u64);
         let (max_disp, tau_cap, tau0) = match sys.step {
             StepPolicy::Fixed { tau } => (0.0, tau, tau),
@@ -173,7 +202,13 @@ impl Simulation {
             column_r2: probe.map(|p| p.column_radius * p.column_radius).unwrap_or(0.0) as f32,
             hist_z0: probe.map(|p| p.hist_z0).unwrap_or(0.0) as f32,
             hist_inv_dz: probe.map(|p| 1.0 / p.hist_dz).unwrap_or(0.0) as f32,
-            _pad0: 0.0,
+            rl2: ((sys.cutoff + sys.skin) * (sys.cutoff + sys.skin)) as f32,
+            half_skin2: (0.25 * sys.skin * sys.skin) as f32,
+            list_cap: plan::LIST_CAP,
+            n_clusters: plan::sorted_slots(sys).div_ceil(CLUSTER as u64) as u32,
+            sub_bins: sys.grid.sub_bins,
+            coord_r2: (1.5 * sys.effect_config.nn).powi(2) as f32,
+            _pad: [0; 3],
         };
         let q = &ctx.queue;
         q.write_buffer(&buffers["params"], 0, bytemuck::bytes_of(&params));
@@ -195,10 +230,30 @@ impl Simulation {
                 }
             }
         }
+        let max_dim = ctx.limits.max_compute_workgroups_per_dimension;
+        let sizes = Sizes {
+            particles: n as u64,
+            bins: n_cells,
+            blocks: n_blocks,
+            clusters: params.n_clusters as u64,
+            rows: sys.grid.dims[1] as u64 * sys.grid.dims[2] as u64,
+        };
+        if let Some(b) = buffers.get("nl_args") {
+            // The full sizes of each kind a rebuild dispatches; the second half (this step's)
+            // starts at zero groups.
+            let mut args = vec![0u32; 2 * NL_ARGS as usize];
+            for kind in [Dispatch::Particles, Dispatch::Cells, Dispatch::ScanBlocks, Dispatch::Single, Dispatch::Clusters, Dispatch::Rows] {
+                let at = kind.arg_slot().unwrap_or(0) as usize;
+                args[at..at + 3].copy_from_slice(&groups_of(kind, sizes, max_dim));
+            }
+            q.write_buffer(b, 0, bytemuck::cast_slice(&args));
+        }
+        if let Some(b) = buffers.get("nl_state") {
+            q.write_buffer(b, 0, bytemuck::bytes_of(&NlState { builds: 1, ..Default::default() }));
+        }
         let step0 = StepState { tau: tau0 as f32, ..Default::default() };
         q.write_buffer(&buffers["step"], 0, bytemuck::bytes_of(&step0));
 
-        let max_dim = ctx.limits.max_compute_workgroups_per_dimension;
         let mut kernels = Vec::with_capacity(plan.passes.len());
         for spec in &plan.passes {
             let src = shaders::source(spec.shader)
@@ -230,16 +285,9 @@ impl Simulation {
                 layout: &pipeline.get_bind_group_layout(0),
                 entries: &entries,
             });
-            let groups = match spec.dispatch {
-                Dispatch::Particles => dispatch_1d(n as u64, WG as u64, max_dim),
-                Dispatch::Cells => dispatch_1d(n_cells, WG as u64, max_dim),
-                Dispatch::ScanBlocks => dispatch_1d(n_blocks, 1, max_dim),
-                Dispatch::Single => [1, 1, 1],
-                Dispatch::ForceSlots => dispatch_1d(n as u64, (FORCE_SLOTS * WG) as u64, max_dim),
-                Dispatch::MotionChunks => dispatch_1d(n as u64, (MOTION_CHUNK * WG) as u64, max_dim),
-                Dispatch::Items(k) => dispatch_1d(k, WG as u64, max_dim),
-            };
-            kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups });
+            let groups = groups_of(spec.dispatch, sizes, max_dim);
+            let indirect = spec.dispatch.arg_slot().map(|slot| 4 * (NL_ARGS + slot) as u64);
+            kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups, indirect });
         }
 
         let mut sim = Self {
@@ -299,6 +347,16 @@ impl Simulation {
                     p.set_pipeline(&k.pipeline);
                     p.set_bind_group(0, &k.bind_group, &[]);
                     p.dispatch_workgroups(k.groups[0], k.groups[1], k.groups[2]);
+                }
+                Op::IfRebuild(i) => {
+                    let k = &self.kernels[*i];
+                    let p = cpass.get_or_insert_with(|| {
+                        enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sim"), timestamp_writes: None })
+                            .forget_lifetime()
+                    });
+                    p.set_pipeline(&k.pipeline);
+                    p.set_bind_group(0, &k.bind_group, &[]);
+                    p.dispatch_workgroups_indirect(&self.buffers["nl_args"], k.indirect.unwrap_or(0));
                 }
                 Op::Clear(name) => {
                     drop(cpass.take());
@@ -408,6 +466,13 @@ impl Simulation {
         Ok(())
     }
 
+    /// The neighbour list's counters (builds, largest list, overflows); `None` without a list.
+    pub fn list_state(&self) -> Result<Option<NlState>> {
+        let Some(b) = self.buffers.get("nl_state") else { return Ok(None) };
+        let parts = readback::read_buffers(&self.ctx, &[(b, std::mem::size_of::<NlState>() as u64)])?;
+        Ok(Some(bytemuck::pod_read_unaligned(&parts[0])))
+    }
+
     pub fn step_state(&self) -> Result<StepState> {
         let parts = readback::read_buffers(&self.ctx, &[(&self.buffers["step"], 16)])?;
         Ok(bytemuck::pod_read_unaligned(&parts[0]))
@@ -507,8 +572,16 @@ impl Simulation {
         if !self.ctx.has_timestamps() || steps == 0 {
             return Ok(None);
         }
-        let passes: Vec<usize> =
-            self.plan.step.iter().filter_map(|op| if let Op::Pass(i) = op { Some(*i) } else { None }).collect();
+        let passes: Vec<(usize, bool)> = self
+            .plan
+            .step
+            .iter()
+            .filter_map(|op| match op {
+                Op::Pass(i) => Some((*i, false)),
+                Op::IfRebuild(i) => Some((*i, true)),
+                Op::Clear(_) => None,
+            })
+            .collect();
         let count = 2 * passes.len() as u32;
         let qs = self.ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("profile"),
@@ -526,7 +599,7 @@ impl Simulation {
         let mut total = vec![0.0; passes.len()];
         for _ in 0..steps {
             let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
-            for (k, &i) in passes.iter().enumerate() {
+            for (k, &(i, conditional)) in passes.iter().enumerate() {
                 let kern = &self.kernels[i];
                 let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some(kern.label),
@@ -538,7 +611,11 @@ impl Simulation {
                 });
                 p.set_pipeline(&kern.pipeline);
                 p.set_bind_group(0, &kern.bind_group, &[]);
-                p.dispatch_workgroups(kern.groups[0], kern.groups[1], kern.groups[2]);
+                if conditional {
+                    p.dispatch_workgroups_indirect(&self.buffers["nl_args"], kern.indirect.unwrap_or(0));
+                } else {
+                    p.dispatch_workgroups(kern.groups[0], kern.groups[1], kern.groups[2]);
+                }
             }
             enc.resolve_query_set(&qs, 0..count, &resolve, 0);
             self.ctx.queue.submit([enc.finish()]);
@@ -556,7 +633,7 @@ impl Simulation {
             }
         }
         self.read_clock()?;
-        Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.kernels[i].label, t / steps as f64)).collect()))
+        Ok(Some(passes.iter().zip(total).map(|(&(i, _), t)| (self.kernels[i].label, t / steps as f64)).collect()))
     }
 
     /// GPU time of each pass of `ops` (a sample or on-demand sequence, which do not advance
@@ -598,6 +675,7 @@ impl Simulation {
                         k += 1;
                     }
                     Op::Clear(name) => enc.clear_buffer(&self.buffers[name], 0, None),
+                    Op::IfRebuild(_) => {}
                 }
             }
             enc.resolve_query_set(&qs, 0..count, &resolve, 0);

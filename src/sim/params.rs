@@ -8,6 +8,7 @@ use bytemuck::{Pod, Zeroable};
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct SimParams {
     pub n_particles: u32,
+    /// Bins of the binning (cells times `sub_bins`).
     pub n_cells: u32,
     pub dim_x: u32,
     pub dim_y: u32,
@@ -37,9 +38,44 @@ pub struct SimParams {
     pub hist_z0: f32,
     /// 1 / histogram bin height, 1/a.
     pub hist_inv_dz: f32,
-    pub _pad0: f32,
+    /// Neighbour list (skin > 0): squared list radius (cutoff + skin), a^2.
+    pub rl2: f32,
+    /// Squared half skin: a rebuild follows a larger displacement, a^2.
+    pub half_skin2: f32,
+    /// Entries per cluster's list of slots.
+    pub list_cap: u32,
+    /// Clusters of `CLUSTER` sorted slots.
+    pub n_clusters: u32,
+    /// Bins per cell: 1, or 8 (octants) with a neighbour list (see `Grid`).
+    pub sub_bins: u32,
+    /// Squared radius within which the force kernels count neighbours into `force.w`
+    /// (1.5 nearest-neighbour distances; 0 counts none), a^2.
+    pub coord_r2: f32,
+    pub _pad: [u32; 3],
 }
-const _: () = assert!(std::mem::size_of::<SimParams>() == 80);
+const _: () = assert!(std::mem::size_of::<SimParams>() == 112);
+
+/// The neighbour list's state on the GPU. Keep in sync with shaders/common/nlist.wgsl.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
+pub struct NlState {
+    pub disp2_bits: u32,
+    /// Builds so far, the set-up's included.
+    pub builds: u32,
+    /// Most neighbours of a cluster at any build.
+    pub max_count: u32,
+    /// Clusters whose mask overflowed, summed over builds.
+    pub overflows: u32,
+    /// Neighbours listed, and clusters, at the last build.
+    pub last_pairs: u32,
+    pub last_clusters: u32,
+    pub _pad: [u32; 2],
+}
+
+/// Sorted slots per cluster of the neighbour list (CLUSTER in nlist.wgsl).
+pub const CLUSTER: u32 = 8;
+/// Words of dispatch sizes in `nl_args` per half (N_ARGS in nlist.wgsl): 6 kinds x 3.
+pub const NL_ARGS: u32 = 18;
 
 /// The time-step state on the GPU.
 #[repr(C)]

@@ -6,7 +6,7 @@
 
 use crate::scene::{Effect, Precision};
 use crate::sim::effects;
-use crate::sim::params::{SimParams, StepState, SCAN_BLOCK, WG};
+use crate::sim::params::{NlState, SimParams, StepState, CLUSTER, NL_ARGS, SCAN_BLOCK, WG};
 use crate::sim::setup::{StepPolicy, System};
 
 /// How many threads a pass launches.
@@ -26,6 +26,44 @@ pub enum Dispatch {
     MotionChunks,
     /// One thread per item of a list of this length, WG per workgroup.
     Items(u64),
+    /// One thread per cluster of `CLUSTER` sorted slots (the neighbour list), WG per workgroup.
+    Clusters,
+    /// One thread per row of cells (fixed y, z), WG per workgroup.
+    Rows,
+}
+
+impl Dispatch {
+    /// Where the neighbour list's indirect sizes of this kind sit in `nl_args` (words from
+    /// the start of a half), for the kinds a rebuild dispatches.
+    pub fn arg_slot(self) -> Option<u32> {
+        match self {
+            Dispatch::Particles => Some(0),
+            Dispatch::Cells => Some(3),
+            Dispatch::ScanBlocks => Some(6),
+            Dispatch::Single => Some(9),
+            Dispatch::Clusters => Some(12),
+            Dispatch::Rows => Some(15),
+            _ => None,
+        }
+    }
+}
+
+/// The neighbour list's layout (see shaders/common/nlist.wgsl): rows of the stencil, and mask
+/// words per row.
+pub const NL_ROWS: u64 = 9;
+/// Entries of a cluster's list of slots (of 4 particles: LIST_CAP bytes per particle).
+pub const LIST_CAP: u32 = 320;
+pub const NL_WORDS: u64 = 4;
+
+/// Sorted slots of a system: its particles, and with a neighbour list up to `CLUSTER - 1`
+/// padding slots per row of cells.
+pub fn sorted_slots(sys: &System) -> u64 {
+    let n = sys.n() as u64;
+    if sys.skin > 0.0 {
+        n + (CLUSTER as u64 - 1) * sys.grid.dims[1] as u64 * sys.grid.dims[2] as u64
+    } else {
+        n
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
@@ -63,6 +101,9 @@ pub struct BufferSpec {
 pub enum Op {
     /// Dispatch the pass with this index in `Plan::passes`.
     Pass(usize),
+    /// Dispatch it only on steps that rebuild the neighbour list (indirectly, with the sizes
+    /// `nlist_decide` wrote to `nl_args`).
+    IfRebuild(usize),
     /// Zero a buffer.
     Clear(&'static str),
 }
@@ -166,7 +207,7 @@ pub const MAX_WORKGROUPS_PER_DIM: u32 = 65535;
 impl Plan {
     pub fn new(sys: &System) -> Self {
         let n = sys.n() as u64;
-        let cells = sys.grid.n_cells();
+        let cells = sys.grid.n_bins();
         let blocks = cells.div_ceil(SCAN_BLOCK as u64);
         let groups = dispatch_1d(n, WG as u64, MAX_WORKGROUPS_PER_DIM);
         let partials = groups[0] as u64 * groups[1] as u64;
@@ -189,10 +230,11 @@ impl Plan {
         b.buffer("pos", 16 * n, Storage, Some(16));
         b.buffer("vel", 16 * n, Storage, Some(16));
         b.buffer("force", 16 * n, Storage, Some(16));
-        b.buffer("pos_sorted", 16 * (n + 4), Storage, Some(16));
+        let slots = sorted_slots(sys);
+        b.buffer("pos_sorted", 16 * (slots + 4), Storage, Some(16));
         b.buffer("cell_of", 4 * n, Storage, Some(4));
         b.buffer("rank", 4 * n, Storage, Some(4));
-        b.buffer("sorted", 4 * n, Storage, Some(4));
+        b.buffer("sorted", 4 * slots, Storage, Some(4));
         b.buffer("cell_count", 4 * cells, Storage, None);
         b.buffer("cell_start", 4 * (cells + 1), Storage, None);
         b.buffer("block_sums", 4 * blocks, Storage, None);
@@ -205,6 +247,19 @@ impl Plan {
             // steps (same layout as `step`).
             b.buffer("guard", std::mem::size_of::<StepState>() as u64, Storage, None);
         }
+        let list = sys.skin > 0.0;
+        let clusters = slots.div_ceil(CLUSTER as u64);
+        if list {
+            // Per cluster of 8: a count, a base slot per stencil row and NL_WORDS mask words
+            // per row (0.5 + 4.5 + 18 B per particle).
+            b.buffer("pos_ref", 16 * n, Storage, Some(16));
+            b.buffer("nl_count", 4 * clusters, Storage, Some(1));
+            b.buffer("nl_base", 4 * NL_ROWS * clusters, Storage, Some(5));
+            b.buffer("nl_mask", 4 * NL_ROWS * NL_WORDS * clusters, Storage, Some(18));
+            b.buffer("nl_list", 4 * LIST_CAP as u64 * clusters, Storage, Some(LIST_CAP as u64 / 2));
+            b.buffer("nl_state", std::mem::size_of::<NlState>() as u64, Storage, None);
+            b.buffer("nl_args", 8 * NL_ARGS as u64, Storage, None);
+        }
         if let Some(p) = &sys.probe {
             b.buffer("column_hist", 4 * p.n_hist as u64, Storage, None);
             b.buffer("ball_hist", 4 * p.n_hist as u64, Storage, None);
@@ -213,16 +268,50 @@ impl Plan {
             b.buffer("surface_total", 8, Storage, None);
         }
 
-        let binning = vec![
+        let mut binning = vec![
             b.pass("bin_clear", "bin_clear", &["params", "cell_count"], Cells),
             b.pass("bin_count", "bin_count", &["params", "pos", "cell_count", "cell_of", "rank"], Particles),
+        ];
+        if list {
+            binning.push(b.pass("nlist_pad", "nlist_pad", &["params", "cell_count"], Rows));
+        }
+        binning.extend([
             b.pass("scan_blocks", "scan_blocks", &["params", "cell_count", "cell_start", "block_sums"], ScanBlocks),
             b.pass("scan_block_sums", "scan_block_sums", &["params", "block_sums", "cell_start"], Single),
             b.pass("scan_add", "scan_add", &["params", "block_sums", "cell_start"], Cells),
             b.pass("bin_scatter", "bin_scatter", &["params", "cell_of", "rank", "cell_start", "sorted"], Particles),
             b.pass("bin_order", "bin_order", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Cells),
-        ];
-        let force = b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
+        ]);
+        let (force, rebuild, check) = if list {
+            let force = b.pass(
+                "lj_force_list",
+                "lj_force_list",
+                &["params", "cell_start", "sorted", "pos_sorted", "pos_ref", "nl_count", "nl_list", "force"],
+                Clusters,
+            );
+            let reference = b.pass("nlist_ref", "nlist_ref", &["params", "pos", "pos_ref"], Particles);
+            let build = b.pass(
+                "nlist_build",
+                "nlist_build",
+                &["params", "cell_start", "pos_sorted", "nl_count", "nl_base", "nl_mask", "nl_state"],
+                Clusters,
+            );
+            let expand = b.pass(
+                "nlist_expand",
+                "nlist_expand",
+                &["params", "cell_start", "nl_count", "nl_base", "nl_mask", "nl_list", "nl_state"],
+                Clusters,
+            );
+            let check = vec![
+                b.pass("nlist_check", "nlist_check", &["params", "pos", "pos_ref", "nl_state"], MotionChunks),
+                b.pass("nlist_decide", "nlist_decide", &["params", "nl_state", "nl_args"], Single),
+            ];
+            let gather = b.pass("nlist_gather", "nlist_gather", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Items(slots));
+            (force, vec![reference, build, expand], [check, vec![gather]])
+        } else {
+            let force = b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
+            (force, Vec::new(), [Vec::new(), Vec::new()])
+        };
         let (kick_drift, kick) = if f64_state {
             let bind = &["params", "step", "force", "pos", "vel", "state64"];
             (
@@ -271,13 +360,25 @@ impl Plan {
         b.owner = None;
 
         let mut setup = binning.clone();
+        setup.extend(rebuild.iter().copied());
         setup.push(force);
         setup.extend(b.ops(Stage::Setup));
 
         let mut step = b.ops(Stage::StepStart);
         step.push(kick_drift);
         step.extend(b.ops(Stage::AfterDrift));
-        step.extend(binning.iter().copied());
+        if list {
+            let [check, gather] = check;
+            step.extend(check);
+            let conditional = |op: &Op| match op {
+                Op::Pass(i) => Op::IfRebuild(*i),
+                other => *other,
+            };
+            step.extend(binning.iter().chain(&rebuild).map(conditional));
+            step.extend(gather);
+        } else {
+            step.extend(binning.iter().copied());
+        }
         step.push(force);
         step.push(kick);
         step.extend(b.ops(Stage::AfterKick));
@@ -336,6 +437,7 @@ impl Plan {
 
     fn op_name(&self, op: &Op) -> String {
         match op {
+            Op::IfRebuild(i) => format!("{}  (on rebuilds)", self.op_name(&Op::Pass(*i))),
             Op::Pass(i) => {
                 let p = &self.passes[*i];
                 let name = if p.shader == p.label || p.label.starts_with(&format!("{} ", p.shader)) {

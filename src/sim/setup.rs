@@ -21,28 +21,37 @@ pub enum StepPolicy {
     Adaptive { max_displacement: f64, tau_cap: f64 },
 }
 
-/// The uniform grid of cells: origin (a), cell edge (a, at least the cutoff), cells per axis.
-/// Its outer shell of cells is never occupied: a particle that reaches it is escaped.
+/// The uniform grid of cells: origin (a), cell edge (a), cells per axis, and bins per cell.
+/// Without a neighbour list the cells are at least the cutoff and each is one bin; with one
+/// they are at least the list radius (cutoff + skin) and are binned by octant, so that
+/// consecutive sorted particles are close together. Its outer shell of cells is never
+/// occupied: a particle that reaches it is escaped.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Grid {
     pub origin: [f64; 3],
     pub cell: f64,
     pub dims: [u32; 3],
+    pub sub_bins: u32,
 }
 
 impl Grid {
-    /// The grid whose interior covers the box [lo, hi] with cells of at least `cutoff`.
-    pub fn covering(lo: DVec3, hi: DVec3, cutoff: f64) -> Self {
-        // A hair larger than the cutoff so that f32 rounding never puts a pair within the
-        // cutoff two cells apart.
-        let cell = cutoff * (1.0 + 1e-4);
+    /// The grid whose interior covers the box [lo, hi] with cells of at least `cutoff + skin`.
+    pub fn covering(lo: DVec3, hi: DVec3, cutoff: f64, skin: f64) -> Self {
+        // A hair larger than the radius so that f32 rounding never puts a pair within it two
+        // cells apart.
+        let cell = (cutoff + skin) * (1.0 + 1e-4);
         let n = ((hi - lo) / cell).ceil().max(DVec3::ONE);
         let origin = lo - DVec3::splat(cell);
         Self {
             origin: origin.to_array(),
             cell,
             dims: [n.x as u32 + 2, n.y as u32 + 2, n.z as u32 + 2],
+            sub_bins: if skin > 0.0 { 8 } else { 1 },
         }
+    }
+    /// Bins of the binning (cells times bins per cell).
+    pub fn n_bins(&self) -> u64 {
+        self.n_cells() * self.sub_bins as u64
     }
     pub fn n_cells(&self) -> u64 {
         self.dims.iter().map(|&d| d as u64).product()
@@ -82,6 +91,10 @@ pub struct System {
     pub grid: Grid,
     /// Cutoff radius, a.
     pub cutoff: f64,
+    /// Neighbour-list skin, a: 0 bins and gathers over the cells every step; above 0 the
+    /// forces come from lists of the particles within cutoff + skin, rebuilt when some
+    /// particle has moved more than half the skin.
+    pub skin: f64,
     pub potential: Potential,
     pub step: StepPolicy,
     /// Precision of the integrator state.
@@ -107,12 +120,13 @@ impl System {
             lo = lo.min(*p);
             hi = hi.max(*p);
         }
-        let grid = Grid::covering(lo - DVec3::splat(margin), hi + DVec3::splat(margin), cutoff);
+        let grid = Grid::covering(lo - DVec3::splat(margin), hi + DVec3::splat(margin), cutoff, 0.0);
         Self {
             pos: pos.iter().map(|p| [p.x as f32, p.y as f32, p.z as f32, 0.0]).collect(),
             vel: vel.iter().map(|v| [v.x as f32, v.y as f32, v.z as f32, 0.0]).collect(),
             grid,
             cutoff,
+            skin: 0.0,
             potential: Potential::Truncated,
             step,
             precision: Precision::F32,
@@ -121,6 +135,17 @@ impl System {
             effects: if matches!(step, StepPolicy::Adaptive { .. }) { vec![Effect::AdaptiveStep] } else { Vec::new() },
             effect_config: effects::Config::default(),
         }
+    }
+
+    /// The same system with a neighbour list of this skin (0: none), its grid redrawn over
+    /// the same box.
+    pub fn with_skin(mut self, skin: f64) -> Self {
+        let g = self.grid;
+        let lo = DVec3::from_array(g.origin) + DVec3::splat(g.cell);
+        let hi = DVec3::from_array(g.origin) + DVec3::from_array(g.dims.map(|d| (d.saturating_sub(1)) as f64)) * g.cell;
+        self.grid = Grid::covering(lo, hi, self.cutoff, skin);
+        self.skin = skin;
+        self
     }
 
     pub fn n(&self) -> usize {
@@ -374,7 +399,8 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
     let w = ext.plate_half_width;
     let lo = DVec3::new(-w - side, -w - side, ext.plate_bottom - drift - side);
     let hi = DVec3::new(w + side, w + side, centre_z + ext.ball_high + side);
-    let grid = Grid::covering(lo, hi, cutoff);
+    let skin = scene.skin;
+    let grid = Grid::covering(lo, hi, cutoff, skin);
 
     let (z0, z1) = grid.z_range();
     let n_hist = ((z1 - z0) / HIST_DZ).ceil() as u32;
@@ -395,6 +421,7 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
         vel,
         grid,
         cutoff,
+        skin,
         potential: scene.model.potential.clone(),
         step,
         precision: scene.precision,
@@ -483,10 +510,17 @@ impl Estimate {
         let allowed = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
         let (name, big) = self.largest;
         if big > allowed {
+            // The neighbour list is the largest buffer (160 B per particle); without it the
+            // largest is 16 B per particle.
+            let hint = if name == "nl_list" {
+                ", or set integrator.skin = 0 (no neighbour list: the cells are walked every step, about 80 B per particle)"
+            } else {
+                ""
+            };
             return Err(self.refusal(
                 scene,
                 format!(
-                    "its largest buffer (`{name}`, {}) exceeds the {} per storage buffer that adapter `{adapter}` allows ({} on the GPU in all)",
+                    "its largest buffer (`{name}`, {}) exceeds the {} per storage buffer that adapter `{adapter}` allows ({} on the GPU in all){hint}",
                     crate::sim::plan::human_bytes(big),
                     crate::sim::plan::human_bytes(allowed),
                     crate::sim::plan::human_bytes(self.gpu_bytes)
@@ -554,8 +588,10 @@ pub fn estimate(scene: &Scene) -> Estimate {
     let mut gpu_bytes = 0u64;
     let mut largest = ("", 0u64);
     for b in &plan.buffers {
+        // A per-particle buffer of the skeleton (no particles) holds only what does not scale
+        // with them (the neighbour list's padding slots per row of cells).
         let size = match b.per_particle {
-            Some(pp) => pp.saturating_mul(n),
+            Some(pp) => pp.saturating_mul(n).saturating_add(b.size),
             None => b.size,
         };
         gpu_bytes = gpu_bytes.saturating_add(size);

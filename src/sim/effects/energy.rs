@@ -7,12 +7,18 @@ use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
 pub fn register(b: &mut Builder<'_>, partials: u64) {
     b.buffer("energy_partials", 8 * partials, BufferKind::Storage, None);
     b.buffer("energy_total", 8, BufferKind::Storage, None);
-    let terms = b.pass(
-        "energy_terms",
-        "energy_terms",
-        &["params", "cell_start", "pos_sorted", "vel", "energy_partials"],
-        Dispatch::Particles,
-    );
+    // With a neighbour list the sorted positions are those of the last build: sum over the
+    // lists at the current positions instead.
+    let terms = if b.sys.skin > 0.0 {
+        b.pass(
+            "energy_terms_list",
+            "energy_terms_list",
+            &["params", "cell_start", "sorted", "pos_sorted", "pos_ref", "vel", "nl_count", "nl_base", "nl_mask", "energy_partials"],
+            Dispatch::Clusters,
+        )
+    } else {
+        b.pass("energy_terms", "energy_terms", &["params", "cell_start", "pos_sorted", "vel", "energy_partials"], Dispatch::Particles)
+    };
     let sum = b.pass("sum_partials (energy)", "sum_partials", &["energy_partials", "energy_total"], Dispatch::Single);
     b.at(Stage::Sample, terms);
     b.at(Stage::Sample, sum);

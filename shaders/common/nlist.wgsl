@@ -1,0 +1,68 @@
+// The neighbour list. Keep in sync with src/sim/params.rs (NlState, CLUSTER, NL_*).
+//
+// With a list, each row of cells (fixed y, z) starts at a multiple of CLUSTER sorted slots
+// (nlist_pad fills the row's last, never occupied, bin with padding slots: `sorted` INVALID,
+// positions far away), so a cluster of CLUSTER consecutive slots always lies in one row. A
+// cluster's neighbours in each of the 9 rows of its stencil lie in one contiguous range of
+// slots: the list keeps, per row, the first neighbour's slot (nl_base) and a bit mask of
+// NL_WORDS x 32 slots from there (nl_mask); nl_count holds the number of neighbours, or
+// NL_OVERFLOW when some row's neighbours spread over more slots than the mask holds (that
+// cluster walks the cells instead). Cluster c's entry k sits at k * n_clusters + c.
+
+// Sorted slots per cluster; the kernels name the members one by one.
+const CLUSTER: u32 = 8u;
+// Mask words per row of the stencil.
+const NL_WORDS: u32 = 4u;
+const NL_OVERFLOW: u32 = 0xffffffffu;
+// The position of a padding slot: farther than any cutoff from everything.
+const PAD_POS: f32 = 1.0e18;
+
+// Dispatch sizes in nl_args: (x, y, z) for one thread per particle, per bin, per prefix-sum
+// block, a single workgroup, per cluster and per row of cells; the first N_ARGS words are the
+// full sizes, the next N_ARGS those of this step.
+const N_ARGS: u32 = 18u;
+
+struct NlState {
+    // Largest squared displacement since the last build (f32 bits), a^2.
+    disp2_bits: u32,
+    // Builds so far (the set-up's included).
+    builds: u32,
+    // Most neighbours of a cluster seen at any build.
+    max_count: u32,
+    // Clusters whose mask overflowed, summed over builds.
+    overflows: u32,
+    // Neighbours listed, and clusters, at the last build.
+    last_pairs: u32,
+    last_clusters: u32,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+struct NlStateAtomic {
+    disp2_bits: atomic<u32>,
+    builds: atomic<u32>,
+    max_count: atomic<u32>,
+    overflows: atomic<u32>,
+    last_pairs: atomic<u32>,
+    last_clusters: atomic<u32>,
+    _pad0: u32,
+    _pad1: u32,
+}
+
+// Pair force on a particle at pi from one at pj (zero beyond the cutoff and for the particle
+// itself): f(r)/r = 12 (r^-14 - r^-8), positive = repulsive; w is 1 when pj lies within
+// params.coord_r2 (the renderer's neighbour count, see sphere_cull.wgsl).
+fn lj_pair(pi: vec3<f32>, pj: vec3<f32>, rc2: f32) -> vec4<f32> {
+    let d = pi - pj;
+    let r2 = dot(d, d);
+    let near = r2 < rc2 && r2 > 0.0;
+    let inv2 = 1.0 / select(1.0, r2, near);
+    let s6 = inv2 * inv2 * inv2;
+    let close = select(0.0, 1.0, r2 < params.coord_r2 && r2 > 0.0);
+    return vec4<f32>(d * select(0.0, 12.0 * inv2 * s6 * (s6 - 1.0), near), close);
+}
+
+// Whether a sorted slot's position is a real particle's (not padding).
+fn is_real(p: vec3<f32>) -> bool {
+    return p.x < 0.5 * PAD_POS;
+}
