@@ -13,6 +13,7 @@
 // so each of the 9 rows is one contiguous range. When the slots straddle two rows of cells
 // (rare), each walks its own ranges.
 //#include common/params.wgsl
+//#include common/nlist.wgsl
 
 const PER_THREAD: u32 = 5u;
 
@@ -22,20 +23,6 @@ const PER_THREAD: u32 = 5u;
 @group(0) @binding(3) var<storage, read> pos_sorted: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> force: array<vec4<f32>>;
 
-// The pair force in xyz; w is 1 when pj lies within params.coord_r2 (the renderer's
-// neighbour count, see sphere_cull.wgsl).
-fn pair(pi: vec3<f32>, pj: vec3<f32>, rc2: f32) -> vec4<f32> {
-    let d = pi - pj;
-    let r2 = dot(d, d);
-    // r2 > 0 skips the particle itself.
-    let near = r2 < rc2 && r2 > 0.0;
-    let inv2 = 1.0 / select(1.0, r2, near);
-    let s6 = inv2 * inv2 * inv2;
-    let close = select(0.0, 1.0, r2 < params.coord_r2 && r2 > 0.0);
-    // f(r)/r = 12 (r^-14 - r^-8), positive = repulsive.
-    return vec4<f32>(d * select(0.0, 12.0 * inv2 * s6 * (s6 - 1.0), near), close);
-}
-
 // Force on one particle at p from the 27 cells around cell c.
 fn single(p: vec3<f32>, c: vec3<i32>, rc2: f32) -> vec4<f32> {
     var f = vec4<f32>(0.0);
@@ -44,7 +31,7 @@ fn single(p: vec3<f32>, c: vec3<i32>, rc2: f32) -> vec4<f32> {
             let row = cell_index(vec3<i32>(c.x, c.y + dy, c.z + dz), params);
             let s1 = cell_start[row + 2u];
             for (var s = cell_start[row - 1u]; s < s1; s++) {
-                f += pair(p, pos_sorted[s].xyz, rc2);
+                f += lj_pair(p, pos_sorted[s].xyz, rc2);
             }
         }
     }
@@ -86,11 +73,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 let s1 = cell_start[row + u32(c4.x) + 2u];
                 for (var s = cell_start[row + u32(c0.x) - 1u]; s < s1; s++) {
                     let pj = pos_sorted[s].xyz;
-                    f0 += pair(p0, pj, rc2);
-                    f1 += pair(p1, pj, rc2);
-                    f2 += pair(p2, pj, rc2);
-                    f3 += pair(p3, pj, rc2);
-                    f4 += pair(p4, pj, rc2);
+                    f0 += lj_pair(p0, pj, rc2);
+                    f1 += lj_pair(p1, pj, rc2);
+                    f2 += lj_pair(p2, pj, rc2);
+                    f3 += lj_pair(p3, pj, rc2);
+                    f4 += lj_pair(p4, pj, rc2);
                 }
             }
         }

@@ -16,7 +16,9 @@
 //!    probe's geometry: a [`sim::setup::System`], with the units, in a [`sim::setup::Setup`].
 //! 3. **Schedule.** [`sim::plan::Plan`] lists the buffers and the GPU passes and when each runs
 //!    (once at the start, every step, on sample steps, on request). The core (binning, forces,
-//!    Verlet, the depth probe, the fixed step's guard) is always there; each effect the scene
+//!    Verlet, the depth probe, the fixed step's guard) is always there; with a neighbour-list
+//!    skin (the default) the binning and the list's build run only on steps that need them,
+//!    dispatched indirectly with sizes the GPU chose; each effect the scene
 //!    names ([`sim::effects`]) registers its own buffers and passes at its stages through
 //!    [`sim::plan::Builder`], and an effect not named allocates and dispatches nothing. The plan
 //!    is what `crater run --dry-run` prints and what the tests inspect.
@@ -34,8 +36,8 @@
 //!    statistics. [`report`] writes summary.json, depth.csv and the effects' CSVs. The
 //!    [`campaign`] (calibrate, sweep, on replica sets) and the [`study`] run many scenes
 //!    through [`run`]. The
-//!    renderer ([`render`]) draws the simulation's position and velocity buffers on the same
-//!    device between samples (`crater render`), and `app` (`crater view`) runs the same
+//!    renderer ([`render`]) draws the simulation's buffers on the same device between samples
+//!    (`crater render`), after a compute pass has kept only the particles that can show, and `app` (`crater view`) runs the same
 //!    `Simulation`, `Tracker` and renderer live in a window.
 //!
 //! # Modules

@@ -7,7 +7,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{fcc_block, gpu, gpu_lock, to_f64, Rng};
+use common::{fcc_block, gpu, gpu_lock, to_f64};
 use crater::scene::{Effect, Potential, Precision, Scene};
 use crater::sim::params::flags;
 use crater::sim::setup::{self, StepPolicy, System};
@@ -18,17 +18,8 @@ use glam::DVec3;
 const RC: f64 = 2.1;
 const NN: f64 = 0.98;
 
-/// A perturbed FCC block (`k` half-cells a side) with uniform random velocities of
-/// amplitude `vamp` per component and zero total momentum.
 fn thermal_block(k: i64, amp: f64, vamp: f64, seed: u64) -> (Vec<DVec3>, Vec<DVec3>) {
-    let mut rng = Rng::new(seed);
-    let pos: Vec<DVec3> = fcc_block(k, NN).into_iter().map(|p| p + rng.vec(amp)).collect();
-    let mut vel: Vec<DVec3> = (0..pos.len()).map(|_| rng.vec(vamp)).collect();
-    let mean = vel.iter().copied().sum::<DVec3>() / vel.len() as f64;
-    for v in &mut vel {
-        *v -= mean;
-    }
-    (pos, vel)
+    common::thermal_block(k, NN, amp, vamp, seed)
 }
 
 fn flags_of(p: &[f32; 4]) -> u32 {

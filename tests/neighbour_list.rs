@@ -18,14 +18,7 @@ const NN: f64 = 0.98;
 const SKIN: f64 = 0.3;
 
 fn thermal_block(k: i64, amp: f64, vamp: f64, seed: u64) -> (Vec<DVec3>, Vec<DVec3>) {
-    let mut rng = Rng::new(seed);
-    let pos: Vec<DVec3> = fcc_block(k, NN).into_iter().map(|p| p + rng.vec(amp)).collect();
-    let mut vel: Vec<DVec3> = (0..pos.len()).map(|_| rng.vec(vamp)).collect();
-    let mean = vel.iter().copied().sum::<DVec3>() / vel.len() as f64;
-    for v in &mut vel {
-        *v -= mean;
-    }
-    (pos, vel)
+    common::thermal_block(k, NN, amp, vamp, seed)
 }
 
 fn rel_l2(a: &[DVec3], b: &[DVec3]) -> f64 {

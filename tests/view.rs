@@ -264,3 +264,37 @@ fn without_a_display_the_error_points_to_crater_render() {
     let out = crater_view(&[SCENE, "--set", "projectile.speed_m_s=0"], None);
     assert_eq!(out.status.code(), Some(2), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+/// Frame pacing: a drawing of the particle view is made when the view has changed, at once
+/// if drawings are cheap, else no sooner than VIEW_INTERVAL_S after the last one (the frames
+/// between show that one); the simulation's budget leaves out a drawing only when one is due.
+#[test]
+fn the_particle_view_is_redrawn_only_when_due() {
+    use crater::app::state::{CHEAP_DRAW_SHARE, PANEL_FRAME_S, VIEW_INTERVAL_S};
+    let _g = gpu_lock();
+    let mut ex = explorer(&[], out_dir("view-pacing"));
+    let size = [160, 120];
+    assert!(ex.draw_due(size), "never drawn");
+    ex.draw(size).unwrap();
+    assert!(!ex.draw_due(size), "nothing changed since the drawing");
+    assert!(ex.draw_due([200, 120]), "another size");
+    ex.steps_mode = StepsMode::Fixed(2);
+    ex.tick(0.0);
+    // This adapter's drawing cost decides which rule applies.
+    let cheap = ex.stats.draw_s <= CHEAP_DRAW_SHARE * PANEL_FRAME_S;
+    let since = ex.stats.draw_s; // at least the drawing itself has passed since its start
+    eprintln!("one drawing {:.1} ms (cheap: {cheap})", ex.stats.draw_s * 1e3);
+    if cheap {
+        assert!(ex.draw_due(size), "a cheap drawing is made whenever the view changed");
+    } else if since < VIEW_INTERVAL_S {
+        assert!(!ex.draw_due(size) || ex.stats.draw_s >= VIEW_INTERVAL_S);
+        std::thread::sleep(std::time::Duration::from_secs_f64(VIEW_INTERVAL_S));
+        assert!(ex.draw_due(size), "due again after the interval");
+    }
+    let due = ex.draw_due(size);
+    let budget = ex.frame_budget(Some(size), 0.01);
+    let expect = PANEL_FRAME_S - 0.01 - if due { ex.stats.draw_s } else { 0.0 };
+    assert!((budget - expect).abs() < 1e-12, "budget {budget} vs {expect}");
+    assert!(ex.last_drawing(size).is_some(), "the last drawing stays available");
+    assert!(ex.error.is_none(), "{:?}", ex.error);
+}

@@ -65,7 +65,7 @@ fn run_controls(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>)
     ui.horizontal(|ui| {
         ui.label("steps per frame");
         let mut auto = ex.steps_mode == StepsMode::Auto;
-        if ui.checkbox(&mut auto, "auto").on_hover_text("keeps the window near 20 fps").changed() {
+        if ui.checkbox(&mut auto, "auto").on_hover_text("fits the steps to what each frame leaves (the window aims at 12.5 fps)").changed() {
             ex.steps_mode = if auto { StepsMode::Auto } else { StepsMode::Fixed(ex.stats.auto_steps.max(1)) };
         }
         match &mut ex.steps_mode {
@@ -107,6 +107,7 @@ fn readout(ui: &mut egui::Ui, ex: &Explorer) {
         row("escaped", format!("{}", d.escaped));
         row("stop rule", stopped);
         row("fps", format!("{:.1}", ex.stats.fps));
+        row("view fps", format!("{:.1}", ex.stats.view_fps));
         row("particle-steps/s", format!("{:.3e}", ex.stats.particle_steps_per_s));
     });
     ui.label(format!("adapter: {}", ex.context().adapter_name()));

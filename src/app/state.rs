@@ -26,15 +26,23 @@ use crate::sim::setup::{self, Setup};
 use crate::sim::Simulation;
 use crate::units::impact_parameter;
 
-/// The frame time the automatic steps-per-frame aims for: 20 frames per second.
-pub const AUTO_FRAME_S: f64 = 0.05;
+/// The window's frame time the pacing aims for between drawings of the particle view: 13
+/// frames per second, so that with a slower frame for each drawing the panel stays above 10
+/// whatever a step costs.
+pub const PANEL_FRAME_S: f64 = 0.075;
+/// A drawing of the particle view that costs more than this share of a frame is made only
+/// every [`VIEW_INTERVAL_S`]; the frames between show the last drawing and give their time to
+/// the simulation.
+pub const CHEAP_DRAW_SHARE: f64 = 0.25;
+/// While the particle view changes it is redrawn at least this often: 4 times a second.
+pub const VIEW_INTERVAL_S: f64 = 0.25;
 /// Bounds of the steps per frame (automatic or set).
 pub const MAX_STEPS_PER_FRAME: u64 = 20_000;
 
 /// How many steps each frame advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum StepsMode {
-    /// As many as keep the frame time near [`AUTO_FRAME_S`] (see [`Explorer::tick`]).
+    /// As many as fit the frame's budget for the simulation (see [`Explorer::tick`]).
     Auto,
     Fixed(u64),
 }
@@ -107,10 +115,18 @@ pub struct Stats {
     pub auto_steps: u64,
     /// Steps the last frame took.
     pub last_steps: u64,
+    /// Drawings of the particle view per second (at most `fps`).
+    pub view_fps: f64,
+    /// Wall time of one drawing of the particle view (smoothed), s.
+    pub draw_s: f64,
+    /// Drawings of the particle view since the start.
+    pub draws: u64,
     window_start: Option<Instant>,
     window_frames: u32,
     window_steps: u64,
+    window_draws: u32,
     last_frame: Option<Instant>,
+    last_draw: Option<Instant>,
 }
 
 pub struct Explorer {
@@ -391,12 +407,10 @@ impl Explorer {
     }
 
     /// One frame's work: if playing, advance the steps per frame (fewer if the stop rule
-    /// pauses the run), and update the figures. `render_s` is the wall time the last frame
-    /// spent drawing and presenting; the automatic mode gives the simulation what is left of
-    /// [`AUTO_FRAME_S`] after it, and at least as much as the drawing takes when drawing alone
-    /// exceeds that (so a slow renderer still leaves half of each frame to the simulation).
+    /// pauses the run), and update the figures. `budget_s` is the wall time the frame can give
+    /// the simulation (see [`Explorer::frame_budget`]); the automatic mode fits its steps to it.
     /// Returns the steps taken.
-    pub fn tick(&mut self, render_s: f64) -> u64 {
+    pub fn tick(&mut self, budget_s: f64) -> u64 {
         let now = Instant::now();
         let mut steps = 0;
         if self.playing {
@@ -413,8 +427,7 @@ impl Explorer {
                         let per = t0.elapsed().as_secs_f64() / k as f64;
                         let s = &mut self.stats;
                         s.step_s = if s.step_s > 0.0 { 0.7 * s.step_s + 0.3 * per } else { per };
-                        let budget = (AUTO_FRAME_S - render_s).max(render_s).max(0.005);
-                        s.auto_steps = ((budget / s.step_s) as u64).clamp(1, MAX_STEPS_PER_FRAME);
+                        s.auto_steps = ((budget_s.max(0.005) / s.step_s) as u64).clamp(1, MAX_STEPS_PER_FRAME);
                     }
                 }
                 Err(e) => self.fail(e),
@@ -431,6 +444,8 @@ impl Explorer {
         let span = now.duration_since(start).as_secs_f64();
         if span >= 0.5 {
             s.fps = s.window_frames as f64 / span;
+            s.view_fps = s.window_draws as f64 / span;
+            s.window_draws = 0;
             s.particle_steps_per_s = s.window_steps as f64 * self.sim.n_particles() as f64 / span;
             s.window_start = Some(now);
             s.window_frames = 0;
@@ -531,29 +546,76 @@ impl Explorer {
 
     /// Draws the particles and the overlay into the renderer's target of `size` (made or
     /// remade as needed) and returns it.
-    pub fn draw(&mut self, size: [u32; 2]) -> Result<&wgpu::Texture> {
-        if self.renderer.as_ref().is_none_or(|r| r.size != size) {
-            self.renderer = Some(Renderer::new(&self.ctx, size)?);
-            self.drawn = None;
+    /// Whether this frame draws the particle view: when it has changed (or was never drawn at
+    /// this size), and either a drawing is cheap (within [`CHEAP_DRAW_SHARE`] of a frame) or
+    /// the last one is [`VIEW_INTERVAL_S`] old. Otherwise the frame shows the last finished
+    /// drawing, and the panel and the simulation get the time.
+    pub fn draw_due(&self, size: [u32; 2]) -> bool {
+        if self.renderer.as_ref().is_none_or(|r| r.size != size) || self.drawn.is_none() {
+            return true;
         }
-        let key = DrawnKey {
+        if self.drawn == Some(self.drawn_key(size)) {
+            return false;
+        }
+        let s = &self.stats;
+        s.draw_s <= CHEAP_DRAW_SHARE * PANEL_FRAME_S || s.last_draw.is_none_or(|t| t.elapsed().as_secs_f64() >= VIEW_INTERVAL_S)
+    }
+
+    /// The wall time this frame can give the simulation: the frame's target less the panel's
+    /// work and, when the particle view is due, its drawing.
+    pub fn frame_budget(&self, size: Option<[u32; 2]>, panel_s: f64) -> f64 {
+        let draw = match size {
+            Some(sz) if self.draw_due(sz) => self.stats.draw_s,
+            _ => 0.0,
+        };
+        PANEL_FRAME_S - panel_s - draw
+    }
+
+    fn drawn_key(&self, size: [u32; 2]) -> DrawnKey {
+        DrawnKey {
             size,
             generation: self.generation,
             steps: self.sim.steps(),
             samples: self.samples.len(),
             camera: self.camera,
             view: self.view,
-        };
+        }
+    }
+
+    /// The particle view as last drawn, if it was drawn at this size.
+    pub fn last_drawing(&self, size: [u32; 2]) -> Option<&wgpu::Texture> {
+        self.renderer.as_ref().filter(|r| r.size == size && self.drawn.is_some()).map(|r| r.target())
+    }
+
+    pub fn draw(&mut self, size: [u32; 2]) -> Result<&wgpu::Texture> {
+        if self.renderer.as_ref().is_none_or(|r| r.size != size) {
+            // On a software adapter the live view goes without multisampling: resolving four
+            // samples a pixel was most of a drawing's cost there. Saved images keep 4x MSAA.
+            let samples = if self.ctx.info.device_type == wgpu::DeviceType::Cpu { 1 } else { crate::render::MSAA };
+            self.renderer = Some(Renderer::with_samples(&self.ctx, size, samples)?);
+            self.drawn = None;
+        }
+        let key = self.drawn_key(size);
         if self.drawn == Some(key) {
             return Ok(self.renderer.as_ref().expect("made above").target());
         }
         self.drawn = None;
         let view = self.render_view(size);
         let overlay = overlay_for(&self.scene, &self.setup, &view, size, self.time_us(), self.latest());
+        let t0 = Instant::now();
         let renderer = self.renderer.as_mut().expect("made above");
         renderer.draw(&self.ctx, &self.sim, &view, &overlay)?;
+        // Timed to its end, for the pacing.
+        self.ctx.wait()?;
+        let s = &mut self.stats;
+        let took = t0.elapsed().as_secs_f64();
+        s.draw_s = if s.draw_s > 0.0 { 0.7 * s.draw_s + 0.3 * took } else { took };
+        // From its start, so that the drawings keep their rate whatever one costs.
+        s.last_draw = Some(t0);
+        s.window_draws += 1;
+        s.draws += 1;
         self.drawn = Some(key);
-        Ok(renderer.target())
+        Ok(self.renderer.as_ref().expect("made above").target())
     }
 
     /// Size of the last drawn view.

@@ -88,6 +88,8 @@ struct Win {
     /// The view's rectangle, physical pixels: x, y, width, height.
     view_rect: [u32; 4],
     render_s: f64,
+    /// Wall time of a frame's panel, composition and presentation (smoothed), s.
+    panel_s: f64,
     repaint_at: Option<Instant>,
 }
 
@@ -199,6 +201,7 @@ impl App {
             pointer: Pointer::default(),
             view_rect: [0, 0, 0, 0],
             render_s: 0.0,
+            panel_s: 0.0,
             repaint_at: None,
         })
     }
@@ -310,8 +313,13 @@ impl Win {
     /// Advances the explorer, runs the panel, draws the view and presents. With `shot`,
     /// the same frame is also composed off-screen and returned as RGBA8.
     fn frame(&mut self, shot: bool) -> Result<Option<(Vec<u8>, [u32; 2])>> {
-        self.explorer.tick(self.render_s);
+        // Pacing: the simulation gets what the frame's target leaves after the panel and,
+        // when it is due, the particle view's drawing (sized as in the last frame).
+        let last_size = self.explorer.view_size();
+        let budget = self.explorer.frame_budget(last_size, self.panel_s);
+        self.explorer.tick(budget);
         let t0 = Instant::now();
+        let mut draw_s = 0.0;
         let mut raw = self.egui_state.take_egui_input(&self.window);
         // A frame can take a second on a software adapter, so a whole click (press and
         // release) may arrive in one batch, which egui's widgets do not take as a click. Such
@@ -359,7 +367,17 @@ impl Win {
             // and scaled up by the present pass.
             let scale = self.explorer.render_scale.clamp(0.25, 1.0);
             let size = [view[2], view[3]].map(|v| ((v as f32 * scale).round() as u32).max(16));
-            let target = self.explorer.draw(size)?;
+            let target = if self.explorer.draw_due(size) {
+                let t = Instant::now();
+                let target = self.explorer.draw(size)?;
+                draw_s = t.elapsed().as_secs_f64();
+                target
+            } else {
+                match self.explorer.last_drawing(size) {
+                    Some(t) => t,
+                    None => self.explorer.draw(size)?,
+                }
+            };
             Some(target.create_view(&Default::default()))
         } else {
             None
@@ -458,6 +476,9 @@ impl Win {
         };
         ctx.wait()?;
         self.render_s = t0.elapsed().as_secs_f64();
+        // The frame's work besides the simulation and the particle view (smoothed).
+        let panel = (self.render_s - draw_s).max(0.0);
+        self.panel_s = if self.panel_s > 0.0 { 0.7 * self.panel_s + 0.3 * panel } else { panel };
         let delay = out.viewport_output.get(&egui::ViewportId::ROOT).map(|v| v.repaint_delay).unwrap_or(Duration::MAX);
         self.repaint_at = Instant::now().checked_add(delay);
         Ok(image)
@@ -514,17 +535,21 @@ impl ApplicationHandler for App {
                     let ex = &win.explorer;
                     let span = first.elapsed().as_secs_f64().max(1e-9);
                     eprintln!(
-                        "{} frames in {span:.2} s ({:.2} fps); t = {:.3} µs, step {}, N = {}, {:.3e} particle-steps/s; \
-                         last frame: {} steps at {:.1} ms each, drawing and presenting {:.0} ms",
+                        "{} frames in {span:.2} s ({:.2} fps; the particle view drawn {} times, {:.2} per s); t = {:.3} µs, step {}, N = {}, {:.3e} particle-steps/s; \
+                         last frame: {} steps at {:.1} ms each, drawing and presenting {:.0} ms; one drawing of the particle view {:.0} ms, the panel {:.0} ms",
                         self.frames,
                         self.frames as f64 / span,
+                        ex.stats.draws,
+                        ex.stats.draws as f64 / span,
                         ex.time_us(),
                         ex.steps(),
                         ex.n_particles(),
                         ex.steps() as f64 * ex.n_particles() as f64 / span,
                         ex.stats.last_steps,
                         ex.stats.step_s * 1e3,
-                        win.render_s * 1e3
+                        win.render_s * 1e3,
+                        ex.stats.draw_s * 1e3,
+                        win.panel_s * 1e3
                     );
                 }
                 match result {

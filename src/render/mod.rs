@@ -128,7 +128,8 @@ pub struct Renderer {
     drawn: Option<u32>,
     uniform: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
-    msaa: wgpu::TextureView,
+    /// The multisampled colour target (none with one sample: the spheres go to `target`).
+    msaa: Option<wgpu::TextureView>,
     depth: wgpu::TextureView,
     target: wgpu::Texture,
     target_view: wgpu::TextureView,
@@ -146,6 +147,14 @@ fn module(ctx: &GpuContext, name: &str) -> Result<wgpu::ShaderModule> {
 
 impl Renderer {
     pub fn new(ctx: &GpuContext, size: [u32; 2]) -> Result<Self> {
+        Self::with_samples(ctx, size, MSAA)
+    }
+
+    /// A renderer with `samples` per pixel: [`MSAA`] (4, what `crater render` and the goldens
+    /// use) or 1 (no multisampling: the explorer's choice on a software adapter, where
+    /// resolving four samples a pixel is most of a frame's fixed cost).
+    pub fn with_samples(ctx: &GpuContext, size: [u32; 2], samples: u32) -> Result<Self> {
+        let samples = if samples > 1 { MSAA } else { 1 };
         let max = ctx.limits.max_texture_dimension_2d;
         if size[0] == 0 || size[1] == 0 || size[0] > max || size[1] > max {
             return Err(Error::Gpu(format!("frame size {}x{} is outside 1..={max} pixels", size[0], size[1])));
@@ -219,7 +228,7 @@ impl Renderer {
                 stencil: Default::default(),
                 bias: Default::default(),
             }),
-            multisample: wgpu::MultisampleState { count: MSAA, ..Default::default() },
+            multisample: wgpu::MultisampleState { count: samples, ..Default::default() },
             fragment: Some(wgpu::FragmentState {
                 module: &fs,
                 entry_point: Some("main"),
@@ -245,9 +254,8 @@ impl Renderer {
                 view_formats: &[],
             })
         };
-        let msaa = tex("msaa", TARGET_FORMAT, MSAA, wgpu::TextureUsages::RENDER_ATTACHMENT)
-            .create_view(&Default::default());
-        let depth = tex("depth", DEPTH_FORMAT, MSAA, wgpu::TextureUsages::RENDER_ATTACHMENT)
+        let msaa = (samples > 1).then(|| tex("msaa", TARGET_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default()));
+        let depth = tex("depth", DEPTH_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT)
             .create_view(&Default::default());
         let target = tex(
             "frame",
@@ -370,11 +378,19 @@ impl Renderer {
         {
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("spheres"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &self.msaa,
-                    depth_slice: None,
-                    resolve_target: Some(&self.target_view),
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(BACKGROUND), store: wgpu::StoreOp::Discard },
+                color_attachments: &[Some(match &self.msaa {
+                    Some(msaa) => wgpu::RenderPassColorAttachment {
+                        view: msaa,
+                        depth_slice: None,
+                        resolve_target: Some(&self.target_view),
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(BACKGROUND), store: wgpu::StoreOp::Discard },
+                    },
+                    None => wgpu::RenderPassColorAttachment {
+                        view: &self.target_view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(BACKGROUND), store: wgpu::StoreOp::Store },
+                    },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view: &self.depth,

@@ -188,6 +188,8 @@ pub fn write_apng(frames: &[PathBuf], out: &Path, fps: u16) -> Result<()> {
         let mut enc = png::Encoder::new(&mut bytes, size[0], size[1]);
         enc.set_color(png::ColorType::Rgba);
         enc.set_depth(png::BitDepth::Eight);
+        // The frames' fast compression (see encode_png).
+        enc.set_compression(png::Compression::Fast);
         let err = |e: png::EncodingError| Error::Gpu(format!("APNG encoding: {e}"));
         enc.set_animated(frames.len() as u32, 0).map_err(err)?;
         enc.set_frame_delay(1, fps.max(1)).map_err(err)?;

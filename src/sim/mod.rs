@@ -338,7 +338,7 @@ impl Simulation {
         let mut cpass: Option<wgpu::ComputePass<'static>> = None;
         for op in ops {
             match op {
-                Op::Pass(i) => {
+                Op::Pass(i) | Op::IfRebuild(i) => {
                     let k = &self.kernels[*i];
                     let p = cpass.get_or_insert_with(|| {
                         enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sim"), timestamp_writes: None })
@@ -346,17 +346,11 @@ impl Simulation {
                     });
                     p.set_pipeline(&k.pipeline);
                     p.set_bind_group(0, &k.bind_group, &[]);
-                    p.dispatch_workgroups(k.groups[0], k.groups[1], k.groups[2]);
-                }
-                Op::IfRebuild(i) => {
-                    let k = &self.kernels[*i];
-                    let p = cpass.get_or_insert_with(|| {
-                        enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sim"), timestamp_writes: None })
-                            .forget_lifetime()
-                    });
-                    p.set_pipeline(&k.pipeline);
-                    p.set_bind_group(0, &k.bind_group, &[]);
-                    p.dispatch_workgroups_indirect(&self.buffers["nl_args"], k.indirect.unwrap_or(0));
+                    if matches!(op, Op::IfRebuild(_)) {
+                        p.dispatch_workgroups_indirect(&self.buffers["nl_args"], k.indirect.unwrap_or(0));
+                    } else {
+                        p.dispatch_workgroups(k.groups[0], k.groups[1], k.groups[2]);
+                    }
                 }
                 Op::Clear(name) => {
                     drop(cpass.take());

@@ -63,6 +63,19 @@ pub fn fcc_block(k: i64, nn: f64) -> Vec<DVec3> {
     out
 }
 
+/// A perturbed FCC block (`k` half-cells a side, nearest neighbours `nn`) with uniform random
+/// velocities of amplitude `vamp` per component and zero total momentum.
+pub fn thermal_block(k: i64, nn: f64, amp: f64, vamp: f64, seed: u64) -> (Vec<DVec3>, Vec<DVec3>) {
+    let mut rng = Rng::new(seed);
+    let pos: Vec<DVec3> = fcc_block(k, nn).into_iter().map(|p| p + rng.vec(amp)).collect();
+    let mut vel: Vec<DVec3> = (0..pos.len()).map(|_| rng.vec(vamp)).collect();
+    let mean = vel.iter().copied().sum::<DVec3>() / vel.len() as f64;
+    for v in &mut vel {
+        *v -= mean;
+    }
+    (pos, vel)
+}
+
 pub fn to_f64(v: &[[f32; 4]]) -> Vec<DVec3> {
     v.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect()
 }
