@@ -444,8 +444,8 @@ fn a_small_impact_settles_to_a_finite_depth() {
     let _g = gpu_lock();
     // The quick scene as shipped (the default kappa, the absorbing layer, the temperature
     // effect), with the `phases` effect added (a sample-step reduction only; the trajectory is
-    // the same). Measured with kappa 0.030: settled at 526 µs, h/d 0.753 (with 0.0474: 549 µs,
-    // 0.475). On the free plate with kappa 0.07 the
+    // the same). Measured with kappa 0.030 and the neighbour list: settled at 516.5 µs, h/d
+    // 0.762 (with the cell gather 526 µs, 0.753; with kappa 0.0474: 549 µs, 0.475). On the free plate with kappa 0.07 the
     // depth still crept by 3.6% over the last fifth at 800 µs, and the stop rule (which must
     // hold for a further window) rightly did not call it settled.
     // Samples every 10 steps, so that each third of the last fifth holds several.
