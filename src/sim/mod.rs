@@ -204,7 +204,7 @@ impl Simulation {
             hist_inv_dz: probe.map(|p| 1.0 / p.hist_dz).unwrap_or(0.0) as f32,
             rl2: ((sys.cutoff + sys.skin) * (sys.cutoff + sys.skin)) as f32,
             half_skin2: (0.25 * sys.skin * sys.skin) as f32,
-            list_cap: plan::LIST_CAP,
+            list_cap: plan::list_cap(sys),
             n_clusters: plan::sorted_slots(sys).div_ceil(CLUSTER as u64) as u32,
             sub_bins: sys.grid.sub_bins,
             coord_r2: (1.5 * sys.effect_config.nn).powi(2) as f32,

@@ -51,8 +51,18 @@ impl Dispatch {
 /// The neighbour list's layout (see shaders/common/nlist.wgsl): rows of the stencil, and mask
 /// words per row.
 pub const NL_ROWS: u64 = 9;
-/// Entries of a cluster's list of slots (of 4 particles: LIST_CAP bytes per particle).
+/// Entries of a cluster's list of slots at the default list radius (2.1 + 0.3 a): 320 for the
+/// 186 neighbours a cluster of 8 has on average in the intact lattice and up to 334 measured
+/// in the impact, which then walk their cells.
 pub const LIST_CAP: u32 = 320;
+
+/// Entries of a cluster's list for a system's list radius: [`LIST_CAP`] scaled with the
+/// radius cubed (the neighbours within it), in multiples of 32. At skin 0.5 a with the default
+/// cap, 18180 clusters overflowed at the impact's start and the run took twice as long.
+pub fn list_cap(sys: &System) -> u32 {
+    let scale = ((sys.cutoff + sys.skin) / 2.4).powi(3).max(0.25);
+    ((LIST_CAP as f64 * scale / 32.0).ceil() as u32).max(1) * 32
+}
 pub const NL_WORDS: u64 = 4;
 
 /// Sorted slots of a system: its particles, and with a neighbour list up to `CLUSTER - 1`
@@ -256,7 +266,8 @@ impl Plan {
             b.buffer("nl_count", 4 * clusters, Storage, Some(1));
             b.buffer("nl_base", 4 * NL_ROWS * clusters, Storage, Some(5));
             b.buffer("nl_mask", 4 * NL_ROWS * NL_WORDS * clusters, Storage, Some(18));
-            b.buffer("nl_list", 4 * LIST_CAP as u64 * clusters, Storage, Some(LIST_CAP as u64 / 2));
+            let cap = list_cap(sys) as u64;
+            b.buffer("nl_list", 4 * cap * clusters, Storage, Some(cap / 2));
             b.buffer("nl_state", std::mem::size_of::<NlState>() as u64, Storage, None);
             b.buffer("nl_args", 8 * NL_ARGS as u64, Storage, None);
         }
