@@ -8,7 +8,7 @@ use std::path::Path;
 
 use common::{gpu, gpu_lock};
 use crater::scene::{Effect, Scene};
-use crater::sim::effects::{absorbing, damage, ejecta, fixed_base, phases, profile, temperature};
+use crater::sim::effects::{damage, ejecta, fixed_base, phases, profile, temperature};
 use crater::sim::params::flags;
 use crater::sim::plan::{Op, Plan};
 use crater::sim::setup::{self, Setup};

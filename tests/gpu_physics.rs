@@ -119,11 +119,7 @@ fn nve_energy_is_conserved_with_the_shifted_potential() {
     let mut sim = Simulation::new(gpu(), &sys).unwrap();
     assert!(sim.plan().has_pass("energy_terms"));
     let shift = reference::lj_shift(RC);
-    let cpu_energy = |sim: &Simulation| {
-        let p = to_f64(&sim.read_positions().unwrap());
-        let v = to_f64(&sim.read_velocities().unwrap());
-        (reference::kinetic_energy(&v), reference::potential_energy(&p, RC, shift))
-    };
+    let cpu_energy = |sim: &Simulation| common::cpu_energy(sim, RC, shift);
     let check_gpu = |gpu_e: (f64, f64), cpu: (f64, f64), when: &str| {
         // f32 sums of 4000 terms (per-workgroup trees, then one fixed-order tree): measured
         // relative differences ~1e-7; bound 1e-5.

@@ -103,11 +103,7 @@ fn nve_energy_with_the_list() {
     let mut sim = Simulation::new(gpu(), &sys).unwrap();
     assert!(sim.plan().has_pass("energy_terms_list"));
     let shift = reference::lj_shift(RC);
-    let cpu = |sim: &Simulation| {
-        let p = to_f64(&sim.read_positions().unwrap());
-        let v = to_f64(&sim.read_velocities().unwrap());
-        (reference::kinetic_energy(&v), reference::potential_energy(&p, RC, shift))
-    };
+    let cpu = |sim: &Simulation| common::cpu_energy(sim, RC, shift);
     let (k0, u0) = cpu(&sim);
     let mut errs = Vec::new();
     for round in 0..6 {

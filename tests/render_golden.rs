@@ -147,7 +147,7 @@ fn culling_draws_fewer_particles_and_the_same_picture() {
         let opts = FrameOptions { size, color, camera, ..Default::default() };
         let view = view_for(&st, &opts);
         let overlay = overlay_for(&scene, &st, &view, size, 0.0, &DepthSample::default());
-        let mut frame = |culling: bool| {
+        let frame = |culling: bool| {
             let mut r = Renderer::new(&ctx, size).unwrap();
             r.culling = culling;
             r.draw(&ctx, &sim, &view, &overlay).unwrap();

@@ -124,7 +124,9 @@ pub struct Renderer {
     instances: Option<Instances>,
     /// Whether hidden particles are skipped (on by default).
     pub culling: bool,
-    /// Instances of the last culled draw, when read back (`last_drawn`).
+    /// Whether the last frame was culled, and its instance count once read back
+    /// (`last_drawn`).
+    last_culled: bool,
     drawn: Option<u32>,
     uniform: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
@@ -296,6 +298,7 @@ impl Renderer {
             args,
             instances: None,
             culling: true,
+            last_culled: false,
             drawn: None,
             uniform,
             bind_group,
@@ -422,6 +425,7 @@ impl Renderer {
         }
         self.overlay.paint(ctx, &mut enc, &self.target_view, self.size, overlay);
         ctx.queue.submit([enc.finish()]);
+        self.last_culled = culled;
         self.drawn = None;
         Ok(())
     }
@@ -471,7 +475,7 @@ impl Renderer {
     /// The number of particles the last culled frame drew (a read-back; for benchmarks and
     /// tests). `None` when the last frame was not culled.
     pub fn last_drawn(&mut self, ctx: &GpuContext) -> Result<Option<u32>> {
-        if self.drawn.is_none() && self.culling && self.instances.is_some() {
+        if self.drawn.is_none() && self.last_culled {
             let v: Vec<u32> = crate::gpu::readback::read_vec(ctx, &self.args, 4)?;
             self.drawn = Some(v[1]);
         }

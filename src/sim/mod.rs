@@ -242,9 +242,11 @@ impl Simulation {
             // The full sizes of each kind a rebuild dispatches; the second half (this step's)
             // starts at zero groups.
             let mut args = vec![0u32; 2 * NL_ARGS as usize];
-            for kind in [Dispatch::Particles, Dispatch::Cells, Dispatch::ScanBlocks, Dispatch::Single, Dispatch::Clusters, Dispatch::Rows] {
-                let at = kind.arg_slot().unwrap_or(0) as usize;
-                args[at..at + 3].copy_from_slice(&groups_of(kind, sizes, max_dim));
+            for kind in Dispatch::INDIRECT {
+                if let Some(at) = kind.arg_slot() {
+                    let at = at as usize;
+                    args[at..at + 3].copy_from_slice(&groups_of(kind, sizes, max_dim));
+                }
             }
             q.write_buffer(b, 0, bytemuck::cast_slice(&args));
         }
@@ -334,23 +336,29 @@ impl Simulation {
         self.buffers.get(name)
     }
 
+    /// Records kernel `i` into `pass`: directly, or (`conditional`, an `Op::IfRebuild`) with
+    /// the sizes `nlist_decide` wrote to `nl_args`.
+    fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, i: usize, conditional: bool) {
+        let k = &self.kernels[i];
+        pass.set_pipeline(&k.pipeline);
+        pass.set_bind_group(0, &k.bind_group, &[]);
+        if conditional {
+            pass.dispatch_workgroups_indirect(&self.buffers["nl_args"], k.indirect.unwrap_or(0));
+        } else {
+            pass.dispatch_workgroups(k.groups[0], k.groups[1], k.groups[2]);
+        }
+    }
+
     fn encode(&self, enc: &mut wgpu::CommandEncoder, ops: &[Op]) {
         let mut cpass: Option<wgpu::ComputePass<'static>> = None;
         for op in ops {
             match op {
                 Op::Pass(i) | Op::IfRebuild(i) => {
-                    let k = &self.kernels[*i];
                     let p = cpass.get_or_insert_with(|| {
                         enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sim"), timestamp_writes: None })
                             .forget_lifetime()
                     });
-                    p.set_pipeline(&k.pipeline);
-                    p.set_bind_group(0, &k.bind_group, &[]);
-                    if matches!(op, Op::IfRebuild(_)) {
-                        p.dispatch_workgroups_indirect(&self.buffers["nl_args"], k.indirect.unwrap_or(0));
-                    } else {
-                        p.dispatch_workgroups(k.groups[0], k.groups[1], k.groups[2]);
-                    }
+                    self.dispatch(p, *i, matches!(op, Op::IfRebuild(_)));
                 }
                 Op::Clear(name) => {
                     drop(cpass.take());
@@ -419,7 +427,6 @@ impl Simulation {
         Ok(())
     }
 
-    /// The current step state (tau and the step counter).
     /// The whole state of the run for a checkpoint: every storage buffer (positions,
     /// velocities, forces, the step state and log, the effects' buffers), the step count and
     /// the host's clock (brought up to date first). Uniform buffers are set once from the
@@ -467,6 +474,7 @@ impl Simulation {
         Ok(Some(bytemuck::pod_read_unaligned(&parts[0])))
     }
 
+    /// The current step state (tau and the step counter).
     pub fn step_state(&self) -> Result<StepState> {
         let parts = readback::read_buffers(&self.ctx, &[(&self.buffers["step"], 16)])?;
         Ok(bytemuck::pod_read_unaligned(&parts[0]))
@@ -603,13 +611,7 @@ impl Simulation {
                         end_of_pass_write_index: Some(2 * k as u32 + 1),
                     }),
                 });
-                p.set_pipeline(&kern.pipeline);
-                p.set_bind_group(0, &kern.bind_group, &[]);
-                if conditional {
-                    p.dispatch_workgroups_indirect(&self.buffers["nl_args"], kern.indirect.unwrap_or(0));
-                } else {
-                    p.dispatch_workgroups(kern.groups[0], kern.groups[1], kern.groups[2]);
-                }
+                self.dispatch(&mut p, i, conditional);
             }
             enc.resolve_query_set(&qs, 0..count, &resolve, 0);
             self.ctx.queue.submit([enc.finish()]);
@@ -663,9 +665,7 @@ impl Simulation {
                                 end_of_pass_write_index: Some(2 * k + 1),
                             }),
                         });
-                        p.set_pipeline(&kern.pipeline);
-                        p.set_bind_group(0, &kern.bind_group, &[]);
-                        p.dispatch_workgroups(kern.groups[0], kern.groups[1], kern.groups[2]);
+                        self.dispatch(&mut p, *i, false);
                         k += 1;
                     }
                     Op::Clear(name) => enc.clear_buffer(&self.buffers[name], 0, None),

@@ -33,6 +33,10 @@ pub enum Dispatch {
 }
 
 impl Dispatch {
+    /// The kinds a rebuild dispatches indirectly, each with a place in `nl_args`.
+    pub const INDIRECT: [Dispatch; 6] =
+        [Dispatch::Particles, Dispatch::Cells, Dispatch::ScanBlocks, Dispatch::Single, Dispatch::Clusters, Dispatch::Rows];
+
     /// Where the neighbour list's indirect sizes of this kind sit in `nl_args` (words from
     /// the start of a half), for the kinds a rebuild dispatches.
     pub fn arg_slot(self) -> Option<u32> {

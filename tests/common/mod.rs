@@ -76,6 +76,15 @@ pub fn thermal_block(k: i64, nn: f64, amp: f64, vamp: f64, seed: u64) -> (Vec<DV
     (pos, vel)
 }
 
+/// Kinetic and potential energy of a simulation's current state from the f64 reference
+/// (potential shifted by `shift` per pair), E.
+pub fn cpu_energy(sim: &crater::sim::Simulation, rc: f64, shift: f64) -> (f64, f64) {
+    use crater::sim::reference;
+    let p = to_f64(&sim.read_positions().unwrap());
+    let v = to_f64(&sim.read_velocities().unwrap());
+    (reference::kinetic_energy(&v), reference::potential_energy(&p, rc, shift))
+}
+
 pub fn to_f64(v: &[[f32; 4]]) -> Vec<DVec3> {
     v.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect()
 }
