@@ -4,13 +4,6 @@
 //#include common/params.wgsl
 //#include common/step.wgsl
 
-struct StepAtomics {
-    tau: f32,
-    vmax2_bits: atomic<u32>,
-    amax2_bits: atomic<u32>,
-    count: u32,
-}
-
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> vel: array<vec4<f32>>;
@@ -19,6 +12,8 @@ struct StepAtomics {
 
 // Particles per thread: each thread keeps its own maxima over a contiguous chunk and makes one
 // atomicMax per quantity, with no workgroup barrier (barriers are costly on CPU adapters).
+// With the default scenes the plan fuses this pass into verlet_kick at every step and runs it
+// alone only at set-up (or after another effect's velocity correction).
 const CHUNK: u32 = 32u;
 
 @compute @workgroup_size(64)

@@ -54,18 +54,18 @@ pub fn scene_for(base: &Scene, total: u64) -> Scene {
 }
 
 /// GPU milliseconds per step of each pass of `scene` (after `warmup` steps), from timestamp
-/// queries; `None` without them.
-pub fn profile_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32) -> Result<Option<Vec<(&'static str, f64)>>> {
+/// queries; `None` without them. `fuse` as `System::fuse_passes`.
+pub fn profile_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32, fuse: bool) -> Result<Option<Vec<(String, f64)>>> {
     let st = setup::build(scene)?;
-    let mut sim = Simulation::new(ctx, &st.system)?;
+    let mut sim = Simulation::new(ctx, &st.system.with_fusion(fuse))?;
     sim.advance(warmup)?;
     sim.profile_steps(steps)
 }
 
-/// Times `steps` steps (after `warmup`) of `scene`.
-pub fn bench_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u64) -> Result<BenchRow> {
+/// Times `steps` steps (after `warmup`) of `scene`; `fuse` as `System::fuse_passes`.
+pub fn bench_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u64, fuse: bool) -> Result<BenchRow> {
     let st = setup::build(scene)?;
-    let mut sim = Simulation::new(ctx.clone(), &st.system)?;
+    let mut sim = Simulation::new(ctx.clone(), &st.system.clone().with_fusion(fuse))?;
     let plan = sim.plan().clone();
     sim.advance(warmup)?;
     ctx.wait()?;
@@ -211,7 +211,8 @@ pub struct EffectCost {
 /// The cost of every effect, measured on one simulation of `scene` with every effect named
 /// (each pass owned by an effect is timed with timestamp queries, `steps` steps and as many
 /// sample sequences after `warmup` steps), against the core's own passes (binning, forces,
-/// Verlet, depth probe per sample). Returns the core's ms per step and the table rows;
+/// Verlet, depth probe per sample). The plan is built unfused (`System::fuse_passes` off), so
+/// that every effect's work is a pass of its own. Returns the core's ms per step and the table rows;
 /// `None` without timestamp queries.
 pub fn effect_costs(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32) -> Result<Option<(f64, Vec<EffectCost>)>> {
     use crate::scene::{Effect, Integrator};
@@ -220,13 +221,13 @@ pub fn effect_costs(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32
     s.effects = Effect::ALL.iter().copied().filter(|e| *e != Effect::AdaptiveStep || adaptive).collect();
     let st = setup::build(&s)?;
     let every = st.system.sample_every.max(1) as f64;
-    let mut sim = Simulation::new(ctx, &st.system)?;
+    let mut sim = Simulation::new(ctx, &st.system.clone().with_fusion(false))?;
     sim.advance(warmup)?;
     let plan = sim.plan().clone();
     let Some(step) = sim.profile_steps(steps)? else { return Ok(None) };
     let sample = sim.profile_ops(&plan.sample, steps)?.unwrap_or_default();
     let owner = |label: &str| plan.passes.iter().find(|p| p.label == label).and_then(|p| p.effect);
-    let sum = |rows: &[(&'static str, f64)], who: Option<&str>| rows.iter().filter(|(l, _)| owner(l) == who).map(|r| r.1).sum::<f64>() + 0.0;
+    let sum = |rows: &[(String, f64)], who: Option<&str>| rows.iter().filter(|(l, _)| owner(l) == who).map(|r| r.1).sum::<f64>() + 0.0;
     let core = sum(&step, None) + sum(&sample, None) / every;
     let mut rows = Vec::new();
     for e in Effect::ALL.iter().filter(|e| st.system.effects.contains(e)) {

@@ -108,11 +108,17 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
     let plan = dry_run("scenes/quick.toml", &[]);
     let p = passes(&plan);
     assert!(plan.contains("particles"), "no particle count in:\n{plan}");
-    for want in ["lj_force_list", "verlet_kick_drift", "verlet_kick", "bin_order", "motion_max", "step_size", "depth_histogram"] {
+    for want in ["lj_force_list", "verlet_kick_drift", "bin_order", "motion_max", "step_size", "depth_histogram"] {
         assert!(p.iter().any(|x| x == want), "adaptive plan lacks `{want}`:\n{plan}");
     }
+    // The layer's damping and the adaptive step's maxima follow the second kick directly, so
+    // they run inside it every step; the maxima also run alone once at set-up.
+    let every = section(&plan, "passes every step:");
+    assert!(every.iter().any(|x| x == "verlet_kick + absorbing_boundary + motion_max"), "the kick is not fused:\n{plan}");
+    assert!(!every.iter().any(|x| x == "motion_max" || x == "absorbing_boundary"), "fused passes also run alone:\n{plan}");
+    assert!(section(&plan, "passes once at start:").iter().any(|x| x == "motion_max"), "no maxima at set-up:\n{plan}");
     // The neighbour list (the default skin): binning and the build only on rebuilds.
-    for want in ["nlist_check", "nlist_decide", "nlist_build  (on rebuilds)", "bin_count  (on rebuilds)", "nlist_gather"] {
+    for want in ["nlist_check", "nlist_decide", "nlist_build  (on rebuilds)", "bin_count  (on rebuilds)"] {
         assert!(plan.contains(want), "the list's plan lacks `{want}`:\n{plan}");
     }
     let cells = passes(&dry_run("scenes/quick.toml", &["integrator.skin=0"]));

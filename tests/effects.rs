@@ -107,8 +107,13 @@ fn each_effect_builds_its_passes_and_buffers_only_when_named() {
 fn effects_run_at_their_stages() {
     let all: Vec<&str> = Effect::ALL.iter().map(|e| e.name()).collect();
     let plan = plan_of(&with_effects(&all, &[]));
+    // A pass with the passes fused into it (verlet_kick + absorbing_boundary) counts as its
+    // label followed by theirs, in order.
     let labels = |ops: &[Op]| -> Vec<&str> {
-        ops.iter().filter_map(|op| if let Op::Pass(i) = op { Some(plan.passes[*i].label) } else { None }).collect()
+        ops.iter()
+            .filter_map(|op| if let Op::Pass(i) = op { Some(&plan.passes[*i]) } else { None })
+            .flat_map(|p| std::iter::once(p.label).chain(p.parts.iter().map(|f| f.label)))
+            .collect()
     };
     let step = labels(&plan.step);
     let pos = |l: &str| step.iter().position(|x| *x == l).unwrap_or_else(|| panic!("{l} not in the step: {step:?}"));

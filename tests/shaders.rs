@@ -76,16 +76,23 @@ fn every_pass_of_every_plan_names_a_stage() {
     for sets in [
         vec!["projectile.particles=100".to_string(), format!("effects=[{}]", all.join(","))],
         vec!["projectile.particles=100".to_string(), format!("effects=[{}]", others.join(",")), "integrator.kind=fixed".into()],
+        // The damping layer and the adaptive step fused into the second kick.
+        vec!["projectile.particles=100".to_string(), "effects=[\"absorbing_boundary\"]".into()],
+        vec!["projectile.particles=100".to_string(), "effects=[\"absorbing_boundary\"]".into(), "integrator.kind=fixed".into()],
     ] {
         let scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.toml"), &sets)
             .expect("minimal.toml loads");
         let st = crater::sim::setup::build(&scene).expect("build");
         let plan = crater::sim::plan::Plan::new(&st.system);
         for p in &plan.passes {
-            let src = shaders::source(p.shader).unwrap_or_else(|| panic!("pass `{}` uses unknown stage `{}`", p.label, p.shader));
+            let src = shaders::source_with(p.shader, &p.defines())
+                .unwrap_or_else(|| panic!("pass `{}` uses unknown stage `{}`", p.label, p.shader));
             // The pass binds exactly the stage's resources, in binding order, each a buffer
             // of the plan (a binding the shader does not use would fail at set-up).
-            let module = naga::front::wgsl::parse_str(&src).expect("parses");
+            let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}: {}", p.full_label(), e.emit_to_string(&src)));
+            if let Err(e) = Validator::new(ValidationFlags::all(), Capabilities::all()).validate(&module) {
+                panic!("{}: validation error:\n{}", p.full_label(), e.emit_to_string(&src));
+            }
             // Bindings the stage uses (wgpu's automatic layout drops declared but unused ones).
             let referenced = |h: naga::Handle<naga::GlobalVariable>| {
                 let uses = |f: &naga::Function| f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::GlobalVariable(g) if *g == h));
@@ -117,4 +124,25 @@ fn per_thread_constants_match_the_dispatch() {
     assert!(force.contains(&format!("const PER_THREAD: u32 = {FORCE_SLOTS}u;")), "lj_force PER_THREAD != FORCE_SLOTS");
     let motion = crater::gpu::shaders::source("motion_max").unwrap();
     assert!(motion.contains(&format!("const CHUNK: u32 = {MOTION_CHUNK}u;")), "motion_max CHUNK != MOTION_CHUNK");
+    // The list's check walks slots in chunks of the same size; the kick, with the adaptive
+    // step's maxima fused in, walks particles in them (and one per thread without).
+    let check = crater::gpu::shaders::source("nlist_check").unwrap();
+    assert!(check.contains(&format!("const CHUNK: u32 = {MOTION_CHUNK}u;")), "nlist_check CHUNK != MOTION_CHUNK");
+    let kick = crater::gpu::shaders::source_with("verlet_kick", &["adaptive_step"]).unwrap();
+    assert!(kick.contains(&format!("const CHUNK: u32 = {MOTION_CHUNK}u;")) && !kick.contains("const CHUNK: u32 = 1u;"), "{kick}");
+    let plain = crater::gpu::shaders::source("verlet_kick").unwrap();
+    assert!(plain.contains("const CHUNK: u32 = 1u;") && !plain.contains("atomicMax(&"), "{plain}");
+}
+
+#[test]
+fn conditional_sections_follow_the_defines() {
+    use crater::gpu::shaders::source_with;
+    let both = source_with("verlet_kick", &["absorbing_boundary", "adaptive_step"]).unwrap();
+    assert!(both.contains("fn absorb_factor") && both.contains("var<uniform> absorb") && both.contains("atomicMax(&"));
+    assert!(both.contains("read_write> step: StepAtomics") && !both.contains("read> step: StepState"));
+    let none = source_with("verlet_kick", &[]).unwrap();
+    assert!(!none.contains("fn absorb_factor") && !none.contains("var<uniform> absorb") && !none.contains("atomicMax(&"));
+    assert!(none.contains("read> step: StepState"));
+    // No directive survives expansion.
+    assert!(!both.contains("//#") && !none.contains("//#"));
 }

@@ -7,3 +7,12 @@ struct StepState {
     amax2_bits: u32,
     count: u32,
 }
+
+// The same state for the passes that gather the maxima (motion_max, verlet_kick with the
+// adaptive step).
+struct StepAtomics {
+    tau: f32,
+    vmax2_bits: atomic<u32>,
+    amax2_bits: atomic<u32>,
+    count: u32,
+}

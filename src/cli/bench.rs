@@ -30,6 +30,10 @@ pub struct Args {
     /// Also print the GPU time of each pass of a step (needs timestamp queries).
     #[arg(long)]
     pub passes: bool,
+    /// Build the plan without pass fusion (the velocity corrections after the second kick as
+    /// passes of their own, as `--effects` does), to compare with the fused default.
+    #[arg(long)]
+    pub unfused: bool,
     /// Print each effect's cost in per cent of a step instead, measured on the scene itself
     /// (or at each of --sizes) with every effect on, from timestamp queries.
     #[arg(long)]
@@ -46,7 +50,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     } else if a.effects {
         cmd_bench_effects(&a.scene, a.sizes, a.steps, a.warmup, &a.set)
     } else {
-        cmd_bench(&a.scene, a.sizes, a.steps, a.warmup, &a.set, a.passes)
+        cmd_bench(&a.scene, a.sizes, a.steps, a.warmup, &a.set, a.passes, !a.unfused)
     }
 }
 
@@ -57,6 +61,7 @@ fn cmd_bench(
     warmup: u64,
     set: &[String],
     passes: bool,
+    fuse: bool,
 ) -> anyhow::Result<()> {
     let base = load_scene(path, set)?;
     let ctx = Arc::new(GpuContext::new()?);
@@ -65,14 +70,14 @@ fn cmd_bench(
     for &total in &sizes {
         let scene = bench::scene_for(&base, total);
         eprintln!("timing ~{total} particles ...");
-        rows.push(bench::bench_scene(ctx.clone(), &scene, warmup, steps)?);
+        rows.push(bench::bench_scene(ctx.clone(), &scene, warmup, steps, fuse)?);
     }
-    println!("scene: {} (ball + 4d x 4d x 2d plate), {}", base.name, run_policy(&base));
+    println!("scene: {} (ball + 4d x 4d x 2d plate), {}{}", base.name, run_policy(&base), if fuse { "" } else { ", passes unfused" });
     print!("{}", bench::table(&ctx.adapter_name(), &rows));
     if passes {
         for (total, row) in sizes.iter().zip(&rows) {
             let scene = bench::scene_for(&base, *total);
-            let Some(prof) = bench::profile_scene(ctx.clone(), &scene, warmup, 20)? else {
+            let Some(prof) = bench::profile_scene(ctx.clone(), &scene, warmup, 20, fuse)? else {
                 println!("(the adapter has no timestamp queries: no per-pass times)");
                 break;
             };

@@ -1,6 +1,8 @@
 //! The shader registry: every WGSL stage, embedded at build time. A stage file pulls shared
 //! declarations from `shaders/common/` with `//#include common/NAME.wgsl` lines, resolved
-//! here (WGSL has no include of its own).
+//! here (WGSL has no include of its own). A stage that a plan builds in variants keeps the
+//! optional parts between `//#if NAME`, `//#else` and `//#endif` lines (they nest); NAME is
+//! one of the defines the plan passes (an effect's name, see `PassSpec::parts`).
 
 const COMMON: &[(&str, &str)] = &[
     ("common/params.wgsl", include_str!("../../shaders/common/params.wgsl")),
@@ -24,7 +26,6 @@ pub const STAGES: &[(&str, &str)] = &[
     ("lj_force_list", include_str!("../../shaders/lj_force_list.wgsl")),
     ("nlist_ref", include_str!("../../shaders/nlist_ref.wgsl")),
     ("nlist_pad", include_str!("../../shaders/nlist_pad.wgsl")),
-    ("nlist_gather", include_str!("../../shaders/nlist_gather.wgsl")),
     ("nlist_expand", include_str!("../../shaders/nlist_expand.wgsl")),
     ("nlist_build", include_str!("../../shaders/nlist_build.wgsl")),
     ("nlist_check", include_str!("../../shaders/nlist_check.wgsl")),
@@ -58,10 +59,39 @@ pub const STAGES: &[(&str, &str)] = &[
 
 /// The complete WGSL of a stage with its includes expanded, or `None` for an unknown name.
 pub fn source(name: &str) -> Option<String> {
+    source_with(name, &[])
+}
+
+/// The WGSL of a stage with `defines` set: its includes expanded, and of each `//#if NAME`
+/// section the part that applies. `None` for an unknown name, an unknown include or an
+/// unbalanced `//#if`.
+pub fn source_with(name: &str, defines: &[&str]) -> Option<String> {
     let (_, text) = STAGES.iter().find(|(n, _)| *n == name)?;
     let mut out = String::with_capacity(text.len() + 4096);
+    // One entry per open `//#if`: whether its current branch is kept, and whether the
+    // enclosing ones are.
+    let mut open: Vec<(bool, bool)> = Vec::new();
+    let keeping = |open: &[(bool, bool)]| open.last().map(|&(here, outer)| here && outer).unwrap_or(true);
     for line in text.lines() {
-        if let Some(inc) = line.trim().strip_prefix("//#include ") {
+        let t = line.trim();
+        if let Some(def) = t.strip_prefix("//#if ") {
+            let outer = keeping(&open);
+            open.push((defines.contains(&def.trim()), outer));
+            continue;
+        }
+        if t == "//#else" {
+            let top = open.last_mut()?;
+            top.0 = !top.0;
+            continue;
+        }
+        if t == "//#endif" {
+            open.pop()?;
+            continue;
+        }
+        if !keeping(&open) {
+            continue;
+        }
+        if let Some(inc) = t.strip_prefix("//#include ") {
             let inc = inc.trim();
             let (_, body) = COMMON.iter().find(|(n, _)| *n == inc)?;
             out.push_str(body);
@@ -69,6 +99,9 @@ pub fn source(name: &str) -> Option<String> {
             out.push_str(line);
         }
         out.push('\n');
+    }
+    if !open.is_empty() {
+        return None;
     }
     Some(out)
 }

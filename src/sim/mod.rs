@@ -258,8 +258,8 @@ impl Simulation {
 
         let mut kernels = Vec::with_capacity(plan.passes.len());
         for spec in &plan.passes {
-            let src = shaders::source(spec.shader)
-                .ok_or_else(|| Error::Gpu(format!("no shader named `{}`", spec.shader)))?;
+            let src = shaders::source_with(spec.shader, &spec.defines())
+                .ok_or_else(|| Error::Gpu(format!("no shader named `{}` (or an unbalanced //#if in it)", spec.shader)))?;
             let desc = wgpu::ShaderModuleDescriptor {
                 label: Some(spec.shader),
                 source: wgpu::ShaderSource::Wgsl(src.into()),
@@ -570,7 +570,7 @@ impl Simulation {
     /// GPU time of each pass of the step sequence, ms per step averaged over `steps` real
     /// steps (each dispatch in its own compute pass with timestamps, so the run stays a valid
     /// trajectory). `None` when the device has no timestamp queries.
-    pub fn profile_steps(&mut self, steps: u32) -> Result<Option<Vec<(&'static str, f64)>>> {
+    pub fn profile_steps(&mut self, steps: u32) -> Result<Option<Vec<(String, f64)>>> {
         if !self.ctx.has_timestamps() || steps == 0 {
             return Ok(None);
         }
@@ -629,13 +629,13 @@ impl Simulation {
             }
         }
         self.read_clock()?;
-        Ok(Some(passes.iter().zip(total).map(|(&(i, _), t)| (self.kernels[i].label, t / steps as f64)).collect()))
+        Ok(Some(passes.iter().zip(total).map(|(&(i, _), t)| (self.plan.passes[i].full_label(), t / steps as f64)).collect()))
     }
 
     /// GPU time of each pass of `ops` (a sample or on-demand sequence, which do not advance
     /// the simulation), ms per run averaged over `repeats` runs; `None` without timestamp
     /// queries.
-    pub fn profile_ops(&mut self, ops: &[Op], repeats: u32) -> Result<Option<Vec<(&'static str, f64)>>> {
+    pub fn profile_ops(&mut self, ops: &[Op], repeats: u32) -> Result<Option<Vec<(String, f64)>>> {
         let passes: Vec<usize> = ops.iter().filter_map(|op| if let Op::Pass(i) = op { Some(*i) } else { None }).collect();
         if !self.ctx.has_timestamps() || repeats == 0 || passes.is_empty() {
             return Ok(None);
@@ -679,7 +679,7 @@ impl Simulation {
                 *t += ticks[2 * j + 1].saturating_sub(ticks[2 * j]) as f64 * period_ns * 1e-6;
             }
         }
-        Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.kernels[i].label, t / repeats as f64)).collect()))
+        Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.plan.passes[i].full_label(), t / repeats as f64)).collect()))
     }
 
     /// Labels of the compiled passes, in plan order.

@@ -6,7 +6,7 @@
 
 use crate::scene::{Effect, Precision};
 use crate::sim::effects;
-use crate::sim::params::{NlState, SimParams, StepState, CLUSTER, NL_ARGS, SCAN_BLOCK, WG};
+use crate::sim::params::{NlState, SimParams, StepState, CLUSTER, MOTION_CHUNK, NL_ARGS, SCAN_BLOCK, WG};
 use crate::sim::setup::{StepPolicy, System};
 
 /// How many threads a pass launches.
@@ -91,6 +91,32 @@ pub struct PassSpec {
     pub dispatch: Dispatch,
     /// The effect that owns the pass (`None` for the core).
     pub effect: Option<&'static str>,
+    /// Other passes fused into this one, in order (their work runs inside it; the shader is
+    /// built with each one's effect name defined, see `gpu::shaders::source_with`).
+    pub parts: Vec<FusedPart>,
+}
+
+/// A pass fused into another: the label it has when it runs alone, and its effect.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
+pub struct FusedPart {
+    pub label: &'static str,
+    pub effect: &'static str,
+}
+
+impl PassSpec {
+    /// The defines its shader is built with: the effects of its fused parts.
+    pub fn defines(&self) -> Vec<&'static str> {
+        self.parts.iter().map(|p| p.effect).collect()
+    }
+    /// Its label with those of its fused parts (`verlet_kick + absorbing_boundary`).
+    pub fn full_label(&self) -> String {
+        let mut s = self.label.to_string();
+        for p in &self.parts {
+            s += " + ";
+            s += p.label;
+        }
+        s
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -172,6 +198,9 @@ pub struct Builder<'a> {
     buffers: Vec<BufferSpec>,
     passes: Vec<PassSpec>,
     staged: Vec<(Stage, Op)>,
+    /// Passes staged after the second kick that it may take over, with the buffers they add to
+    /// its bindings.
+    fusible: Vec<(Op, &'static [&'static str])>,
     sample_reads: Vec<&'static str>,
     demand_reads: Vec<(&'static str, &'static str)>,
     owner: Option<&'static str>,
@@ -184,11 +213,25 @@ impl<'a> Builder<'a> {
     }
     /// Adds a pass; it runs wherever its `Op` is staged.
     pub fn pass(&mut self, label: &'static str, shader: &'static str, bindings: &[&'static str], dispatch: Dispatch) -> Op {
-        self.passes.push(PassSpec { label, shader, bindings: bindings.to_vec(), dispatch, effect: self.owner });
+        self.passes.push(PassSpec { label, shader, bindings: bindings.to_vec(), dispatch, effect: self.owner, parts: Vec::new() });
         Op::Pass(self.passes.len() - 1)
     }
     pub fn at(&mut self, stage: Stage, op: Op) {
         self.staged.push((stage, op));
+    }
+    /// Stages `op`, a per-particle velocity correction, after the second kick, and lets the
+    /// kick take it over: when it follows the kick directly (only other such corrections
+    /// before it) and the plan fuses passes (f32 state, `System::fuse_passes`), the kick's
+    /// shader runs its `//#if <effect>` section instead, with `bindings` bound after its own
+    /// (shaders/verlet_kick.wgsl), and `op` is not dispatched there. Otherwise `op` runs
+    /// where it was staged.
+    pub fn after_kick_fusible(&mut self, op: Op, bindings: &'static [&'static str]) {
+        self.staged.push((Stage::AfterKick, op));
+        self.fusible.push((op, bindings));
+    }
+    /// Whether the second kick can take over corrections (`after_kick_fusible`).
+    pub fn fuses_kick(&self) -> bool {
+        self.sys.fuse_passes && self.sys.precision == Precision::F32
     }
     /// Reads `buffer` back after every sample sequence.
     pub fn read_on_sample(&mut self, buffer: &'static str) {
@@ -233,6 +276,7 @@ impl Plan {
             buffers: Vec::new(),
             passes: Vec::new(),
             staged: Vec::new(),
+            fusible: Vec::new(),
             sample_reads: Vec::new(),
             demand_reads: Vec::new(),
             owner: None,
@@ -318,26 +362,24 @@ impl Plan {
                 Clusters,
             );
             let check = vec![
-                b.pass("nlist_check", "nlist_check", &["params", "pos", "pos_ref", "nl_state"], MotionChunks),
+                b.pass(
+                    "nlist_check",
+                    "nlist_check",
+                    &["params", "cell_start", "sorted", "pos", "pos_ref", "pos_sorted", "nl_state"],
+                    Items(slots.div_ceil(MOTION_CHUNK as u64)),
+                ),
                 b.pass("nlist_decide", "nlist_decide", &["params", "nl_state", "nl_args"], Single),
             ];
-            let gather = b.pass("nlist_gather", "nlist_gather", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Items(slots));
-            (force, vec![reference, build, expand], [check, vec![gather]])
+            (force, vec![reference, build, expand], check)
         } else {
             let force = b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
-            (force, Vec::new(), [Vec::new(), Vec::new()])
+            (force, Vec::new(), Vec::new())
         };
-        let (kick_drift, kick) = if f64_state {
-            let bind = &["params", "step", "force", "pos", "vel", "state64"];
-            (
-                b.pass("verlet_kick_drift_f64", "verlet_kick_drift_f64", bind, Particles),
-                b.pass("verlet_kick_f64", "verlet_kick_f64", bind, Particles),
-            )
+        let kick_bind: &[&'static str] = &["params", "step", "force", "pos", "vel"];
+        let kick_drift = if f64_state {
+            b.pass("verlet_kick_drift_f64", "verlet_kick_drift_f64", &["params", "step", "force", "pos", "vel", "state64"], Particles)
         } else {
-            (
-                b.pass("verlet_kick_drift", "verlet_kick_drift", &["params", "step", "force", "pos", "vel"], Particles),
-                b.pass("verlet_kick", "verlet_kick", &["params", "step", "force", "pos", "vel"], Particles),
-            )
+            b.pass("verlet_kick_drift", "verlet_kick_drift", kick_bind, Particles)
         };
 
         let mut sample = Vec::new();
@@ -374,6 +416,34 @@ impl Plan {
         }
         b.owner = None;
 
+        // The second kick, with the velocity corrections that follow it directly fused in.
+        let after_kick = b.ops(Stage::AfterKick);
+        let mut fused = 0;
+        let kick = if f64_state {
+            b.owner = None;
+            b.pass("verlet_kick_f64", "verlet_kick_f64", &["params", "step", "force", "pos", "vel", "state64"], Particles)
+        } else {
+            let mut bindings = kick_bind.to_vec();
+            let mut parts = Vec::new();
+            if b.fuses_kick() {
+                for op in &after_kick {
+                    let Some((_, extra)) = b.fusible.iter().find(|(f, _)| f == op) else { break };
+                    let Op::Pass(i) = op else { break };
+                    let spec = &b.passes[*i];
+                    parts.push(FusedPart { label: spec.label, effect: spec.effect.unwrap_or("core") });
+                    bindings.extend_from_slice(extra);
+                    fused += 1;
+                }
+            }
+            let chunks = parts.iter().any(|p| p.effect == Effect::AdaptiveStep.name());
+            b.owner = None;
+            let op = b.pass("verlet_kick", "verlet_kick", &bindings, if chunks { MotionChunks } else { Particles });
+            if let Op::Pass(i) = op {
+                b.passes[i].parts = parts;
+            }
+            op
+        };
+
         let mut setup = binning.clone();
         setup.extend(rebuild.iter().copied());
         setup.push(force);
@@ -383,20 +453,18 @@ impl Plan {
         step.push(kick_drift);
         step.extend(b.ops(Stage::AfterDrift));
         if list {
-            let [check, gather] = check;
             step.extend(check);
             let conditional = |op: &Op| match op {
                 Op::Pass(i) => Op::IfRebuild(*i),
                 other => *other,
             };
             step.extend(binning.iter().chain(&rebuild).map(conditional));
-            step.extend(gather);
         } else {
             step.extend(binning.iter().copied());
         }
         step.push(force);
         step.push(kick);
-        step.extend(b.ops(Stage::AfterKick));
+        step.extend(after_kick[fused..].iter().copied());
 
         sample.extend(b.ops(Stage::Sample));
         sample_reads.extend(b.sample_reads.iter().copied());
@@ -417,12 +485,57 @@ impl Plan {
         }
         let clock_reads = if adaptive { vec!["step", "tau_log"] } else { Vec::new() };
 
-        Plan { passes: b.passes, buffers: b.buffers, setup, step, sample, sample_reads, clock_reads, on_demand }
+        let mut plan = Plan { passes: b.passes, buffers: b.buffers, setup, step, sample, sample_reads, clock_reads, on_demand };
+        plan.drop_unscheduled();
+        plan
+    }
+
+    /// Removes the passes no sequence dispatches (those fused into another), renumbering the
+    /// rest, so that `Simulation` compiles only what runs.
+    fn drop_unscheduled(&mut self) {
+        let mut used = vec![false; self.passes.len()];
+        let mut mark = |ops: &[Op]| {
+            for op in ops {
+                if let Op::Pass(i) | Op::IfRebuild(i) = op {
+                    used[*i] = true;
+                }
+            }
+        };
+        mark(&self.setup);
+        mark(&self.step);
+        mark(&self.sample);
+        for d in &self.on_demand {
+            mark(&d.ops);
+        }
+        let mut new_index = vec![usize::MAX; self.passes.len()];
+        let mut kept = Vec::with_capacity(self.passes.len());
+        for (i, p) in std::mem::take(&mut self.passes).into_iter().enumerate() {
+            if used[i] {
+                new_index[i] = kept.len();
+                kept.push(p);
+            }
+        }
+        self.passes = kept;
+        let renumber = |ops: &mut Vec<Op>| {
+            for op in ops.iter_mut() {
+                match op {
+                    Op::Pass(i) | Op::IfRebuild(i) => *i = new_index[*i],
+                    Op::Clear(_) => {}
+                }
+            }
+        };
+        renumber(&mut self.setup);
+        renumber(&mut self.step);
+        renumber(&mut self.sample);
+        for d in &mut self.on_demand {
+            renumber(&mut d.ops);
+        }
     }
 
     /// Whether anything of the effect `name` is in the plan (a pass or a buffer).
     pub fn has_effect(&self, name: &str) -> bool {
-        self.passes.iter().any(|p| p.effect == Some(name)) || self.buffers.iter().any(|b| b.effect == Some(name))
+        self.passes.iter().any(|p| p.effect == Some(name) || p.parts.iter().any(|f| f.effect == name))
+            || self.buffers.iter().any(|b| b.effect == Some(name))
     }
 
     pub fn demand(&self, name: &str) -> Option<&OnDemand> {
@@ -433,8 +546,9 @@ impl Plan {
         self.buffers.iter().find(|b| b.name == name)
     }
 
+    /// Whether the plan runs a pass of this label, alone or fused into another.
     pub fn has_pass(&self, label: &str) -> bool {
-        self.passes.iter().any(|p| p.label == label)
+        self.passes.iter().any(|p| p.label == label || p.parts.iter().any(|f| f.label == label))
     }
 
     pub fn total_bytes(&self) -> u64 {
@@ -456,13 +570,15 @@ impl Plan {
             Op::Pass(i) => {
                 let p = &self.passes[*i];
                 let name = if p.shader == p.label || p.label.starts_with(&format!("{} ", p.shader)) {
-                    p.label.to_string()
+                    p.full_label()
                 } else {
-                    format!("{} ({})", p.label, p.shader)
+                    format!("{} ({})", p.full_label(), p.shader)
                 };
-                match p.effect {
-                    Some(e) => format!("{name}  [{e}]"),
-                    None => name,
+                let owners: Vec<&str> = p.effect.into_iter().chain(p.parts.iter().map(|f| f.effect)).collect();
+                if owners.is_empty() {
+                    name
+                } else {
+                    format!("{name}  [{}]", owners.join(", "))
                 }
             }
             Op::Clear(b) => format!("clear {b}"),

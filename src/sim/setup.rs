@@ -108,6 +108,11 @@ pub struct System {
     pub effects: Vec<Effect>,
     /// The effects' parameters in reduced units.
     pub effect_config: effects::Config,
+    /// Whether the plan fuses the velocity corrections that follow the second kick into it
+    /// (default; see `Builder::after_kick_fusible`). Off, every effect runs its own pass: the
+    /// same trajectory, bit for bit, at the cost of more passes (for tests and per-effect
+    /// timings).
+    pub fuse_passes: bool,
 }
 
 impl System {
@@ -134,6 +139,7 @@ impl System {
             probe: None,
             effects: if matches!(step, StepPolicy::Adaptive { .. }) { vec![Effect::AdaptiveStep] } else { Vec::new() },
             effect_config: effects::Config::default(),
+            fuse_passes: true,
         }
     }
 
@@ -145,6 +151,12 @@ impl System {
         let hi = DVec3::from_array(g.origin) + DVec3::from_array(g.dims.map(|d| (d.saturating_sub(1)) as f64)) * g.cell;
         self.grid = Grid::covering(lo, hi, self.cutoff, skin);
         self.skin = skin;
+        self
+    }
+
+    /// The same system with the plan's pass fusion on or off (see `fuse_passes`).
+    pub fn with_fusion(mut self, fuse: bool) -> Self {
+        self.fuse_passes = fuse;
         self
     }
 
@@ -443,6 +455,7 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
             profile_radius: ep.profile_max_radius_diameters * d,
             ejecta_height: ep.ejecta_height_a,
         },
+        fuse_passes: true,
     }
 }
 

@@ -54,17 +54,19 @@ pub fn register(b: &mut Builder<'_>) {
     b.buffer("absorbing_params", 32, BufferKind::Uniform, None);
     // With the integrator state in f64 the damping acts on that state (and its f32 copy), so
     // the next Verlet half does not undo it.
-    let pass = if b.has_buffer("state64") {
-        b.pass(
+    if b.has_buffer("state64") {
+        let pass = b.pass(
             "absorbing_boundary",
             "absorbing_boundary_f64",
             &["params", "absorbing_params", "step", "pos", "vel", "state64"],
             Dispatch::Particles,
-        )
+        );
+        b.at(Stage::AfterKick, pass);
     } else {
-        b.pass("absorbing_boundary", "absorbing_boundary", &["params", "absorbing_params", "step", "pos", "vel"], Dispatch::Particles)
-    };
-    b.at(Stage::AfterKick, pass);
+        // The second kick runs it when it follows directly (shaders/verlet_kick.wgsl).
+        let pass = b.pass("absorbing_boundary", "absorbing_boundary", &["params", "absorbing_params", "step", "pos", "vel"], Dispatch::Particles);
+        b.after_kick_fusible(pass, &["absorbing_params"]);
+    }
 }
 
 pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {

@@ -17,5 +17,7 @@ pub fn register(b: &mut Builder<'_>) {
     let size = b.pass("step_size", "step_size", &["params", "step", "tau_log"], Dispatch::Single);
     b.at(Stage::Setup, motion);
     b.at(Stage::StepStart, size);
-    b.at(Stage::AfterKick, motion);
+    // After the second kick every step: run by the kick itself when no other correction comes
+    // between (shaders/verlet_kick.wgsl).
+    b.after_kick_fusible(motion, &[]);
 }
