@@ -144,6 +144,8 @@ pub struct RenderRow {
     pub draw_readback_ms: f64,
     /// The same drawing every particle (culling off).
     pub unculled_ms: f64,
+    /// The culled frame without multisampling (`render.samples = 1`).
+    pub single_sample_ms: f64,
     /// PNG encoding of one frame on the host.
     pub encode_ms: f64,
     /// The encoded frame, bytes.
@@ -183,13 +185,14 @@ pub fn bench_render(ctx: Arc<GpuContext>, scene: &Scene, size: [u32; 2], frames:
     let (unculled_ms, _) = time(&mut renderer, false)?;
     let (draw_readback_ms, rgba) = time(&mut renderer, true)?;
     let drawn = renderer.last_drawn(&ctx)?.unwrap_or(0);
+    let (single_sample_ms, _) = time(&mut crate::render::Renderer::with_samples(&ctx, size, 1)?, true)?;
     let t1 = Instant::now();
     let mut png_bytes = 0;
     for _ in 0..frames {
         png_bytes = encode_png(&rgba, size)?.len();
     }
     let encode_ms = t1.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
-    Ok(RenderRow { particles: st.system.n(), size, drawn, draw_readback_ms, unculled_ms, encode_ms, png_bytes })
+    Ok(RenderRow { particles: st.system.n(), size, drawn, draw_readback_ms, unculled_ms, single_sample_ms, encode_ms, png_bytes })
 }
 
 /// What one effect costs on a scene (`crater bench --effects`).

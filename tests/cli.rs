@@ -275,6 +275,19 @@ fn a_tiny_render_writes_frames_and_an_animation() {
     let bad = crater(&["render", "scenes/quick.toml", "--size", "10x10", "--out", od]);
     assert_eq!(bad.status.code(), Some(2), "{}", text(&bad.stderr));
     assert!(text(&bad.stderr).contains("16..=8192"));
+    // So is a sample count other than 1 or 4.
+    let bad = crater(&["render", "scenes/quick.toml", "--samples", "2", "--out", od]);
+    assert_eq!(bad.status.code(), Some(2), "{}", text(&bad.stderr));
+    assert!(text(&bad.stderr).contains("expected 1 (no multisampling) or 4"), "{}", text(&bad.stderr));
+    let _ = std::fs::remove_dir_all(&out_dir);
+
+    // Without multisampling: the same frames, and the summary says so.
+    let out = crater(&[&base[..], &["--final", "--samples", "1"]].concat());
+    assert!(out.status.success(), "render failed:\n{}", text(&out.stderr));
+    assert!(text(&out.stdout).contains("(160x120, no MSAA)"), "{}", text(&out.stdout));
+    let (rgba, size) = crater::render::output::decode_png(&out_dir.join("frame_00000.png")).unwrap();
+    assert_eq!(size, [160, 120]);
+    assert!(rgba.chunks(4).any(|p| p[2] > p[0] + 40), "no blue plate pixels");
     let _ = std::fs::remove_dir_all(&out_dir);
 }
 

@@ -524,6 +524,7 @@ impl Explorer {
             camera: self.view.preset,
             explicit_camera: None,
             cut: self.view.cut.then_some((self.view.cut_normal, self.view.cut_offset_mm)),
+            samples: crate::scene::schema::DEFAULT_SAMPLES,
         };
         let drift_z = self.setup.units.from_mm(self.latest().surface_z_mm) as f32;
         View { camera: self.camera.camera(), drift_z, ..view_for(&self.setup, &opts) }

@@ -116,19 +116,20 @@ fn cmd_bench_render(path: &Path, sizes: Option<Vec<u64>>, set: &[String]) -> any
     let ctx = Arc::new(GpuContext::new()?);
     let sizes = sizes.unwrap_or_else(|| vec![32_000, 256_000, 1_000_000]);
     println!("adapter: {}", ctx.adapter_name());
-    println!("| particles | frame | drawn (culled) | draw + read-back, ms | same, every particle drawn, ms | PNG encode, ms | PNG KiB | total, ms |\n|---:|---|---:|---:|---:|---:|---:|---:|");
+    println!("| particles | frame | drawn (culled) | draw + read-back, ms | same, every particle drawn, ms | same culled, no MSAA, ms | PNG encode, ms | PNG KiB | total, ms |\n|---:|---|---:|---:|---:|---:|---:|---:|---:|");
     for total in sizes {
         let scene = bench::scene_for(&base, total);
         eprintln!("rendering ~{total} particles ...");
         let r = bench::bench_render(ctx.clone(), &scene, [1280, 720], 5)?;
         println!(
-            "| {} | {}x{} | {} | {:.1} | {:.1} | {:.1} | {:.0} | {:.1} |",
+            "| {} | {}x{} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} | {:.1} |",
             r.particles,
             r.size[0],
             r.size[1],
             r.drawn,
             r.draw_readback_ms,
             r.unculled_ms,
+            r.single_sample_ms,
             r.encode_ms,
             r.png_bytes as f64 / 1024.0,
             r.draw_readback_ms + r.encode_ms

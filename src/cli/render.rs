@@ -46,6 +46,10 @@ pub struct Args {
     /// Show the whole scene (no cut-away).
     #[arg(long)]
     pub no_cut: bool,
+    /// Samples per pixel: 4 (4x MSAA) or 1 (none; about half the frame cost on a software
+    /// adapter, jagged edges). Default: render.samples, 4.
+    #[arg(long, value_parser = parse_samples)]
+    pub samples: Option<u32>,
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     #[arg(long, short)]
@@ -64,6 +68,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         cut_normal: a.cut_normal,
         cut_offset_mm: a.cut_offset_mm,
         no_cut: a.no_cut,
+        samples: a.samples,
     };
     cmd_render(&a.scene, a.out, a.every_us, a.final_only, &flags, &a.set, a.quiet, dump)
 }
@@ -77,6 +82,15 @@ struct RenderFlags {
     cut_normal: Option<[f32; 3]>,
     cut_offset_mm: Option<f64>,
     no_cut: bool,
+    samples: Option<u32>,
+}
+
+fn parse_samples(s: &str) -> Result<u32, String> {
+    match s.trim() {
+        "1" => Ok(1),
+        "4" => Ok(4),
+        other => Err(format!("`{other}`: expected 1 (no multisampling) or 4 (4x MSAA)")),
+    }
 }
 
 impl RenderFlags {
@@ -93,6 +107,9 @@ impl RenderFlags {
         if let Some(c) = self.camera {
             o.camera = c;
             o.explicit_camera = None;
+        }
+        if let Some(k) = self.samples {
+            o.samples = k;
         }
         if self.no_cut {
             o.cut = None;
@@ -175,10 +192,11 @@ fn render_into(
     print!("{}", report::summary_table(&r.run.summary));
     let wall = r.run.summary.wall_s;
     println!(
-        "  frames              {} ({}x{}), rendering {:.2} s of {:.2} s ({:.0}%), {:.1} ms per frame",
+        "  frames              {} ({}x{}, {}), rendering {:.2} s of {:.2} s ({:.0}%), {:.1} ms per frame",
         r.frames.len(),
         opts.size[0],
         opts.size[1],
+        if opts.samples > 1 { format!("{}x MSAA", opts.samples) } else { "no MSAA".to_string() },
         r.render_s,
         wall,
         100.0 * r.render_s / wall.max(1e-9),

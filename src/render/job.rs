@@ -31,6 +31,8 @@ pub struct FrameOptions {
     /// Cut-away plane: unit normal and offset in mm (n . p > offset is hidden); `None` shows
     /// the whole scene.
     pub cut: Option<(Vec3, f64)>,
+    /// Samples per pixel of saved frames: 4 (4x MSAA, the default) or 1.
+    pub samples: u32,
 }
 
 impl Default for FrameOptions {
@@ -42,6 +44,7 @@ impl Default for FrameOptions {
             camera: Preset::Section,
             explicit_camera: None,
             cut: Some((Vec3::NEG_Y, 0.0)),
+            samples: crate::scene::schema::DEFAULT_SAMPLES,
         }
     }
 }
@@ -57,6 +60,7 @@ impl FrameOptions {
             camera: r.camera.parse().unwrap_or(Preset::Section),
             explicit_camera: r.explicit_camera,
             cut: r.cut.map(|(n, d)| (v(n), d)),
+            samples: r.samples,
         }
     }
 }
@@ -184,7 +188,7 @@ pub fn render_scene(
     on_progress: impl FnMut(&Progress),
 ) -> Result<RenderOutcome> {
     let mut dumper = dump.map(|d| crate::interop::dump::Dumper::new(&out.join("dumps"), d.every_us, d.format, d.units, setup));
-    let mut renderer = Renderer::new(&ctx, opts.size)?;
+    let mut renderer = Renderer::with_samples(&ctx, opts.size, opts.samples)?;
     let mut reader: FrameReader<PathBuf> = FrameReader::new(&ctx, opts.size);
     let writer = PngWriter::new();
     let view = view_for(setup, opts);
@@ -246,7 +250,7 @@ pub fn render_scene(
 
 /// One still of the current state of `sim` as RGBA8 (for tests and captures).
 pub fn still(ctx: &GpuContext, sim: &Simulation, scene: &Scene, setup: &Setup, opts: &FrameOptions, sample: &DepthSample) -> Result<Vec<u8>> {
-    let mut renderer = Renderer::new(ctx, opts.size)?;
+    let mut renderer = Renderer::with_samples(ctx, opts.size, opts.samples)?;
     let view = View { drift_z: setup.units.from_mm(sample.surface_z_mm) as f32, ..view_for(setup, opts) };
     let overlay = overlay_for(scene, setup, &view, opts.size, sample.time_us, sample);
     renderer.draw(ctx, sim, &view, &overlay)?;

@@ -99,6 +99,7 @@ pub(crate) const RENDER_KEYS: &[&str] = &[
     "range",
     "every_us",
     "size",
+    "samples",
     "cut",
     "cut_normal",
     "cut_offset_mm",
@@ -277,6 +278,9 @@ pub(crate) const CUT_OFFSET_MM: Range = Range::new(Closed(-1e6), Closed(1e6), "m
 pub(crate) const ANY_MM: Range = Range::new(Closed(-1e6), Closed(1e6), "mm");
 pub(crate) const ANY: Range = Range::new(Closed(-1e12), Closed(1e12), "");
 pub const DEFAULT_FRAME_SIZE: [u32; 2] = [1280, 720];
+/// Samples per pixel of `crater render`'s frames (`render.samples`): 4 (4x MSAA) or 1.
+pub(crate) const SAMPLES: Range = Range::new(Closed(1.0), Closed(4.0), "samples per pixel");
+pub const DEFAULT_SAMPLES: u32 = 4;
 pub const DEFAULT_FOV_DEG: f64 = 30.0;
 pub(crate) const FIXED_LAYERS: Range = Range::new(Closed(1.0), Closed(100.0), "layers");
 pub(crate) const ABSORB_THICKNESS: Range = Range::new(Open(0.0), Closed(2.0), "ball diameters");

@@ -982,6 +982,14 @@ fn render(root: &Sec<'_>) -> Result<Render, SceneError> {
         Some(v) => [v[0] as u32, v[1] as u32],
         None => s::DEFAULT_FRAME_SIZE,
     };
+    let samples = match r.int("samples", &s::SAMPLES)? {
+        None => s::DEFAULT_SAMPLES,
+        Some(k @ (1 | 4)) => k as u32,
+        Some(k) => {
+            let node = r.get("samples").expect("samples was read");
+            return Err(r.ctx.at(node, "render.samples", format!("{k}: expected 1 (no multisampling) or 4 (4x MSAA)")));
+        }
+    };
     let cut_on = match r.get("cut") {
         None => true,
         Some(node) => match node.val {
@@ -1029,6 +1037,7 @@ fn render(root: &Sec<'_>) -> Result<Render, SceneError> {
         range,
         every_us,
         size,
+        samples,
         cut: cut_on.then_some(([normal[0], normal[1], normal[2]], offset)),
     })
 }
