@@ -52,7 +52,8 @@
 //!   [`sim::params`] (structs shared with WGSL), [`sim::reference`] (the f64 CPU reference the
 //!   tests check the GPU against).
 //! - [`gpu`]: adapter and device selection, the registry of embedded WGSL stages (with
-//!   `//#include`), read-back of small buffers.
+//!   `//#include`, and `//#if` sections for the passes a plan fuses), read-back of small
+//!   buffers.
 //! - [`run`]: a scene run to its end: the sample loop, the stop rules, the stability guard and
 //!   the summary; progress through a callback.
 //! - [`replicas`]: `run.replicas`: a scene run several times, each replica with its own lateral
