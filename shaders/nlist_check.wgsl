@@ -17,14 +17,13 @@
 @group(0) @binding(5) var<storage, read_write> pos_sorted: array<vec4<f32>>;
 @group(0) @binding(6) var<storage, read_write> nl_state: NlStateAtomic;
 
-// Slots per thread, as in motion_max: one atomicMax per thread. A workgroup's threads take
-// consecutive slots in turn.
+// Slots per thread, as in motion_max: one atomicMax per thread (laid out by chunk_first).
 const CHUNK: u32 = 32u;
 
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
-    let first = (global_index(wid, nwg, lid) - lid) * CHUNK + lid;
+    let first = chunk_first(wid, nwg, lid, CHUNK);
     let slots = cell_start[params.n_cells];
     var m = 0.0;
     for (var k = 0u; k < CHUNK; k++) {

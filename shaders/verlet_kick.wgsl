@@ -27,9 +27,9 @@
 @group(0) @binding(5) var<uniform> absorb: AbsorbParams;
 //#endif
 
-// Particles per thread: with the maxima, each thread keeps its own over CHUNK particles (a
-// workgroup's threads take consecutive particles in turn) and makes one atomicMax per
-// quantity, as motion_max does; without them, one particle per thread.
+// Particles per thread: with the maxima, each thread keeps its own over CHUNK particles (laid
+// out by chunk_first) and makes one atomicMax per quantity, as motion_max does; without them,
+// one particle per thread.
 //#if adaptive_step
 const CHUNK: u32 = 32u;
 //#else
@@ -39,7 +39,7 @@ const CHUNK: u32 = 1u;
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
-    let first = (global_index(wid, nwg, lid) - lid) * CHUNK + lid;
+    let first = chunk_first(wid, nwg, lid, CHUNK);
     let tau = step.tau;
     var v2 = 0.0;
     var a2 = 0.0;

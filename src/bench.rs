@@ -64,8 +64,9 @@ pub fn profile_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u3
 
 /// Times `steps` steps (after `warmup`) of `scene`; `fuse` as `System::fuse_passes`.
 pub fn bench_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u64, fuse: bool) -> Result<BenchRow> {
-    let st = setup::build(scene)?;
-    let mut sim = Simulation::new(ctx.clone(), &st.system.clone().with_fusion(fuse))?;
+    let mut st = setup::build(scene)?;
+    st.system.fuse_passes = fuse;
+    let mut sim = Simulation::new(ctx.clone(), &st.system)?;
     let plan = sim.plan().clone();
     sim.advance(warmup)?;
     ctx.wait()?;
@@ -222,9 +223,10 @@ pub fn effect_costs(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32
     let mut s = scene.clone();
     let adaptive = matches!(s.integrator, Integrator::Adaptive { .. });
     s.effects = Effect::ALL.iter().copied().filter(|e| *e != Effect::AdaptiveStep || adaptive).collect();
-    let st = setup::build(&s)?;
+    let mut st = setup::build(&s)?;
+    st.system.fuse_passes = false;
     let every = st.system.sample_every.max(1) as f64;
-    let mut sim = Simulation::new(ctx, &st.system.clone().with_fusion(false))?;
+    let mut sim = Simulation::new(ctx, &st.system)?;
     sim.advance(warmup)?;
     let plan = sim.plan().clone();
     let Some(step) = sim.profile_steps(steps)? else { return Ok(None) };

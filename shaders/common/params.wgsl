@@ -58,6 +58,13 @@ fn global_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
     return (wid.y * nwg.x + wid.x) * WG + lid;
 }
 
+// The first item of a thread that takes `chunk` items, the workgroup's threads taking
+// consecutive items in turn (item k of the thread at first + k * WG): a workgroup covers
+// WG * chunk consecutive items, and neighbouring threads read neighbouring items.
+fn chunk_first(wid: vec3<u32>, nwg: vec3<u32>, lid: u32, chunk: u32) -> u32 {
+    return (wid.y * nwg.x + wid.x) * WG * chunk + lid;
+}
+
 // Cell coordinates of a position; the outer shell of cells is never occupied (a particle
 // that reaches it is escaped), so neighbours of an occupied cell are always in the grid.
 fn cell_coords(p: vec3<f32>, params: SimParams) -> vec3<i32> {

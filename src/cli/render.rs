@@ -86,11 +86,8 @@ struct RenderFlags {
 }
 
 fn parse_samples(s: &str) -> Result<u32, String> {
-    match s.trim() {
-        "1" => Ok(1),
-        "4" => Ok(4),
-        other => Err(format!("`{other}`: expected 1 (no multisampling) or 4 (4x MSAA)")),
-    }
+    let k: u64 = s.trim().parse().map_err(|_| format!("`{}`: expected 1 (no multisampling) or 4 (4x MSAA)", s.trim()))?;
+    crater::scene::schema::samples(k)
 }
 
 impl RenderFlags {

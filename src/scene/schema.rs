@@ -281,6 +281,14 @@ pub const DEFAULT_FRAME_SIZE: [u32; 2] = [1280, 720];
 /// Samples per pixel of `crater render`'s frames (`render.samples`): 4 (4x MSAA) or 1.
 pub(crate) const SAMPLES: Range = Range::new(Closed(1.0), Closed(4.0), "samples per pixel");
 pub const DEFAULT_SAMPLES: u32 = 4;
+
+/// A sample count for `render.samples` or `crater render --samples`: 1 or 4.
+pub fn samples(k: u64) -> Result<u32, String> {
+    match k {
+        1 | 4 => Ok(k as u32),
+        _ => Err(format!("{k}: expected 1 (no multisampling) or 4 (4x MSAA)")),
+    }
+}
 pub const DEFAULT_FOV_DEG: f64 = 30.0;
 pub(crate) const FIXED_LAYERS: Range = Range::new(Closed(1.0), Closed(100.0), "layers");
 pub(crate) const ABSORB_THICKNESS: Range = Range::new(Open(0.0), Closed(2.0), "ball diameters");

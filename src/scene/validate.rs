@@ -984,11 +984,7 @@ fn render(root: &Sec<'_>) -> Result<Render, SceneError> {
     };
     let samples = match r.int("samples", &s::SAMPLES)? {
         None => s::DEFAULT_SAMPLES,
-        Some(k @ (1 | 4)) => k as u32,
-        Some(k) => {
-            let node = r.get("samples").expect("samples was read");
-            return Err(r.ctx.at(node, "render.samples", format!("{k}: expected 1 (no multisampling) or 4 (4x MSAA)")));
-        }
+        Some(k) => s::samples(k).map_err(|why| r.ctx.at(r.get("samples").expect("samples was read"), "render.samples", why))?,
     };
     let cut_on = match r.get("cut") {
         None => true,

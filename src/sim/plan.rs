@@ -230,7 +230,7 @@ impl<'a> Builder<'a> {
         self.fusible.push((op, bindings));
     }
     /// Whether the second kick can take over corrections (`after_kick_fusible`).
-    pub fn fuses_kick(&self) -> bool {
+    fn fuses_kick(&self) -> bool {
         self.sys.fuse_passes && self.sys.precision == Precision::F32
     }
     /// Reads `buffer` back after every sample sequence.
@@ -420,7 +420,6 @@ impl Plan {
         let after_kick = b.ops(Stage::AfterKick);
         let mut fused = 0;
         let kick = if f64_state {
-            b.owner = None;
             b.pass("verlet_kick_f64", "verlet_kick_f64", &["params", "step", "force", "pos", "vel", "state64"], Particles)
         } else {
             let mut bindings = kick_bind.to_vec();
@@ -436,7 +435,6 @@ impl Plan {
                 }
             }
             let chunks = parts.iter().any(|p| p.effect == Effect::AdaptiveStep.name());
-            b.owner = None;
             let op = b.pass("verlet_kick", "verlet_kick", &bindings, if chunks { MotionChunks } else { Particles });
             if let Op::Pass(i) = op {
                 b.passes[i].parts = parts;
