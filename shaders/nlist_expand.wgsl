@@ -1,5 +1,6 @@
 // Neighbour list, on rebuilds after nlist_build: each cluster's masks written out as a list
-// of slots (entry q of cluster c at q * n_clusters + c) for the force kernel. On lavapipe the
+// of slots in groups of NL_GROUP (entry q of cluster c is component q % 4 of the group at
+// q / 4 * n_clusters + c; the last group filled up with pad_slot()) for the force kernel. On lavapipe the
 // build's conditional store per neighbour cost more than the build's loads; here every lane
 // stores on every iteration. A cluster with more than params.list_cap neighbours is marked
 // NL_OVERFLOW (the force kernel then walks its cells) and counted.
@@ -48,7 +49,15 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             m1 = select(m1, low, w == 1u);
             m2 = select(m2, low, w == 2u);
             m3 = select(m3, low, w == 3u);
-            nl_list[q * stride + c] = base + 32u * w + countTrailingZeros(mw);
+            nl_list[entry(q, stride, c)] = base + 32u * w + countTrailingZeros(mw);
         }
     }
+    for (; q % NL_GROUP != 0u; q++) {
+        nl_list[entry(q, stride, c)] = pad_slot();
+    }
+}
+
+// Where entry q of cluster c lies in the list, seen as words.
+fn entry(q: u32, stride: u32, c: u32) -> u32 {
+    return ((q / NL_GROUP) * stride + c) * NL_GROUP + q % NL_GROUP;
 }

@@ -7,7 +7,10 @@
 // slots: the list keeps, per row, the first neighbour's slot (nl_base) and a bit mask of
 // NL_WORDS x 32 slots from there (nl_mask); nl_count holds the number of neighbours, or
 // NL_OVERFLOW when some row's neighbours spread over more slots than the mask holds (that
-// cluster walks the cells instead). Cluster c's entry k sits at k * n_clusters + c.
+// cluster walks the cells instead). nlist_expand writes the masks out as a list of slots in
+// groups of NL_GROUP: cluster c's group g (entries NL_GROUP g .. NL_GROUP g + 3) is the vec4
+// at g * n_clusters + c, and the last group is filled up with pad_slot(), so that the force
+// kernel loads four neighbours' indices with one load.
 
 // Sorted slots per cluster; the kernels name the members one by one.
 const CLUSTER: u32 = 8u;
@@ -16,6 +19,14 @@ const NL_WORDS: u32 = 4u;
 const NL_OVERFLOW: u32 = 0xffffffffu;
 // The position of a padding slot: farther than any cutoff from everything.
 const PAD_POS: f32 = 1.0e18;
+// Entries of a cluster's list per load (a vec4<u32>).
+const NL_GROUP: u32 = 4u;
+
+// The far slot beyond every cluster's slots (pos_sorted holds n_clusters * CLUSTER + 4
+// positions; bin_order writes this one far away), which fills the lists' last groups.
+fn pad_slot() -> u32 {
+    return params.n_clusters * CLUSTER;
+}
 
 // Dispatch sizes in nl_args: (x, y, z) for one thread per particle, per bin, per prefix-sum
 // block, a single workgroup, per cluster and per row of cells; the first N_ARGS words are the

@@ -289,7 +289,10 @@ impl Plan {
         b.buffer("vel", 16 * n, Storage, Some(16));
         b.buffer("force", 16 * n, Storage, Some(16));
         let slots = sorted_slots(sys);
-        b.buffer("pos_sorted", 16 * (slots + 4), Storage, Some(16));
+        let clusters = slots.div_ceil(CLUSTER as u64);
+        // Every cluster's slots, then the far slot (index n_clusters * CLUSTER, see
+        // nlist.wgsl's PAD_SLOT) that pads the neighbour lists' last groups.
+        b.buffer("pos_sorted", 16 * (clusters * CLUSTER as u64 + 4), Storage, Some(16));
         b.buffer("cell_of", 4 * n, Storage, Some(4));
         b.buffer("rank", 4 * n, Storage, Some(4));
         b.buffer("sorted", 4 * slots, Storage, Some(4));
@@ -306,7 +309,6 @@ impl Plan {
             b.buffer("guard", std::mem::size_of::<StepState>() as u64, Storage, None);
         }
         let list = sys.skin > 0.0;
-        let clusters = slots.div_ceil(CLUSTER as u64);
         if list {
             // Per cluster of 8: a count, a base slot per stencil row and NL_WORDS mask words
             // per row (0.5 + 4.5 + 18 B per particle).
