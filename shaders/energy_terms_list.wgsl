@@ -40,12 +40,12 @@ fn member(c: u32, t: u32, count: u32) -> f32 {
     if count != NL_OVERFLOW {
         let stride = params.n_clusters;
         var w = 0u;
-        var m = nl_mask[c];
+        var m = nl_mask[c * NL_WORDS];
         var base = nl_base[c];
         for (var q = 0u; q < count; q++) {
             while m == 0u {
                 w++;
-                m = nl_mask[w * stride + c];
+                m = nl_mask[((w / NL_WORDS) * stride + c) * NL_WORDS + w % NL_WORDS];
                 if w % NL_WORDS == 0u {
                     base = nl_base[(w / NL_WORDS) * stride + c];
                 }

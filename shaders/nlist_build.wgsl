@@ -15,7 +15,7 @@
 @group(0) @binding(2) var<storage, read> pos_sorted: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> nl_count: array<u32>;
 @group(0) @binding(4) var<storage, read_write> nl_base: array<u32>;
-@group(0) @binding(5) var<storage, read_write> nl_mask: array<u32>;
+@group(0) @binding(5) var<storage, read_write> nl_mask: array<vec4<u32>>;
 @group(0) @binding(6) var<storage, read_write> nl_state: NlStateAtomic;
 
 fn d2(a: vec3<f32>, b: vec3<f32>) -> f32 {
@@ -87,10 +87,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             }
             count += countOneBits(m0) + countOneBits(m1) + countOneBits(m2) + countOneBits(m3);
             nl_base[k * stride + c] = select(0u, base, base != INVALID);
-            nl_mask[(NL_WORDS * k) * stride + c] = m0;
-            nl_mask[(NL_WORDS * k + 1u) * stride + c] = m1;
-            nl_mask[(NL_WORDS * k + 2u) * stride + c] = m2;
-            nl_mask[(NL_WORDS * k + 3u) * stride + c] = m3;
+            nl_mask[k * stride + c] = vec4<u32>(m0, m1, m2, m3);
             k++;
         }
     }

@@ -11,7 +11,7 @@
 @group(0) @binding(1) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(2) var<storage, read_write> nl_count: array<u32>;
 @group(0) @binding(3) var<storage, read> nl_base: array<u32>;
-@group(0) @binding(4) var<storage, read> nl_mask: array<u32>;
+@group(0) @binding(4) var<storage, read> nl_mask: array<vec4<u32>>;
 @group(0) @binding(5) var<storage, read_write> nl_list: array<u32>;
 @group(0) @binding(6) var<storage, read_write> nl_state: NlStateAtomic;
 
@@ -35,10 +35,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     var q = 0u;
     for (var r = 0u; r < 9u; r++) {
         let base = nl_base[r * stride + c];
-        var m0 = nl_mask[(NL_WORDS * r) * stride + c];
-        var m1 = nl_mask[(NL_WORDS * r + 1u) * stride + c];
-        var m2 = nl_mask[(NL_WORDS * r + 2u) * stride + c];
-        var m3 = nl_mask[(NL_WORDS * r + 3u) * stride + c];
+        let m = nl_mask[r * stride + c];
+        var m0 = m.x;
+        var m1 = m.y;
+        var m2 = m.z;
+        var m3 = m.w;
         let end = q + countOneBits(m0) + countOneBits(m1) + countOneBits(m2) + countOneBits(m3);
         for (; q < end; q++) {
             // The lowest set bit, picked without branches.

@@ -5,7 +5,8 @@
 // positions far away), so a cluster of CLUSTER consecutive slots always lies in one row. A
 // cluster's neighbours in each of the 9 rows of its stencil lie in one contiguous range of
 // slots: the list keeps, per row, the first neighbour's slot (nl_base) and a bit mask of
-// NL_WORDS x 32 slots from there (nl_mask); nl_count holds the number of neighbours, or
+// NL_WORDS x 32 slots from there (nl_mask, one vec4<u32> per row: row r of cluster c at
+// r * n_clusters + c, so that one load or store moves a row's mask); nl_count holds the number of neighbours, or
 // NL_OVERFLOW when some row's neighbours spread over more slots than the mask holds (that
 // cluster walks the cells instead). nlist_expand writes the masks out as a list of slots in
 // groups of NL_GROUP: cluster c's group g (entries NL_GROUP g .. NL_GROUP g + 3) is the vec4
@@ -14,7 +15,7 @@
 
 // Sorted slots per cluster; the kernels name the members one by one.
 const CLUSTER: u32 = 8u;
-// Mask words per row of the stencil.
+// Mask words per row of the stencil: one vec4<u32> in nl_mask.
 const NL_WORDS: u32 = 4u;
 const NL_OVERFLOW: u32 = 0xffffffffu;
 // The position of a padding slot: farther than any cutoff from everything.
