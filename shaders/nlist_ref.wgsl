@@ -1,5 +1,6 @@
 // Neighbour list, on rebuilds: remember every particle's position and flags at this build,
-// against which nlist_check measures displacement.
+// against which nlist_check measures displacement. Runs only in an unfused plan; otherwise
+// bin_count's `nlist_ref` section does this.
 //#include common/params.wgsl
 
 @group(0) @binding(0) var<uniform> params: SimParams;

@@ -1,11 +1,12 @@
 // Cell binning, stage 3a: exclusive prefix sum of the cell counts within blocks of
-// 256 threads x 16 cells; each block's total goes to block_sums.
+// 256 threads x 16 cells; each block's total goes to block_sums. Each count is zeroed after
+// its last read, ready for the next binning's bin_count (so no pass clears them).
 //#include common/params.wgsl
 
 const PER_THREAD: u32 = 16u;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
-@group(0) @binding(1) var<storage, read> cell_count: array<u32>;
+@group(0) @binding(1) var<storage, read_write> cell_count: array<u32>;
 @group(0) @binding(2) var<storage, read_write> cell_start: array<u32>;
 @group(0) @binding(3) var<storage, read_write> block_sums: array<u32>;
 
@@ -41,6 +42,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         if c < params.n_cells {
             cell_start[c] = run;
             run += cell_count[c];
+            cell_count[c] = 0u;
         }
     }
     if lid == 255u && block < params.n_blocks {

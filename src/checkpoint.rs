@@ -2,7 +2,7 @@
 //! --resume DIR` continues it with outputs bitwise equal to the uninterrupted run's (on the
 //! same adapter; wall times aside).
 //!
-//! Layout: the line `CRATER-CHECKPOINT 1`, the byte length of a JSON header as 16 hex digits
+//! Layout: the line `CRATER-CHECKPOINT 2`, the byte length of a JSON header as 16 hex digits
 //! and a newline, the header (the scene's text, origin and overrides, the host's [`RunState`],
 //! the step count, the clock, and each buffer's name and length), then each GPU buffer's bytes
 //! in the header's order.
@@ -13,7 +13,11 @@ use crate::error::{Error, Result};
 use crate::run::RunState;
 use crate::sim::SimState;
 
-const MAGIC: &str = "CRATER-CHECKPOINT 1\n";
+/// The format's first line. Its number goes up whenever the meaning of a GPU buffer's bytes
+/// changes (format 2: the neighbour list's masks and slot list in vec4 groups, `cell_count`
+/// zero between binnings), so that a checkpoint of another layout is refused, not misread.
+const MAGIC: &str = "CRATER-CHECKPOINT 2\n";
+const MAGIC_STEM: &str = "CRATER-CHECKPOINT ";
 /// The checkpoint's file name in a run's output folder.
 pub const FILE: &str = "checkpoint.bin";
 
@@ -90,6 +94,15 @@ pub fn write(path: &Path, key: &str, source: &Source, every_us: f64, run: &RunSt
 pub fn read(path: &Path) -> Result<Checkpoint> {
     let bytes = std::fs::read(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
     let bad = |what: &str| Error::Input(format!("{}: not a crater checkpoint ({what})", path.display()));
+    if !bytes.starts_with(MAGIC.as_bytes()) && bytes.starts_with(MAGIC_STEM.as_bytes()) {
+        let line = bytes[MAGIC_STEM.len()..].split(|b| *b == b'\n').next().unwrap_or_default();
+        return Err(Error::Input(format!(
+            "{}: a checkpoint of format {}, written by another version of crater, whose GPU buffers are laid out differently; this version reads format {} (start the run again without --resume)",
+            path.display(),
+            String::from_utf8_lossy(&line[..line.len().min(16)]),
+            MAGIC[MAGIC_STEM.len()..].trim_end()
+        )));
+    }
     if !bytes.starts_with(MAGIC.as_bytes()) || bytes.len() < MAGIC.len() + 17 {
         return Err(bad("no header"));
     }

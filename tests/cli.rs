@@ -117,10 +117,12 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
     assert!(every.iter().any(|x| x == "verlet_kick + absorbing_boundary + motion_max"), "the kick is not fused:\n{plan}");
     assert!(!every.iter().any(|x| x == "motion_max" || x == "absorbing_boundary"), "fused passes also run alone:\n{plan}");
     assert!(section(&plan, "passes once at start:").iter().any(|x| x == "motion_max"), "no maxima at set-up:\n{plan}");
-    // The neighbour list (the default skin): binning and the build only on rebuilds.
-    for want in ["nlist_check", "nlist_decide", "nlist_build  (on rebuilds)", "bin_count  (on rebuilds)"] {
+    // The neighbour list (the default skin): binning and the build only on rebuilds; the
+    // build's positions are saved by bin_count, and no pass clears the counts.
+    for want in ["nlist_check", "nlist_decide", "nlist_build  (on rebuilds)", "bin_count + nlist_ref  (on rebuilds)"] {
         assert!(plan.contains(want), "the list's plan lacks `{want}`:\n{plan}");
     }
+    assert!(!p.iter().any(|x| x == "nlist_ref" || x == "nlist_ref  (on rebuilds)" || x.starts_with("bin_clear")), "{plan}");
     let cells = passes(&dry_run("scenes/quick.toml", &["integrator.skin=0"]));
     assert!(cells.iter().any(|x| x == "lj_force") && !cells.iter().any(|x| x.starts_with("nlist")), "skin 0: {cells:?}");
     assert!(!plan.contains("energy_terms"), "energy passes without the energy effect:\n{plan}");

@@ -64,6 +64,28 @@ fn fused_kick_gives_the_same_trajectory_with_the_adaptive_step() {
 }
 
 #[test]
+fn the_build_s_positions_are_saved_by_bin_count_when_fused() {
+    // With the list, the rebuild's nlist_ref runs inside bin_count (which loads every position
+    // anyway); unfused it is a pass of its own. The trajectories of the two plans are compared
+    // bitwise above (the quick scene rebuilds its list many times in 300 steps).
+    let st = setup::build(&scene(&[])).unwrap_or_else(|e| panic!("{e}"));
+    let labels = |sys: &crater::sim::setup::System| {
+        let plan = crater::sim::plan::Plan::new(sys);
+        let mut v: Vec<String> = plan.step.iter().filter_map(|op| match op {
+            Op::IfRebuild(i) => Some(plan.passes[*i].full_label()),
+            _ => None,
+        }).collect();
+        v.truncate(2);
+        v
+    };
+    assert_eq!(labels(&st.system), ["bin_count + nlist_ref", "nlist_pad"]);
+    let plain = labels(&st.system.clone().with_fusion(false));
+    assert_eq!(plain, ["bin_count", "nlist_pad"]);
+    let plan = crater::sim::plan::Plan::new(&st.system.clone().with_fusion(false));
+    assert!(plan.step.iter().any(|op| matches!(op, Op::IfRebuild(i) if plan.passes[*i].label == "nlist_ref")), "{}", plan.describe());
+}
+
+#[test]
 fn fused_kick_gives_the_same_trajectory_with_a_fixed_step_and_without_a_list() {
     let _g = gpu_lock();
     let s = scene_from("tests/scenes/good/minimal.toml", &["integrator.kind=fixed", "integrator.skin=0", "effects=[\"absorbing_boundary\"]"]);

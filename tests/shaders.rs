@@ -113,7 +113,7 @@ fn every_pass_of_every_plan_names_a_stage() {
             // A pass fused in must have its section in the stage, or its work would vanish.
             let raw = STAGES.iter().find(|(n, _)| *n == p.shader).map(|s| s.1).unwrap_or_default();
             for part in &p.parts {
-                assert!(raw.contains(&format!("//#if {}", part.effect)), "{}: no //#if {} section in {}", p.full_label(), part.effect, p.shader);
+                assert!(raw.contains(&format!("//#if {}", part.define)), "{}: no //#if {} section in {}", p.full_label(), part.define, p.shader);
             }
         }
         assert!(Effect::ALL.iter().filter(|e| scene.has_effect(**e)).all(|e| plan.has_effect(e.name())));

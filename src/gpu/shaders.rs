@@ -15,7 +15,6 @@ const COMMON: &[(&str, &str)] = &[
 
 /// Every stage: (label = file stem, source). One entry point (`main`) per file.
 pub const STAGES: &[(&str, &str)] = &[
-    ("bin_clear", include_str!("../../shaders/bin_clear.wgsl")),
     ("bin_count", include_str!("../../shaders/bin_count.wgsl")),
     ("scan_blocks", include_str!("../../shaders/scan_blocks.wgsl")),
     ("scan_block_sums", include_str!("../../shaders/scan_block_sums.wgsl")),

@@ -96,17 +96,19 @@ pub struct PassSpec {
     pub parts: Vec<FusedPart>,
 }
 
-/// A pass fused into another: the label it has when it runs alone, and its effect.
+/// A pass fused into another: the label it has when it runs alone, its effect (none for a
+/// core pass), and the `//#if` section of the host's stage that does its work.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct FusedPart {
     pub label: &'static str,
-    pub effect: &'static str,
+    pub effect: Option<&'static str>,
+    pub define: &'static str,
 }
 
 impl PassSpec {
-    /// The defines its shader is built with: the effects of its fused parts.
+    /// The defines its shader is built with: those of its fused parts.
     pub fn defines(&self) -> Vec<&'static str> {
-        self.parts.iter().map(|p| p.effect).collect()
+        self.parts.iter().map(|p| p.define).collect()
     }
     /// Its label with those of its fused parts (`verlet_kick + absorbing_boundary`).
     pub fn full_label(&self) -> String {
@@ -329,10 +331,21 @@ impl Plan {
             b.buffer("surface_total", 8, Storage, None);
         }
 
-        let mut binning = vec![
-            b.pass("bin_clear", "bin_clear", &["params", "cell_count"], Cells),
-            b.pass("bin_count", "bin_count", &["params", "pos", "cell_count", "cell_of", "rank"], Particles),
-        ];
+        // No pass clears the counts: they are zero from the buffer's creation, and scan_blocks
+        // zeroes each after its last read. With the list (and pass fusion), bin_count also
+        // saves the positions the list is built from (pos_ref; the `nlist_ref` section of its
+        // stage) instead of a pass of their own.
+        let fold_ref = list && sys.fuse_passes;
+        let count = if fold_ref {
+            let op = b.pass("bin_count", "bin_count", &["params", "pos", "cell_count", "cell_of", "rank", "pos_ref"], Particles);
+            if let Op::Pass(i) = op {
+                b.passes[i].parts = vec![FusedPart { label: "nlist_ref", effect: None, define: "nlist_ref" }];
+            }
+            op
+        } else {
+            b.pass("bin_count", "bin_count", &["params", "pos", "cell_count", "cell_of", "rank"], Particles)
+        };
+        let mut binning = vec![count];
         if list {
             binning.push(b.pass("nlist_pad", "nlist_pad", &["params", "cell_count"], Rows));
         }
@@ -350,7 +363,6 @@ impl Plan {
                 &["params", "cell_start", "sorted", "pos_sorted", "pos_ref", "nl_count", "nl_list", "force"],
                 Clusters,
             );
-            let reference = b.pass("nlist_ref", "nlist_ref", &["params", "pos", "pos_ref"], Particles);
             let build = b.pass(
                 "nlist_build",
                 "nlist_build",
@@ -372,7 +384,12 @@ impl Plan {
                 ),
                 b.pass("nlist_decide", "nlist_decide", &["params", "nl_state", "nl_args"], Single),
             ];
-            (force, vec![reference, build, expand], check)
+            let mut rebuild = Vec::new();
+            if !fold_ref {
+                rebuild.push(b.pass("nlist_ref", "nlist_ref", &["params", "pos", "pos_ref"], Particles));
+            }
+            rebuild.extend([build, expand]);
+            (force, rebuild, check)
         } else {
             let force = b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
             (force, Vec::new(), Vec::new())
@@ -431,12 +448,12 @@ impl Plan {
                     let Some((_, extra)) = b.fusible.iter().find(|(f, _)| f == op) else { break };
                     let Op::Pass(i) = op else { break };
                     let spec = &b.passes[*i];
-                    parts.push(FusedPart { label: spec.label, effect: spec.effect.unwrap_or("core") });
+                    parts.push(FusedPart { label: spec.label, effect: spec.effect, define: spec.effect.unwrap_or(spec.label) });
                     bindings.extend_from_slice(extra);
                     fused += 1;
                 }
             }
-            let chunks = parts.iter().any(|p| p.effect == Effect::AdaptiveStep.name());
+            let chunks = parts.iter().any(|p| p.effect == Some(Effect::AdaptiveStep.name()));
             let op = b.pass("verlet_kick", "verlet_kick", &bindings, if chunks { MotionChunks } else { Particles });
             if let Op::Pass(i) = op {
                 b.passes[i].parts = parts;
@@ -534,7 +551,7 @@ impl Plan {
 
     /// Whether anything of the effect `name` is in the plan (a pass or a buffer).
     pub fn has_effect(&self, name: &str) -> bool {
-        self.passes.iter().any(|p| p.effect == Some(name) || p.parts.iter().any(|f| f.effect == name))
+        self.passes.iter().any(|p| p.effect == Some(name) || p.parts.iter().any(|f| f.effect == Some(name)))
             || self.buffers.iter().any(|b| b.effect == Some(name))
     }
 
@@ -574,7 +591,7 @@ impl Plan {
                 } else {
                     format!("{} ({})", p.full_label(), p.shader)
                 };
-                let owners: Vec<&str> = p.effect.into_iter().chain(p.parts.iter().map(|f| f.effect)).collect();
+                let owners: Vec<&str> = p.effect.into_iter().chain(p.parts.iter().filter_map(|f| f.effect)).collect();
                 if owners.is_empty() {
                     name
                 } else {
