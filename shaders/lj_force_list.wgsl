@@ -8,8 +8,9 @@
 // particles) walks the union of its members' 27 cells of the last build instead, once for
 // all 8 members.
 //
-// The members are named registers: on lavapipe an array indexed in the inner loop went to
-// memory and cost 45% more time. force.w counts the neighbours within params.coord_r2 (for
+// The members are named fields (Members, Forces; add8 adds one neighbour's pair forces to all
+// 8), which stay in registers once inlined, as 8 named variables did (same time): on lavapipe
+// an array indexed in the inner loop went to memory and cost 45% more time. force.w counts the neighbours within params.coord_r2 (for
 // the renderer's culling).
 //#include common/params.wgsl
 //#include common/nlist.wgsl
@@ -29,6 +30,29 @@ fn put(i: u32, f: vec4<f32>) {
     }
 }
 
+// The 8 members' positions, and the forces on them so far.
+struct Members {
+    p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, p3: vec3<f32>,
+    p4: vec3<f32>, p5: vec3<f32>, p6: vec3<f32>, p7: vec3<f32>,
+}
+
+struct Forces {
+    f0: vec4<f32>, f1: vec4<f32>, f2: vec4<f32>, f3: vec4<f32>,
+    f4: vec4<f32>, f5: vec4<f32>, f6: vec4<f32>, f7: vec4<f32>,
+}
+
+// Adds the pair forces of a neighbour at pj on every member.
+fn add8(pj: vec3<f32>, m: Members, f: ptr<function, Forces>, rc2: f32) {
+    (*f).f0 += lj_pair(m.p0, pj, rc2);
+    (*f).f1 += lj_pair(m.p1, pj, rc2);
+    (*f).f2 += lj_pair(m.p2, pj, rc2);
+    (*f).f3 += lj_pair(m.p3, pj, rc2);
+    (*f).f4 += lj_pair(m.p4, pj, rc2);
+    (*f).f5 += lj_pair(m.p5, pj, rc2);
+    (*f).f6 += lj_pair(m.p6, pj, rc2);
+    (*f).f7 += lj_pair(m.p7, pj, rc2);
+}
+
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
@@ -38,64 +62,22 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     let rc2 = params.rc2;
-    let p0 = pos_sorted[t0].xyz;
-    let p1 = pos_sorted[t0 + 1u].xyz;
-    let p2 = pos_sorted[t0 + 2u].xyz;
-    let p3 = pos_sorted[t0 + 3u].xyz;
-    let p4 = pos_sorted[t0 + 4u].xyz;
-    let p5 = pos_sorted[t0 + 5u].xyz;
-    let p6 = pos_sorted[t0 + 6u].xyz;
-    let p7 = pos_sorted[t0 + 7u].xyz;
-    var f0 = vec4<f32>(0.0);
-    var f1 = vec4<f32>(0.0);
-    var f2 = vec4<f32>(0.0);
-    var f3 = vec4<f32>(0.0);
-    var f4 = vec4<f32>(0.0);
-    var f5 = vec4<f32>(0.0);
-    var f6 = vec4<f32>(0.0);
-    var f7 = vec4<f32>(0.0);
+    let m = Members(
+        pos_sorted[t0].xyz, pos_sorted[t0 + 1u].xyz, pos_sorted[t0 + 2u].xyz, pos_sorted[t0 + 3u].xyz,
+        pos_sorted[t0 + 4u].xyz, pos_sorted[t0 + 5u].xyz, pos_sorted[t0 + 6u].xyz, pos_sorted[t0 + 7u].xyz,
+    );
+    let zero = vec4<f32>(0.0);
+    var f = Forces(zero, zero, zero, zero, zero, zero, zero, zero);
     let count = nl_count[c];
     if count != NL_OVERFLOW {
         let stride = params.n_clusters;
         let groups = (count + NL_GROUP - 1u) / NL_GROUP;
         for (var g = 0u; g < groups; g++) {
             let js = nl_list[g * stride + c];
-            let px = pos_sorted[js.x].xyz;
-            f0 += lj_pair(p0, px, rc2);
-            f1 += lj_pair(p1, px, rc2);
-            f2 += lj_pair(p2, px, rc2);
-            f3 += lj_pair(p3, px, rc2);
-            f4 += lj_pair(p4, px, rc2);
-            f5 += lj_pair(p5, px, rc2);
-            f6 += lj_pair(p6, px, rc2);
-            f7 += lj_pair(p7, px, rc2);
-            let py = pos_sorted[js.y].xyz;
-            f0 += lj_pair(p0, py, rc2);
-            f1 += lj_pair(p1, py, rc2);
-            f2 += lj_pair(p2, py, rc2);
-            f3 += lj_pair(p3, py, rc2);
-            f4 += lj_pair(p4, py, rc2);
-            f5 += lj_pair(p5, py, rc2);
-            f6 += lj_pair(p6, py, rc2);
-            f7 += lj_pair(p7, py, rc2);
-            let pz = pos_sorted[js.z].xyz;
-            f0 += lj_pair(p0, pz, rc2);
-            f1 += lj_pair(p1, pz, rc2);
-            f2 += lj_pair(p2, pz, rc2);
-            f3 += lj_pair(p3, pz, rc2);
-            f4 += lj_pair(p4, pz, rc2);
-            f5 += lj_pair(p5, pz, rc2);
-            f6 += lj_pair(p6, pz, rc2);
-            f7 += lj_pair(p7, pz, rc2);
-            let pw = pos_sorted[js.w].xyz;
-            f0 += lj_pair(p0, pw, rc2);
-            f1 += lj_pair(p1, pw, rc2);
-            f2 += lj_pair(p2, pw, rc2);
-            f3 += lj_pair(p3, pw, rc2);
-            f4 += lj_pair(p4, pw, rc2);
-            f5 += lj_pair(p5, pw, rc2);
-            f6 += lj_pair(p6, pw, rc2);
-            f7 += lj_pair(p7, pw, rc2);
+            add8(pos_sorted[js.x].xyz, m, &f, rc2);
+            add8(pos_sorted[js.y].xyz, m, &f, rc2);
+            add8(pos_sorted[js.z].xyz, m, &f, rc2);
+            add8(pos_sorted[js.w].xyz, m, &f, rc2);
         }
     } else {
         // The union of the members' 27 cells at the last build (their cells from pos_ref; a
@@ -118,25 +100,17 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 let row = cell_index(vec3<i32>(0, c0.y + dy, c0.z + dz), params);
                 let s1 = cell_start[(row + u32(x1) + 2u) * sb];
                 for (var s = cell_start[(row + u32(x0) - 1u) * sb]; s < s1; s++) {
-                    let pj = pos_sorted[s].xyz;
-                    f0 += lj_pair(p0, pj, rc2);
-                    f1 += lj_pair(p1, pj, rc2);
-                    f2 += lj_pair(p2, pj, rc2);
-                    f3 += lj_pair(p3, pj, rc2);
-                    f4 += lj_pair(p4, pj, rc2);
-                    f5 += lj_pair(p5, pj, rc2);
-                    f6 += lj_pair(p6, pj, rc2);
-                    f7 += lj_pair(p7, pj, rc2);
+                    add8(pos_sorted[s].xyz, m, &f, rc2);
                 }
             }
         }
     }
-    put(sorted[t0], f0);
-    put(sorted[t0 + 1u], f1);
-    put(sorted[t0 + 2u], f2);
-    put(sorted[t0 + 3u], f3);
-    put(sorted[t0 + 4u], f4);
-    put(sorted[t0 + 5u], f5);
-    put(sorted[t0 + 6u], f6);
-    put(sorted[t0 + 7u], f7);
+    put(sorted[t0], f.f0);
+    put(sorted[t0 + 1u], f.f1);
+    put(sorted[t0 + 2u], f.f2);
+    put(sorted[t0 + 3u], f.f3);
+    put(sorted[t0 + 4u], f.f4);
+    put(sorted[t0 + 5u], f.f5);
+    put(sorted[t0 + 6u], f.f6);
+    put(sorted[t0 + 7u], f.f7);
 }
