@@ -1,23 +1,24 @@
 // Lennard-Jones 12-6 forces from the neighbour list (see common/nlist.wgsl): one thread per
 // cluster of CLUSTER sorted slots walks its list of slots, four indices to a load, and reads
 // each neighbour's current position (pos_sorted, refreshed by nlist_check) once for all 8
-// members. On lavapipe every load with a per-lane index runs lane by lane, so one vec4 load
-// for four indices saves three of every eight such loads (the pass took 23% less time). The
+// members. On lavapipe every load with a per-lane index runs lane by lane, so one vec4 load for
+// four indices saves three of every eight such loads (the pass took 0.76-0.80 of its time). The
 // slots and masks are those of the last build, valid while no particle has moved more than half
 // the skin since (nlist_check). A cluster whose mask overflowed (about 5 in 13 600 at 100k
-// particles) walks the union of its members' 27 cells of the last build instead, once for
-// all 8 members.
+// particles) walks the union of its members' 27 cells of the last build instead, once for all 8
+// members.
 //
 // The members are named fields (Members, Forces; add8 adds one neighbour's pair forces to all
 // 8), which stay in registers once inlined, as 8 named variables did (same time): on lavapipe
-// an array indexed in the inner loop went to memory and cost 45% more time. force.w counts the neighbours within params.coord_r2 (for
-// the renderer's culling).
+// an array indexed in the inner loop went to memory and cost 45% more time. force.w counts the
+// neighbours within params.coord_r2 (for the renderer's culling).
 //#include common/params.wgsl
 //#include common/nlist.wgsl
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read> cell_start: array<u32>;
-@group(0) @binding(2) var<storage, read> sorted: array<u32>;
+// The cluster's 8 particles in two loads (the buffer holds n_clusters * CLUSTER slots).
+@group(0) @binding(2) var<storage, read> sorted: array<vec4<u32>>;
 @group(0) @binding(3) var<storage, read> pos_sorted: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> pos_ref: array<vec4<f32>>;
 @group(0) @binding(5) var<storage, read> nl_count: array<u32>;
@@ -63,11 +64,19 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let rc2 = params.rc2;
     let m = Members(
-        pos_sorted[t0].xyz, pos_sorted[t0 + 1u].xyz, pos_sorted[t0 + 2u].xyz, pos_sorted[t0 + 3u].xyz,
-        pos_sorted[t0 + 4u].xyz, pos_sorted[t0 + 5u].xyz, pos_sorted[t0 + 6u].xyz, pos_sorted[t0 + 7u].xyz,
+        pos_sorted[t0].xyz,
+        pos_sorted[t0 + 1u].xyz,
+        pos_sorted[t0 + 2u].xyz,
+        pos_sorted[t0 + 3u].xyz,
+        pos_sorted[t0 + 4u].xyz,
+        pos_sorted[t0 + 5u].xyz,
+        pos_sorted[t0 + 6u].xyz,
+        pos_sorted[t0 + 7u].xyz,
     );
     let zero = vec4<f32>(0.0);
     var f = Forces(zero, zero, zero, zero, zero, zero, zero, zero);
+    let ia = sorted[2u * c];
+    let ib = sorted[2u * c + 1u];
     let count = nl_count[c];
     if count != NL_OVERFLOW {
         let stride = params.n_clusters;
@@ -83,11 +92,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         // The union of the members' 27 cells at the last build (their cells from pos_ref; a
         // cluster lies in one row of cells), walked once for all 8 members: it holds every
         // particle within cutoff + skin of any of them then, and the others add nothing.
-        let c0 = cell_coords(pos_ref[sorted[t0]].xyz, params);
+        let ids = array<u32, 8>(ia.x, ia.y, ia.z, ia.w, ib.x, ib.y, ib.z, ib.w);
+        let c0 = cell_coords(pos_ref[ia.x].xyz, params);
         var x0 = c0.x;
         var x1 = c0.x;
         for (var k = 1u; k < CLUSTER; k++) {
-            let i = sorted[t0 + k];
+            let i = ids[k];
             if i != INVALID {
                 let x = cell_coords(pos_ref[i].xyz, params).x;
                 x0 = min(x0, x);
@@ -105,12 +115,12 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             }
         }
     }
-    put(sorted[t0], f.f0);
-    put(sorted[t0 + 1u], f.f1);
-    put(sorted[t0 + 2u], f.f2);
-    put(sorted[t0 + 3u], f.f3);
-    put(sorted[t0 + 4u], f.f4);
-    put(sorted[t0 + 5u], f.f5);
-    put(sorted[t0 + 6u], f.f6);
-    put(sorted[t0 + 7u], f.f7);
+    put(ia.x, f.f0);
+    put(ia.y, f.f1);
+    put(ia.z, f.f2);
+    put(ia.w, f.f3);
+    put(ib.x, f.f4);
+    put(ib.y, f.f5);
+    put(ib.z, f.f6);
+    put(ib.w, f.f7);
 }

@@ -1,7 +1,7 @@
-// Neighbour list, on rebuilds after nlist_build: each cluster's masks written out as a list
-// of slots in groups of NL_GROUP (entry q of cluster c is component q % 4 of the group at
-// q / 4 * n_clusters + c; the last group filled up with pad_slot()) for the force kernel. On lavapipe the
-// build's conditional store per neighbour cost more than the build's loads; here every lane
+// Neighbour list, on rebuilds after nlist_build: each cluster's masks written out as a list of
+// slots in groups of NL_GROUP (entry q of cluster c is component q % 4 of the group at q / 4 *
+// n_clusters + c; the last group filled up with pad_slot()) for the force kernel. On lavapipe
+// the build's conditional store per neighbour cost more than the build's loads; here every lane
 // stores on every iteration. A cluster with more than params.list_cap neighbours is marked
 // NL_OVERFLOW (the force kernel then walks its cells) and counted.
 //#include common/params.wgsl

@@ -297,7 +297,8 @@ impl Plan {
         b.buffer("pos_sorted", 16 * (clusters * CLUSTER as u64 + 4), Storage, Some(16));
         b.buffer("cell_of", 4 * n, Storage, Some(4));
         b.buffer("rank", 4 * n, Storage, Some(4));
-        b.buffer("sorted", 4 * slots, Storage, Some(4));
+        // Whole clusters, so that the list's kernels read it four slots to a load.
+        b.buffer("sorted", 4 * clusters * CLUSTER as u64, Storage, Some(4));
         b.buffer("cell_count", 4 * cells, Storage, None);
         b.buffer("cell_start", 4 * (cells + 1), Storage, None);
         b.buffer("block_sums", 4 * blocks, Storage, None);
