@@ -2,7 +2,8 @@
 //! declarations from `shaders/common/` with `//#include common/NAME.wgsl` lines, resolved
 //! here (WGSL has no include of its own). A stage that a plan builds in variants keeps the
 //! optional parts between `//#if NAME`, `//#else` and `//#endif` lines (they nest); NAME is
-//! one of the defines the plan passes (an effect's name, see `PassSpec::parts`).
+//! one of the defines the plan passes (the `define` of each fused part: an effect's name, or
+//! a core pass's label such as `nlist_ref`; see `PassSpec::parts`).
 
 const COMMON: &[(&str, &str)] = &[
     ("common/params.wgsl", include_str!("../../shaders/common/params.wgsl")),

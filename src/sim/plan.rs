@@ -92,7 +92,7 @@ pub struct PassSpec {
     /// The effect that owns the pass (`None` for the core).
     pub effect: Option<&'static str>,
     /// Other passes fused into this one, in order (their work runs inside it; the shader is
-    /// built with each one's effect name defined, see `gpu::shaders::source_with`).
+    /// built with each one's define set, see `gpu::shaders::source_with`).
     pub parts: Vec<FusedPart>,
 }
 
@@ -215,7 +215,11 @@ impl<'a> Builder<'a> {
     }
     /// Adds a pass; it runs wherever its `Op` is staged.
     pub fn pass(&mut self, label: &'static str, shader: &'static str, bindings: &[&'static str], dispatch: Dispatch) -> Op {
-        self.passes.push(PassSpec { label, shader, bindings: bindings.to_vec(), dispatch, effect: self.owner, parts: Vec::new() });
+        self.fused_pass(label, shader, bindings, dispatch, Vec::new())
+    }
+    /// Adds a pass that also does the work of `parts` (its stage's `//#if` sections).
+    fn fused_pass(&mut self, label: &'static str, shader: &'static str, bindings: &[&'static str], dispatch: Dispatch, parts: Vec<FusedPart>) -> Op {
+        self.passes.push(PassSpec { label, shader, bindings: bindings.to_vec(), dispatch, effect: self.owner, parts });
         Op::Pass(self.passes.len() - 1)
     }
     pub fn at(&mut self, stage: Stage, op: Op) {
@@ -292,8 +296,8 @@ impl Plan {
         b.buffer("force", 16 * n, Storage, Some(16));
         let slots = sorted_slots(sys);
         let clusters = slots.div_ceil(CLUSTER as u64);
-        // Every cluster's slots, then the far slot (index n_clusters * CLUSTER, see
-        // nlist.wgsl's PAD_SLOT) that pads the neighbour lists' last groups.
+        // Every cluster's slots, then the far slot (index n_clusters * CLUSTER, nlist.wgsl's
+        // pad_slot()) that pads the neighbour lists' last groups.
         b.buffer("pos_sorted", 16 * (clusters * CLUSTER as u64 + 4), Storage, Some(16));
         b.buffer("cell_of", 4 * n, Storage, Some(4));
         b.buffer("rank", 4 * n, Storage, Some(4));
@@ -337,16 +341,13 @@ impl Plan {
         // saves the positions the list is built from (pos_ref; the `nlist_ref` section of its
         // stage) instead of a pass of their own.
         let fold_ref = list && sys.fuse_passes;
-        let count = if fold_ref {
-            let op = b.pass("bin_count", "bin_count", &["params", "pos", "cell_count", "cell_of", "rank", "pos_ref"], Particles);
-            if let Op::Pass(i) = op {
-                b.passes[i].parts = vec![FusedPart { label: "nlist_ref", effect: None, define: "nlist_ref" }];
-            }
-            op
-        } else {
-            b.pass("bin_count", "bin_count", &["params", "pos", "cell_count", "cell_of", "rank"], Particles)
-        };
-        let mut binning = vec![count];
+        let mut count_bind = vec!["params", "pos", "cell_count", "cell_of", "rank"];
+        let mut count_parts = Vec::new();
+        if fold_ref {
+            count_bind.push("pos_ref");
+            count_parts.push(FusedPart { label: "nlist_ref", effect: None, define: "nlist_ref" });
+        }
+        let mut binning = vec![b.fused_pass("bin_count", "bin_count", &count_bind, Particles, count_parts)];
         if list {
             binning.push(b.pass("nlist_pad", "nlist_pad", &["params", "cell_count"], Rows));
         }
@@ -455,11 +456,7 @@ impl Plan {
                 }
             }
             let chunks = parts.iter().any(|p| p.effect == Some(Effect::AdaptiveStep.name()));
-            let op = b.pass("verlet_kick", "verlet_kick", &bindings, if chunks { MotionChunks } else { Particles });
-            if let Op::Pass(i) = op {
-                b.passes[i].parts = parts;
-            }
-            op
+            b.fused_pass("verlet_kick", "verlet_kick", &bindings, if chunks { MotionChunks } else { Particles }, parts)
         };
 
         let mut setup = binning.clone();
