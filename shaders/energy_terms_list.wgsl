@@ -38,16 +38,15 @@ fn member(c: u32, t: u32, count: u32) -> f32 {
     let pi = pos_sorted[t].xyz;
     var pe = 0.0;
     if count != NL_OVERFLOW {
-        let stride = params.n_clusters;
         var w = 0u;
-        var m = nl_mask[c * NL_WORDS];
-        var base = nl_base[c];
+        var m = nl_mask[blocked(c, 0u, 9u) * NL_WORDS];
+        var base = nl_base[blocked(c, 0u, 9u)];
         for (var q = 0u; q < count; q++) {
             while m == 0u {
                 w++;
-                m = nl_mask[((w / NL_WORDS) * stride + c) * NL_WORDS + w % NL_WORDS];
+                m = nl_mask[blocked(c, w / NL_WORDS, 9u) * NL_WORDS + w % NL_WORDS];
                 if w % NL_WORDS == 0u {
-                    base = nl_base[(w / NL_WORDS) * stride + c];
+                    base = nl_base[blocked(c, w / NL_WORDS, 9u)];
                 }
             }
             let s = base + 32u * (w % NL_WORDS) + countTrailingZeros(m);

@@ -79,10 +79,10 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let ib = sorted[2u * c + 1u];
     let count = nl_count[c];
     if count != NL_OVERFLOW {
-        let stride = params.n_clusters;
+        let per = params.list_cap / NL_GROUP;
         let groups = (count + NL_GROUP - 1u) / NL_GROUP;
         for (var g = 0u; g < groups; g++) {
-            let js = nl_list[g * stride + c];
+            let js = nl_list[blocked(c, g, per)];
             add8(pos_sorted[js.x].xyz, m, &f, rc2);
             add8(pos_sorted[js.y].xyz, m, &f, rc2);
             add8(pos_sorted[js.z].xyz, m, &f, rc2);

@@ -1,6 +1,7 @@
 // Neighbour list, on rebuilds after nlist_build: each cluster's masks written out as a list of
-// slots in groups of NL_GROUP (entry q of cluster c is component q % 4 of the group at q / 4 *
-// n_clusters + c; the last group filled up with pad_slot()) for the force kernel. On lavapipe
+// slots in groups of NL_GROUP (entry q of cluster c is component q % 4 of its group q / 4, in
+// the blocked layout of common/nlist.wgsl; the last group filled up with pad_slot()) for the
+// force kernel. On lavapipe
 // the build's conditional store per neighbour cost more than the build's loads; here every lane
 // stores on every iteration. A cluster with more than params.list_cap neighbours is marked
 // NL_OVERFLOW (the force kernel then walks its cells) and counted.
@@ -31,11 +32,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         atomicAdd(&nl_state.overflows, 1u);
         return;
     }
-    let stride = params.n_clusters;
+    let per = params.list_cap / NL_GROUP;
     var q = 0u;
     for (var r = 0u; r < 9u; r++) {
-        let base = nl_base[r * stride + c];
-        let m = nl_mask[r * stride + c];
+        let base = nl_base[blocked(c, r, 9u)];
+        let m = nl_mask[blocked(c, r, 9u)];
         var m0 = m.x;
         var m1 = m.y;
         var m2 = m.z;
@@ -50,15 +51,15 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             m1 = select(m1, low, w == 1u);
             m2 = select(m2, low, w == 2u);
             m3 = select(m3, low, w == 3u);
-            nl_list[entry(q, stride, c)] = base + 32u * w + countTrailingZeros(mw);
+            nl_list[entry(q, per, c)] = base + 32u * w + countTrailingZeros(mw);
         }
     }
     for (; q % NL_GROUP != 0u; q++) {
-        nl_list[entry(q, stride, c)] = pad_slot();
+        nl_list[entry(q, per, c)] = pad_slot();
     }
 }
 
-// Where entry q of cluster c lies in the list, seen as words.
-fn entry(q: u32, stride: u32, c: u32) -> u32 {
-    return ((q / NL_GROUP) * stride + c) * NL_GROUP + q % NL_GROUP;
+// Where entry q of cluster c lies in the list (`per` groups a cluster), seen as words.
+fn entry(q: u32, per: u32, c: u32) -> u32 {
+    return blocked(c, q / NL_GROUP, per) * NL_GROUP + q % NL_GROUP;
 }

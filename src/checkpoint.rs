@@ -2,7 +2,7 @@
 //! --resume DIR` continues it with outputs bitwise equal to the uninterrupted run's (on the
 //! same adapter; wall times aside).
 //!
-//! Layout: the line `CRATER-CHECKPOINT 2`, the byte length of a JSON header as 16 hex digits
+//! Layout: the line `CRATER-CHECKPOINT 3`, the byte length of a JSON header as 16 hex digits
 //! and a newline, the header (the scene's text, origin and overrides, the host's [`RunState`],
 //! the step count, the clock, and each buffer's name and length), then each GPU buffer's bytes
 //! in the header's order.
@@ -15,8 +15,9 @@ use crate::sim::SimState;
 
 /// The format's first line. Its number goes up whenever the meaning of a GPU buffer's bytes
 /// changes (format 2: the neighbour list's masks and slot list in vec4 groups, `cell_count`
-/// zero between binnings), so that a checkpoint of another layout is refused, not misread.
-const MAGIC: &str = "CRATER-CHECKPOINT 2\n";
+/// zero between binnings; format 3: the list's per-cluster buffers blocked by 8 clusters), so
+/// that a checkpoint of another layout is refused, not misread.
+const MAGIC: &str = "CRATER-CHECKPOINT 3\n";
 const MAGIC_STEM: &str = "CRATER-CHECKPOINT ";
 /// The checkpoint's file name in a run's output folder.
 pub const FILE: &str = "checkpoint.bin";

@@ -93,18 +93,18 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_outputs() {
 fn a_damaged_checkpoint_is_refused_with_its_path() {
     let dir = scratch("damaged");
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("checkpoint.bin"), b"CRATER-CHECKPOINT 2\n00000000000000ff\n{").unwrap();
+    std::fs::write(dir.join("checkpoint.bin"), b"CRATER-CHECKPOINT 3\n00000000000000ff\n{").unwrap();
     let out = crater(&["run", "--resume", dir.to_str().unwrap()]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("checkpoint.bin: not a crater checkpoint (cut short)"), "{err}");
     // A checkpoint of an earlier format (another buffer layout) is refused, not misread.
-    std::fs::write(dir.join("checkpoint.bin"), b"CRATER-CHECKPOINT 1\n00000000000000ff\n{}").unwrap();
+    std::fs::write(dir.join("checkpoint.bin"), b"CRATER-CHECKPOINT 2\n00000000000000ff\n{}").unwrap();
     let out = crater(&["run", "--resume", dir.to_str().unwrap()]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("checkpoint.bin: a checkpoint of format 1, written by another version of crater"), "{err}");
-    assert!(err.contains("this version reads format 2"), "{err}");
+    assert!(err.contains("checkpoint.bin: a checkpoint of format 2, written by another version of crater"), "{err}");
+    assert!(err.contains("this version reads format 3"), "{err}");
     let out = crater(&["run", "scenes/quick.toml", "--checkpoint-every-us", "5", "--set", "run.replicas=2", "--out", dir.to_str().unwrap()]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("checkpoints a single run"));

@@ -9,9 +9,15 @@
 // n_clusters + c, so that one load or store moves a row's mask); nl_count holds the number of
 // neighbours, or NL_OVERFLOW when some row's neighbours spread over more slots than the mask
 // holds (that cluster walks the cells instead). nlist_expand writes the masks out as a list of
-// slots in groups of NL_GROUP: cluster c's group g (entries NL_GROUP g .. NL_GROUP g + 3) is
-// the vec4 at g * n_clusters + c, and the last group is filled up with pad_slot(), so that the
-// force kernel loads four neighbours' indices with one load.
+// slots in groups of NL_GROUP, the last group filled up with pad_slot(), so that the force
+// kernel loads four neighbours' indices with one load.
+//
+// The per-cluster buffers (nl_base, nl_mask: 9 rows; nl_list: list_cap / NL_GROUP groups) are
+// blocked (see blocked()): item k of the NL_BLOCK clusters of a block lie side by side, and
+// the block's items follow each other. A GPU's neighbouring threads still touch neighbouring
+// words, and a CPU adapter's 8 lanes (8 clusters) walk one run of memory from start to end
+// instead of 8 places n_clusters items apart: on lavapipe the expansion, which stores every
+// entry, took 0.59 of its time with this layout (the force pass 0.99, the build 1.07).
 
 // Sorted slots per cluster; the kernels hold the members in named variables or fields.
 const CLUSTER: u32 = 8u;
@@ -22,6 +28,15 @@ const NL_OVERFLOW: u32 = 0xffffffffu;
 const PAD_POS: f32 = 1.0e18;
 // Entries of a cluster's list per load (a vec4<u32>).
 const NL_GROUP: u32 = 4u;
+
+// Clusters per block of the per-cluster buffers (the lanes of lavapipe's SIMD). The buffers
+// hold n_clusters rounded up to a multiple of it.
+const NL_BLOCK: u32 = 8u;
+
+// Where item k of cluster c lies in a blocked buffer of n items per cluster.
+fn blocked(c: u32, k: u32, n: u32) -> u32 {
+    return ((c / NL_BLOCK) * n + k) * NL_BLOCK + c % NL_BLOCK;
+}
 
 // The far slot beyond every cluster's slots (pos_sorted holds n_clusters * CLUSTER + 4
 // positions; bin_order writes this one far away), which fills the lists' last groups.

@@ -68,6 +68,8 @@ pub fn list_cap(sys: &System) -> u32 {
     ((LIST_CAP as f64 * scale / 32.0).ceil() as u32).max(1) * 32
 }
 pub const NL_WORDS: u64 = 4;
+/// Clusters per block of the per-cluster list buffers (`NL_BLOCK` in nlist.wgsl).
+pub const NL_BLOCK: u64 = 8;
 
 /// Sorted slots of a system: its particles, and with a neighbour list up to `CLUSTER - 1`
 /// padding slots per row of cells.
@@ -319,12 +321,14 @@ impl Plan {
         if list {
             // Per cluster of 8: a count, a base slot per stencil row and NL_WORDS mask words
             // per row (0.5 + 4.5 + 18 B per particle).
+            // nl_base, nl_mask and nl_list are blocked by NL_BLOCK clusters (nlist.wgsl).
+            let blocked = clusters.next_multiple_of(NL_BLOCK);
             b.buffer("pos_ref", 16 * n, Storage, Some(16));
             b.buffer("nl_count", 4 * clusters, Storage, Some(1));
-            b.buffer("nl_base", 4 * NL_ROWS * clusters, Storage, Some(5));
-            b.buffer("nl_mask", 4 * NL_ROWS * NL_WORDS * clusters, Storage, Some(18));
+            b.buffer("nl_base", 4 * NL_ROWS * blocked, Storage, Some(5));
+            b.buffer("nl_mask", 4 * NL_ROWS * NL_WORDS * blocked, Storage, Some(18));
             let cap = list_cap(sys) as u64;
-            b.buffer("nl_list", 4 * cap * clusters, Storage, Some(cap / 2));
+            b.buffer("nl_list", 4 * cap * blocked, Storage, Some(cap / 2));
             b.buffer("nl_state", std::mem::size_of::<NlState>() as u64, Storage, None);
             b.buffer("nl_args", 8 * NL_ARGS as u64, Storage, None);
         }
