@@ -22,7 +22,7 @@ fn main(in: VertexOut) -> FragOut {
     }
     let clip = rp.proj * vec4<f32>(hit.xyz, 1.0);
     var out: FragOut;
-    out.color = vec4<f32>(shade(in, rp, hit.xyz), 1.0);
+    out.color = vec4<f32>(shade(in, rp, hit.xyz, normalize(in.point)), 1.0);
     out.depth = clip.z / clip.w;
     return out;
 }

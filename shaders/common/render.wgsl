@@ -26,10 +26,12 @@ struct RenderParams {
 
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
-    // The quad point and the sphere centre in view space.
-    @location(0) point: vec3<f32>,
-    @location(1) centre: vec3<f32>,
-    @location(2) color: vec3<f32>,
+    // The quad point and the sphere centre in view space. A quad's four corners share one view
+    // depth (it faces the camera), so linear interpolation of `point` is exact; the centre and
+    // colour are the same at every corner and are not interpolated at all.
+    @location(0) @interpolate(linear) point: vec3<f32>,
+    @location(1) @interpolate(flat) centre: vec3<f32>,
+    @location(2) @interpolate(flat) color: vec3<f32>,
 }
 
 // Viridis (perceptually uniform), 9 control points, linear in between.
