@@ -13,8 +13,11 @@ use naga::valid::{Capabilities, ValidationFlags, Validator};
 fn every_stage_parses_and_validates() {
     assert!(!STAGES.is_empty());
     let mut failures = Vec::new();
-    for (name, _) in STAGES {
-        let src = shaders::source(name).unwrap_or_else(|| panic!("stage `{name}` has an unresolvable include"));
+    // Each stage alone, and the renderer's variants that are built with a define (the plan's
+    // fused variants are checked below).
+    let variants = STAGES.iter().map(|(name, _)| (*name, &[][..])).chain([("sphere_fragment", &["srgb_out"][..])]);
+    for (name, defines) in variants {
+        let src = shaders::source_with(name, defines).unwrap_or_else(|| panic!("stage `{name}` has an unresolvable include"));
         assert!(!src.contains("//#include"), "`{name}`: an include was left unexpanded");
         let module = match naga::front::wgsl::parse_str(&src) {
             Ok(m) => m,

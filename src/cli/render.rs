@@ -46,7 +46,7 @@ pub struct Args {
     /// Show the whole scene (no cut-away).
     #[arg(long)]
     pub no_cut: bool,
-    /// Samples per pixel: 4 (4x MSAA) or 1 (none; about half the frame cost on a software
+    /// Samples per pixel: 4 (4x MSAA) or 1 (none; about two thirds of the frame cost on a software
     /// adapter, jagged edges). Default: render.samples, 4.
     #[arg(long, value_parser = parse_samples)]
     pub samples: Option<u32>,

@@ -86,6 +86,12 @@ pub struct View {
 }
 
 pub const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+/// What the multisampled spheres' pass writes where the adapter can view the frame in another
+/// format (`DownlevelFlags::VIEW_FORMATS`; Vulkan, not GL): the frame's bytes through a non-sRGB view,
+/// the fragment stage encoding sRGB itself (its `srgb_out` section), once a fragment. A
+/// multisampled sRGB target is encoded sample by sample on lavapipe, which took 29 of the
+/// 83 ms of a 4x frame of the quick scene; the resolve then averages encoded samples.
+const SPHERE_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const MSAA: u32 = 4;
 const BACKGROUND: wgpu::Color = wgpu::Color { r: 0.035, g: 0.04, b: 0.05, a: 1.0 };
@@ -135,12 +141,21 @@ pub struct Renderer {
     depth: wgpu::TextureView,
     target: wgpu::Texture,
     target_view: wgpu::TextureView,
+    /// The view of `target` the spheres' pass writes (or resolves) to: in SPHERE_FORMAT where
+    /// the adapter allows, else `target_view`'s format. Its clear colour matches.
+    sphere_view: wgpu::TextureView,
+    background: wgpu::Color,
     overlay: Overlay,
     pub size: [u32; 2],
 }
 
 fn module(ctx: &GpuContext, name: &str) -> Result<wgpu::ShaderModule> {
-    let src = shaders::source(name).ok_or_else(|| Error::Gpu(format!("no shader named `{name}`")))?;
+    module_with(ctx, name, &[])
+}
+
+/// A stage built with `defines` set (its `//#if` sections, `gpu::shaders::source_with`).
+fn module_with(ctx: &GpuContext, name: &str, defines: &[&str]) -> Result<wgpu::ShaderModule> {
+    let src = shaders::source_with(name, defines).ok_or_else(|| Error::Gpu(format!("no shader named `{name}`")))?;
     Ok(ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
         label: Some(name),
         source: wgpu::ShaderSource::Wgsl(src.into()),
@@ -164,7 +179,11 @@ impl Renderer {
         let d = &ctx.device;
         let scope = d.push_error_scope(wgpu::ErrorFilter::Validation);
         let vs = module(ctx, "sphere_vertex")?;
-        let fs = module(ctx, "sphere_fragment")?;
+        // With one sample the target's own encoding measured cheaper than the stage's (34.6 ms
+        // a frame of the quick scene on lavapipe against 38.3, separate runs), so it stays.
+        let own_srgb = samples > 1 && ctx.adapter.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::VIEW_FORMATS);
+        let sphere_format = if own_srgb { SPHERE_FORMAT } else { TARGET_FORMAT };
+        let fs = module_with(ctx, "sphere_fragment", if own_srgb { &["srgb_out"] } else { &[] })?;
         let uniform = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render params"),
             size: std::mem::size_of::<RenderParams>() as u64,
@@ -236,7 +255,7 @@ impl Renderer {
                 entry_point: Some("main"),
                 compilation_options: Default::default(),
                 targets: &[Some(wgpu::ColorTargetState {
-                    format: TARGET_FORMAT,
+                    format: sphere_format,
                     blend: None,
                     write_mask: wgpu::ColorWrites::ALL,
                 })],
@@ -244,7 +263,8 @@ impl Renderer {
             multiview_mask: None,
             cache: None,
         });
-        let tex = |label, format, samples, usage| {
+        let views = [sphere_format];
+        let tex = |label, format, samples, usage, view_formats: &[wgpu::TextureFormat]| {
             d.create_texture(&wgpu::TextureDescriptor {
                 label: Some(label),
                 size: wgpu::Extent3d { width: size[0], height: size[1], depth_or_array_layers: 1 },
@@ -253,19 +273,29 @@ impl Renderer {
                 dimension: wgpu::TextureDimension::D2,
                 format,
                 usage,
-                view_formats: &[],
+                view_formats,
             })
         };
-        let msaa = (samples > 1).then(|| tex("msaa", TARGET_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default()));
-        let depth = tex("depth", DEPTH_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT)
+        let msaa = (samples > 1)
+            .then(|| tex("msaa", sphere_format, samples, wgpu::TextureUsages::RENDER_ATTACHMENT, &[]).create_view(&Default::default()));
+        let depth = tex("depth", DEPTH_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT, &[])
             .create_view(&Default::default());
         let target = tex(
             "frame",
             TARGET_FORMAT,
             1,
             wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::TEXTURE_BINDING,
+            if own_srgb { &views } else { &[] },
         );
         let target_view = target.create_view(&Default::default());
+        let sphere_view = target.create_view(&wgpu::TextureViewDescriptor { format: Some(sphere_format), ..Default::default() });
+        // The clear colour as the spheres' target stores it (encoded by hand when it is not sRGB).
+        let background = if own_srgb {
+            let e = |c: f64| if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
+            wgpu::Color { r: e(BACKGROUND.r), g: e(BACKGROUND.g), b: e(BACKGROUND.b), a: BACKGROUND.a }
+        } else {
+            BACKGROUND
+        };
         let overlay = Overlay::new(ctx, TARGET_FORMAT);
         let cs = module(ctx, "sphere_cull")?;
         let cull = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
@@ -306,6 +336,8 @@ impl Renderer {
             depth,
             target,
             target_view,
+            sphere_view,
+            background,
             overlay,
             size,
         })
@@ -385,14 +417,14 @@ impl Renderer {
                     Some(msaa) => wgpu::RenderPassColorAttachment {
                         view: msaa,
                         depth_slice: None,
-                        resolve_target: Some(&self.target_view),
-                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(BACKGROUND), store: wgpu::StoreOp::Discard },
+                        resolve_target: Some(&self.sphere_view),
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(self.background), store: wgpu::StoreOp::Discard },
                     },
                     None => wgpu::RenderPassColorAttachment {
-                        view: &self.target_view,
+                        view: &self.sphere_view,
                         depth_slice: None,
                         resolve_target: None,
-                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(BACKGROUND), store: wgpu::StoreOp::Store },
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(self.background), store: wgpu::StoreOp::Store },
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {

@@ -375,7 +375,7 @@ pub struct Render {
     /// Frame size (`size = [width, height]`), each in [16, 8192] pixels; default [1280, 720].
     pub size: [u32; 2],
     /// Samples per pixel (`samples`): 4 (default, 4x multisampling) or 1 (none: jagged
-    /// sphere edges, about half the frame cost on a software adapter).
+    /// sphere edges, about two thirds of the frame cost on a software adapter).
     pub samples: u32,
     /// Cut-away plane (`cut`, default true; `cut_normal` [x, y, z], default [0, -1, 0], the
     /// side it points to is hidden; `cut_offset_mm`, default 0); `None` when `cut = false`.
