@@ -1,9 +1,8 @@
 // Neighbour list, on rebuilds after nlist_build: each cluster's masks written out as a list of
 // slots in groups of NL_GROUP (entry q of cluster c is component q % 4 of its group q / 4, in
 // the blocked layout of common/nlist.wgsl; the last group filled up with pad_slot()) for the
-// force kernel. On lavapipe
-// the build's conditional store per neighbour cost more than the build's loads; here every lane
-// stores on every iteration. A cluster with more than params.list_cap neighbours is marked
+// force kernel. On lavapipe the build's conditional store per neighbour cost more than the
+// build's loads; here every lane stores on every iteration. A cluster with more than params.list_cap neighbours is marked
 // NL_OVERFLOW (the force kernel then walks its cells) and counted.
 //#include common/params.wgsl
 //#include common/nlist.wgsl

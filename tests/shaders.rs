@@ -154,3 +154,25 @@ fn conditional_sections_follow_the_defines() {
     // No directive survives expansion.
     assert!(!both.contains("//#") && !none.contains("//#"));
 }
+
+/// The value of `const NAME: u32 = Vu;` in a WGSL source.
+fn wgsl_u32(src: &str, name: &str) -> u32 {
+    let key = format!("const {name}: u32 = ");
+    let at = src.find(&key).unwrap_or_else(|| panic!("no `{key}` in the source")) + key.len();
+    let digits: String = src[at..].chars().take_while(|c| c.is_ascii_digit()).collect();
+    digits.parse().unwrap_or_else(|_| panic!("`{name}` is not a literal"))
+}
+
+#[test]
+fn the_list_layout_constants_match_the_host() {
+    // The host sizes the list's buffers with these; a mismatch would leave the shaders
+    // addressing past their ends.
+    use crater::sim::{params, plan};
+    let src = shaders::source("nlist_expand").unwrap();
+    assert_eq!(wgsl_u32(&src, "CLUSTER"), params::CLUSTER);
+    assert_eq!(wgsl_u32(&src, "NL_WORDS") as u64, plan::NL_WORDS);
+    assert_eq!(wgsl_u32(&src, "NL_BLOCK") as u64, plan::NL_BLOCK);
+    assert_eq!(wgsl_u32(&src, "N_ARGS"), params::NL_ARGS);
+    // The list holds whole groups: its cap is a multiple of the group size.
+    assert_eq!(crater::sim::plan::LIST_CAP % wgsl_u32(&src, "NL_GROUP"), 0);
+}

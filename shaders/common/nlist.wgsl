@@ -5,8 +5,8 @@
 // positions far away), so a cluster of CLUSTER consecutive slots always lies in one row. A
 // cluster's neighbours in each of the 9 rows of its stencil lie in one contiguous range of
 // slots: the list keeps, per row, the first neighbour's slot (nl_base) and a bit mask of
-// NL_WORDS x 32 slots from there (nl_mask, one vec4<u32> per row: row r of cluster c at r *
-// n_clusters + c, so that one load or store moves a row's mask); nl_count holds the number of
+// NL_WORDS x 32 slots from there (nl_mask, one vec4<u32> per row, so that one load or store
+// moves a row's mask; row r of cluster c at blocked(c, r, 9)); nl_count holds the number of
 // neighbours, or NL_OVERFLOW when some row's neighbours spread over more slots than the mask
 // holds (that cluster walks the cells instead). nlist_expand writes the masks out as a list of
 // slots in groups of NL_GROUP, the last group filled up with pad_slot(), so that the force
