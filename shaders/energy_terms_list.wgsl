@@ -39,14 +39,14 @@ fn member(c: u32, t: u32, count: u32) -> f32 {
     var pe = 0.0;
     if count != NL_OVERFLOW {
         var w = 0u;
-        var m = nl_mask[blocked(c, 0u, 9u) * NL_WORDS];
-        var base = nl_base[blocked(c, 0u, 9u)];
+        var m = nl_mask[blocked(c, 0u, NL_ROWS) * NL_WORDS];
+        var base = nl_base[blocked(c, 0u, NL_ROWS)];
         for (var q = 0u; q < count; q++) {
             while m == 0u {
                 w++;
-                m = nl_mask[blocked(c, w / NL_WORDS, 9u) * NL_WORDS + w % NL_WORDS];
+                m = nl_mask[blocked(c, w / NL_WORDS, NL_ROWS) * NL_WORDS + w % NL_WORDS];
                 if w % NL_WORDS == 0u {
-                    base = nl_base[blocked(c, w / NL_WORDS, 9u)];
+                    base = nl_base[blocked(c, w / NL_WORDS, NL_ROWS)];
                 }
             }
             let s = base + 32u * (w % NL_WORDS) + countTrailingZeros(m);

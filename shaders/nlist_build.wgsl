@@ -85,8 +85,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 }
             }
             count += countOneBits(m0) + countOneBits(m1) + countOneBits(m2) + countOneBits(m3);
-            nl_base[blocked(c, k, 9u)] = select(0u, base, base != INVALID);
-            nl_mask[blocked(c, k, 9u)] = vec4<u32>(m0, m1, m2, m3);
+            nl_base[blocked(c, k, NL_ROWS)] = select(0u, base, base != INVALID);
+            nl_mask[blocked(c, k, NL_ROWS)] = vec4<u32>(m0, m1, m2, m3);
             k++;
         }
     }

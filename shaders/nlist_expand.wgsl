@@ -33,9 +33,9 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     }
     let per = params.list_cap / NL_GROUP;
     var q = 0u;
-    for (var r = 0u; r < 9u; r++) {
-        let base = nl_base[blocked(c, r, 9u)];
-        let m = nl_mask[blocked(c, r, 9u)];
+    for (var r = 0u; r < NL_ROWS; r++) {
+        let base = nl_base[blocked(c, r, NL_ROWS)];
+        let m = nl_mask[blocked(c, r, NL_ROWS)];
         var m0 = m.x;
         var m1 = m.y;
         var m2 = m.z;

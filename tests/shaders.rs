@@ -171,6 +171,7 @@ fn the_list_layout_constants_match_the_host() {
     let src = shaders::source("nlist_expand").unwrap();
     assert_eq!(wgsl_u32(&src, "CLUSTER"), params::CLUSTER);
     assert_eq!(wgsl_u32(&src, "NL_WORDS") as u64, plan::NL_WORDS);
+    assert_eq!(wgsl_u32(&src, "NL_ROWS") as u64, plan::NL_ROWS);
     assert_eq!(wgsl_u32(&src, "NL_BLOCK") as u64, plan::NL_BLOCK);
     assert_eq!(wgsl_u32(&src, "N_ARGS"), params::NL_ARGS);
     // The list holds whole groups: its cap is a multiple of the group size.

@@ -23,6 +23,8 @@
 const CLUSTER: u32 = 8u;
 // Mask words per row of the stencil: one vec4<u32> in nl_mask.
 const NL_WORDS: u32 = 4u;
+// Rows of the stencil (dy, dz in -1..1): items per cluster of nl_base and nl_mask.
+const NL_ROWS: u32 = 9u;
 const NL_OVERFLOW: u32 = 0xffffffffu;
 // The position of a padding slot: farther than any cutoff from everything.
 const PAD_POS: f32 = 1.0e18;
