@@ -105,6 +105,11 @@ pub fn replica_dir(dir: &Path, k: u32) -> PathBuf {
     dir.join("replicas").join(format!("{k:02}"))
 }
 
+/// The inputs replica `k` of `n` is keyed by: the set's inputs, its index and impact point.
+pub fn replica_key(inputs: &str, k: u32, n: u32, st: &setup::Setup) -> String {
+    format!("{inputs}# replica {k} of {n}, impact offset {:?} a\n", st.info.impact_offset)
+}
+
 /// Runs the scene's `run.replicas` replicas (reusing finished ones from `dir` whose inputs.txt
 /// equals `inputs` plus the replica's index) and forms their statistics. With one replica and
 /// no folder this is `run::run` with statistics added.
@@ -194,7 +199,7 @@ pub fn run_replicas_with(
         };
         on_event(Event::Start { index: k, total: n });
         let rdir = dir.map(|d| if n > 1 { replica_dir(d, k) } else { d.to_path_buf() });
-        let key = format!("{inputs}# replica {k} of {n}, impact offset {:?} a\n", st.info.impact_offset);
+        let key = replica_key(inputs, k, n, &st);
         let cached = match (&rdir, n > 1) {
             (Some(d), true) => load_finished(d, &key),
             _ => None,

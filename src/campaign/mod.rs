@@ -7,6 +7,7 @@
 pub mod calibrate;
 pub mod figures;
 pub mod reference;
+pub mod ladder;
 pub mod sweep;
 
 use std::path::Path;

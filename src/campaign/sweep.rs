@@ -145,6 +145,20 @@ pub fn run_name(metal: &str, speed: f64) -> String {
     format!("{metal}-{v}")
 }
 
+/// The inputs a sweep point is keyed by (its folder's inputs.txt): the scene's text, the
+/// user's overrides, and the metal, speed and κ.
+fn inputs_text(scene_text: &str, overrides: &[String], metal: &str, v: f64, kappa: Option<f64>) -> String {
+    let mut set = overrides.to_vec();
+    set.push(format!("metal={metal} speed={v:?} kappa={kappa:?}"));
+    format!("# the inputs of this run; a sweep reuses the run only if they match\n{scene_text}\n# overrides\n{}\n", set.join("\n"))
+}
+
+/// The inputs of the sweep point of `metal` at `v` (what [`run_sweep`] keys it by).
+pub fn point_inputs(path: &Path, overrides: &[String], metal: &str, v: f64, kappa: Option<f64>) -> Result<String> {
+    let scene_text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    Ok(inputs_text(&scene_text, overrides, metal, v, kappa))
+}
+
 /// Runs every combination (reusing finished ones) and returns the rows in metal, speed order.
 /// Every scene is built first, so a bad metal or override fails before any run.
 /// `on_event(index, total, name, row)` is called before each run (row `None`) and after it.
@@ -164,10 +178,7 @@ pub fn run_sweep(
         for &v in &spec.speeds {
             let scene = scene_with(path, overrides, metal, Some(v), spec.kappa)?;
             setup::build(&scene)?;
-            let mut set = overrides.to_vec();
-            set.push(format!("metal={metal} speed={v:?} kappa={:?}", spec.kappa));
-            let inputs = format!("# the inputs of this run; a sweep reuses the run only if they match\n{scene_text}\n# overrides\n{}\n", set.join("\n"));
-            jobs.push((scene, run_name(metal, v), inputs));
+            jobs.push((scene, run_name(metal, v), inputs_text(&scene_text, overrides, metal, v, spec.kappa)));
         }
     }
     let total = jobs.len();

@@ -8,6 +8,7 @@ mod calibrate;
 pub mod common;
 mod export;
 mod info;
+mod ladder;
 mod render;
 mod run;
 mod study;
@@ -40,6 +41,9 @@ enum Command {
     Calibrate(calibrate::Args),
     /// Run every metal x speed combination (resumable), write sweep.csv, sweep.md and figures.
     Sweep(sweep::Args),
+    /// The master curve resolution by resolution: a grid of B at several ball resolutions,
+    /// each point a replica set (resumable); ladder.csv, ladder.md and two figures.
+    Ladder(ladder::Args),
     /// Measure how much of a longitudinal pulse the absorbing layer reflects, for each
     /// combination of layer thickness, damping rate, profile power and pulse width (a Markdown
     /// table). The defaults measure the scenes' default layer.
@@ -63,6 +67,7 @@ pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
         Command::Study(a) => study::run(a),
         Command::Calibrate(a) => calibrate::run(a),
         Command::Sweep(a) => sweep::run(a),
+        Command::Ladder(a) => ladder::run(a),
         Command::Absorber(a) => absorber::run(a),
         Command::Export(a) => export::run(a),
         Command::Analyze(a) => analyze::run(a),

@@ -1,0 +1,755 @@
+//! The master-curve ladder: h/d = F(B/κ) resolution by resolution.
+//!
+//! crater's h/d depends on x = B/κ alone, so the paper's Fig. 3 is one function F_N(x) per
+//! resolution N (requested ball particles), and a one-point calibration only slides it along
+//! x. The ladder runs, for one metal and a fixed κ, a grid of B at each of several
+//! resolutions ("rungs"), each point a set of replicas, and reports per rung:
+//!
+//! - F_N at each B: mean ± standard error over the replicas, with the settled count;
+//! - the local slope d ln(h/d) / d ln B between neighbouring points, with its error, and a
+//!   weighted log–log fit of the slope over a B range (default 5–40);
+//! - κ_N, the one-point calibration at the reference's h/d at `calibrate_b` (copper B = 15
+//!   by default), read off the rung's own points by log–log interpolation, with its error
+//!   propagated from the two points' standard errors;
+//! - the threshold x_th: the largest x at which no replica made a crater;
+//! - the impact energy per plate particle as a fraction of the lattice's cohesive energy;
+//! - the plate-size check at the rung's highest B: the same replicas (same impact points) on
+//!   a plate `plate_check` times wider and thicker, the difference in combined standard
+//!   errors and the paired difference.
+//!
+//! Each rung (and each check) is a one-metal sweep in its own folder (`n0100/`,
+//! `n0100-plate6x3.75/`), so every point and every replica is reused from its inputs exactly
+//! as a sweep's are: an interrupted ladder resumes, and a store whose replica folders hold
+//! summary.json, depth.csv and inputs.txt can be committed and resumed on another machine
+//! (docs/campaign.md).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use super::sweep::{run_sweep, SweepRow, SweepSpec};
+use super::{bad_option, scene_with, speed_for_b, ReferenceCurve};
+use crate::error::Result;
+use crate::gpu::GpuContext;
+use crate::plot::{Axis, Chart, Corner, Marker, Rgb, Scale, Series, Style, PALETTE};
+use crate::scene::Scene;
+
+/// One resolution of the ladder.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Rung {
+    /// Requested ball particles (`projectile.particles`).
+    pub particles: u32,
+    /// The impact parameters B, ascending.
+    pub b: Vec<f64>,
+    /// Replicas per point.
+    pub replicas: u32,
+    /// The plate (width, thickness) in ball diameters, or `None` for the scene's.
+    pub plate: Option<[f64; 2]>,
+}
+
+/// The ladder the issue asks for: 100, 300 and 1000 requested ball particles at B = 3, 5, 10,
+/// 15, 25, 40, 60 with 8 replicas, and 3000 at B = 5, 15, 40 with 4.
+pub fn default_rungs() -> Vec<Rung> {
+    let full = vec![3.0, 5.0, 10.0, 15.0, 25.0, 40.0, 60.0];
+    vec![
+        Rung { particles: 100, b: full.clone(), replicas: 8, plate: None },
+        Rung { particles: 300, b: full.clone(), replicas: 8, plate: None },
+        Rung { particles: 1000, b: full, replicas: 8, plate: None },
+        Rung { particles: 3000, b: vec![5.0, 15.0, 40.0], replicas: 4, plate: None },
+    ]
+}
+
+/// Parses `N:B1,B2,...:R` or `N:B1,B2,...:R:WxT` (plate width and thickness in ball
+/// diameters), e.g. `300:5,15,40:8` or `100:3,5,10:8:6x3.75`.
+pub fn parse_rung(s: &str) -> Result<Rung> {
+    let bad = |m: String| -> crate::error::Error { bad_option("--rung", format!("`{s}`: {m}; expected N:B1,B2,...:R[:WxT], e.g. 300:5,15,40:8")).into() };
+    let parts: Vec<&str> = s.split(':').collect();
+    if !(3..=4).contains(&parts.len()) {
+        return Err(bad("wrong number of fields".into()));
+    }
+    let particles = match parts[0].trim().parse::<u32>() {
+        Ok(n) if (1..=100_000_000).contains(&n) => n,
+        _ => return Err(bad(format!("`{}` is not a particle count in [1, 1e8]", parts[0]))),
+    };
+    let mut b = Vec::new();
+    for t in parts[1].split(',') {
+        match t.trim().parse::<f64>() {
+            Ok(v) if v.is_finite() && v > 0.0 && v <= 1e4 => b.push(v),
+            _ => return Err(bad(format!("`{t}` is not a B in (0, 1e4]"))),
+        }
+    }
+    b.sort_by(f64::total_cmp);
+    b.dedup();
+    if b.len() > 100 {
+        return Err(bad(format!("{} values of B; at most 100", b.len())));
+    }
+    let replicas = match parts[2].trim().parse::<u32>() {
+        Ok(r) if (1..=1000).contains(&r) => r,
+        _ => return Err(bad(format!("`{}` is not a replica count in [1, 1000]", parts[2]))),
+    };
+    let plate = match parts.get(3) {
+        None => None,
+        Some(p) => {
+            let wt: Vec<Option<f64>> = p.split('x').map(|v| v.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0)).collect();
+            match wt.as_slice() {
+                [Some(w), Some(t)] => Some([*w, *t]),
+                _ => return Err(bad(format!("`{p}` is not a plate WxT in ball diameters, e.g. 6x3.75"))),
+            }
+        }
+    };
+    Ok(Rung { particles, b, replicas, plate })
+}
+
+/// What to run.
+#[derive(Debug, Clone)]
+pub struct LadderSpec {
+    pub metal: String,
+    pub rungs: Vec<Rung>,
+    /// κ for every run, or `None` for the scene's.
+    pub kappa: Option<f64>,
+    /// Run each rung's highest B again on a plate this many times wider and thicker (the
+    /// plate-size check); `None`: no check.
+    pub plate_check: Option<f64>,
+    /// The B of the one-point calibration (κ_N).
+    pub calibrate_b: f64,
+    /// The B range of the fitted slope.
+    pub slope_range: (f64, f64),
+    pub out: PathBuf,
+    pub checkpoint_every_us: Option<f64>,
+}
+
+/// One sweep of the ladder: a rung, or a rung's plate-size check.
+#[derive(Debug, Clone)]
+pub struct Job {
+    pub rung: usize,
+    pub particles: u32,
+    /// Plate (width, thickness), ball diameters.
+    pub plate: [f64; 2],
+    /// Whether this is the plate-size check of its rung.
+    pub check: bool,
+    pub b: Vec<f64>,
+    pub speeds: Vec<f64>,
+    /// The overrides of its runs (the user's first), besides metal, speed and κ.
+    pub overrides: Vec<String>,
+    /// Its folder inside the ladder's.
+    pub dir: PathBuf,
+    pub replicas: u32,
+    /// Particles in all (ball + plate) and the ball's, from the first point's set-up.
+    pub particles_total: usize,
+    pub ball_particles: usize,
+}
+
+/// A job's folder name: `n0100`, `n0100-plate6x3.75`.
+pub fn job_name(particles: u32, plate: Option<[f64; 2]>) -> String {
+    match plate {
+        None => format!("n{particles:04}"),
+        Some([w, t]) => format!("n{particles:04}-plate{}x{}", num(w), num(t)),
+    }
+}
+
+fn num(v: f64) -> String {
+    let s = format!("{:.4}", v);
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+/// The overrides that give the plate `w` × `t` ball diameters, in whichever form (diameters
+/// or mm) the scene accepts.
+fn plate_overrides(path: &Path, base: &[String], metal: &str, w: f64, t: f64, d_mm: f64) -> Result<Vec<String>> {
+    let by_d = [format!("target.width_diameters={w:?}"), format!("target.thickness_diameters={t:?}")];
+    let mut set = base.to_vec();
+    set.extend(by_d.iter().cloned());
+    if scene_with(path, &set, metal, None, None).is_ok() {
+        return Ok(by_d.to_vec());
+    }
+    let by_mm = [format!("target.width_mm={:?}", w * d_mm), format!("target.thickness_mm={:?}", t * d_mm)];
+    let mut set = base.to_vec();
+    set.extend(by_mm.iter().cloned());
+    scene_with(path, &set, metal, None, None)?;
+    Ok(by_mm.to_vec())
+}
+
+/// The ladder's sweeps, every scene built (a bad rung or override fails before any run).
+pub fn plan(path: &Path, user: &[String], spec: &LadderSpec) -> Result<Vec<Job>> {
+    if spec.rungs.is_empty() {
+        return Err(bad_option("--rung", "no rungs given").into());
+    }
+    let mut jobs = Vec::new();
+    for (i, r) in spec.rungs.iter().enumerate() {
+        let mut set = user.to_vec();
+        set.push(format!("projectile.particles={}", r.particles));
+        set.push(format!("run.replicas={}", r.replicas));
+        let base = scene_with(path, &set, &spec.metal, None, spec.kappa)?;
+        let d = base.projectile.diameter_mm;
+        if let Some([w, t]) = r.plate {
+            set.extend(plate_overrides(path, &set, &spec.metal, w, t, d)?);
+        }
+        let scene = scene_with(path, &set, &spec.metal, None, spec.kappa)?;
+        let plate = [scene.target.width_mm / d, scene.target.thickness_mm / d];
+        let mut push = |set: Vec<String>, plate: [f64; 2], b: Vec<f64>, check: bool, name: String| -> Result<()> {
+            let speeds: Vec<f64> = b.iter().map(|&b| speed_for_b(&scene, b)).collect();
+            let first = scene_with(path, &set, &spec.metal, speeds.first().copied(), spec.kappa)?;
+            let st = crate::sim::setup::build(&first)?;
+            jobs.push(Job {
+                rung: i,
+                particles: r.particles,
+                plate,
+                check,
+                b,
+                speeds,
+                overrides: set,
+                dir: spec.out.join(name),
+                replicas: r.replicas,
+                particles_total: st.info.ball_particles + st.info.plate_particles,
+                ball_particles: st.info.ball_particles,
+            });
+            Ok(())
+        };
+        push(set.clone(), plate, r.b.clone(), false, job_name(r.particles, r.plate))?;
+        if let (Some(f), Some(&top)) = (spec.plate_check, r.b.last()) {
+            let big = [plate[0] * f, plate[1] * f];
+            let mut cset = set.clone();
+            cset.extend(plate_overrides(path, &set, &spec.metal, big[0], big[1], d)?);
+            push(cset, big, vec![top], true, job_name(r.particles, Some(big)))?;
+        }
+    }
+    Ok(jobs)
+}
+
+/// One finished point of the ladder.
+#[derive(Debug, Clone)]
+pub struct Point {
+    pub rung: usize,
+    pub particles_requested: u32,
+    /// Plate (width, thickness), ball diameters.
+    pub plate: [f64; 2],
+    pub check: bool,
+    pub b: f64,
+    /// x = B/κ (κ of the run).
+    pub x: f64,
+    pub kappa: f64,
+    /// Impact kinetic energy over the plate's cohesive energy (both in all).
+    pub energy_fraction: f64,
+    pub row: SweepRow,
+}
+
+impl Point {
+    pub fn h(&self) -> f64 {
+        self.row.summary.h_over_d
+    }
+    /// Standard error of the mean (0 for one replica).
+    pub fn se(&self) -> f64 {
+        self.row.stderr().unwrap_or(0.0)
+    }
+    /// Every replica made a crater with a floor inside the plate and settled.
+    pub fn usable(&self) -> bool {
+        self.row.usable()
+    }
+    /// No replica made a crater.
+    pub fn no_crater(&self) -> bool {
+        self.row.replica_h_over_d().iter().all(|&h| h <= 0.0)
+    }
+    /// Wall time per replica, s.
+    pub fn wall_per_replica(&self) -> f64 {
+        self.row.summary.wall_s / self.row.replicas().0.max(1) as f64
+    }
+}
+
+/// The impact's kinetic energy over the plate's cohesive energy, from a set-up: each ball
+/// particle brings ½ m v² (= B/(2κ) E), each plate particle is bound by the perfect lattice's
+/// energy per particle at the scene's cutoff.
+pub fn energy_fraction(scene: &Scene) -> Result<f64> {
+    let st = crate::sim::setup::build(scene)?;
+    let e_coh = crate::sim::reference::fcc_energy_per_particle(st.info.nn, scene.model.cutoff).abs();
+    let ke = st.info.ball_particles as f64 * 0.5 * st.info.speed * st.info.speed;
+    Ok(ke / (st.info.plate_particles as f64 * e_coh))
+}
+
+/// Runs every job (reusing finished replicas) and returns the points, job by job in B order.
+/// `on_event(job, point index in the job, row)` is called before each point (row `None`) and
+/// after it.
+pub fn run_ladder(
+    ctx: Arc<GpuContext>,
+    path: &Path,
+    spec: &LadderSpec,
+    jobs: &[Job],
+    mut on_event: impl FnMut(&Job, usize, Option<&SweepRow>),
+) -> Result<Vec<Point>> {
+    let mut points = Vec::new();
+    for job in jobs {
+        let sweep = SweepSpec {
+            metals: vec![spec.metal.clone()],
+            speeds: job.speeds.clone(),
+            kappa: spec.kappa,
+            out: job.dir.clone(),
+            checkpoint_every_us: spec.checkpoint_every_us,
+        };
+        let rows = run_sweep(ctx.clone(), path, &job.overrides, &sweep, |i, _, _, row| on_event(job, i, row))?;
+        for (k, row) in rows.into_iter().enumerate() {
+            let scene = scene_with(path, &job.overrides, &spec.metal, Some(job.speeds[k]), spec.kappa)?;
+            // κ of the run; a scene given `energy_j` has the κ that E implies, E / (H V_p).
+            let vp = std::f64::consts::PI * (scene.projectile.diameter_mm * 1e-3).powi(3) / 6.0 / scene.projectile.particles as f64;
+            let kappa = row.summary.kappa.unwrap_or(row.summary.energy_j / (scene.target.metal.hardness_pa * vp));
+            points.push(Point {
+                rung: job.rung,
+                particles_requested: job.particles,
+                plate: job.plate,
+                check: job.check,
+                b: row.b,
+                x: row.b / kappa,
+                kappa,
+                energy_fraction: energy_fraction(&scene)?,
+                row,
+            });
+        }
+    }
+    Ok(points)
+}
+
+/// What the analysis reads off a point: B, x = B/κ, the mean h/d and its standard error, and
+/// whether every replica settled with a crater floor inside the plate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obs {
+    pub b: f64,
+    pub x: f64,
+    pub h: f64,
+    pub se: f64,
+    pub usable: bool,
+}
+
+impl Point {
+    pub fn obs(&self) -> Obs {
+        Obs { b: self.b, x: self.x, h: self.h(), se: self.se(), usable: self.usable() }
+    }
+}
+
+/// A value with its standard error.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Est {
+    pub value: f64,
+    pub se: f64,
+}
+
+/// The local slope between two points, d ln(h/d) / d ln B, with its error (the two means
+/// taken as independent).
+pub fn local_slope(a: &Obs, b: &Obs) -> Option<Est> {
+    if a.h <= 0.0 || b.h <= 0.0 || b.b <= a.b {
+        return None;
+    }
+    let l = (b.b / a.b).ln();
+    let value = (b.h / a.h).ln() / l;
+    let se = ((a.se / a.h).powi(2) + (b.se / b.h).powi(2)).sqrt() / l;
+    Some(Est { value, se })
+}
+
+/// Weighted least squares of ln(h/d) on ln B (weights 1/σ², σ = SE/mean): the slope, its
+/// error from the fit's covariance (scaled by √(χ²/dof) when that exceeds 1), and χ²/dof.
+/// Needs three points with a crater and a non-zero SE.
+pub fn fitted_slope(points: &[Obs]) -> Option<(Est, f64)> {
+    let pts: Vec<(f64, f64, f64)> = points.iter().filter(|p| p.h > 0.0 && p.se > 0.0).map(|p| (p.b.ln(), p.h.ln(), (p.se / p.h).powi(-2))).collect();
+    if pts.len() < 3 {
+        return None;
+    }
+    let sw: f64 = pts.iter().map(|p| p.2).sum();
+    let mx = pts.iter().map(|p| p.2 * p.0).sum::<f64>() / sw;
+    let my = pts.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
+    let sxx: f64 = pts.iter().map(|p| p.2 * (p.0 - mx).powi(2)).sum();
+    let sxy: f64 = pts.iter().map(|p| p.2 * (p.0 - mx) * (p.1 - my)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let slope = sxy / sxx;
+    let chi2: f64 = pts.iter().map(|p| p.2 * (p.1 - my - slope * (p.0 - mx)).powi(2)).sum();
+    let red = chi2 / (pts.len() - 2) as f64;
+    let se = (1.0 / sxx).sqrt() * red.max(1.0).sqrt();
+    Some((Est { value: slope, se }, red))
+}
+
+/// κ_N: the κ at which the rung's F reaches `target` h/d at B = `b_cal`, read off its usable
+/// points by log–log interpolation between the first pair of neighbours that brackets the
+/// target; the error is propagated from the two points' standard errors. Also the two B
+/// between which it was read.
+pub fn kappa_n(points: &[Obs], b_cal: f64, target: f64) -> Option<(Est, f64, f64)> {
+    let used: Vec<&Obs> = points.iter().filter(|p| p.usable && p.h > 0.0).collect();
+    for w in used.windows(2) {
+        let (p, q) = (w[0], w[1]);
+        let (y1, y2) = (p.h, q.h);
+        if !((y1 <= target && target <= y2) || (y2 <= target && target <= y1)) || y1 == y2 {
+            continue;
+        }
+        let l = (q.x / p.x).ln();
+        let dd = (y2 / y1).ln();
+        let u = (target / y1).ln();
+        let ln_x = p.x.ln() + u * l / dd;
+        // d ln x / d ln y1 and d ln x / d ln y2.
+        let d1 = -(l / dd) * (1.0 - u / dd);
+        let d2 = -u * l / (dd * dd);
+        let se_ln = ((d1 * p.se / y1).powi(2) + (d2 * q.se / y2).powi(2)).sqrt();
+        let kappa = b_cal / ln_x.exp();
+        return Some((Est { value: kappa, se: kappa * se_ln }, p.b, q.b));
+    }
+    None
+}
+
+/// The plate-size check of one rung: (base point, bigger plate's point, difference ± combined
+/// SE, paired difference ± SE over the replicas with the same index).
+pub struct PlateCheck<'a> {
+    pub base: &'a Point,
+    pub big: &'a Point,
+    pub diff: Est,
+    pub paired: Option<Est>,
+}
+
+impl PlateCheck<'_> {
+    /// |difference| within 2 combined standard errors.
+    pub fn passes(&self) -> bool {
+        self.diff.value.abs() <= 2.0 * self.diff.se
+    }
+}
+
+pub fn plate_check<'a>(points: &'a [Point], rung: usize) -> Option<PlateCheck<'a>> {
+    let big = points.iter().find(|p| p.rung == rung && p.check)?;
+    let base = points.iter().find(|p| p.rung == rung && !p.check && p.b == big.b)?;
+    let diff = Est { value: big.h() - base.h(), se: (big.se().powi(2) + base.se().powi(2)).sqrt() };
+    let (a, b) = (base.row.replica_h_over_d(), big.row.replica_h_over_d());
+    let paired = (a.len() == b.len() && a.len() > 1).then(|| {
+        let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| y - x).collect();
+        let m = crate::replicas::Moments::of(&d);
+        Est { value: m.mean, se: m.stderr }
+    });
+    Some(PlateCheck { base, big, diff, paired })
+}
+
+/// What one rung shows.
+pub struct RungAnalysis<'a> {
+    pub rung: usize,
+    pub particles_requested: u32,
+    pub ball_particles: usize,
+    /// The points the curve uses, B ascending: the base plate's, except where the plate-size
+    /// check failed, where the bigger plate's point stands in.
+    pub curve: Vec<&'a Point>,
+    pub slopes: Vec<(f64, f64, Est)>,
+    pub fitted: Option<(Est, f64)>,
+    pub kappa: Option<(Est, f64, f64)>,
+    /// The largest x (and its B) at which no replica made a crater.
+    pub threshold: Option<(f64, f64)>,
+    pub check: Option<PlateCheck<'a>>,
+}
+
+pub fn analyse_rung<'a>(points: &'a [Point], rung: usize, spec: &LadderSpec, reference: &ReferenceCurve) -> Option<RungAnalysis<'a>> {
+    let base: Vec<&Point> = points.iter().filter(|p| p.rung == rung && !p.check).collect();
+    let first = base.first()?;
+    let check = plate_check(points, rung);
+    let curve: Vec<&Point> = base
+        .iter()
+        .map(|p| match &check {
+            Some(c) if !c.passes() && c.base.b == p.b => c.big,
+            _ => *p,
+        })
+        .collect();
+    let obs: Vec<Obs> = curve.iter().map(|p| p.obs()).collect();
+    let slopes = obs.windows(2).filter(|w| w[0].usable && w[1].usable).filter_map(|w| local_slope(&w[0], &w[1]).map(|s| (w[0].b, w[1].b, s))).collect();
+    let in_range: Vec<Obs> = obs.iter().copied().filter(|p| p.usable && p.b >= spec.slope_range.0 && p.b <= spec.slope_range.1).collect();
+    let kappa = reference.h_over_d(spec.calibrate_b).and_then(|t| kappa_n(&obs, spec.calibrate_b, t));
+    let threshold = curve.iter().filter(|p| p.no_crater()).map(|p| (p.x, p.b)).fold(None, |m: Option<(f64, f64)>, v| Some(m.map_or(v, |m| if v.0 > m.0 { v } else { m })));
+    Some(RungAnalysis {
+        rung,
+        particles_requested: first.particles_requested,
+        ball_particles: first.row.summary.ball_particles,
+        slopes,
+        fitted: fitted_slope(&in_range),
+        kappa,
+        threshold,
+        curve,
+        check,
+    })
+}
+
+/// `ladder.csv`: one row per point.
+pub fn csv(points: &[Point]) -> String {
+    let mut s = String::from(
+        "particles_requested,ball_particles,plate_particles,plate_width_d,plate_thickness_d,plate_check,B,x_B_over_kappa,kappa,speed_m_s,replicas,replicas_settled,h_over_d,h_over_d_stderr,h_over_d_std,max_h_over_d,front_over_d,energy_over_cohesive,steps_per_replica,wall_s_per_replica,usable\n",
+    );
+    for p in points {
+        let m = &p.row.summary;
+        let (n, settled) = p.row.replicas();
+        s += &format!(
+            "{},{},{},{},{},{},{},{:.3},{},{:.3},{},{},{:.5},{},{},{:.5},{:.5},{:.4},{:.0},{:.2},{}\n",
+            p.particles_requested,
+            m.ball_particles,
+            m.plate_particles,
+            num(p.plate[0]),
+            num(p.plate[1]),
+            p.check,
+            p.b,
+            p.x,
+            p.kappa,
+            m.speed_m_s,
+            n,
+            settled,
+            p.h(),
+            p.row.stderr().map(|v| format!("{v:.5}")).unwrap_or_default(),
+            m.replicas.as_ref().and_then(|r| r.h_over_d_std).map(|v| format!("{v:.5}")).unwrap_or_default(),
+            m.max_h_over_d,
+            m.front_over_d,
+            p.energy_fraction,
+            m.steps as f64 / n.max(1) as f64,
+            p.wall_per_replica(),
+            p.usable()
+        );
+    }
+    s
+}
+
+fn est(e: Est, digits: usize) -> String {
+    format!("{:.*} ± {:.*}", digits, e.value, digits, e.se)
+}
+
+/// `ladder.md`: per rung its points, slopes, κ_N, threshold and plate check, then the summary
+/// over the rungs.
+pub fn markdown(points: &[Point], rungs: &[RungAnalysis], spec: &LadderSpec, reference: &ReferenceCurve, adapter: &str) -> String {
+    let mut s = String::from("# The master-curve ladder\n\n");
+    s += &format!(
+        "{} at κ = {}; h/d is the mean ± standard error over the replicas. x = B/κ. E/E_coh: the impact's kinetic energy over the plate's cohesive energy. Adapter: {adapter}.\n\n",
+        spec.metal,
+        points.first().map(|p| format!("{}", p.kappa)).unwrap_or_default()
+    );
+    s += "## Summary\n\n| requested | ball particles | κ_N (calibrated at B = ";
+    s += &format!("{}) | fitted slope, B = {}–{} | χ²/dof | x_th (B_th) | wall s per replica | plate check at top B |\n", spec.calibrate_b, spec.slope_range.0, spec.slope_range.1);
+    s += "|---:|---:|---|---|---:|---|---:|---|\n";
+    for r in rungs {
+        let walls: Vec<f64> = r.curve.iter().map(|p| p.wall_per_replica()).collect();
+        let wall = walls.iter().sum::<f64>() / walls.len().max(1) as f64;
+        s += &format!(
+            "| {} | {} | {} | {} | {} | {} | {:.0} | {} |\n",
+            r.particles_requested,
+            r.ball_particles,
+            r.kappa.map(|(k, lo, hi)| format!("{} (between B = {lo} and {hi})", est(k, 4))).unwrap_or_else(|| "not bracketed".into()),
+            r.fitted.map(|(e, _)| est(e, 3)).unwrap_or_else(|| "fewer than 3 usable points".into()),
+            r.fitted.map(|(_, c)| format!("{c:.2}")).unwrap_or_default(),
+            r.threshold.map(|(x, b)| format!("{x:.0} ({b})")).unwrap_or_else(|| "none (every point has a crater)".into()),
+            wall,
+            r.check.as_ref().map(check_text).unwrap_or_else(|| "not run".into()),
+        );
+    }
+    for r in rungs {
+        s += &format!("\n## {} requested ({} ball particles)\n\n", r.particles_requested, r.ball_particles);
+        s += "| B | x | plate (W×T d) | plate particles | h/d | settled | max h/d | front/d | E/E_coh | steps/replica | wall s/replica | calibrated B' = B κ_N/κ | stand-in at B' | deviation | remark |\n";
+        s += "|---:|---:|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
+        let rows: Vec<&Point> = points.iter().filter(|p| p.rung == r.rung).collect();
+        for p in rows {
+            let (n, settled) = p.row.replicas();
+            let m = &p.row.summary;
+            let cal = r.kappa.map(|(k, _, _)| p.b * k.value / p.kappa);
+            let refh = cal.and_then(|b| reference.h_over_d(b));
+            let mut remark = p.row.remark();
+            if p.check {
+                remark = if remark.is_empty() { "plate-size check".into() } else { format!("plate-size check; {remark}") };
+            }
+            if !r.curve.iter().any(|q| std::ptr::eq(*q, p)) {
+                remark = if remark.is_empty() { "replaced in the curve by the bigger plate".into() } else { format!("{remark}; replaced in the curve by the bigger plate") };
+            }
+            s += &format!(
+                "| {} | {:.0} | {}×{} | {} | {} | {settled}/{n} | {:.3} | {:.3} | {:.3} | {:.0} | {:.1} | {} | {} | {} | {} |\n",
+                p.b,
+                p.x,
+                num(p.plate[0]),
+                num(p.plate[1]),
+                m.plate_particles,
+                est(Est { value: p.h(), se: p.se() }, 3),
+                m.max_h_over_d,
+                m.front_over_d,
+                p.energy_fraction,
+                m.steps as f64 / n.max(1) as f64,
+                p.wall_per_replica(),
+                cal.map(|b| format!("{b:.2}")).unwrap_or_default(),
+                refh.map(|h| format!("{h:.3}")).unwrap_or_default(),
+                match (refh, p.usable()) {
+                    (Some(h), true) => format!("{:+.1}%", 100.0 * (p.h() / h - 1.0)),
+                    _ => String::new(),
+                },
+                remark
+            );
+        }
+        if !r.slopes.is_empty() {
+            s += "\nLocal slopes d ln(h/d) / d ln B: ";
+            s += &r.slopes.iter().map(|(a, b, e)| format!("{a}–{b}: {}", est(*e, 2))).collect::<Vec<_>>().join("; ");
+            s += ".\n";
+        }
+        if let Some(c) = &r.check {
+            s += &format!("\nPlate-size check at B = {}: {}.\n", c.base.b, check_text(c));
+        }
+    }
+    s += &format!("\nReference: {}.\n", reference.label);
+    s
+}
+
+fn check_text(c: &PlateCheck) -> String {
+    let rel = if c.base.h() > 0.0 { format!(" ({:+.1}%)", 100.0 * c.diff.value / c.base.h()) } else { String::new() };
+    let sig = if c.diff.se > 0.0 { format!(", {:.1} combined SE", c.diff.value.abs() / c.diff.se) } else { String::new() };
+    format!(
+        "{}×{} d plate {} against {}: {}{rel}{sig}{}; {}",
+        num(c.big.plate[0]),
+        num(c.big.plate[1]),
+        est(Est { value: c.big.h(), se: c.big.se() }, 3),
+        est(Est { value: c.base.h(), se: c.base.se() }, 3),
+        est(c.diff, 3),
+        c.paired.map(|p| format!(", paired {}", est(p, 3))).unwrap_or_default(),
+        if c.passes() { "passes (within 2 SE)" } else { "fails (beyond 2 SE): the curve uses the bigger plate here" }
+    )
+}
+
+/// A colour and marker per rung.
+fn look(k: usize) -> (Rgb, Marker) {
+    const SHAPES: [Marker; 4] = [Marker::Circle, Marker::Square, Marker::Triangle, Marker::Cross];
+    (PALETTE[k % PALETTE.len()], SHAPES[k % SHAPES.len()])
+}
+
+fn error_bar(c: Chart, x: f64, y: f64, se: f64, color: Rgb) -> Chart {
+    let lo = (y - se).max(0.02 * y.abs());
+    c.with(Series { name: String::new(), points: vec![(x, lo), (x, y + se)], style: Style::Line { width: 1, dashed: false }, color: Some(color) })
+}
+
+/// The master curve: each rung's F_N(B/κ_N) against B, log–log, ± 1 SE, with the reference.
+/// A rung whose κ_N is not bracketed is drawn at the run's κ, and its legend says so.
+pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) -> Chart {
+    let mut c = Chart::new("The master curve, each resolution at its own κ_N", Axis::new("B = ρv²/H (copper)", Scale::Log), Axis::new("h/d", Scale::Log))
+        .legend_at(Corner::UpperLeft);
+    c = c.with(Series { name: reference.label.clone(), points: reference.dense(8), style: Style::Line { width: 2, dashed: true }, color: Some(Rgb(60, 60, 60)) });
+    for (k, r) in rungs.iter().enumerate() {
+        let (color, shape) = look(k);
+        let scale = |p: &Point| r.kappa.map_or(1.0, |(e, _, _)| e.value / p.kappa);
+        let used: Vec<&&Point> = r.curve.iter().filter(|p| p.usable()).collect();
+        for p in &used {
+            c = error_bar(c, p.b * scale(p), p.h(), p.se(), color);
+        }
+        let name = match r.kappa {
+            Some((e, _, _)) => format!("{} ball particles, κ_N = {:.4} ± {:.4}", r.ball_particles, e.value, e.se),
+            None => format!("{} ball particles, at the run's κ (κ_N not bracketed)", r.ball_particles),
+        };
+        let pts: Vec<(f64, f64)> = used.iter().map(|p| (p.b * scale(p), p.h())).collect();
+        c = c.with(Series { name: String::new(), points: pts.clone(), style: Style::Line { width: 1, dashed: false }, color: Some(color) });
+        c = c.with(Series { name, points: pts, style: Style::Markers { shape, size: 6, filled: true }, color: Some(color) });
+    }
+    let left: usize = rungs.iter().map(|r| r.curve.iter().filter(|p| !p.usable()).count()).sum();
+    if left > 0 {
+        c = c.note(format!("{left} points without a crater, unsettled or without a floor are not drawn"));
+    }
+    c.note("error bars: ± 1 standard error of the replicas' mean")
+}
+
+/// The local slope against ball particles (log x), one series per B interval, ± 1 SE, with
+/// the fitted slope over the slope range and the line 1/3.
+pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
+    let mut c = Chart::new("Local slope d ln(h/d) / d ln B against resolution", Axis::new("ball particles", Scale::Log), Axis::new("slope", Scale::Linear))
+        .legend_at(Corner::UpperRight);
+    let ns: Vec<f64> = rungs.iter().map(|r| r.ball_particles as f64).collect();
+    let (lo, hi) = (ns.iter().copied().fold(f64::INFINITY, f64::min), ns.iter().copied().fold(0.0, f64::max));
+    if lo.is_finite() {
+        c = c.with(Series { name: "1/3 (the stand-in's slope)".into(), points: vec![(lo / 1.5, 1.0 / 3.0), (hi * 1.5, 1.0 / 3.0)], style: Style::Line { width: 2, dashed: true }, color: Some(Rgb(60, 60, 60)) });
+    }
+    let mut intervals: Vec<(f64, f64)> = Vec::new();
+    for r in rungs {
+        for &(a, b, _) in &r.slopes {
+            if a >= spec.slope_range.0 && b <= spec.slope_range.1 && !intervals.contains(&(a, b)) {
+                intervals.push((a, b));
+            }
+        }
+    }
+    intervals.sort_by(|p, q| p.0.total_cmp(&q.0));
+    for (k, iv) in intervals.iter().enumerate() {
+        let (color, shape) = look(k + 1);
+        let mut pts = Vec::new();
+        for r in rungs {
+            if let Some((_, _, e)) = r.slopes.iter().find(|s| (s.0, s.1) == *iv) {
+                // A small offset per interval so the error bars do not overlap.
+                let x = r.ball_particles as f64 * (1.0 + 0.04 * k as f64);
+                c = c.with(Series { name: String::new(), points: vec![(x, e.value - e.se), (x, e.value + e.se)], style: Style::Line { width: 1, dashed: false }, color: Some(color) });
+                pts.push((x, e.value));
+            }
+        }
+        c = c.with(Series { name: format!("B = {}–{}", iv.0, iv.1), points: pts, style: Style::Markers { shape, size: 5, filled: true }, color: Some(color) });
+    }
+    let fitted: Vec<(f64, Est)> = rungs.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
+    for (n, e) in &fitted {
+        c = c.with(Series { name: String::new(), points: vec![(*n, e.value - e.se), (*n, e.value + e.se)], style: Style::Line { width: 2, dashed: false }, color: Some(Rgb(0, 0, 0)) });
+    }
+    if !fitted.is_empty() {
+        c = c.with(Series {
+            name: format!("fitted over B = {}–{}", spec.slope_range.0, spec.slope_range.1),
+            points: fitted.iter().map(|(n, e)| (*n, e.value)).collect(),
+            style: Style::Markers { shape: Marker::Square, size: 7, filled: false },
+            color: Some(Rgb(0, 0, 0)),
+        });
+    }
+    c.note("error bars: ± 1 standard error")
+}
+
+/// Writes the two figures into `dir`; returns their paths.
+pub fn write_figures(dir: &Path, rungs: &[RungAnalysis], spec: &LadderSpec, reference: &ReferenceCurve) -> Result<Vec<PathBuf>> {
+    let a = dir.join("fig-master-curve.png");
+    master_curve_chart(rungs, reference).write_png(&a)?;
+    let b = dir.join("fig-slope-vs-n.png");
+    slope_chart(rungs, spec).write_png(&b)?;
+    Ok(vec![a, b])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rungs_parse_and_refuse() {
+        let r = parse_rung("300:40,5,15:8").unwrap();
+        assert_eq!(r, Rung { particles: 300, b: vec![5.0, 15.0, 40.0], replicas: 8, plate: None });
+        assert_eq!(parse_rung("100:3:4:6x3.75").unwrap().plate, Some([6.0, 3.75]));
+        for bad in ["300", "300:5", "0:5:8", "300:-1:8", "300:5:0", "300:5:8:6", "300:5:8:6x", "x:5:8"] {
+            assert!(parse_rung(bad).is_err(), "{bad}");
+        }
+        assert_eq!(job_name(100, None), "n0100");
+        assert_eq!(job_name(3000, Some([6.0, 3.75])), "n3000-plate6x3.75");
+    }
+
+    /// Points of h/d = c B^s at κ = 0.03, each with a relative error `rel`.
+    fn power_law(c: f64, s: f64, rel: f64, bs: &[f64]) -> Vec<Obs> {
+        bs.iter().map(|&b| Obs { b, x: b / 0.03, h: c * b.powf(s), se: rel * c * b.powf(s), usable: true }).collect()
+    }
+
+    #[test]
+    fn slopes_of_a_power_law_are_its_exponent() {
+        let pts = power_law(0.05, 0.7, 0.02, &[5.0, 10.0, 15.0, 25.0, 40.0]);
+        let l = local_slope(&pts[0], &pts[1]).unwrap();
+        assert!((l.value - 0.7).abs() < 1e-12);
+        // Two 2% errors over a factor of 2 in B.
+        assert!((l.se - (2.0f64 * 0.02 * 0.02).sqrt() / 2f64.ln()).abs() < 1e-12);
+        let (f, chi2) = fitted_slope(&pts).unwrap();
+        assert!((f.value - 0.7).abs() < 1e-12 && chi2 < 1e-20 && f.se > 0.0);
+        // A point off the line raises χ² and widens the error.
+        let mut off = pts.clone();
+        off[2].h *= 1.3;
+        let (g, chi2) = fitted_slope(&off).unwrap();
+        assert!(chi2 > 1.0 && g.se > f.se);
+        assert!(fitted_slope(&pts[..2]).is_none());
+    }
+
+    #[test]
+    fn kappa_n_inverts_a_power_law_and_carries_its_error() {
+        // h/d = c x^s with x = B/κ: the κ that gives the target at b_cal is exact under
+        // log–log interpolation.
+        let (c, s) = (0.004, 0.9);
+        let obs: Vec<Obs> = [3.0, 5.0, 10.0, 15.0, 25.0].iter().map(|&b| { let x = b / 0.03; Obs { b, x, h: c * x.powf(s), se: 0.01 * c * x.powf(s), usable: true } }).collect();
+        let target = 0.8385;
+        let (k, lo, hi) = kappa_n(&obs, 15.0, target).unwrap();
+        let want = 15.0 / (target / c).powf(1.0 / s);
+        assert!((k.value / want - 1.0).abs() < 1e-12, "{} against {want}", k.value);
+        assert!(obs.iter().any(|o| o.b == lo) && obs.iter().any(|o| o.b == hi) && lo < hi);
+        // Relative error of κ is about (1%)/s from each end of the interval, less than both added.
+        assert!(k.se > 0.0 && k.se / k.value < 2.0 * 0.01 / s);
+        // Not bracketed: no κ.
+        assert!(kappa_n(&obs, 15.0, 100.0).is_none());
+        // Unusable points are skipped.
+        let mut some = obs.clone();
+        for o in &mut some {
+            o.usable = false;
+        }
+        assert!(kappa_n(&some, 15.0, target).is_none());
+    }
+}

@@ -1,0 +1,261 @@
+//! `crater ladder`: the master curve resolution by resolution (resumable); ladder.csv,
+//! ladder.md and two figures.
+
+use std::path::{Path, PathBuf};
+
+use crater::campaign::{self, ladder};
+use crater::report;
+
+use super::common::{load_reference, open_for, parse_range};
+
+/// Arguments of `crater ladder`.
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene file (TOML): everything but the metal, speed, resolution and replicas.
+    pub scene: PathBuf,
+    /// Metal of ball and plate.
+    #[arg(long, default_value = "copper")]
+    pub metal: String,
+    /// A resolution: N:B1,B2,...:R[:WxT] (requested ball particles, impact parameters,
+    /// replicas per point, and optionally the plate in ball diameters). Repeat for each rung.
+    /// Default: 100, 300 and 1000 at B = 3,5,10,15,25,40,60 with 8 replicas, 3000 at B =
+    /// 5,15,40 with 4.
+    #[arg(long = "rung", value_name = "N:B,...:R[:WxT]")]
+    pub rungs: Vec<String>,
+    /// Run each rung's highest B again on a plate this many times wider and thicker (the
+    /// plate-size check); 0 turns it off.
+    #[arg(long, default_value_t = 1.5)]
+    pub plate_check: f64,
+    /// The B of the one-point calibration κ_N (the reference's h/d there).
+    #[arg(long, default_value_t = 15.0)]
+    pub calibrate_b: f64,
+    /// The B range of the fitted slope, LOW:HIGH.
+    #[arg(long, default_value = "5:40", value_parser = parse_range)]
+    pub slope_range: (f64, f64),
+    /// Reference curve CSV (default: the shipped stand-in).
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// Output folder (default: out/ladder-<scene name>). Each rung is a sweep in its own
+    /// folder inside it; finished replicas are reused.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the plan and its estimated wall time; run nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Particle-steps per second for the dry run's estimate (default: the rate the store's
+    /// finished replicas ran at; `crater bench` measures it).
+    #[arg(long)]
+    pub rate: Option<f64>,
+    /// Analyse only the replicas already in the store (run nothing; points with missing
+    /// replicas are left out).
+    #[arg(long)]
+    pub report_only: bool,
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Checkpoint each run every this many µs of simulated time, so that a killed ladder
+    /// resumes inside the run it was in.
+    #[arg(long)]
+    pub checkpoint_every_us: Option<f64>,
+}
+
+pub fn run(a: Args) -> anyhow::Result<()> {
+    let rungs = if a.rungs.is_empty() { ladder::default_rungs() } else { a.rungs.iter().map(|r| ladder::parse_rung(r)).collect::<Result<Vec<_>, _>>()? };
+    if !(a.plate_check == 0.0 || (a.plate_check > 1.0 && a.plate_check <= 4.0)) {
+        return Err(super::common::usage("plate-check", format!("`{}`: allowed 0 (off) or a factor in (1, 4]", a.plate_check)));
+    }
+    if !(a.calibrate_b > 0.0 && a.calibrate_b.is_finite()) {
+        return Err(super::common::usage("calibrate-b", format!("`{}`: allowed B > 0", a.calibrate_b)));
+    }
+    if let Some(r) = a.rate {
+        if !(r > 0.0 && r.is_finite()) {
+            return Err(super::common::usage("rate", format!("`{r}`: allowed a rate > 0 particle-steps/s")));
+        }
+    }
+    let reference = load_reference(a.reference.as_deref())?;
+    let scene = super::common::load_scene(&a.scene, &a.set)?;
+    let out = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(format!("ladder-{}", scene.name)));
+    let spec = ladder::LadderSpec {
+        metal: a.metal.clone(),
+        rungs,
+        kappa: None,
+        plate_check: (a.plate_check > 0.0).then_some(a.plate_check),
+        calibrate_b: a.calibrate_b,
+        slope_range: a.slope_range,
+        out: out.clone(),
+        checkpoint_every_us: super::common::checkpoint_interval(a.checkpoint_every_us)?,
+    };
+    let jobs = ladder::plan(&a.scene, &a.set, &spec)?;
+    if a.dry_run {
+        print!("{}", dry_run(&jobs, &a.scene, &spec, a.rate)?);
+        return Ok(());
+    }
+    let created = report::check_writable(&out)?;
+    let result = (|| -> anyhow::Result<()> {
+        // The largest scene must fit the machine and the adapter before anything runs.
+        let big = jobs.iter().max_by_key(|j| j.particles_total).expect("plan has jobs");
+        let big_scene = campaign::scene_with(&a.scene, &big.overrides, &spec.metal, big.speeds.first().copied(), spec.kappa)?;
+        let ctx = open_for(&big_scene)?;
+        let adapter = ctx.adapter_name();
+        eprintln!("adapter: {adapter}");
+        let start = std::time::Instant::now();
+        let jobs_run: Vec<ladder::Job> = if a.report_only { finished_only(&jobs, &a.scene, &spec)? } else { jobs.clone() };
+        let points = ladder::run_ladder(ctx, &a.scene, &spec, &jobs_run, |job, i, row| match row {
+            None => eprint!("[n={} {}×{} d] B = {} ... ", job.particles, fmt(job.plate[0]), fmt(job.plate[1]), job.b[i]),
+            Some(r) if r.reused => eprintln!("done earlier: h/d = {:.4}{}", r.summary.h_over_d, se(r)),
+            Some(r) => eprintln!(
+                "h/d = {:.4}{}, {}/{} settled, {:.1} s",
+                r.summary.h_over_d,
+                se(r),
+                r.replicas().1,
+                r.replicas().0,
+                r.summary.wall_s
+            ),
+        })?;
+        let wall = start.elapsed().as_secs_f64();
+        let analyses: Vec<ladder::RungAnalysis> = (0..spec.rungs.len()).filter_map(|i| ladder::analyse_rung(&points, i, &spec, &reference)).collect();
+        let mut md = ladder::markdown(&points, &analyses, &spec, &reference, &adapter);
+        md += &format!("\nThis invocation: {wall:.0} s of wall time (replicas reused from the store cost nothing).\n");
+        report::write_atomic(&out.join("ladder.csv"), ladder::csv(&points).as_bytes())?;
+        report::write_atomic(&out.join("ladder.md"), md.as_bytes())?;
+        let figs = ladder::write_figures(&out, &analyses, &spec, &reference)?;
+        print!("{md}");
+        for f in [out.join("ladder.csv"), out.join("ladder.md")].iter().chain(&figs) {
+            println!("wrote {}", f.display());
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        report::remove_created(&created);
+    }
+    result
+}
+
+fn fmt(v: f64) -> String {
+    let s = format!("{v:.3}");
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
+fn se(r: &campaign::SweepRow) -> String {
+    r.stderr().map(|s| format!(" ± {s:.4}")).unwrap_or_default()
+}
+
+/// The jobs cut down to the points whose every replica is in the store.
+fn finished_only(jobs: &[ladder::Job], path: &Path, spec: &ladder::LadderSpec) -> anyhow::Result<Vec<ladder::Job>> {
+    let mut out = Vec::new();
+    for j in jobs {
+        let mut keep = j.clone();
+        keep.b.clear();
+        keep.speeds.clear();
+        for (k, &b) in j.b.iter().enumerate() {
+            if finished_replicas(j, k, path, spec)?.len() as u32 == j.replicas {
+                keep.b.push(b);
+                keep.speeds.push(j.speeds[k]);
+            }
+        }
+        if !keep.b.is_empty() {
+            out.push(keep);
+        }
+    }
+    Ok(out)
+}
+
+/// The store's finished replicas of point `k` of a job: (steps, wall s, particle-steps/s).
+fn finished_replicas(j: &ladder::Job, k: usize, path: &Path, spec: &ladder::LadderSpec) -> anyhow::Result<Vec<(f64, f64, f64)>> {
+    let dir = j.dir.join("runs").join(campaign::sweep::run_name(&spec.metal, j.speeds[k]));
+    let inputs = campaign::sweep::point_inputs(path, &j.overrides, &spec.metal, j.speeds[k], spec.kappa)?;
+    let scene = campaign::scene_with(path, &j.overrides, &spec.metal, Some(j.speeds[k]), spec.kappa)?;
+    let mut out = Vec::new();
+    for r in 0..j.replicas {
+        let st = crater::sim::setup::build_replica(&scene, r)?;
+        let key = crater::replicas::replica_key(&inputs, r, j.replicas, &st);
+        let rdir = if j.replicas > 1 { crater::replicas::replica_dir(&dir, r) } else { dir.clone() };
+        if let Some((s, _)) = crater::replicas::load_finished(&rdir, &key) {
+            out.push((s.steps as f64, s.wall_s, s.particle_steps_per_s));
+        }
+    }
+    Ok(out)
+}
+
+/// The plan, what the store already holds, and the estimated wall time of the rest.
+fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: Option<f64>) -> anyhow::Result<String> {
+    let mut s = format!("ladder: {} at the scene's κ, into {}\n", spec.metal, spec.out.display());
+    s += "| job | particles (ball) | B | speed m/s | replicas | in the store | est. steps/replica | est. s/replica | est. s to run |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
+    // Measured steps per replica (per job, and per ball-particle count) and rates from the
+    // store, for the estimate.
+    let mut total = 0.0;
+    let mut unknown = 0;
+    let mut measured: Vec<(usize, f64, f64)> = Vec::new(); // (ball particles, steps, rate)
+    let mut done: Vec<Vec<Vec<(f64, f64, f64)>>> = Vec::new();
+    for j in jobs {
+        let mut per = Vec::new();
+        for k in 0..j.b.len() {
+            let f = finished_replicas(j, k, scene, spec)?;
+            for r in &f {
+                measured.push((j.ball_particles, r.0, r.2));
+            }
+            per.push(f);
+        }
+        done.push(per);
+    }
+    let rate_of = |n: usize| -> Option<f64> {
+        rate.or_else(|| {
+            let near = measured.iter().min_by(|a, b| ((a.0 as f64 / n as f64).ln().abs()).total_cmp(&(b.0 as f64 / n as f64).ln().abs()))?;
+            let same: Vec<f64> = measured.iter().filter(|m| m.0 == near.0).map(|m| m.2).collect();
+            Some(same.iter().sum::<f64>() / same.len() as f64)
+        })
+    };
+    for (ji, j) in jobs.iter().enumerate() {
+        for (k, &b) in j.b.iter().enumerate() {
+            let have = &done[ji][k];
+            // Steps: this point's finished replicas, else this job's, else the nearest
+            // resolution's scaled by the step's N^(-1/3).
+            let steps = if !have.is_empty() {
+                Some(have.iter().map(|r| r.0).sum::<f64>() / have.len() as f64)
+            } else {
+                let job: Vec<f64> = done[ji].iter().flatten().map(|r| r.0).collect();
+                if !job.is_empty() {
+                    Some(job.iter().sum::<f64>() / job.len() as f64)
+                } else {
+                    measured
+                        .iter()
+                        .min_by(|a, c| ((a.0 as f64 / j.ball_particles as f64).ln().abs()).total_cmp(&(c.0 as f64 / j.ball_particles as f64).ln().abs()))
+                        .map(|m| {
+                            let same: Vec<f64> = measured.iter().filter(|x| x.0 == m.0).map(|x| x.1).collect();
+                            same.iter().sum::<f64>() / same.len() as f64 * (j.ball_particles as f64 / m.0 as f64).cbrt()
+                        })
+                }
+            };
+            let per = match (steps, rate_of(j.particles_total)) {
+                (Some(st), Some(r)) => Some(st * j.particles_total as f64 / r),
+                _ => None,
+            };
+            let left = j.replicas as usize - have.len().min(j.replicas as usize);
+            let cost = per.map(|p| p * left as f64);
+            match cost {
+                Some(c) => total += c,
+                None if left > 0 => unknown += 1,
+                None => {}
+            }
+            s += &format!(
+                "| {} | {} ({}) | {b} | {:.1} | {} | {} | {} | {} | {} |\n",
+                j.dir.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default(),
+                j.particles_total,
+                j.ball_particles,
+                j.speeds[k],
+                j.replicas,
+                have.len(),
+                steps.map(|v| format!("{v:.0}")).unwrap_or_else(|| "?".into()),
+                per.map(|v| format!("{v:.0}")).unwrap_or_else(|| "?".into()),
+                cost.map(|v| format!("{v:.0}")).unwrap_or_else(|| "?".into()),
+            );
+        }
+    }
+    s += &format!("estimated wall time of what is left: {:.0} s ({:.1} h)", total, total / 3600.0);
+    if unknown > 0 {
+        s += &format!(
+            ", plus {unknown} points with no estimate (nothing measured yet: pass --rate from `crater bench`, and a first finished point gives the steps)"
+        );
+    }
+    s += "\n";
+    Ok(s)
+}

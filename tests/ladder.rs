@@ -1,0 +1,138 @@
+//! The master-curve ladder at a size CI can afford (40- and 60-particle balls, two replicas,
+//! 30 µs runs):
+//! its points, the plate-size check on the same impact points, resuming from the store, the
+//! table and figures, and the CLI's refusals and dry run.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use common::{gpu, gpu_lock};
+use crater::campaign::{ladder, ReferenceCurve};
+
+fn quick() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick.toml")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("crater-ladder-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Short runs: the mechanics of the ladder, not settled depths (tests/campaign.rs settles).
+fn user() -> Vec<String> {
+    ["run.stop=\"end_time\"", "run.end_us=30"].iter().map(|s| s.to_string()).collect()
+}
+
+fn spec(out: &Path) -> ladder::LadderSpec {
+    ladder::LadderSpec {
+        metal: "copper".into(),
+        rungs: vec![ladder::parse_rung("40:15,40:2").unwrap(), ladder::parse_rung("60:40:2").unwrap()],
+        // The scene's κ (0.03), as the CLI uses it.
+        kappa: None,
+        plate_check: Some(1.5),
+        calibrate_b: 15.0,
+        slope_range: (5.0, 40.0),
+        out: out.to_path_buf(),
+        checkpoint_every_us: None,
+    }
+}
+
+#[test]
+fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
+    let _g = gpu_lock();
+    let out = scratch("run");
+    let spec = spec(&out);
+    let jobs = ladder::plan(&quick(), &user(), &spec).unwrap();
+    // Two rungs, each with its plate-size check at its highest B.
+    assert_eq!(jobs.len(), 4);
+    assert_eq!(jobs.iter().filter(|j| j.check).count(), 2);
+    let (base, check) = (&jobs[0], &jobs[1]);
+    assert_eq!(check.b, vec![40.0]);
+    assert!((check.plate[0] / base.plate[0] - 1.5).abs() < 1e-9 && (check.plate[1] / base.plate[1] - 1.5).abs() < 1e-9);
+    assert!(check.particles_total > 2 * base.particles_total, "a 1.5x wider and thicker plate holds about 3.4x the particles");
+    assert_eq!(check.ball_particles, base.ball_particles);
+
+    let points = ladder::run_ladder(gpu(), &quick(), &spec, &jobs, |_, _, _| {}).unwrap();
+    assert_eq!(points.len(), 2 + 1 + 1 + 1);
+    for p in &points {
+        let s = &p.row.summary;
+        eprintln!("n={} plate {:?} B={} h/d={:.4} ± {:.4} settled {} E/Ecoh {:.3}", p.particles_requested, p.plate, p.b, p.h(), p.se(), s.settled, p.energy_fraction);
+        assert_eq!(p.row.replicas().0, 2);
+        assert!((p.x - p.b / 0.03).abs() < 1e-9 * p.x);
+        assert!(p.h().is_finite() && p.h() >= 0.0);
+        // B/(2κ) E per ball particle, spread over the plate's cohesive energy: the number
+        // scales with B and inversely with the plate's size.
+        assert!(p.energy_fraction > 0.0 && p.energy_fraction.is_finite());
+        assert!(!p.row.reused);
+    }
+    // The impact energy per plate particle: 40/15 times as much at B = 40 as at 15, and the
+    // bigger plate gets about 1/3.4 of it.
+    let (b15, b40) = (&points[0], &points[1]);
+    assert!((b40.energy_fraction / b15.energy_fraction - 40.0 / 15.0).abs() < 1e-6);
+    let big = &points[2];
+    assert!(big.check && big.row.summary.plate_particles > 2 * b40.row.summary.plate_particles);
+    assert!(big.energy_fraction < 0.5 * b40.energy_fraction);
+    // The check hits the plate at the same impact points as its base point (a paired
+    // comparison).
+    let offsets = |p: &ladder::Point| p.row.summary.replicas.as_ref().unwrap().replica_offsets_a.clone();
+    assert_eq!(offsets(big), offsets(b40));
+    let check = ladder::plate_check(&points, 0).unwrap();
+    assert!(check.paired.is_some());
+    assert!((check.diff.value - (big.h() - b40.h())).abs() < 1e-12);
+
+    // The analysis, table and figures.
+    let reference = ReferenceCurve::standin();
+    let rungs: Vec<ladder::RungAnalysis> = (0..2).filter_map(|i| ladder::analyse_rung(&points, i, &spec, &reference)).collect();
+    assert_eq!(rungs.len(), 2);
+    assert_eq!(rungs[0].curve.len(), 2);
+    let csv = ladder::csv(&points);
+    assert_eq!(csv.lines().count(), 1 + points.len());
+    let md = ladder::markdown(&points, &rungs, &spec, &reference, "test");
+    assert!(md.contains("Plate-size check at B = 40"), "{md}");
+    let figs = ladder::write_figures(&out, &rungs, &spec, &reference).unwrap();
+    for f in figs {
+        assert!(std::fs::metadata(&f).unwrap().len() > 1000, "{} is empty", f.display());
+    }
+
+    // Resume: everything comes from the store, bit for bit.
+    let again = ladder::run_ladder(gpu(), &quick(), &spec, &jobs, |_, _, _| {}).unwrap();
+    assert!(again.iter().all(|p| p.row.reused));
+    for (a, b) in points.iter().zip(&again) {
+        assert_eq!(a.h(), b.h());
+        assert_eq!(a.row.replica_h_over_d(), b.row.replica_h_over_d());
+    }
+    // The dry run counts the finished replicas and estimates nothing left to run.
+    let dry = Command::new(env!("CARGO_BIN_EXE_crater"))
+        .args(["ladder", quick().to_str().unwrap(), "--dry-run", "--out", out.to_str().unwrap(), "--rung", "40:15,40:2", "--rung", "60:40:2"])
+        .args(user().iter().flat_map(|s| ["--set".to_string(), s.clone()]))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&dry.stdout);
+    assert!(dry.status.success(), "{text}{}", String::from_utf8_lossy(&dry.stderr));
+    assert!(text.contains("n0040-plate6x3.75"), "{text}");
+    assert!(text.contains("estimated wall time of what is left: 0 s"), "{text}");
+    assert!(!text.contains("no estimate"), "{text}");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn bad_ladder_options_exit_2_and_name_the_option() {
+    for (args, needle) in [
+        (vec!["--rung", "300:5"], "--rung"),
+        (vec!["--rung", "300:5:0"], "replica count"),
+        (vec!["--rung", "300:5:8:6"], "plate"),
+        (vec!["--plate-check", "0.5"], "--plate-check"),
+        (vec!["--calibrate-b=-1"], "--calibrate-b"),
+        (vec!["--rate", "0"], "--rate"),
+        (vec!["--slope-range", "40:5"], "LOW < HIGH"),
+        (vec!["--metal", "unobtainium"], "unobtainium"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_crater")).args(["ladder", quick().to_str().unwrap(), "--dry-run"]).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
