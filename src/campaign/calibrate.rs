@@ -100,6 +100,16 @@ pub struct Calibration {
     pub adapter: String,
     pub wall_s: f64,
     pub trials: Vec<Trial>,
+    /// The standard error of κ where it was measured (the ladder's κ_N, interpolated between
+    /// two replica sets); `crater calibrate` runs one κ per trial and leaves it out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kappa_stderr: Option<f64>,
+    /// The command that made the file and when (the ladder's files; empty for `crater
+    /// calibrate`, whose command is in docs/campaign.md).
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub command: String,
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub date: String,
 }
 
 impl Calibration {
@@ -226,6 +236,9 @@ pub fn calibrate(
         adapter: ctx.adapter_name(),
         wall_s: start.elapsed().as_secs_f64(),
         trials,
+        kappa_stderr: None,
+        command: String::new(),
+        date: String::new(),
     })
 }
 

@@ -463,6 +463,51 @@ pub fn analyse_rung<'a>(points: &'a [Point], rung: usize, spec: &LadderSpec, ref
     })
 }
 
+/// The one-point calibration of a rung as a calibration file (what `--calibration` reads):
+/// κ_N ± its error, read off the rung's two points that bracket the reference at
+/// `spec.calibrate_b`. `None` where κ_N is not bracketed.
+pub fn calibration(r: &RungAnalysis, spec: &LadderSpec, reference: &ReferenceCurve, adapter: &str, command: &str, date: &str) -> Option<super::Calibration> {
+    let (k, lo, hi) = r.kappa?;
+    let target = reference.h_over_d(spec.calibrate_b)?;
+    let pair: Vec<&&Point> = r.curve.iter().filter(|p| p.b == lo || p.b == hi).collect();
+    let first = pair.first()?;
+    // The SE of F at the target, interpolated in ln B between the two points' relative SEs.
+    let t = (spec.calibrate_b * first.kappa / k.value / lo).ln() / (hi / lo).ln();
+    let rel = |p: &Point| if p.h() > 0.0 { p.se() / p.h() } else { 0.0 };
+    let se = target * (rel(pair[0]) * (1.0 - t) + rel(pair[pair.len() - 1]) * t);
+    let s = &first.row.summary;
+    Some(super::Calibration {
+        kappa: k.value,
+        metal: spec.metal.clone(),
+        b: spec.calibrate_b,
+        speed_m_s: (spec.calibrate_b / first.b).sqrt() * s.speed_m_s,
+        target_h_over_d: target,
+        achieved_h_over_d: target,
+        achieved_stderr: Some(se),
+        replicas: first.row.replicas().0,
+        relative_error: 0.0,
+        tolerance: 0.0,
+        iterations: pair.len() as u32,
+        converged: true,
+        note: format!(
+            "interpolated, not run: κ_N read off the ladder's replica sets at B = {lo} and {hi} (κ = {}), log-log in x = B/κ; no run was made at this κ",
+            first.kappa
+        ),
+        scene: s.scene.clone(),
+        ball_particles_requested: r.particles_requested,
+        ball_particles: r.ball_particles,
+        plate_particles: s.plate_particles,
+        overrides: Vec::new(),
+        reference: reference.label.clone(),
+        adapter: adapter.to_string(),
+        wall_s: pair.iter().map(|p| p.row.summary.wall_s).sum(),
+        trials: Vec::new(),
+        kappa_stderr: Some(k.se),
+        command: command.to_string(),
+        date: date.to_string(),
+    })
+}
+
 /// `ladder.csv`: one row per point.
 pub fn csv(points: &[Point]) -> String {
     let mut s = String::from(

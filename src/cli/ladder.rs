@@ -117,7 +117,15 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         md += &format!("\nThis invocation: {wall:.0} s of wall time (replicas reused from the store cost nothing).\n");
         report::write_atomic(&out.join("ladder.csv"), ladder::csv(&points).as_bytes())?;
         report::write_atomic(&out.join("ladder.md"), md.as_bytes())?;
-        let figs = ladder::write_figures(&out, &analyses, &spec, &reference)?;
+        let mut figs = ladder::write_figures(&out, &analyses, &spec, &reference)?;
+        let command = std::env::args().collect::<Vec<_>>().join(" ");
+        for r in &analyses {
+            if let Some(cal) = ladder::calibration(r, &spec, &reference, &adapter, &command, &today()) {
+                let p = out.join(format!("calibration-n{:04}.json", r.particles_requested));
+                cal.write(&p)?;
+                figs.push(p);
+            }
+        }
         print!("{md}");
         for f in [out.join("ladder.csv"), out.join("ladder.md")].iter().chain(&figs) {
             println!("wrote {}", f.display());
@@ -128,6 +136,22 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         report::remove_created(&created);
     }
     result
+}
+
+/// Today's date (UTC), YYYY-MM-DD.
+fn today() -> String {
+    let days = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() / 86_400).unwrap_or(0) as i64;
+    // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    format!("{y:04}-{m:02}-{d:02}")
 }
 
 fn fmt(v: f64) -> String {

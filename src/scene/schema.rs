@@ -12,6 +12,14 @@ use std::fmt;
 /// absorbing layer: it belongs to that resolution.
 pub const DEFAULT_KAPPA: f64 = 0.03;
 
+/// The resolution (requested ball particles) [`DEFAULT_KAPPA`] was calibrated at.
+pub const DEFAULT_KAPPA_PARTICLES: u32 = 300;
+
+/// How far a scene's requested ball particles may lie from [`DEFAULT_KAPPA_PARTICLES`] (as a
+/// ratio either way) before loading it with the default κ warns that κ belongs to another
+/// resolution: h/d at a fixed κ grows with the resolution (docs/campaign.md).
+pub const DEFAULT_KAPPA_RESOLUTION_RATIO: f64 = 1.25;
+
 /// c_l = SOUND_SPEED_FACTOR * sqrt(E / m): the longitudinal sound speed of the model's FCC
 /// lattice with the given bond energy E and particle mass m.
 pub const SOUND_SPEED_FACTOR: f64 = 9.30;

@@ -342,3 +342,20 @@ fn never_panics_on_odd_input() {
         assert!(r.is_err(), "{set:?} should fail: {r:?}");
     }
 }
+
+#[test]
+fn default_kappa_at_another_resolution_warns() {
+    let with = |set: &[&str]| load_set(MINIMAL, set).expect("valid");
+    let says = |s: &Scene| s.warnings.iter().any(|w| w.starts_with("model.kappa defaults to 0.03, calibrated at projectile.particles = 300; this scene has"));
+    // The resolution the default belongs to, and one within the ratio: no warning.
+    assert!(!says(&with(&[])));
+    assert!(!says(&with(&["projectile.particles=360"])));
+    // Far from it, either way: the warning names the scene's resolution.
+    let s = with(&["projectile.particles=1000"]);
+    assert!(says(&s), "{:?}", s.warnings);
+    assert!(s.warnings.iter().any(|w| w.contains("this scene has 1000")));
+    assert!(says(&with(&["projectile.particles=100"])));
+    // A κ or E the scene chose: no warning at any resolution.
+    assert!(!says(&with(&["projectile.particles=1000", "model.kappa=0.03"])));
+    assert!(!says(&with(&["projectile.particles=1000", "model.energy_j=0.01"])));
+}

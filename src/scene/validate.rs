@@ -317,7 +317,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
     let user_metals = user_metals(&root)?;
     let projectile = projectile(&root, &user_metals)?;
     let target = target(&root, &user_metals, &projectile)?;
-    let model = model(&root)?;
+    let (model, kappa_defaulted) = model(&root)?;
     let integrator = integrator(&root)?;
     let precision = match root.sub("integrator")?.choice("precision", s::PRECISIONS, "precision")? {
         Some(("f64", _)) => Precision::F64,
@@ -369,6 +369,9 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
             c_l,
             projectile.speed_m_s / c_l
         ));
+    }
+    if let Some(w) = default_kappa_warning(kappa_defaulted, projectile.particles) {
+        warnings.push(w);
     }
     if u64::from(measure.sample_every) > run.max_steps {
         warnings.push(format!(
@@ -618,7 +621,22 @@ fn position(sec: &Sec<'_>, key: &str, node: Option<&Node>, message: String) -> S
     }
 }
 
-fn model(root: &Sec<'_>) -> Result<Model, SceneError> {
+/// A scene with the default κ at another resolution than the one it was calibrated at gets
+/// h/d from a κ that does not belong to it: say so.
+fn default_kappa_warning(kappa_defaulted: bool, particles: u32) -> Option<String> {
+    let ratio = f64::from(particles) / f64::from(s::DEFAULT_KAPPA_PARTICLES);
+    let far = ratio > s::DEFAULT_KAPPA_RESOLUTION_RATIO || ratio < 1.0 / s::DEFAULT_KAPPA_RESOLUTION_RATIO;
+    (kappa_defaulted && far).then(|| {
+        format!(
+            "model.kappa defaults to {}, calibrated at projectile.particles = {}; this scene has {particles}, and h/d at a fixed κ depends on the resolution: set model.kappa, or pass --calibration with a calibration made at this resolution (docs/campaign.md#the-master-curve-ladder).",
+            s::DEFAULT_KAPPA,
+            s::DEFAULT_KAPPA_PARTICLES
+        )
+    })
+}
+
+/// The model, and whether its bond energy is the default κ (neither key given).
+fn model(root: &Sec<'_>) -> Result<(Model, bool), SceneError> {
     let m = root.sub("model")?;
     m.check_keys(s::MODEL_KEYS)?;
     let cutoff = m.num("cutoff", &s::CUTOFF)?.unwrap_or(s::DEFAULT_CUTOFF);
@@ -634,13 +652,17 @@ fn model(root: &Sec<'_>) -> Result<Model, SceneError> {
         Some(("shifted", _)) => Potential::Shifted,
         _ => Potential::Truncated,
     };
-    Ok(Model {
-        cutoff,
-        gamma,
-        beta,
-        binding,
-        potential,
-    })
+    let defaulted = m.num("kappa", &s::KAPPA)?.is_none() && m.num("energy_j", &s::ENERGY_J)?.is_none();
+    Ok((
+        Model {
+            cutoff,
+            gamma,
+            beta,
+            binding,
+            potential,
+        },
+        defaulted,
+    ))
 }
 
 fn integrator(root: &Sec<'_>) -> Result<Integrator, SceneError> {
