@@ -232,20 +232,51 @@ pub struct Point {
 }
 
 impl Point {
+    /// Each replica's (final h/d, settled).
+    pub fn replicas(&self) -> Vec<(f64, bool)> {
+        match &self.row.summary.replicas {
+            Some(r) => r.replica_h_over_d.iter().copied().zip(r.replica_settled.iter().copied()).collect(),
+            None => vec![(self.row.summary.h_over_d, self.row.summary.settled)],
+        }
+    }
+    /// The final h/d of the replicas that settled: the point's statistics use these alone
+    /// (an unsettled replica stopped at `run.end_us` with its crater still changing).
+    pub fn settled_h(&self) -> Vec<f64> {
+        self.replicas().into_iter().filter(|r| r.1).map(|r| r.0).collect()
+    }
+    fn moments(&self) -> crate::replicas::Moments {
+        let h = self.settled_h();
+        if h.is_empty() {
+            let all: Vec<f64> = self.replicas().iter().map(|r| r.0).collect();
+            return crate::replicas::Moments { stderr: 0.0, ..crate::replicas::Moments::of(&all) };
+        }
+        crate::replicas::Moments::of(&h)
+    }
+    /// Mean h/d over the settled replicas (over all of them, with no error, when none
+    /// settled: such a point is never used).
     pub fn h(&self) -> f64 {
-        self.row.summary.h_over_d
+        self.moments().mean
     }
-    /// Standard error of the mean (0 for one replica).
+    /// Its standard error (0 for one settled replica).
     pub fn se(&self) -> f64 {
-        self.row.stderr().unwrap_or(0.0)
+        let m = self.moments();
+        if m.stderr.is_finite() { m.stderr } else { 0.0 }
     }
-    /// Every replica made a crater with a floor inside the plate and settled.
+    /// (settled, all) replicas.
+    pub fn settled_count(&self) -> (usize, usize) {
+        let r = self.replicas();
+        (r.iter().filter(|r| r.1).count(), r.len())
+    }
+    /// The analysis uses the point: at least two replicas and at least half of them settled,
+    /// each of those with a crater floor inside the plate.
     pub fn usable(&self) -> bool {
-        self.row.usable()
+        let (k, n) = self.settled_count();
+        let d = self.row.summary.ball_diameter_mm;
+        k >= 2 && 2 * k >= n && self.settled_h().iter().all(|&h| h > 0.0 && h * d < self.row.thickness_mm)
     }
     /// No replica made a crater.
     pub fn no_crater(&self) -> bool {
-        self.row.replica_h_over_d().iter().all(|&h| h <= 0.0)
+        self.replicas().iter().all(|r| r.0 <= 0.0)
     }
     /// Wall time per replica, s.
     pub fn wall_per_replica(&self) -> f64 {
@@ -293,8 +324,9 @@ pub fn run_ladder(
                 particles_requested: job.particles,
                 plate: job.plate,
                 check: job.check,
-                b: row.b,
-                x: row.b / kappa,
+                // The nominal B (the row's, from the speed, differs in its last digits).
+                b: job.b[k],
+                x: job.b[k] / kappa,
                 kappa,
                 energy_fraction: energy_fraction(&scene)?,
                 row,
@@ -409,9 +441,11 @@ pub fn plate_check<'a>(points: &'a [Point], rung: usize) -> Option<PlateCheck<'a
     let big = points.iter().find(|p| p.rung == rung && p.check)?;
     let base = points.iter().find(|p| p.rung == rung && !p.check && p.b == big.b)?;
     let diff = Est { value: big.h() - base.h(), se: (big.se().powi(2) + base.se().powi(2)).sqrt() };
-    let (a, b) = (base.row.replica_h_over_d(), big.row.replica_h_over_d());
-    let paired = (a.len() == b.len() && a.len() > 1).then(|| {
-        let d: Vec<f64> = a.iter().zip(&b).map(|(x, y)| y - x).collect();
+    // Replica k of both sets hits the same impact point: their differences, where both
+    // settled.
+    let (a, b) = (base.replicas(), big.replicas());
+    let d: Vec<f64> = a.iter().zip(&b).filter(|(x, y)| x.1 && y.1).map(|(x, y)| y.0 - x.0).collect();
+    let paired = (a.len() == b.len() && d.len() > 1).then(|| {
         let m = crate::replicas::Moments::of(&d);
         Est { value: m.mean, se: m.stderr }
     });
@@ -511,13 +545,13 @@ pub fn calibration(r: &RungAnalysis, spec: &LadderSpec, reference: &ReferenceCur
 /// `ladder.csv`: one row per point.
 pub fn csv(points: &[Point]) -> String {
     let mut s = String::from(
-        "particles_requested,ball_particles,plate_particles,plate_width_d,plate_thickness_d,plate_check,B,x_B_over_kappa,kappa,speed_m_s,replicas,replicas_settled,h_over_d,h_over_d_stderr,h_over_d_std,max_h_over_d,front_over_d,energy_over_cohesive,steps_per_replica,wall_s_per_replica,usable\n",
+        "particles_requested,ball_particles,plate_particles,plate_width_d,plate_thickness_d,plate_check,B,x_B_over_kappa,kappa,speed_m_s,replicas,replicas_settled,h_over_d_settled,h_over_d_stderr,h_over_d_std,max_h_over_d,front_over_d,energy_over_cohesive,steps_per_replica,wall_s_per_replica,usable\n",
     );
     for p in points {
         let m = &p.row.summary;
-        let (n, settled) = p.row.replicas();
+        let (settled, n) = p.settled_count();
         s += &format!(
-            "{},{},{},{},{},{},{},{:.3},{},{:.3},{},{},{:.5},{},{},{:.5},{:.5},{:.4},{:.0},{:.2},{}\n",
+            "{},{},{},{},{},{},{},{:.3},{},{:.3},{},{},{:.5},{:.5},{},{:.5},{:.5},{:.4},{:.0},{:.2},{}\n",
             p.particles_requested,
             m.ball_particles,
             m.plate_particles,
@@ -531,8 +565,8 @@ pub fn csv(points: &[Point]) -> String {
             n,
             settled,
             p.h(),
-            p.row.stderr().map(|v| format!("{v:.5}")).unwrap_or_default(),
-            m.replicas.as_ref().and_then(|r| r.h_over_d_std).map(|v| format!("{v:.5}")).unwrap_or_default(),
+            p.se(),
+            { let h = p.settled_h(); if h.len() > 1 { format!("{:.5}", crate::replicas::Moments::of(&h).std) } else { String::new() } },
             m.max_h_over_d,
             m.front_over_d,
             p.energy_fraction,
@@ -553,7 +587,7 @@ fn est(e: Est, digits: usize) -> String {
 pub fn markdown(points: &[Point], rungs: &[RungAnalysis], spec: &LadderSpec, reference: &ReferenceCurve, adapter: &str) -> String {
     let mut s = String::from("# The master-curve ladder\n\n");
     s += &format!(
-        "{} at κ = {}; h/d is the mean ± standard error over the replicas. x = B/κ. E/E_coh: the impact's kinetic energy over the plate's cohesive energy. Adapter: {adapter}.\n\n",
+        "{} at κ = {}; h/d is the mean ± standard error over the replicas that settled (an unsettled replica is named and left out; a point is used when at least two and at least half of its replicas settled, each with a crater floor inside the plate). x = B/κ. E/E_coh: the impact's kinetic energy over the plate's cohesive energy. Adapter: {adapter}.\n\n",
         spec.metal,
         points.first().map(|p| format!("{}", p.kappa)).unwrap_or_default()
     );
@@ -575,17 +609,27 @@ pub fn markdown(points: &[Point], rungs: &[RungAnalysis], spec: &LadderSpec, ref
             r.check.as_ref().map(check_text).unwrap_or_else(|| "not run".into()),
         );
     }
+    s += &trend_text(rungs);
+    for r in rungs {
+        if let Some((worst, within, of)) = calibrated_deviation(r, reference, (5.0, 60.0)) {
+            s += &format!(
+                "\nAt its own κ_N, the {}-particle curve lies within 10% of the stand-in at {within} of its {of} used points with B' in 5–60; the largest deviation is {:+.1}%.\n",
+                r.ball_particles,
+                100.0 * worst
+            );
+        }
+    }
     for r in rungs {
         s += &format!("\n## {} requested ({} ball particles)\n\n", r.particles_requested, r.ball_particles);
         s += "| B | x | plate (W×T d) | plate particles | h/d | settled | max h/d | front/d | E/E_coh | steps/replica | wall s/replica | calibrated B' = B κ_N/κ | stand-in at B' | deviation | remark |\n";
         s += "|---:|---:|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
         let rows: Vec<&Point> = points.iter().filter(|p| p.rung == r.rung).collect();
         for p in rows {
-            let (n, settled) = p.row.replicas();
+            let (settled, n) = p.settled_count();
             let m = &p.row.summary;
             let cal = r.kappa.map(|(k, _, _)| p.b * k.value / p.kappa);
             let refh = cal.and_then(|b| reference.h_over_d(b));
-            let mut remark = p.row.remark();
+            let mut remark = ladder_remark(p);
             if p.check {
                 remark = if remark.is_empty() { "plate-size check".into() } else { format!("plate-size check; {remark}") };
             }
@@ -625,6 +669,89 @@ pub fn markdown(points: &[Point], rungs: &[RungAnalysis], spec: &LadderSpec, ref
     }
     s += &format!("\nReference: {}.\n", reference.label);
     s
+}
+
+/// The fitted slope against ln(ball particles) over the rungs that have one: weighted least
+/// squares s = a + b ln N, and where that line reaches 1/3 + 0.1 (an extrapolation).
+pub fn slope_trend(fits: &[(f64, Est)]) -> Option<(Est, f64)> {
+    let pts: Vec<(f64, f64, f64)> = fits.iter().map(|(n, e)| (n.ln(), e.value, e.se.max(1e-9).powi(-2))).collect();
+    if pts.len() < 2 {
+        return None;
+    }
+    let sw: f64 = pts.iter().map(|p| p.2).sum();
+    let mx = pts.iter().map(|p| p.2 * p.0).sum::<f64>() / sw;
+    let my = pts.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
+    let sxx: f64 = pts.iter().map(|p| p.2 * (p.0 - mx).powi(2)).sum();
+    if sxx <= 0.0 {
+        return None;
+    }
+    let b = pts.iter().map(|p| p.2 * (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
+    let n_star = if b < 0.0 { (mx + (1.0 / 3.0 + 0.1 - my) / b).exp() } else { f64::INFINITY };
+    Some((Est { value: b, se: (1.0 / sxx).sqrt() }, n_star))
+}
+
+fn trend_text(rungs: &[RungAnalysis]) -> String {
+    let fits: Vec<(f64, Est)> = rungs.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
+    match slope_trend(&fits) {
+        None => String::new(),
+        Some((b, n)) => format!(
+            "\nThe fitted slope changes by {} per e-fold of ball particles{}.\n",
+            est(b, 3),
+            if n.is_finite() {
+                format!("; extrapolated along that line, it would come within 0.1 of 1/3 at about {n:.0} ball particles (an extrapolation over a range the rungs do not cover)")
+            } else {
+                "; it does not fall with resolution over these rungs".to_string()
+            }
+        ),
+    }
+}
+
+/// At the rung's own κ_N: the largest relative deviation from the reference over its used
+/// points with B' = B κ_N/κ inside `range`, how many are within 10%, and of how many.
+pub fn calibrated_deviation(r: &RungAnalysis, reference: &ReferenceCurve, range: (f64, f64)) -> Option<(f64, usize, usize)> {
+    let (k, _, _) = r.kappa?;
+    let devs: Vec<f64> = r
+        .curve
+        .iter()
+        .filter(|p| p.usable())
+        .filter_map(|p| {
+            let b = p.b * k.value / p.kappa;
+            (b >= range.0 && b <= range.1).then(|| reference.h_over_d(b).map(|h| p.h() / h - 1.0)).flatten()
+        })
+        .collect();
+    let worst = devs.iter().copied().max_by(|a, b| a.abs().total_cmp(&b.abs()))?;
+    Some((worst, devs.iter().filter(|d| d.abs() <= 0.1).count(), devs.len()))
+}
+
+/// What the table says of a point besides its numbers.
+fn ladder_remark(p: &Point) -> String {
+    let mut parts = Vec::new();
+    let (k, n) = p.settled_count();
+    if p.no_crater() {
+        parts.push("no crater".to_string());
+    } else if p.replicas().iter().any(|r| r.0 <= 0.0) {
+        parts.push("no crater in some replicas".to_string());
+    }
+    let d = p.row.summary.ball_diameter_mm;
+    if p.settled_h().iter().any(|&h| h * d >= p.row.thickness_mm) {
+        parts.push("no floor found in some replicas".to_string());
+    }
+    if k < n {
+        let with: Vec<String> = p.replicas().iter().enumerate().filter(|(_, r)| !r.1 && r.0 > 0.0).map(|(i, r)| format!("{i} ({:.3})", r.0)).collect();
+        let without = p.replicas().iter().filter(|r| !r.1 && r.0 <= 0.0).count();
+        let mut what = Vec::new();
+        if !with.is_empty() {
+            what.push(format!("replica {}", with.join(", ")));
+        }
+        if without > 0 {
+            what.push(format!("{without} without a crater"));
+        }
+        parts.push(format!("{} of {n} not settled, left out: {}", n - k, what.join("; ")));
+    }
+    if !p.usable() && !p.no_crater() {
+        parts.push("not used".to_string());
+    }
+    parts.join("; ")
 }
 
 fn check_text(c: &PlateCheck) -> String {
@@ -773,6 +900,19 @@ mod tests {
         let (g, chi2) = fitted_slope(&off).unwrap();
         assert!(chi2 > 1.0 && g.se > f.se);
         assert!(fitted_slope(&pts[..2]).is_none());
+    }
+
+    #[test]
+    fn the_slope_trend_extrapolates_in_log_n() {
+        let e = |v: f64| Est { value: v, se: 0.05 };
+        // 1.0 at 100 and 0.8 at 1000 ball particles: -0.2 per decade.
+        let (b, n) = slope_trend(&[(100.0, e(1.0)), (1000.0, e(0.8))]).unwrap();
+        assert!((b.value + 0.2 / 10f64.ln()).abs() < 1e-12);
+        let want = 10f64.powf(2.0 + (1.0 - (1.0 / 3.0 + 0.1)) / 0.2);
+        assert!((n / want - 1.0).abs() < 1e-9, "{n} against {want}");
+        // A slope that does not fall never gets there.
+        assert!(slope_trend(&[(100.0, e(0.8)), (1000.0, e(0.9))]).unwrap().1.is_infinite());
+        assert!(slope_trend(&[(100.0, e(0.8))]).is_none());
     }
 
     #[test]
