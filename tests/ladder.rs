@@ -80,8 +80,23 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
     let offsets = |p: &ladder::Point| p.row.summary.replicas.as_ref().unwrap().replica_offsets_a.clone();
     assert_eq!(offsets(big), offsets(b40));
     let check = ladder::plate_check(&points, 0).unwrap();
-    assert!(check.paired.is_some());
     assert!((check.diff.value - (big.h() - b40.h())).abs() < 1e-12);
+    // These short runs stop at their end time, unsettled: no replica enters the statistics'
+    // pairs. Marked settled, replica k of the check pairs with replica k of its base.
+    assert!(check.paired.is_none());
+    let mut settled = points.clone();
+    for p in settled.iter_mut() {
+        if let Some(r) = p.row.summary.replicas.as_mut() {
+            r.replica_settled = vec![true; r.replica_settled.len()];
+        }
+    }
+    let c = ladder::plate_check(&settled, 0).unwrap();
+    let (a, b) = (settled[1].settled_h(), settled[2].settled_h());
+    let want = ((b[0] - a[0]) + (b[1] - a[1])) / 2.0;
+    let paired = c.paired.expect("two settled pairs");
+    assert!((paired.value - want).abs() < 1e-12 && paired.se >= 0.0);
+    assert!((c.diff.value - (settled[2].h() - settled[1].h())).abs() < 1e-12 && c.diff.se > 0.0);
+    assert_eq!(c.passes(), c.diff.value.abs() <= 2.0 * c.diff.se);
 
     // The analysis, table and figures.
     let reference = ReferenceCurve::standin();

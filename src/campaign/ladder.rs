@@ -345,11 +345,14 @@ pub struct Obs {
     pub h: f64,
     pub se: f64,
     pub usable: bool,
+    /// The plate (width, thickness), ball diameters: slopes and κ_N are read only between
+    /// points on the same plate.
+    pub plate: [f64; 2],
 }
 
 impl Point {
     pub fn obs(&self) -> Obs {
-        Obs { b: self.b, x: self.x, h: self.h(), se: self.se(), usable: self.usable() }
+        Obs { b: self.b, x: self.x, h: self.h(), se: self.se(), usable: self.usable(), plate: self.plate }
     }
 }
 
@@ -363,7 +366,7 @@ pub struct Est {
 /// The local slope between two points, d ln(h/d) / d ln B, with its error (the two means
 /// taken as independent).
 pub fn local_slope(a: &Obs, b: &Obs) -> Option<Est> {
-    if a.h <= 0.0 || b.h <= 0.0 || b.b <= a.b {
+    if a.h <= 0.0 || b.h <= 0.0 || b.b <= a.b || a.plate != b.plate {
         return None;
     }
     let l = (b.b / a.b).ln();
@@ -404,7 +407,7 @@ pub fn kappa_n(points: &[Obs], b_cal: f64, target: f64) -> Option<(Est, f64, f64
     for w in used.windows(2) {
         let (p, q) = (w[0], w[1]);
         let (y1, y2) = (p.h, q.h);
-        if !((y1 <= target && target <= y2) || (y2 <= target && target <= y1)) || y1 == y2 {
+        if !((y1 <= target && target <= y2) || (y2 <= target && target <= y1)) || y1 == y2 || p.plate != q.plate {
             continue;
         }
         let l = (q.x / p.x).ln();
@@ -481,7 +484,9 @@ pub fn analyse_rung<'a>(points: &'a [Point], rung: usize, spec: &LadderSpec, ref
         .collect();
     let obs: Vec<Obs> = curve.iter().map(|p| p.obs()).collect();
     let slopes = obs.windows(2).filter(|w| w[0].usable && w[1].usable).filter_map(|w| local_slope(&w[0], &w[1]).map(|s| (w[0].b, w[1].b, s))).collect();
-    let in_range: Vec<Obs> = obs.iter().copied().filter(|p| p.usable && p.b >= spec.slope_range.0 && p.b <= spec.slope_range.1).collect();
+    // The fit, like the slopes, stays on one plate: the rung's own.
+    let in_range: Vec<Obs> =
+        obs.iter().copied().filter(|p| p.usable && p.b >= spec.slope_range.0 && p.b <= spec.slope_range.1 && p.plate == first.plate).collect();
     let kappa = reference.h_over_d(spec.calibrate_b).and_then(|t| kappa_n(&obs, spec.calibrate_b, t));
     let threshold = curve.iter().filter(|p| p.no_crater()).map(|p| (p.x, p.b)).fold(None, |m: Option<(f64, f64)>, v| Some(m.map_or(v, |m| if v.0 > m.0 { v } else { m })));
     Some(RungAnalysis {
@@ -797,9 +802,21 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
             Some((e, _, _)) => format!("{} ball particles, κ_N = {:.4} ± {:.4}", r.ball_particles, e.value, e.se),
             None => format!("{} ball particles, at the run's κ (κ_N not bracketed)", r.ball_particles),
         };
-        let pts: Vec<(f64, f64)> = used.iter().map(|p| (p.b * scale(p), p.h())).collect();
+        // The rung's own plate joined by a line; a point from a bigger plate (where the
+        // plate-size check failed) drawn hollow and apart.
+        let own = r.curve.first().map(|p| p.plate);
+        let pts: Vec<(f64, f64)> = used.iter().filter(|p| Some(p.plate) == own).map(|p| (p.b * scale(p), p.h())).collect();
+        let big: Vec<(f64, f64)> = used.iter().filter(|p| Some(p.plate) != own).map(|p| (p.b * scale(p), p.h())).collect();
         c = c.with(Series { name: String::new(), points: pts.clone(), style: Style::Line { width: 1, dashed: false }, color: Some(color) });
         c = c.with(Series { name, points: pts, style: Style::Markers { shape, size: 6, filled: true }, color: Some(color) });
+        if !big.is_empty() {
+            c = c.with(Series {
+                name: format!("{} ball particles on the plate-size check's bigger plate", r.ball_particles),
+                points: big,
+                style: Style::Markers { shape, size: 6, filled: false },
+                color: Some(color),
+            });
+        }
     }
     let left: usize = rungs.iter().map(|r| r.curve.iter().filter(|p| !p.usable()).count()).sum();
     if left > 0 {
@@ -882,7 +899,7 @@ mod tests {
 
     /// Points of h/d = c B^s at κ = 0.03, each with a relative error `rel`.
     fn power_law(c: f64, s: f64, rel: f64, bs: &[f64]) -> Vec<Obs> {
-        bs.iter().map(|&b| Obs { b, x: b / 0.03, h: c * b.powf(s), se: rel * c * b.powf(s), usable: true }).collect()
+        bs.iter().map(|&b| Obs { b, x: b / 0.03, h: c * b.powf(s), se: rel * c * b.powf(s), usable: true, plate: [4.0, 2.5] }).collect()
     }
 
     #[test]
@@ -900,6 +917,10 @@ mod tests {
         let (g, chi2) = fitted_slope(&off).unwrap();
         assert!(chi2 > 1.0 && g.se > f.se);
         assert!(fitted_slope(&pts[..2]).is_none());
+        // Two plates: no slope between them.
+        let mut other = pts[1];
+        other.plate = [6.0, 3.75];
+        assert!(local_slope(&pts[0], &other).is_none());
     }
 
     #[test]
@@ -920,7 +941,7 @@ mod tests {
         // h/d = c x^s with x = B/κ: the κ that gives the target at b_cal is exact under
         // log–log interpolation.
         let (c, s) = (0.004, 0.9);
-        let obs: Vec<Obs> = [3.0, 5.0, 10.0, 15.0, 25.0].iter().map(|&b| { let x = b / 0.03; Obs { b, x, h: c * x.powf(s), se: 0.01 * c * x.powf(s), usable: true } }).collect();
+        let obs: Vec<Obs> = [3.0, 5.0, 10.0, 15.0, 25.0].iter().map(|&b| { let x = b / 0.03; Obs { b, x, h: c * x.powf(s), se: 0.01 * c * x.powf(s), usable: true, plate: [4.0, 2.5] } }).collect();
         let target = 0.8385;
         let (k, lo, hi) = kappa_n(&obs, 15.0, target).unwrap();
         let want = 15.0 / (target / c).powf(1.0 / s);
