@@ -505,7 +505,15 @@ pub fn analyse_rung<'a>(points: &'a [Point], rung: usize, spec: &LadderSpec, ref
 /// The one-point calibration of a rung as a calibration file (what `--calibration` reads):
 /// κ_N ± its error, read off the rung's two points that bracket the reference at
 /// `spec.calibrate_b`. `None` where κ_N is not bracketed.
-pub fn calibration(r: &RungAnalysis, spec: &LadderSpec, reference: &ReferenceCurve, adapter: &str, command: &str, date: &str) -> Option<super::Calibration> {
+pub fn calibration(
+    r: &RungAnalysis,
+    spec: &LadderSpec,
+    reference: &ReferenceCurve,
+    overrides: &[String],
+    adapter: &str,
+    command: &str,
+    date: &str,
+) -> Option<super::Calibration> {
     let (k, lo, hi) = r.kappa?;
     let target = reference.h_over_d(spec.calibrate_b)?;
     let pair: Vec<&&Point> = r.curve.iter().filter(|p| p.b == lo || p.b == hi).collect();
@@ -536,7 +544,7 @@ pub fn calibration(r: &RungAnalysis, spec: &LadderSpec, reference: &ReferenceCur
         ball_particles_requested: r.particles_requested,
         ball_particles: r.ball_particles,
         plate_particles: s.plate_particles,
-        overrides: Vec::new(),
+        overrides: overrides.to_vec(),
         reference: reference.label.clone(),
         adapter: adapter.to_string(),
         wall_s: pair.iter().map(|p| p.row.summary.wall_s).sum(),

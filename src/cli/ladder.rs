@@ -120,7 +120,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let mut figs = ladder::write_figures(&out, &analyses, &spec, &reference)?;
         let command = std::env::args().collect::<Vec<_>>().join(" ");
         for r in &analyses {
-            if let Some(cal) = ladder::calibration(r, &spec, &reference, &adapter, &command, &today()) {
+            let set = jobs.iter().find(|j| j.rung == r.rung && !j.check).map(|j| j.overrides.clone()).unwrap_or_default();
+            if let Some(cal) = ladder::calibration(r, &spec, &reference, &set, &adapter, &command, &today()) {
                 let p = out.join(format!("calibration-n{:04}.json", r.particles_requested));
                 cal.write(&p)?;
                 figs.push(p);
