@@ -383,19 +383,34 @@ pub fn fitted_slope(points: &[Obs]) -> Option<(Est, f64)> {
     if pts.len() < 3 {
         return None;
     }
-    let sw: f64 = pts.iter().map(|p| p.2).sum();
-    let mx = pts.iter().map(|p| p.2 * p.0).sum::<f64>() / sw;
-    let my = pts.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
-    let sxx: f64 = pts.iter().map(|p| p.2 * (p.0 - mx).powi(2)).sum();
-    let sxy: f64 = pts.iter().map(|p| p.2 * (p.0 - mx) * (p.1 - my)).sum();
-    if sxx <= 0.0 {
-        return None;
+    let line = WeightedLine::fit(&pts)?;
+    let red = line.chi2 / (pts.len() - 2) as f64;
+    Some((Est { value: line.slope, se: line.slope_se * red.max(1.0).sqrt() }, red))
+}
+
+/// Weighted least squares y = my + slope (x − mx) over (x, y, weight) points.
+struct WeightedLine {
+    mx: f64,
+    my: f64,
+    slope: f64,
+    /// The slope's error from the weights alone, (Σ w (x − mx)²)^(−1/2).
+    slope_se: f64,
+    chi2: f64,
+}
+
+impl WeightedLine {
+    fn fit(pts: &[(f64, f64, f64)]) -> Option<Self> {
+        let sw: f64 = pts.iter().map(|p| p.2).sum();
+        let mx = pts.iter().map(|p| p.2 * p.0).sum::<f64>() / sw;
+        let my = pts.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
+        let sxx: f64 = pts.iter().map(|p| p.2 * (p.0 - mx).powi(2)).sum();
+        if sxx.is_nan() || sxx <= 0.0 {
+            return None;
+        }
+        let slope = pts.iter().map(|p| p.2 * (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
+        let chi2 = pts.iter().map(|p| p.2 * (p.1 - my - slope * (p.0 - mx)).powi(2)).sum();
+        Some(WeightedLine { mx, my, slope, slope_se: (1.0 / sxx).sqrt(), chi2 })
     }
-    let slope = sxy / sxx;
-    let chi2: f64 = pts.iter().map(|p| p.2 * (p.1 - my - slope * (p.0 - mx)).powi(2)).sum();
-    let red = chi2 / (pts.len() - 2) as f64;
-    let se = (1.0 / sxx).sqrt() * red.max(1.0).sqrt();
-    Some((Est { value: slope, se }, red))
 }
 
 /// κ_N: the κ at which the rung's F reaches `target` h/d at B = `b_cal`, read off its usable
@@ -691,16 +706,9 @@ pub fn slope_trend(fits: &[(f64, Est)]) -> Option<(Est, f64)> {
     if pts.len() < 2 {
         return None;
     }
-    let sw: f64 = pts.iter().map(|p| p.2).sum();
-    let mx = pts.iter().map(|p| p.2 * p.0).sum::<f64>() / sw;
-    let my = pts.iter().map(|p| p.2 * p.1).sum::<f64>() / sw;
-    let sxx: f64 = pts.iter().map(|p| p.2 * (p.0 - mx).powi(2)).sum();
-    if sxx <= 0.0 {
-        return None;
-    }
-    let b = pts.iter().map(|p| p.2 * (p.0 - mx) * (p.1 - my)).sum::<f64>() / sxx;
-    let n_star = if b < 0.0 { (mx + (1.0 / 3.0 + 0.1 - my) / b).exp() } else { f64::INFINITY };
-    Some((Est { value: b, se: (1.0 / sxx).sqrt() }, n_star))
+    let l = WeightedLine::fit(&pts)?;
+    let n_star = if l.slope < 0.0 { (l.mx + (1.0 / 3.0 + 0.1 - l.my) / l.slope).exp() } else { f64::INFINITY };
+    Some((Est { value: l.slope, se: l.slope_se }, n_star))
 }
 
 fn trend_text(rungs: &[RungAnalysis]) -> String {
