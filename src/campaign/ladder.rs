@@ -885,6 +885,9 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
             color: Some(Rgb(0, 0, 0)),
         });
     }
+    // Room above the data for the legend.
+    let top = c.series.iter().flat_map(|s| s.points.iter().map(|p| p.1)).fold(1.0 / 3.0, f64::max);
+    c.y.range = Some((0.0, top * 1.5));
     c.note("error bars: ± 1 standard error")
 }
 
