@@ -99,6 +99,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         eprintln!("adapter: {adapter}");
         let start = std::time::Instant::now();
         let jobs_run: Vec<ladder::Job> = if a.report_only { finished_only(&jobs, &a.scene, &spec)? } else { jobs.clone() };
+        if jobs_run.is_empty() {
+            return Err(super::common::usage("report-only", format!("{} holds no point whose every replica has finished", out.display())));
+        }
         let points = ladder::run_ladder(ctx, &a.scene, &spec, &jobs_run, |job, i, row| match row {
             None => eprint!("[n={} {}×{} d] B = {} ... ", job.particles, fmt(job.plate[0]), fmt(job.plate[1]), job.b[i]),
             Some(r) if r.reused => eprintln!("done earlier: h/d = {:.4}{}", r.summary.h_over_d, se(r)),
