@@ -146,7 +146,9 @@ pub fn job_name(particles: u32, plate: Option<[f64; 2]>) -> String {
     }
 }
 
-fn num(v: f64) -> String {
+/// A plate dimension or factor as written in folder names and tables: up to 4 decimals, no
+/// trailing zeros.
+pub fn num(v: f64) -> String {
     let s = format!("{:.4}", v);
     s.trim_end_matches('0').trim_end_matches('.').to_string()
 }

@@ -103,7 +103,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             return Err(super::common::usage("report-only", format!("{} holds no point whose every replica has finished", out.display())));
         }
         let points = ladder::run_ladder(ctx, &a.scene, &spec, &jobs_run, |job, i, row| match row {
-            None => eprint!("[n={} {}×{} d] B = {} ... ", job.particles, fmt(job.plate[0]), fmt(job.plate[1]), job.b[i]),
+            None => eprint!("[n={} {}×{} d] B = {} ... ", job.particles, ladder::num(job.plate[0]), ladder::num(job.plate[1]), job.b[i]),
             Some(r) if r.reused => eprintln!("done earlier: h/d = {:.4}{}", r.summary.h_over_d, se(r)),
             Some(r) => eprintln!(
                 "h/d = {:.4}{}, {}/{} settled, {:.1} s",
@@ -158,10 +158,6 @@ fn today() -> String {
     format!("{y:04}-{m:02}-{d:02}")
 }
 
-fn fmt(v: f64) -> String {
-    let s = format!("{v:.3}");
-    s.trim_end_matches('0').trim_end_matches('.').to_string()
-}
 
 fn se(r: &campaign::SweepRow) -> String {
     r.stderr().map(|s| format!(" ± {s:.4}")).unwrap_or_default()
