@@ -94,12 +94,23 @@ pub enum Error {
     #[error("GPU error: {0}")]
     Gpu(String),
 
+    #[error("stopped by signal {signal} ({}) before the run's end; the folders it created and left empty are removed", signal_name(*signal))]
+    Interrupted { signal: i32 },
+
     #[error("the run became unstable at step {step} (t = {time_us:.4} µs): {reason}")]
     Unstable {
         step: u64,
         time_us: f64,
         reason: String,
     },
+}
+
+fn signal_name(signal: i32) -> &'static str {
+    match signal {
+        2 => "SIGINT",
+        15 => "SIGTERM",
+        _ => "a signal",
+    }
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

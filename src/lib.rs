@@ -89,6 +89,7 @@ pub mod bench;
 pub mod campaign;
 pub mod checkpoint;
 pub mod error;
+pub mod files;
 pub mod gpu;
 pub mod interop;
 pub mod plot;

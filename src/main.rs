@@ -16,6 +16,8 @@ fn main() -> ExitCode {
         Err(e) => {
             let code = match e.downcast_ref::<Error>() {
                 Some(Error::Scene(_) | Error::Input(_)) => 2,
+                // As a shell reports a process its signal ended: 128 + the signal.
+                Some(Error::Interrupted { signal }) => 128 + (*signal as u8),
                 _ => 1,
             };
             eprintln!("error: {e:#}");

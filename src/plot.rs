@@ -1,6 +1,6 @@
 //! Charts as PNG files: a title, two labelled axes (linear or logarithmic), line and marker
 //! series with a legend, highlighted points and free text notes. Drawn with `plotters` into an
-//! RGB buffer, encoded with `png` and written with [`crate::report::write_atomic`]. Text uses
+//! RGB buffer, encoded with `png` and written with [`crate::files::write_atomic`]. Text uses
 //! the Ubuntu Light font that egui ships (`epaint_default_fonts`), registered from bytes, so no
 //! system font is needed. This module knows nothing about craters: the campaign and studies
 //! build their figures from it.
@@ -13,7 +13,7 @@ use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::report::write_atomic;
+use crate::files::write_atomic;
 
 /// Font family name the charts use; registered once from the bundled bytes.
 const FONT: &str = "sans-serif";

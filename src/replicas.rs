@@ -227,7 +227,7 @@ pub fn run_replicas_with(
                 if let (Some(d), true) = (&rdir, n > 1) {
                     crate::report::forget_inputs(d)?;
                     crate::report::write_run(d, &out)?;
-                    crate::report::write_atomic(&d.join("inputs.txt"), key.as_bytes())?;
+                    crate::files::write_atomic(&d.join("inputs.txt"), key.as_bytes())?;
                 }
                 ReplicaRun { index: k, summary: out.summary.clone(), samples: out.samples.clone(), outcome: Some(out), reused: false }
             }

@@ -2,30 +2,11 @@
 //! CLI. Every file is written atomically (a temporary file in the same folder, then a rename),
 //! so a failed run never leaves a half-written file.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::files::write_atomic;
 use crate::run::{RunOutcome, Summary};
-
-/// Writes `bytes` to `path` through a temporary file and a rename.
-pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
-    let io = |source| Error::Write { path: path.to_path_buf(), source };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(io)?;
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(io)
-}
 
 /// Removes a cached run's `inputs.txt` before its other files are rewritten: the folder then
 /// counts as unfinished until the new inputs.txt is written last, so a run killed between its
@@ -315,11 +296,35 @@ pub fn write_replica_set(dir: &Path, set: &crate::replicas::ReplicaSet) -> Resul
     Ok(written)
 }
 
-/// Checks, before anything is computed, that `dir` can be created and written: creates it
-/// and writes and removes a probe file. The error names the folder and says "cannot write".
-/// Returns the folders it created (outermost first), for [`remove_created`] should the run
-/// then fail.
-pub fn check_writable(dir: &Path) -> Result<Vec<PathBuf>> {
+/// An output folder claimed by one command: created and checked for writing, locked against
+/// other crater processes ([`crate::files::FolderLock`]), with what it held before, so that a
+/// command that fails removes what it created and left empty ([`remove_created`]).
+pub struct Claim {
+    /// The folders this claim created, outermost first.
+    pub created: Vec<PathBuf>,
+    /// The folder's subfolders (at any depth) before the command started.
+    before: std::collections::HashSet<PathBuf>,
+    dir: PathBuf,
+    lock: Option<crate::files::FolderLock>,
+}
+
+fn subfolders(dir: &Path, out: &mut Vec<PathBuf>) {
+    if let Ok(rd) = std::fs::read_dir(dir) {
+        for e in rd.flatten() {
+            if e.file_type().is_ok_and(|t| t.is_dir()) {
+                let p = e.path();
+                subfolders(&p, out);
+                out.push(p);
+            }
+        }
+    }
+}
+
+/// Creates the output folder (and its parents) if needed, writes and removes a probe file,
+/// and takes the folder's lock: a folder another crater process is writing is refused (exit
+/// 2, naming its PID and command). The error names the folder and says "cannot write".
+/// The returned claim holds the lock until it is dropped (the command's end).
+pub fn check_writable(dir: &Path) -> Result<Claim> {
     let err = |source| Error::Write { path: dir.to_path_buf(), source };
     let mut created = Vec::new();
     let mut p = Some(dir);
@@ -331,15 +336,81 @@ pub fn check_writable(dir: &Path) -> Result<Vec<PathBuf>> {
     let probe = dir.join(format!(".crater-write-check.{}.tmp", std::process::id()));
     std::fs::write(&probe, b"").map_err(err)?;
     let _ = std::fs::remove_file(&probe);
-    Ok(created)
+    let command = std::env::args_os().map(|a| a.to_string_lossy().into_owned()).map(|a| if a.contains(' ') { format!("{a:?}") } else { a }).collect::<Vec<_>>().join(" ");
+    let lock = match crate::files::FolderLock::take(dir, &command) {
+        Ok(l) => l,
+        Err(e) => {
+            for d in created.iter().rev() {
+                let _ = std::fs::remove_dir(d);
+            }
+            return Err(e);
+        }
+    };
+    let mut before = Vec::new();
+    subfolders(dir, &mut before);
+    Ok(Claim { created, before: before.into_iter().collect(), dir: dir.to_path_buf(), lock: Some(lock) })
 }
 
-/// Removes the folders [`check_writable`] created, innermost first, as long as they are
-/// empty: a run that fails leaves nothing behind.
-pub fn remove_created(created: &[PathBuf]) {
-    for d in created.iter().rev() {
+/// After a failed or interrupted command: releases the folder's lock and removes every folder
+/// the command created and left empty (innermost first), inside the output folder and above
+/// it. What the folder held before the command, and every file it wrote, stay.
+pub fn remove_created(claim: &Claim) {
+    if let Some(lock) = &claim.lock {
+        lock.remove_file();
+    }
+    let mut now = Vec::new();
+    subfolders(&claim.dir, &mut now);
+    // `subfolders` lists a folder after everything inside it.
+    for d in now.iter().filter(|d| !claim.before.contains(*d)) {
         let _ = std::fs::remove_dir(d);
     }
+    for d in claim.created.iter().rev() {
+        let _ = std::fs::remove_dir(d);
+    }
+}
+
+/// The list, in an output folder, of the files and folders the last command to finish there
+/// wrote (paths relative to the folder; a folder ends in `/`).
+pub const MANIFEST: &str = ".crater-outputs";
+
+/// After a command has written its outputs in `dir`: removes what the previous command's
+/// manifest lists and this one did not write (an effect's CSV the new run has no effect for,
+/// the dumps of a run that dumped, the replicas of a set), then writes the new manifest. So
+/// the folder holds one run's outputs, never a mix; and since this happens only after the new
+/// outputs are whole, a command that fails leaves the old outputs as they were. `written`
+/// are paths inside `dir`; `folders` are subfolders the command owns whole.
+pub fn retire_stale(dir: &Path, written: &[PathBuf], folders: &[&str]) -> Result<Vec<PathBuf>> {
+    let mut now: Vec<String> = written
+        .iter()
+        .filter_map(|p| p.strip_prefix(dir).ok())
+        .map(|p| p.to_string_lossy().into_owned())
+        .chain(folders.iter().map(|f| format!("{}/", f.trim_end_matches('/'))))
+        .collect();
+    now.sort();
+    now.dedup();
+    let path = dir.join(MANIFEST);
+    let old = std::fs::read_to_string(&path).unwrap_or_default();
+    let mut removed = Vec::new();
+    for entry in old.lines().map(str::trim).filter(|l| !l.is_empty() && !l.starts_with('#')) {
+        // Only plain relative paths inside the folder are ever removed.
+        let rel = Path::new(entry.trim_end_matches('/'));
+        if rel.is_absolute() || rel.components().any(|c| !matches!(c, std::path::Component::Normal(_))) {
+            continue;
+        }
+        if now.iter().any(|n| n == entry || n.starts_with(&format!("{}/", entry.trim_end_matches('/')))) {
+            continue;
+        }
+        let p = dir.join(rel);
+        let gone = if entry.ends_with('/') { std::fs::remove_dir_all(&p) } else { std::fs::remove_file(&p) };
+        match gone {
+            Ok(()) => removed.push(p),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(Error::Write { path: p, source: e }),
+        }
+    }
+    let text = format!("# written by the last crater command to finish in this folder; the next one removes what it does not write\n{}\n", now.join("\n"));
+    write_atomic(&path, text.as_bytes())?;
+    Ok(removed)
 }
 
 /// The summary as an aligned two-column table.

@@ -616,6 +616,10 @@ fn run_inner(
     let mut next_ck = every_ck.map(|e| (sim.time() / e).floor() * e + e);
     let reason;
     loop {
+        let signal = crate::files::interrupted();
+        if signal != 0 {
+            return Err(Error::Interrupted { signal });
+        }
         if resumed {
             resumed = false;
         } else {

@@ -93,21 +93,63 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_outputs() {
 fn a_damaged_checkpoint_is_refused_with_its_path() {
     let dir = scratch("damaged");
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("checkpoint.bin"), b"CRATER-CHECKPOINT 3\n00000000000000ff\n{").unwrap();
+    std::fs::write(dir.join("checkpoint.bin"), b"CRATER-CHECKPOINT 4\n00000000000000ff\n{").unwrap();
     let out = crater(&["run", "--resume", dir.to_str().unwrap()]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("checkpoint.bin: not a crater checkpoint (cut short)"), "{err}");
+    assert!(err.contains("checkpoint.bin: not a usable crater checkpoint (no header)"), "{err}");
     // A checkpoint of an earlier format (another buffer layout) is refused, not misread.
     std::fs::write(dir.join("checkpoint.bin"), b"CRATER-CHECKPOINT 2\n00000000000000ff\n{}").unwrap();
     let out = crater(&["run", "--resume", dir.to_str().unwrap()]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("checkpoint.bin: a checkpoint of format 2, written by another version of crater"), "{err}");
-    assert!(err.contains("this version reads format 3"), "{err}");
+    assert!(err.contains("this version reads format 4"), "{err}");
     let out = crater(&["run", "scenes/quick.toml", "--checkpoint-every-us", "5", "--set", "run.replicas=2", "--out", dir.to_str().unwrap()]).output().unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("checkpoints a single run"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// One flipped byte in the header, one in the state, and the edit of the speed in the
+/// header's scene text: each refused with exit 2, naming the part that failed; the intact
+/// checkpoint still resumes.
+#[test]
+fn an_edited_or_flipped_checkpoint_is_refused_naming_the_part() {
+    let dir = scratch("flipped");
+    let mut args = vec!["run", "scenes/quick.toml", "-q", "--checkpoint-every-us", "5", "--out", dir.to_str().unwrap()];
+    args.extend_from_slice(SET);
+    let ck = dir.join("checkpoint.bin");
+    kill_after_first_checkpoint(crater(&args), &ck);
+    let good = std::fs::read(&ck).unwrap();
+    let header_len = usize::from_str_radix(std::str::from_utf8(&good[20..36]).unwrap(), 16).unwrap();
+    let header_at = 20 + 17 + 34;
+    let text = String::from_utf8_lossy(&good[header_at..header_at + header_len]).into_owned();
+    let speed = header_at + text.find("speed_m_s = 1046").expect("the scene text in the header") + "speed_m_s = ".len();
+    let mut cases = Vec::new();
+    let mut b = good.clone();
+    b[header_at + header_len / 2] ^= 0x01;
+    cases.push((b, "the header's checksum does not match"));
+    let mut b = good.clone();
+    b[speed..speed + 4].copy_from_slice(b"1500");
+    cases.push((b, "the header's checksum does not match"));
+    let mut b = good.clone();
+    let mid = header_at + header_len + (good.len() - header_at - header_len) / 2;
+    b[mid] ^= 0x10;
+    cases.push((b, "the state's checksum does not match"));
+    for (bytes, want) in cases {
+        std::fs::write(&ck, &bytes).unwrap();
+        let t = Instant::now();
+        let out = crater(&["run", "--resume", dir.to_str().unwrap(), "-q"]).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        eprintln!("{want}: exit {:?} in {:.2} s: {}", out.status.code(), t.elapsed().as_secs_f64(), err.trim());
+        assert_eq!(out.status.code(), Some(2), "{err}");
+        assert!(err.contains(want) && err.contains("checkpoint.bin"), "{err}");
+        assert!(!dir.join("summary.json").exists());
+    }
+    std::fs::write(&ck, &good).unwrap();
+    let out = crater(&["run", "--resume", dir.to_str().unwrap(), "-q"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -133,10 +133,20 @@ fn crater_run_with_replicas_writes_the_set_and_each_replica() {
     assert!(band.starts_with("time_us,running,h_over_d_mean,h_over_d_std,h_over_d_stderr"));
     let mean = std::fs::read_to_string(dir.join("depth.csv")).unwrap();
     assert!(mean.starts_with("time_us,depth_mm,h_over_d"), "the mean curve keeps depth.csv's columns");
+    let particles = summary["ball_particles"].as_f64().unwrap() + summary["plate_particles"].as_f64().unwrap();
+    let (mut particle_steps, mut wall) = (0.0, 0.0);
     for k in 0..2 {
         let r = replicas::replica_dir(&dir, k);
         assert!(r.join("summary.json").is_file() && r.join("depth.csv").is_file(), "{}", r.display());
+        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(r.join("summary.json")).unwrap()).unwrap();
+        particle_steps += s["steps"].as_f64().unwrap() * particles;
+        wall += s["wall_s"].as_f64().unwrap();
     }
+    // The set's rate: every replica's particle-steps over the set's wall time (the replicas
+    // run one after another), not one replica's particle-steps over it.
+    let rate = summary["particle_steps_per_s"].as_f64().unwrap();
+    assert!((rate / (particle_steps / wall) - 1.0).abs() < 1e-9, "set rate {rate}, replicas' {}", particle_steps / wall);
+    assert_eq!(summary["steps"].as_f64().unwrap() * particles, particle_steps);
     let _ = std::fs::remove_dir_all(&dir);
 }
 

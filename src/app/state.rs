@@ -19,7 +19,7 @@ use crate::gpu::GpuContext;
 use crate::render::job::{overlay_for, scene_bounds, view_for, FrameOptions};
 use crate::render::output::{encode_png, write_apng, FrameReader, PngWriter};
 use crate::render::{ColorMode, Preset, Renderer, View};
-use crate::report::write_atomic;
+use crate::files::write_atomic;
 use crate::run::{DepthSample, StopReason, Tracker};
 use crate::scene::{Effect, Scene};
 use crate::sim::setup::{self, Setup};

@@ -20,7 +20,7 @@ use crate::error::{Error, Result};
 use crate::gpu::{self, shaders, GpuContext};
 use crate::render::output::{encode_png, FrameReader};
 use crate::render::Preset;
-use crate::report::write_atomic;
+use crate::files::write_atomic;
 
 /// What `crater view` was asked for.
 #[derive(Debug, Clone)]
@@ -44,13 +44,23 @@ pub struct ViewArgs {
 /// Opens the window and runs until it is closed (or `frames` have been drawn).
 pub fn run(args: ViewArgs) -> Result<()> {
     let origin = args.scene.display().to_string();
-    let text = std::fs::read_to_string(&args.scene).map_err(|e| {
-        Error::Scene(crate::SceneError { origin: origin.clone(), line_col: None, key: None, message: format!("cannot read the scene file: {e}") })
-    })?;
-    let event_loop = EventLoop::new().map_err(|e| Error::NoDisplay { reason: e.to_string() })?;
+    let text = crate::scene::read_scene_text(&args.scene)?;
+    let event_loop = EventLoop::new().map_err(|e| Error::NoDisplay { reason: display_reason(&e) })?;
     let mut app = App { args, text, origin, win: None, result: Ok(()), frames: 0, first_frame: None };
     event_loop.run_app(&mut app).map_err(|e| Error::Window(e.to_string()))?;
     app.result
+}
+
+/// Why the event loop could not start, in the user's terms: winit's message without the
+/// source location it carries (a path in the build machine's crate registry).
+fn display_reason(e: &winit::error::EventLoopError) -> String {
+    let text = e.to_string();
+    // winit writes "os error at FILE:LINE: MESSAGE".
+    let reason = match text.split_once(".rs:") {
+        Some((_, rest)) => rest.split_once(": ").map(|(_, m)| m).unwrap_or(rest),
+        None => &text,
+    };
+    reason.trim_end_matches('.').to_string()
 }
 
 struct App {

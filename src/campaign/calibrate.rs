@@ -114,7 +114,7 @@ pub struct Calibration {
 
 impl Calibration {
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let text = crate::files::read_text(path, "calibration file", crate::files::TABLE_MAX_BYTES)?;
         serde_json::from_str(&text).map_err(|e| {
             bad_option(&path.display().to_string(), format!("not a calibration file (as written by `crater calibrate`): {e}"))
                 .into()
@@ -123,7 +123,7 @@ impl Calibration {
 
     pub fn write(&self, path: &Path) -> Result<()> {
         let json = serde_json::to_string_pretty(self).map_err(|e| Error::Campaign(e.to_string()))?;
-        crate::report::write_atomic(path, (json + "\n").as_bytes())
+        crate::files::write_atomic(path, (json + "\n").as_bytes())
     }
 
     /// A warning when a scene's resolution is not the one this kappa was calibrated at.

@@ -31,7 +31,7 @@ impl ReferenceCurve {
 
     /// Reads a curve file; its label is the file name.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+        let text = crate::files::read_text(path, "reference curve", crate::files::TABLE_MAX_BYTES)?;
         let mut c = Self::parse(&text, &path.display().to_string())?;
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         c.label = if name.contains("standin") { format!("stand-in reference ({name})") } else { format!("reference ({name})") };

@@ -120,7 +120,11 @@ pub fn parse_speeds(s: &str) -> Result<Vec<f64>> {
     let parts: Vec<&str> = s.split(':').collect();
     let speeds = match parts.as_slice() {
         [a, b, c] => {
-            let (a, b, c) = (num(a)?, num(b)?, num(c)?);
+            let (a, b) = (num(a)?, num(b)?);
+            let c = match c.trim().parse::<f64>() {
+                Ok(v) if v.is_finite() && v > 0.0 && v <= 20000.0 => v,
+                _ => return Err(bad(format!("`{s}`: the STEP `{c}` is out of range: allowed (0, 20000] m/s"))),
+            };
             if b < a {
                 return Err(bad(format!("`{s}`: STOP must not be below START")));
             }
@@ -155,7 +159,7 @@ fn inputs_text(scene_text: &str, overrides: &[String], metal: &str, v: f64, kapp
 
 /// The inputs of the sweep point of `metal` at `v` (what [`run_sweep`] keys it by).
 pub fn point_inputs(path: &Path, overrides: &[String], metal: &str, v: f64, kappa: Option<f64>) -> Result<String> {
-    let scene_text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let scene_text = crate::files::read_text(path, "scene file", crate::files::SCENE_MAX_BYTES)?;
     Ok(inputs_text(&scene_text, overrides, metal, v, kappa))
 }
 
@@ -172,7 +176,7 @@ pub fn run_sweep(
     if spec.metals.is_empty() {
         return Err(bad_option("--metals", "no metals given").into());
     }
-    let scene_text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    let scene_text = crate::files::read_text(path, "scene file", crate::files::SCENE_MAX_BYTES)?;
     let mut jobs = Vec::new();
     for metal in &spec.metals {
         for &v in &spec.speeds {
@@ -192,7 +196,7 @@ pub fn run_sweep(
             let set = crate::replicas::run_replicas_with(ctx.clone(), &scene, Some(&dir), &inputs, opts, |_| {})?;
             crate::report::forget_inputs(&dir)?;
             crate::report::write_replica_set(&dir, &set)?;
-            crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
+            crate::files::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
             let d = set.summary.ball_diameter_mm;
             let depth = set.band.iter().map(|b| (b.time_us, b.h_over_d.mean * d, b.front_over_d.mean * d)).collect();
             let std = set.band.iter().map(|b| b.h_over_d.std * d).collect();
@@ -213,7 +217,7 @@ pub fn run_sweep(
                         None => crate::run::run(ctx.clone(), &scene, &st, |_| {})?,
                     };
                     crate::report::write_run(&dir, &out)?;
-                    crate::report::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
+                    crate::files::write_atomic(&dir.join("inputs.txt"), inputs.as_bytes())?;
                     let depth = out.samples.iter().map(|d| (d.time_us, d.depth_mm, d.front_mm)).collect();
                     (out.summary, depth, Vec::new(), false)
                 }

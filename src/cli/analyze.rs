@@ -49,17 +49,13 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let spec = analyze::AnalyzeSpec { ball_type: a.ball_type, length_a, time_tau, dt: a.dt };
     let created = report::check_writable(&a.out)?;
     let result = (|| -> anyhow::Result<Vec<PathBuf>> {
-        let mut dumps = Vec::new();
-        for d in &a.dumps {
-            dumps.push((d.clone(), read_run(d)?));
-        }
-        if dumps.len() == 1 {
-            let (path, frames) = &dumps[0];
-            let out = analyze::analyze_frames(&scene, frames, &spec, path)?;
+        if a.dumps.len() == 1 {
+            let path = &a.dumps[0];
+            let out = analyze::analyze_frames(&scene, lammps::run_frames(path)?, &spec, path)?;
             print!("{}", report::summary_table(&out.summary));
             Ok(report::write_run(&a.out, &out).with_context(|| "writing the results")?)
         } else {
-            let set = analyze::analyze_replicas(&scene, &dumps, &spec)?;
+            let set = analyze::analyze_replicas(&scene, &a.dumps, &spec)?;
             for (k, r) in set.runs.iter().enumerate() {
                 let dir = crater::replicas::replica_dir(&a.out, k as u32);
                 if let Some(o) = &r.outcome {
@@ -71,7 +67,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 "h/d = {:.4} ± {:.4} (mean ± standard error over {} dumps), front/d = {:.4} ± {:.4}; {} settled",
                 s.h_over_d_mean,
                 s.h_over_d_stderr.unwrap_or(0.0),
-                dumps.len(),
+                a.dumps.len(),
                 s.front_over_d_mean,
                 s.front_over_d_stderr.unwrap_or(0.0),
                 s.replicas_settled
@@ -81,6 +77,10 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     })();
     match result {
         Ok(files) => {
+            let owned: &[&str] = if a.dumps.len() > 1 { &["replicas"] } else { &[] };
+            for f in report::retire_stale(&a.out, &files, owned)? {
+                println!("removed {} (an earlier command's, which this one does not write)", f.display());
+            }
             for f in files {
                 println!("wrote {}", f.display());
             }
@@ -91,25 +91,4 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             Err(e)
         }
     }
-}
-
-/// The frames of one run: a dump file, or a folder of one-frame files.
-fn read_run(path: &std::path::Path) -> anyhow::Result<Vec<lammps::Frame>> {
-    if !path.is_dir() {
-        return Ok(lammps::read_dump(path)?);
-    }
-    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-        .with_context(|| format!("reading {}", path.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|e| e == "lammpstrj"))
-        .collect();
-    files.sort();
-    if files.is_empty() {
-        return Err(crater::Error::Input(format!("{}: a folder without .lammpstrj dumps", path.display())).into());
-    }
-    let mut frames = Vec::new();
-    for f in files {
-        frames.extend(lammps::read_dump(&f)?);
-    }
-    Ok(frames)
 }

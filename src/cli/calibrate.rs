@@ -58,6 +58,10 @@ fn cmd_calibrate(
     set: &[String],
 ) -> anyhow::Result<()> {
     let reference = load_reference(reference)?;
+    if spec.b.is_finite() && spec.b > 0.0 && reference.h_over_d(spec.b).is_none() {
+        let (lo, hi) = reference.range();
+        return Err(super::common::usage("at-b", format!("{} is outside the {}: allowed B from {lo} to {hi}", spec.b, reference.label)));
+    }
     let scene = load_scene(path, set)?;
     let out = out.unwrap_or_else(|| campaign::calibrate::default_path(&scene.name));
     let trials = out.parent().unwrap_or(Path::new(".")).join("trials");

@@ -210,3 +210,63 @@ pub fn checkpoint_interval(every: Option<f64>) -> anyhow::Result<Option<f64>> {
         e => Ok(e),
     }
 }
+
+/// The most frames, and bytes, of dumps a run writes without a warning.
+pub const DUMP_WARN_FRAMES: u64 = 1000;
+pub const DUMP_WARN_BYTES: u64 = 10_000_000_000;
+
+/// Before a run with dumps or checkpoints: their size, estimated from the scene's set-up, must
+/// fit the free space of the output folder's filesystem (else exit 2, naming both numbers);
+/// above [`DUMP_WARN_FRAMES`] frames or [`DUMP_WARN_BYTES`] it warns.
+pub fn check_output_space(
+    scene: &Scene,
+    dump: Option<crater::replicas::DumpSpec>,
+    checkpoint_every_us: Option<f64>,
+    out_dir: &Path,
+) -> anyhow::Result<()> {
+    if dump.is_none() && checkpoint_every_us.is_none() {
+        return Ok(());
+    }
+    let st = crater::sim::setup::build(scene).map_err(Error::Scene)?;
+    let mut need = 0u64;
+    let mut what = Vec::new();
+    if let Some(d) = dump {
+        let e = crater::interop::dump::estimate(scene, &st, d.every_us, d.format, d.units);
+        let runs = scene.run.replicas.max(1) as u64;
+        let frames = e.frames.saturating_mul(runs);
+        let bytes = e.bytes().saturating_mul(runs);
+        need = need.saturating_add(bytes);
+        let text = format!(
+            "dumps every {} µs: up to {frames} frames{} of about {} each, {} in all",
+            d.every_us,
+            if runs > 1 { format!(" ({} for each of {runs} replicas)", e.frames) } else { String::new() },
+            crater::files::bytes_text(e.bytes_per_frame),
+            crater::files::bytes_text(bytes)
+        );
+        if frames > DUMP_WARN_FRAMES || bytes > DUMP_WARN_BYTES {
+            eprintln!(
+                "warning: {text} (more than {DUMP_WARN_FRAMES} frames or {}): a larger --dump-every-us writes fewer",
+                crater::files::bytes_text(DUMP_WARN_BYTES)
+            );
+        }
+        what.push(text);
+    }
+    if checkpoint_every_us.is_some() {
+        // The new checkpoint is written beside the old one before it replaces it.
+        let bytes = crater::sim::plan::Plan::new(&st.system).total_bytes().saturating_mul(2);
+        need = need.saturating_add(bytes);
+        what.push(format!("checkpoints: {} (two at a time while one replaces the other)", crater::files::bytes_text(bytes)));
+    }
+    if let Some(free) = crater::files::free_bytes(out_dir) {
+        if need > free {
+            return Err(Error::Input(format!(
+                "{}: the run's {} cannot fit: the folder's filesystem has {} free; give a larger interval or another --out",
+                out_dir.display(),
+                what.join(" and "),
+                crater::files::bytes_text(free)
+            ))
+            .into());
+        }
+    }
+    Ok(())
+}

@@ -118,8 +118,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let analyses: Vec<ladder::RungAnalysis> = (0..spec.rungs.len()).filter_map(|i| ladder::analyse_rung(&points, i, &spec, &reference)).collect();
         let mut md = ladder::markdown(&points, &analyses, &spec, &reference, &adapter);
         md += &format!("\nThis invocation: {wall:.0} s of wall time (replicas reused from the store cost nothing).\n");
-        report::write_atomic(&out.join("ladder.csv"), ladder::csv(&points).as_bytes())?;
-        report::write_atomic(&out.join("ladder.md"), md.as_bytes())?;
+        crater::files::write_atomic(&out.join("ladder.csv"), ladder::csv(&points).as_bytes())?;
+        crater::files::write_atomic(&out.join("ladder.md"), md.as_bytes())?;
         let mut figs = ladder::write_figures(&out, &analyses, &spec, &reference)?;
         let command = std::env::args().collect::<Vec<_>>().join(" ");
         for r in &analyses {

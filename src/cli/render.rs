@@ -153,6 +153,10 @@ fn cmd_render(
     let out_dir = out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name).join("frames"));
     // Before any step: the frames' folder must be writable, and the scene must fit.
     let created = report::check_writable(&out_dir)?;
+    if let Err(e) = super::common::check_output_space(&scene, dump, None, &out_dir) {
+        report::remove_created(&created);
+        return Err(e);
+    }
     let result = render_into(&scene, opts, &out_dir, every_us, final_only, quiet, dump);
     if result.is_err() {
         report::remove_created(&created);
@@ -199,6 +203,12 @@ fn render_into(
         100.0 * r.render_s / wall.max(1e-9),
         1e3 * r.render_s / (r.frames.len().max(1) as f64)
     );
+    let mut written = r.frames.clone();
+    written.extend(r.animation.iter().cloned());
+    let owned: &[&str] = if dump.is_some() { &["dumps"] } else { &[] };
+    for f in report::retire_stale(out_dir, &written, owned)? {
+        println!("removed {} (an earlier render's, which this one does not write)", f.display());
+    }
     if let (Some(first), Some(last)) = (r.frames.first(), r.frames.last()) {
         println!("wrote {} .. {}", first.display(), last.display());
     }

@@ -10,7 +10,7 @@ use crater::sim::setup;
 use crater::{report, Error};
 use std::sync::Arc;
 
-use super::common::{check_adapter, check_host, load_scene, open_for, progress_bar, usage, with_calibration};
+use super::common::{check_adapter, check_host, check_output_space, load_scene, open_for, progress_bar, usage, with_calibration};
 
 /// Arguments of `crater run`.
 #[derive(clap::Args)]
@@ -77,7 +77,7 @@ fn resume(dir: &Path, every_us: Option<f64>, quiet: bool) -> anyhow::Result<()> 
         ck.sim.steps,
         ck.run.samples.last().map(|s| s.time_us).unwrap_or(0.0)
     );
-    report::check_writable(dir)?;
+    let _claim = report::check_writable(dir)?;
     let ctx = open_for(&scene)?;
     run_and_write(ctx, &scene, dir, &src, false, quiet, None, Some(every_us.unwrap_or(ck.every_us)))
 }
@@ -129,7 +129,11 @@ fn cmd_run(
     // Before any step: a run must not be lost at the end to a folder it cannot write, nor
     // start one that cannot fit.
     let created = report::check_writable(&out_dir)?;
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
+    if let Err(e) = check_output_space(&scene, dump, checkpoint_every_us, &out_dir) {
+        report::remove_created(&created);
+        return Err(e);
+    }
+    let text = crater::files::read_text(path, "scene file", crater::files::SCENE_MAX_BYTES)?;
     let source = crater::checkpoint::Source { text, origin: path.display().to_string(), overrides: set.to_vec() };
     let result = open_for(&scene).and_then(|ctx| run_and_write(ctx, &scene, &out_dir, &source, fresh, quiet, dump, checkpoint_every_us));
     if result.is_err() {
@@ -231,6 +235,15 @@ fn run_and_write(
         );
     }
     let files = report::write_replica_set(out_dir, &set_result).with_context(|| "writing the results")?;
+    let mut owned = Vec::new();
+    if n > 1 {
+        owned.push("replicas");
+    } else if dump.is_some() {
+        owned.push("dumps");
+    }
+    for f in report::retire_stale(out_dir, &files, &owned)? {
+        println!("removed {} (an earlier run's, which this one does not write)", f.display());
+    }
     for f in files {
         println!("wrote {}", f.display());
     }

@@ -92,8 +92,8 @@ fn cmd_sweep(
         let wall = start.elapsed().as_secs_f64();
         let analysis = campaign::sweep::analyse(&rows, &reference, fit_speed);
         let md = campaign::sweep::markdown(&rows, &analysis, &reference, wall);
-        report::write_atomic(&out.join("sweep.csv"), campaign::sweep::csv(&rows).as_bytes())?;
-        report::write_atomic(&out.join("sweep.md"), md.as_bytes())?;
+        crater::files::write_atomic(&out.join("sweep.csv"), campaign::sweep::csv(&rows).as_bytes())?;
+        crater::files::write_atomic(&out.join("sweep.md"), md.as_bytes())?;
         let figs = campaign::figures::write_all(&out, &rows, &reference, &analysis, depth_speed)?;
         print!("{md}");
         println!("wrote {}", out.join("sweep.csv").display());

@@ -112,23 +112,32 @@ fn probe(setup: &Setup, r: &Reference, frame: &Frame, spec: &AnalyzeSpec) -> Pro
 }
 
 /// One dump's analysis: a depth sample per frame and the run's summary, as `crater run` gives.
-pub fn analyze_frames(scene: &Scene, frames: &[Frame], spec: &AnalyzeSpec, path: &Path) -> Result<RunOutcome> {
+/// The frames are streamed: one is held at a time, besides the first one's ids.
+pub fn analyze_frames(
+    scene: &Scene,
+    frames: impl IntoIterator<Item = Result<Frame>>,
+    spec: &AnalyzeSpec,
+    path: &Path,
+) -> Result<RunOutcome> {
     let started = std::time::Instant::now();
     let setup = setup::build(scene)?;
-    let first = frames.first().ok_or_else(|| Error::Input(format!("{}: no frames", path.display())))?;
-    let r = reference(first, spec, setup.info.nn, path)?;
+    let mut frames = frames.into_iter();
+    let first = frames.next().ok_or_else(|| Error::Input(format!("{}: no frames", path.display())))??;
+    let r = reference(&first, spec, setup.info.nn, path)?;
+    let first_ids = first.ids.clone();
     let mut tracker = Tracker::new(scene, &setup)?;
-    let mut samples: Vec<DepthSample> = Vec::with_capacity(frames.len());
+    let mut samples: Vec<DepthSample> = Vec::new();
     let mut reason = StopReason::EndTime;
     let mut settled_at: Option<usize> = None;
-    for (k, f) in frames.iter().enumerate() {
-        if f.ids != first.ids {
+    for (k, f) in std::iter::once(Ok(first)).chain(frames).enumerate() {
+        let f = f?;
+        if f.ids != first_ids {
             return Err(Error::Input(format!(
                 "{}: frame {k} (timestep {}) holds other atoms than the first ({} against {}); crater analyzes dumps of every atom",
                 path.display(),
                 f.timestep,
                 f.ids.len(),
-                first.ids.len()
+                first_ids.len()
             )));
         }
         let time = match (f.time, spec.dt) {
@@ -144,7 +153,7 @@ pub fn analyze_frames(scene: &Scene, frames: &[Frame], spec: &AnalyzeSpec, path:
         let sample = crate::sim::Sample {
             steps: f.timestep,
             time,
-            probe: Some(probe(&setup, &r, f, spec)),
+            probe: Some(probe(&setup, &r, &f, spec)),
             energy: None,
             step_displacement: None,
             effect_reads: Vec::new(),
@@ -173,10 +182,10 @@ pub fn analyze_frames(scene: &Scene, frames: &[Frame], spec: &AnalyzeSpec, path:
 
 /// Several dumps of one scene's replicas (in replica order), analyzed and combined as
 /// `crater run` combines replicas.
-pub fn analyze_replicas(scene: &Scene, dumps: &[(std::path::PathBuf, Vec<Frame>)], spec: &AnalyzeSpec) -> Result<ReplicaSet> {
+pub fn analyze_replicas(scene: &Scene, dumps: &[std::path::PathBuf], spec: &AnalyzeSpec) -> Result<ReplicaSet> {
     let mut runs = Vec::new();
-    for (k, (path, frames)) in dumps.iter().enumerate() {
-        let out = analyze_frames(scene, frames, spec, path)?;
+    for (k, path) in dumps.iter().enumerate() {
+        let out = analyze_frames(scene, crate::interop::lammps::run_frames(path)?, spec, path)?;
         runs.push(ReplicaRun { index: k as u32, summary: out.summary.clone(), samples: out.samples.clone(), outcome: Some(out), reused: false });
     }
     let seed = scene.run.seed.unwrap_or(crate::scene::schema::DEFAULT_SEED);

@@ -194,6 +194,55 @@ pub fn format_frame(
     s
 }
 
+/// What a run's dumps will take, estimated before it starts from its set-up.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DumpEstimate {
+    /// Frames per run, at most: one per interval over the run's longest span (end_us, or
+    /// max_steps at the largest step), never more than one per sample, plus the last state.
+    pub frames: u64,
+    /// Bytes of one frame (its lines formatted from the initial state, with the run's speed
+    /// in every velocity column).
+    pub bytes_per_frame: u64,
+}
+
+impl DumpEstimate {
+    pub fn bytes(&self) -> u64 {
+        self.frames.saturating_mul(self.bytes_per_frame)
+    }
+}
+
+/// The frames and bytes of one run's dumps every `every_us` (see [`DumpEstimate`]).
+pub fn estimate(scene: &crate::scene::Scene, setup: &Setup, every_us: f64, format: DumpFormat, units: DumpUnits) -> DumpEstimate {
+    use crate::sim::setup::StepPolicy;
+    let u = setup.units;
+    let sys = &setup.system;
+    let speed = setup.info.speed.max(1e-12);
+    let (tau_min, tau_max) = match sys.step {
+        StepPolicy::Fixed { tau } => (tau, tau),
+        // The smallest step is taken at the impact speed (nothing moves faster).
+        StepPolicy::Adaptive { max_displacement, tau_cap } => ((max_displacement / speed).min(tau_cap), tau_cap),
+    };
+    let span_tau = scene.run.end_us.map(|us| u.from_us(us)).unwrap_or(f64::INFINITY).min(scene.run.max_steps as f64 * tau_max);
+    let steps = (span_tau / tau_min).ceil().min(scene.run.max_steps as f64).max(1.0);
+    let samples = steps / sys.sample_every.max(1) as f64 + 1.0;
+    let intervals = (u.time_us(span_tau) / every_us).floor() + 1.0;
+    let frames = intervals.min(samples) + 1.0;
+    // A sample of lines: the first particles, each moving at the impact speed along all
+    // three axes (as many digits as a moving particle's velocity prints with).
+    let k = sys.pos.len().min(256);
+    let v = (speed / 3f64.sqrt()) as f32 * 0.987_654_3;
+    let vel: Vec<[f32; 4]> = vec![[v, -v, v, 0.0]; k];
+    let extra = Extra::default();
+    let one = format_frame(format, units, &u, 1_000_000, span_tau, &sys.pos[..k], &vel, &extra).len() as f64;
+    let none = format_frame(format, units, &u, 1_000_000, span_tau, &sys.pos[..0], &vel[..0], &extra).len() as f64;
+    let per_line = (one - none) / k.max(1) as f64;
+    // Displacement and damage columns add up to four more numbers a line.
+    let extra_cols = if scene.effects.contains(&crate::scene::Effect::Displacement) { 3.0 * 20.0 } else { 0.0 }
+        + if scene.effects.contains(&crate::scene::Effect::Damage) { 3.0 } else { 0.0 };
+    let bytes_per_frame = none + (per_line + extra_cols) * sys.pos.len() as f64;
+    DumpEstimate { frames: frames as u64, bytes_per_frame: bytes_per_frame.ceil() as u64 }
+}
+
 impl Dumper {
     pub fn new(dir: &Path, every_us: f64, format: DumpFormat, units: DumpUnits, setup: &Setup) -> Self {
         let (tx, rx) = mpsc::channel::<Job>();
@@ -202,7 +251,7 @@ impl Dumper {
             let mut written = Vec::new();
             for job in rx {
                 let text = format_frame(format, units, &u, job.steps, job.time, &job.pos, &job.vel, &job.extra);
-                crate::report::write_atomic(&job.path, text.as_bytes())?;
+                crate::files::write_atomic(&job.path, text.as_bytes())?;
                 written.push(job.path);
             }
             Ok(written)

@@ -176,8 +176,8 @@ pub fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>> {
         let setup = crate::sim::setup::build_replica(scene, k)?;
         let d = if n > 1 { crate::replicas::replica_dir(dir, k) } else { dir.to_path_buf() };
         let deck = deck(scene, &setup, k);
-        crate::report::write_atomic(&d.join(DATA_FILE), deck.data.as_bytes())?;
-        crate::report::write_atomic(&d.join(DECK_FILE), deck.input.as_bytes())?;
+        crate::files::write_atomic(&d.join(DATA_FILE), deck.data.as_bytes())?;
+        crate::files::write_atomic(&d.join(DECK_FILE), deck.input.as_bytes())?;
         out.push(d);
     }
     Ok(out)
@@ -200,129 +200,233 @@ fn bad(path: &Path, line: usize, message: String) -> Error {
 }
 
 /// Reads every frame of a LAMMPS text dump (`dump custom` with at least `id type x y z`, or
-/// the scaled `xs ys zs`; `vx vy vz` if present).
+/// the scaled `xs ys zs`; `vx vy vz` if present). For long dumps, [`DumpReader`] gives one
+/// frame at a time.
 pub fn read_dump(path: &Path) -> Result<Vec<Frame>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io { path: path.to_path_buf(), source })?;
-    parse_dump(&text, path)
+    let mut r = DumpReader::open(path)?;
+    let mut frames = Vec::new();
+    while let Some(f) = r.next_frame()? {
+        frames.push(f);
+    }
+    Ok(frames)
 }
 
+impl Iterator for DumpReader {
+    type Item = Result<Frame>;
+    /// The frames, then None; an error ends the iteration.
+    fn next(&mut self) -> Option<Result<Frame>> {
+        if self.frames == usize::MAX {
+            return None;
+        }
+        match self.next_frame() {
+            Ok(Some(f)) => Some(Ok(f)),
+            Ok(None) => None,
+            Err(e) => {
+                self.frames = usize::MAX;
+                Some(Err(e))
+            }
+        }
+    }
+}
+
+/// The frames of one run, streamed: a dump file, or a folder of dumps (`*.lammpstrj`, as
+/// `crater run --dump-every-us` writes them, one frame each) in name order.
+pub fn run_frames(path: &Path) -> Result<Box<dyn Iterator<Item = Result<Frame>>>> {
+    let meta = std::fs::metadata(path).map_err(|e| Error::Input(format!("{}: cannot read the dump: {e}", path.display())))?;
+    if !meta.is_dir() {
+        return Ok(Box::new(DumpReader::open(path)?));
+    }
+    let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+        .map_err(|e| Error::Input(format!("{}: cannot read the folder: {e}", path.display())))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "lammpstrj"))
+        .collect();
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::Input(format!("{}: a folder without .lammpstrj dumps", path.display())));
+    }
+    Ok(Box::new(files.into_iter().flat_map(|f| -> Box<dyn Iterator<Item = Result<Frame>>> {
+        match DumpReader::open(&f) {
+            Ok(r) => Box::new(r),
+            Err(e) => Box::new(std::iter::once(Err(e))),
+        }
+    })))
+}
+
+/// [`read_dump`] for text in memory; `path` names it in errors.
 pub fn parse_dump(text: &str, path: &Path) -> Result<Vec<Frame>> {
-    let lines: Vec<&str> = text.lines().collect();
+    let mut r = DumpReader::new(Box::new(std::io::Cursor::new(text.as_bytes().to_vec())), path);
     let mut frames = Vec::new();
-    let mut i = 0;
-    let next_number = |i: usize, what: &str| -> Result<f64> {
-        lines
-            .get(i)
-            .and_then(|l| l.split_whitespace().next())
-            .and_then(|w| w.parse::<f64>().ok())
-            .ok_or_else(|| bad(path, i + 1, format!("expected {what}")))
-    };
-    while i < lines.len() {
-        if lines[i].trim().is_empty() {
-            i += 1;
-            continue;
+    while let Some(f) = r.next_frame()? {
+        frames.push(f);
+    }
+    Ok(frames)
+}
+
+/// A LAMMPS text dump read frame by frame: only the frame being parsed is in memory, and no
+/// line longer than [`crate::files::DUMP_LINE_MAX_BYTES`] is read, so a file of any size (or
+/// one that is not a dump at all) is refused or read within bounded memory. The file must be
+/// a regular file ([`crate::files::open_input`]).
+pub struct DumpReader {
+    input: Box<dyn std::io::BufRead>,
+    path: PathBuf,
+    /// 1-based number of the last line read.
+    line: usize,
+    /// A line read ahead (its number and text).
+    peeked: Option<(usize, String)>,
+    frames: usize,
+    buf: Vec<u8>,
+}
+
+impl DumpReader {
+    pub fn open(path: &Path) -> Result<Self> {
+        let (file, _) = crate::files::open_input(path, "dump")?;
+        Ok(Self::new(Box::new(std::io::BufReader::with_capacity(1 << 16, file)), path))
+    }
+
+    pub fn new(input: Box<dyn std::io::BufRead>, path: &Path) -> Self {
+        DumpReader { input, path: path.to_path_buf(), line: 0, peeked: None, frames: 0, buf: Vec::new() }
+    }
+
+    fn bad(&self, line: usize, message: String) -> Error {
+        bad(&self.path, line, message)
+    }
+
+    /// The next line (its number and text, without the newline), or None at the end.
+    fn next_line(&mut self) -> Result<Option<(usize, String)>> {
+        if let Some(p) = self.peeked.take() {
+            return Ok(Some(p));
         }
-        if !lines[i].trim().starts_with("ITEM:") {
-            return Err(bad(path, i + 1, format!("expected `ITEM: TIMESTEP`, found `{}`", lines[i].trim())));
+        use std::io::{BufRead, Read};
+        self.buf.clear();
+        let max = crate::files::DUMP_LINE_MAX_BYTES;
+        let n = (&mut self.input)
+            .take(max as u64 + 1)
+            .read_until(b'\n', &mut self.buf)
+            .map_err(|e| Error::Input(format!("{}: cannot read the dump: {e}", self.path.display())))?;
+        if n == 0 {
+            return Ok(None);
         }
-        let frame_line = i + 1;
+        self.line += 1;
+        if self.buf.len() > max && self.buf.last() != Some(&b'\n') {
+            return Err(self.bad(self.line, format!("a line longer than {max} bytes: not a LAMMPS text dump")));
+        }
+        let text = std::str::from_utf8(&self.buf)
+            .map_err(|_| self.bad(self.line, "the line is not UTF-8 text: not a LAMMPS text dump".into()))?;
+        Ok(Some((self.line, text.trim_end_matches(['\n', '\r']).to_string())))
+    }
+
+    fn expect_line(&mut self, what: &str) -> Result<(usize, String)> {
+        let at = self.line + 1;
+        self.next_line()?.ok_or_else(|| bad(&self.path, at, format!("expected {what}")))
+    }
+
+    fn next_number(&mut self, what: &str) -> Result<f64> {
+        let (n, l) = self.expect_line(what)?;
+        l.split_whitespace().next().and_then(|w| w.parse::<f64>().ok()).ok_or_else(|| self.bad(n, format!("expected {what}")))
+    }
+
+    /// The next frame, or None after the last; a dump with no frame at all is refused.
+    pub fn next_frame(&mut self) -> Result<Option<Frame>> {
+        let (first_line, first) = loop {
+            match self.next_line()? {
+                None if self.frames == 0 => return Err(self.bad(1, "no frames".into())),
+                None => return Ok(None),
+                Some((_, l)) if l.trim().is_empty() => continue,
+                Some(l) => break l,
+            }
+        };
+        if !first.trim().starts_with("ITEM:") {
+            return Err(self.bad(first_line, format!("expected `ITEM: TIMESTEP`, found `{}`", first.trim())));
+        }
+        self.peeked = Some((first_line, first));
         let mut timestep = None;
         let mut time = None;
         let mut box_lo = [0.0f64; 3];
         let mut box_len = [1.0f64; 3];
         let mut n = None;
         // Header items (TIME comes before TIMESTEP in LAMMPS's own dumps) up to ATOMS.
-        loop {
-            let l = lines.get(i).ok_or_else(|| bad(path, i + 1, "the frame ends before `ITEM: ATOMS`".into()))?.trim();
+        let (atoms_line, atoms) = loop {
+            let (ln, l) = self.next_line()?.ok_or_else(|| bad(&self.path, self.line + 1, "the frame ends before `ITEM: ATOMS`".into()))?;
+            let l = l.trim().to_string();
             if l == "ITEM: TIMESTEP" {
-                timestep = Some(next_number(i + 1, "the timestep")? as u64);
-                i += 2;
+                timestep = Some(self.next_number("the timestep")? as u64);
             } else if l == "ITEM: TIME" {
-                time = Some(next_number(i + 1, "the time")?);
-                i += 2;
+                time = Some(self.next_number("the time")?);
             } else if l == "ITEM: NUMBER OF ATOMS" {
-                let v = next_number(i + 1, "the number of atoms")?;
+                let v = self.next_number("the number of atoms")?;
                 if !(v >= 0.0 && v < 4.0e9) {
-                    return Err(bad(path, i + 2, format!("{v} atoms is out of range")));
+                    return Err(self.bad(self.line, format!("{v} atoms is out of range")));
                 }
                 n = Some(v as usize);
-                i += 2;
             } else if l.starts_with("ITEM: BOX BOUNDS") {
                 for k in 0..3 {
-                    let w: Vec<f64> = lines
-                        .get(i + 1 + k)
-                        .map(|l| l.split_whitespace().filter_map(|w| w.parse().ok()).collect())
-                        .unwrap_or_default();
+                    let (bn, bl) = self.expect_line("the box bounds `lo hi`")?;
+                    let w: Vec<f64> = bl.split_whitespace().filter_map(|w| w.parse().ok()).collect();
                     if w.len() < 2 {
-                        return Err(bad(path, i + 2 + k, "expected the box bounds `lo hi`".into()));
+                        return Err(self.bad(bn, "expected the box bounds `lo hi`".into()));
                     }
                     box_lo[k] = w[0];
                     box_len[k] = w[1] - w[0];
                 }
-                i += 4;
             } else if l.starts_with("ITEM: ATOMS") {
-                break;
+                break (ln, l);
             } else if l.starts_with("ITEM:") {
                 // Another item (units, ...): skip its value line.
-                i += 2;
+                self.expect_line("the item's value")?;
             } else {
-                return Err(bad(path, i + 1, format!("unexpected line `{l}`")));
+                return Err(self.bad(ln, format!("unexpected line `{l}`")));
             }
-        }
-        let n = n.ok_or_else(|| bad(path, i + 1, "`ITEM: NUMBER OF ATOMS` missing before `ITEM: ATOMS`".into()))?;
-        let timestep = timestep.ok_or_else(|| bad(path, frame_line, "the frame has no `ITEM: TIMESTEP`".into()))?;
-        let cols: Vec<&str> = lines[i].split_whitespace().skip(2).collect();
+        };
+        let n = n.ok_or_else(|| self.bad(atoms_line, "`ITEM: NUMBER OF ATOMS` missing before `ITEM: ATOMS`".into()))?;
+        let timestep = timestep.ok_or_else(|| self.bad(first_line, "the frame has no `ITEM: TIMESTEP`".into()))?;
+        let cols: Vec<&str> = atoms.split_whitespace().skip(2).collect();
         let col = |name: &str| cols.iter().position(|c| *c == name);
-        let id_c = col("id").ok_or_else(|| bad(path, i + 1, "the dump has no `id` column".into()))?;
-        let type_c = col("type").ok_or_else(|| bad(path, i + 1, "the dump has no `type` column".into()))?;
+        let id_c = col("id").ok_or_else(|| self.bad(atoms_line, "the dump has no `id` column".into()))?;
+        let type_c = col("type").ok_or_else(|| self.bad(atoms_line, "the dump has no `type` column".into()))?;
         let (xyz, scaled) = match (col("x"), col("y"), col("z"), col("xs"), col("ys"), col("zs")) {
             (Some(x), Some(y), Some(z), ..) => ([x, y, z], false),
             (.., Some(x), Some(y), Some(z)) => ([x, y, z], true),
-            _ => return Err(bad(path, i + 1, "the dump has no `x y z` (or `xs ys zs`) columns".into())),
+            _ => return Err(self.bad(atoms_line, "the dump has no `x y z` (or `xs ys zs`) columns".into())),
         };
         let v_c = match (col("vx"), col("vy"), col("vz")) {
             (Some(a), Some(b), Some(c)) => Some([a, b, c]),
             _ => None,
         };
-        i += 1;
-        if i + n > lines.len() {
-            return Err(bad(path, lines.len(), format!("the frame at timestep {timestep} has {} of its {n} atom lines", lines.len() - i)));
-        }
-        let mut rows: Vec<(u64, u32, [f64; 3], [f64; 3])> = Vec::with_capacity(n);
+        // Grown as lines arrive, not reserved from the count a header claims.
+        let mut rows: Vec<(u64, u32, [f64; 3], [f64; 3])> = Vec::with_capacity(n.min(1 << 16));
         for k in 0..n {
-            let w: Vec<&str> = lines[i + k].split_whitespace().collect();
+            let Some((line, text)) = self.next_line()? else {
+                return Err(self.bad(self.line, format!("the frame at timestep {timestep} has {k} of its {n} atom lines")));
+            };
+            let w: Vec<&str> = text.split_whitespace().collect();
             let get = |c: usize| w.get(c).and_then(|s| s.parse::<f64>().ok()).filter(|x| x.is_finite());
-            let line = i + k + 1;
-            let id = get(id_c).ok_or_else(|| bad(path, line, "bad `id`".into()))? as u64;
-            let ty = get(type_c).ok_or_else(|| bad(path, line, "bad `type`".into()))? as u32;
+            let id = get(id_c).ok_or_else(|| self.bad(line, "bad `id`".into()))? as u64;
+            let ty = get(type_c).ok_or_else(|| self.bad(line, "bad `type`".into()))? as u32;
             let mut p = [0.0; 3];
             for a in 0..3 {
-                let x = get(xyz[a]).ok_or_else(|| bad(path, line, "bad coordinate".into()))?;
+                let x = get(xyz[a]).ok_or_else(|| self.bad(line, "bad coordinate".into()))?;
                 p[a] = if scaled { box_lo[a] + x * box_len[a] } else { x };
             }
             let mut v = [0.0; 3];
             if let Some(vc) = v_c {
                 for a in 0..3 {
-                    v[a] = get(vc[a]).ok_or_else(|| bad(path, line, "bad velocity".into()))?;
+                    v[a] = get(vc[a]).ok_or_else(|| self.bad(line, "bad velocity".into()))?;
                 }
             }
             rows.push((id, ty, p, v));
         }
-        i += n;
         rows.sort_by_key(|r| r.0);
-        frames.push(Frame {
+        self.frames += 1;
+        Ok(Some(Frame {
             timestep,
             time,
             ids: rows.iter().map(|r| r.0).collect(),
             types: rows.iter().map(|r| r.1).collect(),
             pos: rows.iter().map(|r| r.2).collect(),
             vel: v_c.map(|_| rows.iter().map(|r| r.3).collect()),
-        });
+        }))
     }
-    if frames.is_empty() {
-        return Err(bad(path, 1, "no frames".into()));
-    }
-    Ok(frames)
 }
 
 #[cfg(test)]

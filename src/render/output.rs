@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
-use crate::report::write_atomic;
+use crate::files::write_atomic;
 
 fn padded_row(width: u32) -> u32 {
     let unpadded = 4 * width;

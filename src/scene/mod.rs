@@ -398,17 +398,27 @@ pub struct Output {
     pub dir: Option<PathBuf>,
 }
 
+/// A scene file's text: a regular file of at most [`crate::files::SCENE_MAX_BYTES`], in UTF-8;
+/// anything else is refused as a scene error naming the file.
+pub fn read_scene_text(path: &Path) -> Result<String, SceneError> {
+    crate::files::read_text(path, "scene file", crate::files::SCENE_MAX_BYTES).map_err(|e| {
+        let text = e.to_string();
+        let prefix = format!("{}: ", path.display());
+        SceneError {
+            origin: path.display().to_string(),
+            line_col: None,
+            key: None,
+            message: text.strip_prefix(&prefix).unwrap_or(&text).to_string(),
+        }
+    })
+}
+
 impl Scene {
     /// Reads, overrides and validates the scene file at `path`. `overrides` are
     /// `key.path=value` strings (`--set`), applied in order before validation.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scene, SceneError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SceneError {
-            origin: origin.clone(),
-            line_col: None,
-            key: None,
-            message: format!("cannot read the scene file: {e}"),
-        })?;
+        let text = read_scene_text(path)?;
         Scene::from_toml_str(&text, &origin, overrides)
     }
 

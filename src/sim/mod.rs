@@ -444,6 +444,9 @@ impl Simulation {
 
     /// Puts back a [`snapshot`](Self::snapshot) of a simulation built from the same system.
     pub fn restore(&mut self, state: &SimState) -> Result<()> {
+        if let Some(b) = self.plan.buffers.iter().find(|b| b.kind == BufferKind::Storage && !state.buffers.iter().any(|(n, _)| n == b.name)) {
+            return Err(Error::Input(format!("the checkpoint lacks the buffer `{}` this run has: it belongs to another scene", b.name)));
+        }
         for (name, bytes) in &state.buffers {
             let spec = self
                 .plan

@@ -617,7 +617,7 @@ pub fn estimate(scene: &Scene) -> Estimate {
 
 /// The memory the machine has available now, bytes (Linux: MemAvailable of /proc/meminfo);
 /// None elsewhere.
-fn available_memory() -> Option<u64> {
+pub(crate) fn available_memory() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
     let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;

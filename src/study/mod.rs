@@ -446,7 +446,7 @@ pub fn run_all(
                         measured: measured.clone(),
                     };
                     let json = serde_json::to_string_pretty(&c).map_err(|e| Error::Gpu(e.to_string()))?;
-                    crate::report::write_atomic(&cache_path(dir, &scene, &adapter), json.as_bytes())?;
+                    crate::files::write_atomic(&cache_path(dir, &scene, &adapter), json.as_bytes())?;
                 }
                 results.push(RunResult { setting: setting.clone(), outcome: Some(measured), failure: None });
             }
@@ -560,7 +560,7 @@ mod tests {
             particle_steps_per_s: 2e6,
         };
         let c = Cached { scene: serde_json::to_value(&a).unwrap(), adapter: "gpu A".into(), measured: m };
-        crate::report::write_atomic(&cache_path(&dir, &a, "gpu A"), serde_json::to_string(&c).unwrap().as_bytes())
+        crate::files::write_atomic(&cache_path(&dir, &a, "gpu A"), serde_json::to_string(&c).unwrap().as_bytes())
             .unwrap();
         assert_eq!(cached(&dir, &a, "gpu A").map(|m| m.h_over_d), Some(0.3));
         assert!(cached(&dir, &b, "gpu A").is_none(), "another scene");

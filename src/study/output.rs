@@ -9,7 +9,7 @@ use super::analysis::{Study, TARGETS};
 use super::Axis;
 use crate::error::Result;
 use crate::plot::{Axis as PlotAxis, Chart, Corner, Marker, Rgb, Scale, Series, Style, PALETTE};
-use crate::report::write_atomic;
+use crate::files::write_atomic;
 
 fn opt(x: Option<f64>, digits: usize) -> String {
     match x {
