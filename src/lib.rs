@@ -62,7 +62,8 @@
 //! - [`absorber`]: the absorbing layer's pulse-reflection test (a chain of lattice planes, CPU
 //!   f64), behind `crater absorber`.
 //! - [`report`]: the output files, each written atomically (a replica set's mean curve, band
-//!   and figure too), the output folder's write check, and the summary table of the CLI.
+//!   and figure too), the output folder's claim (write check, lock, cleanup after a failure)
+//!   and manifest, and the summary table of the CLI.
 //! - [`campaign`]: the paper's campaign: reference curves h/d(B) (the shipped one is a
 //!   stand-in), the one-point calibration of κ, the metal × speed sweep and its figures.
 //! - [`study`]: the accuracy–cost study: a matrix of settings around the scene's own, a
@@ -74,6 +75,9 @@
 //!   winit window with an egui control panel driving a live run.
 //! - [`bench`]: `crater bench`: particle-steps per second at several sizes, per-pass and
 //!   per-effect GPU times.
+//! - [`files`]: below every other module: input files opened only when they are regular files
+//!   and read within stated bounds, atomic writes, the output folder's lock, free space,
+//!   checksums, and SIGINT/SIGTERM as a stop at the next sample.
 //! - [`error`]: the one error type; the CLI maps it to exit codes (2 for bad input, 1 for
 //!   everything else).
 //!

@@ -212,7 +212,7 @@ pub fn run_replicas_with(
                     (Some(spec), Some(d)) => {
                         let mut dumper = crate::interop::dump::Dumper::new(&d.join("dumps"), spec.every_us, spec.format, spec.units, &st);
                         let mut watch = |sim: &crate::sim::Simulation, t_us: f64, _: &DepthSample, last: bool| dumper.watch(sim, t_us, last);
-                        let every_steps = (st.system.sample_every as u64 / 5).max(1);
+                        let every_steps = (st.system.sample_every as u64 / crate::run::WATCHES_PER_SAMPLE).max(1);
                         let watcher = crate::run::Watcher { every_steps, watch: &mut watch };
                         let out = crate::run::run_observed(ctx.clone(), scene, &st, progress, Some(watcher))?;
                         dumper.finish()?;

@@ -284,6 +284,10 @@ pub fn run(ctx: Arc<GpuContext>, scene: &Scene, setup: &Setup, on_progress: impl
 /// Something that looks at the simulation between samples (the renderer): called every
 /// `every_steps` steps with the simulation, its time in µs and the latest depth sample, and
 /// once more at the end (with `last = true`). It must not change the simulation.
+/// How many times per sample a [`Watcher`] of the dumps or the frames is called: every
+/// `sample_every / WATCHES_PER_SAMPLE` steps (at least every step).
+pub const WATCHES_PER_SAMPLE: u64 = 5;
+
 pub struct Watcher<'a> {
     pub every_steps: u64,
     pub watch: &'a mut dyn FnMut(&Simulation, f64, &DepthSample, bool) -> Result<()>,

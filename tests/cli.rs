@@ -215,7 +215,8 @@ fn a_tiny_run_writes_summary_and_depth_files() {
     // Written atomically: no temporary files left.
     for e in std::fs::read_dir(&out_dir).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
-        assert!(!name.starts_with('.') && !name.ends_with(".tmp"), "left a temporary file {name}");
+        // The manifest of what the run wrote is the one hidden file that stays.
+        assert!(name == ".crater-outputs" || (!name.starts_with('.') && !name.ends_with(".tmp")), "left a temporary file {name}");
     }
     let _ = std::fs::remove_dir_all(&out_dir);
 }
@@ -262,7 +263,7 @@ fn a_tiny_render_writes_frames_and_an_animation() {
         .collect();
     frames.sort();
     // t = 0, 1, 2 µs and the end (3 µs and a little), and the animation; nothing temporary.
-    assert!(frames.iter().all(|f| !f.starts_with('.')), "temporary files left: {frames:?}");
+    assert!(frames.iter().all(|f| !f.starts_with('.') || f == ".crater-outputs"), "temporary files left: {frames:?}");
     let pngs: Vec<_> = frames.iter().filter(|f| f.starts_with("frame_") && f.ends_with(".png")).collect();
     assert!((4..=5).contains(&pngs.len()), "frames: {frames:?}");
     assert!(frames.contains(&"crater.apng".to_string()), "no animation: {frames:?}");

@@ -87,9 +87,13 @@ fn check_complete(dir: &Path, when: &str) -> usize {
         if name.starts_with('.') && name.ends_with(".tmp") {
             continue; // a temporary file, renamed into place only once whole
         }
+        if name == ".crater.lock" {
+            continue; // the folder's lock, left by the kill; never read as an output
+        }
         let bytes = std::fs::read(&f).unwrap();
         let what = format!("{when}: {}", f.display());
-        match f.extension().and_then(|e| e.to_str()) {
+        let ext = if name == ".crater-outputs" { Some("txt") } else { f.extension().and_then(|e| e.to_str()) };
+        match ext {
             Some("json") => {
                 let v: serde_json::Value = serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{what}: not whole JSON: {e}"));
                 assert!(v.is_object(), "{what}");
@@ -112,6 +116,9 @@ fn check_complete(dir: &Path, when: &str) -> usize {
             Some("txt") | Some("md") => {
                 let text = String::from_utf8(bytes).unwrap_or_else(|_| panic!("{what}: not text"));
                 assert!(text.ends_with('\n'), "{what}: cut short");
+                if name == ".crater-outputs" {
+                    assert!(text.starts_with("# written by"), "{what}");
+                }
                 if name == "inputs.txt" {
                     assert!(text.starts_with("# the inputs"), "{what}");
                     assert!(f.with_file_name("summary.json").is_file(), "{what}: inputs.txt without its summary.json");

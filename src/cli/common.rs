@@ -243,6 +243,13 @@ pub fn check_output_space(
             crater::files::bytes_text(e.bytes_per_frame),
             crater::files::bytes_text(bytes)
         );
+        if let Some(k) = e.steps_limit {
+            eprintln!(
+                "warning: --dump-every-us {} asks for frames more often than they can come: a frame is written at most every {k} steps (measure.sample_every / {}), so about one every {k} steps",
+                d.every_us,
+                crater::run::WATCHES_PER_SAMPLE
+            );
+        }
         if frames > DUMP_WARN_FRAMES || bytes > DUMP_WARN_BYTES {
             eprintln!(
                 "warning: {text} (more than {DUMP_WARN_FRAMES} frames or {}): a larger --dump-every-us writes fewer",
@@ -260,10 +267,11 @@ pub fn check_output_space(
     if let Some(free) = crater::files::free_bytes(out_dir) {
         if need > free {
             return Err(Error::Input(format!(
-                "{}: the run's {} cannot fit: the folder's filesystem has {} free; give a larger interval or another --out",
+                "{}: the run's {} cannot fit: the folder's filesystem has {} free; {}",
                 out_dir.display(),
                 what.join(" and "),
-                crater::files::bytes_text(free)
+                crater::files::bytes_text(free),
+                if dump.is_some() { "give a larger --dump-every-us, or another --out" } else { "give another --out" }
             ))
             .into());
         }

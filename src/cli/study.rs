@@ -52,7 +52,7 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let preset = &a.preset;
     let mut axes = crater::study::Axes::preset(preset).ok_or_else(|| {
-        anyhow::anyhow!("unknown study preset `{preset}` (allowed: {})", crater::study::Axes::PRESETS.join(", "))
+        super::common::usage("preset", format!("unknown study preset `{preset}` (allowed: {})", crater::study::Axes::PRESETS.join(", ")))
     })?;
     if let Some(v) = a.resolutions {
         axes.resolutions = v.0;

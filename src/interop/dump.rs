@@ -200,9 +200,13 @@ pub struct DumpEstimate {
     /// Frames per run, at most: one per interval over the run's longest span (end_us, or
     /// max_steps at the largest step), never more than one per sample, plus the last state.
     pub frames: u64,
-    /// Bytes of one frame (its lines formatted from the initial state, with the run's speed
-    /// in every velocity column).
+    /// Bytes of one frame: lines formatted from the initial state, moved and moving so that
+    /// their numbers print with all their digits, plus a tenth (a moving particle's numbers
+    /// vary in length; measured on the quick scene, the estimate was 7–8% below the files).
     pub bytes_per_frame: u64,
+    /// Frames can come no more often than every this many steps; set when the interval asks
+    /// for more often than that.
+    pub steps_limit: Option<u64>,
 }
 
 impl DumpEstimate {
@@ -224,23 +228,29 @@ pub fn estimate(scene: &crate::scene::Scene, setup: &Setup, every_us: f64, forma
     };
     let span_tau = scene.run.end_us.map(|us| u.from_us(us)).unwrap_or(f64::INFINITY).min(scene.run.max_steps as f64 * tau_max);
     let steps = (span_tau / tau_min).ceil().min(scene.run.max_steps as f64).max(1.0);
-    let samples = steps / sys.sample_every.max(1) as f64 + 1.0;
+    // The dumper is asked for a frame this often (see `run::WATCHES_PER_SAMPLE`).
+    let every_steps = (sys.sample_every as u64 / crate::run::WATCHES_PER_SAMPLE).max(1) as f64;
+    let chances = (steps / every_steps).ceil() + 1.0;
     let intervals = (u.time_us(span_tau) / every_us).floor() + 1.0;
-    let frames = intervals.min(samples) + 1.0;
+    let frames = intervals.min(chances) + 1.0;
+    let steps_limit = (intervals > chances).then_some(every_steps as u64);
     // A sample of lines: the first particles, each moving at the impact speed along all
     // three axes (as many digits as a moving particle's velocity prints with).
     let k = sys.pos.len().min(256);
-    let v = (speed / 3f64.sqrt()) as f32 * 0.987_654_3;
+    // Most particles move slowly, and a small number prints with more digits.
+    let v = (speed * 1e-3) as f32 * 0.987_654_3;
     let vel: Vec<[f32; 4]> = vec![[v, -v, v, 0.0]; k];
+    // Lattice sites print with few digits; a moved particle's with all of them.
+    let pos: Vec<[f32; 4]> = sys.pos[..k].iter().map(|p| [p[0] + 0.012_345_7, p[1] - 0.012_345_7, p[2] + 0.012_345_7, p[3]]).collect();
     let extra = Extra::default();
-    let one = format_frame(format, units, &u, 1_000_000, span_tau, &sys.pos[..k], &vel, &extra).len() as f64;
-    let none = format_frame(format, units, &u, 1_000_000, span_tau, &sys.pos[..0], &vel[..0], &extra).len() as f64;
+    let one = format_frame(format, units, &u, 1_000_000, span_tau, &pos, &vel, &extra).len() as f64;
+    let none = format_frame(format, units, &u, 1_000_000, span_tau, &pos[..0], &vel[..0], &extra).len() as f64;
     let per_line = (one - none) / k.max(1) as f64;
     // Displacement and damage columns add up to four more numbers a line.
     let extra_cols = if scene.effects.contains(&crate::scene::Effect::Displacement) { 3.0 * 20.0 } else { 0.0 }
         + if scene.effects.contains(&crate::scene::Effect::Damage) { 3.0 } else { 0.0 };
-    let bytes_per_frame = none + (per_line + extra_cols) * sys.pos.len() as f64;
-    DumpEstimate { frames: frames as u64, bytes_per_frame: bytes_per_frame.ceil() as u64 }
+    let bytes_per_frame = 1.1 * (none + (per_line + extra_cols) * sys.pos.len() as f64);
+    DumpEstimate { frames: frames as u64, bytes_per_frame: bytes_per_frame.ceil() as u64, steps_limit }
 }
 
 impl Dumper {

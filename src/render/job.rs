@@ -232,7 +232,7 @@ pub fn render_scene(
         render_s += t0.elapsed().as_secs_f64();
         Ok(())
     };
-    let steps = (setup.system.sample_every as u64 / 5).max(1);
+    let steps = (setup.system.sample_every as u64 / run::WATCHES_PER_SAMPLE).max(1);
     let run = run::run_observed(ctx.clone(), scene, setup, on_progress, Some(Watcher { every_steps: steps, watch: &mut watch }))?;
     let frames = writer.finish()?;
     if let Some(d) = dumper {
