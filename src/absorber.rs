@@ -26,8 +26,8 @@
 use crate::sim::reference::lj;
 use crate::units::lj_period;
 
-/// Longitudinal sound speed along [100] of the lattice at nn = 0.98 a (METHOD.md), a/tau.
-pub const C_L: f64 = 9.30;
+/// Longitudinal sound speed along [100] of the lattice at nn = 0.98 a, a/tau.
+pub const C_L: f64 = crate::units::SOUND_SPEED;
 
 /// One pulse-reflection experiment.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -11,8 +11,17 @@ pub fn lj_period() -> f64 {
     2.0 * std::f64::consts::PI / 72f64.sqrt()
 }
 
-/// Longitudinal sound speed along [100] of the lattice at the paper's gamma (METHOD.md), a/tau.
+/// Longitudinal sound speed along [100] of the lattice at the paper's gamma, a/tau: the one
+/// definition (scene validation and the absorber's pulse test use it too). A static lattice
+/// sum at nn = 0.98 a (docs/model.md, "The paper's model and the facts derived from it");
+/// c_l = SOUND_SPEED · sqrt(E / m) in any units.
 pub const SOUND_SPEED: f64 = 9.30;
+
+/// The ball's volume V_s = π d³ / 6, m³, for a diameter in mm.
+pub fn ball_volume_m3(diameter_mm: f64) -> f64 {
+    let d = diameter_mm * 1e-3;
+    std::f64::consts::PI * d * d * d / 6.0
+}
 
 /// The scale of each reduced unit in SI, fixed by a scene.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -34,8 +43,7 @@ impl Units {
     /// E = kappa H V_p (V_p = V_s / N) or the scene's explicit energy.
     pub fn from_scene(scene: &Scene) -> Self {
         let p = &scene.projectile;
-        let d = p.diameter_mm * 1e-3;
-        let vs = std::f64::consts::PI * d * d * d / 6.0;
+        let vs = ball_volume_m3(p.diameter_mm);
         let n = p.particles as f64;
         let a_m = (vs / (scene.model.beta * V0 * n)).cbrt() / scene.model.gamma;
         let vp = vs / n;

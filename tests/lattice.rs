@@ -1,5 +1,5 @@
 //! CPU-only checks of the lattices, the f64 reference physics and the unit conversions
-//! against METHOD.md. No GPU.
+//! against docs/model.md ("The paper's model and the facts derived from it"). No GPU.
 
 mod common;
 
@@ -220,7 +220,7 @@ fn fcc_density_is_the_inverse_cell_volume() {
     assert!((V0 - 0.5f64.sqrt()).abs() < 1e-15);
 }
 
-/// Energy per particle by the explicit shell sum of METHOD.md: 12 at r, 6 at sqrt2 r,
+/// Energy per particle by the explicit shell sum of docs/model.md: 12 at r, 6 at sqrt2 r,
 /// 24 at sqrt3 r, 12 at 2r (sqrt5 r = 2.19 a > 2.1 a is cut off), half of each pair.
 fn shell_energy(r: f64) -> f64 {
     let phi = |x: f64| x.powi(-12) - 2.0 * x.powi(-6);
@@ -231,7 +231,7 @@ fn shell_energy(r: f64) -> f64 {
 fn relaxed_fcc_lattice_matches_method_md() {
     let (nn, e) = reference::relaxed_fcc(2.1, 0.9, 1.05);
     eprintln!("relaxed FCC: nn = {nn:.6} a, E = {e:.6} E/particle");
-    // METHOD.md: minimum at 0.978 a with -7.880 E (table: -7.8802).
+    // docs/model.md: minimum at 0.978 a with -7.880 E (table: -7.8802).
     assert!((nn - 0.978).abs() < 5e-4, "relaxed nn {nn}");
     assert!((e + 7.880).abs() < 5e-4, "relaxed energy {e}");
     assert!((e + 7.8802).abs() < 1e-4, "relaxed energy {e} vs the table's -7.8802");
@@ -246,7 +246,7 @@ fn relaxed_fcc_lattice_matches_method_md() {
     // It is a minimum: the energy is higher on both sides.
     assert!(reference::fcc_energy_per_particle(nn - 0.01, 2.1) > e);
     assert!(reference::fcc_energy_per_particle(nn + 0.01, 2.1) > e);
-    // Below 1: the outer shells attract (gamma < 1 in METHOD.md).
+    // Below 1: the outer shells attract (gamma < 1, docs/model.md).
     assert!(nn < 1.0);
 }
 
@@ -270,7 +270,7 @@ fn lj_force_is_minus_the_potential_derivative() {
         assert!(rel < 1e-6, "r = {r}: f = {f}, -dPhi/dr = {fd}, relative error {rel:e}");
         // Sign: repulsive inside a, attractive outside.
         assert_eq!(f > 0.0, r < 1.0, "r = {r}: wrong sign");
-        // Against the closed form of METHOD.md, 12 [(1/r)^13 - (1/r)^7].
+        // Against the closed form of docs/model.md, 12 [(1/r)^13 - (1/r)^7].
         let closed = 12.0 * (r.powi(-13) - r.powi(-7));
         assert!((f - closed).abs() < 1e-12 * closed.abs().max(1.0));
     }
@@ -388,7 +388,7 @@ fn units_follow_the_papers_rules() {
     // The lattice's number density times m is the metal's density (beta = 1).
     let rho = lattice::density(gamma) / u.a_m.powi(3) * u.mass_kg;
     assert!((rho - 8900.0).abs() < 1e-9 * 8900.0, "lattice density {rho} kg/m^3");
-    // The dimensionless speed m v^2 / E equals B / kappa (METHOD.md's dimensional argument);
+    // The dimensionless speed m v^2 / E equals B / kappa (the dimensional argument of docs/model.md);
     // in reduced units m = E = 1, so it is the reduced speed squared.
     let v = u.from_m_s(1046.0);
     assert!((v * v - b / kappa).abs() < 1e-9 * b / kappa, "m v^2/E = {} vs B/kappa = {}", v * v, b / kappa);

@@ -104,8 +104,7 @@ struct Win {
 }
 
 fn module(ctx: &GpuContext, name: &str) -> Result<wgpu::ShaderModule> {
-    let src = shaders::source(name).ok_or_else(|| Error::Gpu(format!("no shader named `{name}`")))?;
-    Ok(ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(src.into()) }))
+    shaders::module(&ctx.device, name, &[])
 }
 
 fn present_pipeline(ctx: &GpuContext, format: wgpu::TextureFormat) -> Result<(wgpu::RenderPipeline, wgpu::BindGroupLayout)> {

@@ -57,6 +57,14 @@ pub const STAGES: &[(&str, &str)] = &[
     ("present_fragment", include_str!("../../shaders/present_fragment.wgsl")),
 ];
 
+/// The shader module of the stage `name` with `defines` set ([`source_with`]), labelled with
+/// its name: the one place a module is created from the registry.
+pub fn module(device: &wgpu::Device, name: &str, defines: &[&str]) -> crate::error::Result<wgpu::ShaderModule> {
+    let src = source_with(name, defines)
+        .ok_or_else(|| crate::error::Error::Gpu(format!("no shader named `{name}` (or an unbalanced //#if in it)")))?;
+    Ok(device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(src.into()) }))
+}
+
 /// The complete WGSL of a stage with its includes expanded, or `None` for an unknown name.
 pub fn source(name: &str) -> Option<String> {
     source_with(name, &[])

@@ -155,11 +155,7 @@ fn module(ctx: &GpuContext, name: &str) -> Result<wgpu::ShaderModule> {
 
 /// A stage built with `defines` set (its `//#if` sections, `gpu::shaders::source_with`).
 fn module_with(ctx: &GpuContext, name: &str, defines: &[&str]) -> Result<wgpu::ShaderModule> {
-    let src = shaders::source_with(name, defines).ok_or_else(|| Error::Gpu(format!("no shader named `{name}`")))?;
-    Ok(ctx.device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(name),
-        source: wgpu::ShaderSource::Wgsl(src.into()),
-    }))
+    shaders::module(&ctx.device, name, defines)
 }
 
 impl Renderer {

@@ -449,6 +449,12 @@ impl Scene {
         validate::scene(&ctx, &root, default_name)
     }
 
+    /// The initial gap between the ball's lowest layer and the plate's top layer, a:
+    /// `projectile.gap_a`, or just outside the cutoff (cutoff + [`schema::DEFAULT_GAP_BEYOND_CUTOFF`]).
+    pub fn gap_a(&self) -> f64 {
+        self.projectile.gap_a.unwrap_or(self.model.cutoff + schema::DEFAULT_GAP_BEYOND_CUTOFF)
+    }
+
     /// The model's longitudinal sound speed in m/s: c_l = 9.30 · sqrt(E / m) with
     /// m = rho_projectile · V_s / N and E the bond energy (kappa · H_target · V_s / N, or
     /// `energy_j`), V_s = pi d³ / 6.

@@ -20,9 +20,8 @@ pub const DEFAULT_KAPPA_PARTICLES: u32 = 300;
 /// resolution: h/d at a fixed κ grows with the resolution (docs/campaign.md).
 pub const DEFAULT_KAPPA_RESOLUTION_RATIO: f64 = 1.25;
 
-/// c_l = SOUND_SPEED_FACTOR * sqrt(E / m): the longitudinal sound speed of the model's FCC
-/// lattice with the given bond energy E and particle mass m.
-pub const SOUND_SPEED_FACTOR: f64 = 9.30;
+/// The default start gap beyond the cutoff, a: the ball starts just out of range of the plate.
+pub const DEFAULT_GAP_BEYOND_CUTOFF: f64 = 0.1;
 
 /// Fewest ball particles: a centre particle and its 12 FCC neighbours (one full shell).
 pub const MIN_PARTICLES: u64 = 13;

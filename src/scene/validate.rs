@@ -415,19 +415,18 @@ fn locate(ctx: &Ctx<'_>, root: &Sec<'_>, key: &str, message: String) -> SceneErr
     }
 }
 
-/// c_l = 9.30 · sqrt(E / m); see [`Scene::sound_speed_m_s`].
+/// c_l = [`crate::units::SOUND_SPEED`] · sqrt(E / m); see [`Scene::sound_speed_m_s`].
 pub(crate) fn sound_speed_m_s(p: &Projectile, t: &Target, m: &Model) -> f64 {
     let e_over_m = match m.binding {
         // E / m = kappa H V_s / N / (rho V_s / N)
         Binding::Kappa(kappa) => kappa * t.metal.hardness_pa / p.metal.density,
         Binding::EnergyJ(e) => {
-            let d = p.diameter_mm * 1e-3;
-            let v_s = std::f64::consts::PI * d * d * d / 6.0;
+            let v_s = crate::units::ball_volume_m3(p.diameter_mm);
             let mass = p.metal.density * v_s / f64::from(p.particles);
             e / mass
         }
     };
-    s::SOUND_SPEED_FACTOR * e_over_m.sqrt()
+    crate::units::SOUND_SPEED * e_over_m.sqrt()
 }
 
 fn user_metals(root: &Sec<'_>) -> Result<Vec<Metal>, SceneError> {
@@ -1134,7 +1133,7 @@ fn meaningful(scene: &Scene) -> Result<(), (&'static str, String)> {
         }
     }
     // The ball flies freely until it comes within about a bond length of the plate.
-    let gap = scene.projectile.gap_a.unwrap_or(scene.model.cutoff + 0.1);
+    let gap = scene.gap_a();
     let flight = (gap - 1.0).max(0.1);
     let steps_to_contact = flight / (v * tau_max);
     if steps_to_contact > scene.run.max_steps as f64 {

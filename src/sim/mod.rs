@@ -55,6 +55,10 @@ fn groups_of(kind: Dispatch, z: Sizes, max_dim: u32) -> [u32; 3] {
     }
 }
 
+/// Steps encoded into one submission with a fixed step (the adaptive step submits up to its
+/// log's length, so that the host's clock is never behind by more than the log holds).
+const FIXED_STEPS_PER_SUBMIT: u64 = 256;
+
 /// A simulation's state for a checkpoint (see [`Simulation::snapshot`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimState {
@@ -105,10 +109,9 @@ pub struct Simulation {
 
 /// Checks the plan against the adapter's limits before anything is allocated.
 pub fn check_fits(ctx: &GpuContext, plan: &Plan, n: usize) -> Result<()> {
-    let lim = &ctx.limits;
     let adapter = ctx.adapter_name();
+    let (allowed, max_groups) = plan::adapter_limits(&ctx.limits);
     if let Some(big) = plan.largest_storage() {
-        let allowed = (lim.max_storage_buffer_binding_size as u64).min(lim.max_buffer_size);
         if big.size > allowed {
             return Err(Error::TooLarge {
                 adapter,
@@ -124,14 +127,13 @@ pub fn check_fits(ctx: &GpuContext, plan: &Plan, n: usize) -> Result<()> {
             });
         }
     }
-    let max_dim = lim.max_compute_workgroups_per_dimension as u64;
     let groups = (n as u64).div_ceil(WG as u64);
-    if groups > max_dim * max_dim {
+    if groups > max_groups {
         return Err(Error::TooLarge {
             adapter,
             what: format!("{n} particles"),
             needed: format!("{groups} workgroups"),
-            allowed: format!("{} workgroups", max_dim * max_dim),
+            allowed: format!("{max_groups} workgroups"),
         });
     }
     Ok(())
@@ -207,7 +209,7 @@ impl Simulation {
             list_cap: plan::list_cap(sys),
             n_clusters: plan::sorted_slots(sys).div_ceil(CLUSTER as u64) as u32,
             sub_bins: sys.grid.sub_bins,
-            coord_r2: (1.5 * sys.effect_config.nn).powi(2) as f32,
+            coord_r2: (params::COORD_RADIUS_NN * sys.effect_config.nn).powi(2) as f32,
             _pad: [0; 3],
         };
         let q = &ctx.queue;
@@ -258,13 +260,7 @@ impl Simulation {
 
         let mut kernels = Vec::with_capacity(plan.passes.len());
         for spec in &plan.passes {
-            let src = shaders::source_with(spec.shader, &spec.defines())
-                .ok_or_else(|| Error::Gpu(format!("no shader named `{}` (or an unbalanced //#if in it)", spec.shader)))?;
-            let desc = wgpu::ShaderModuleDescriptor {
-                label: Some(spec.shader),
-                source: wgpu::ShaderSource::Wgsl(src.into()),
-            };
-            let module = device.create_shader_module(desc);
+            let module = shaders::module(device, spec.shader, &spec.defines())?;
             let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
                 label: Some(spec.label),
                 layout: None,
@@ -381,7 +377,7 @@ impl Simulation {
         let mut left = n;
         while left > 0 {
             let chunk = match self.step {
-                StepPolicy::Fixed { .. } => left.min(256),
+                StepPolicy::Fixed { .. } => left.min(FIXED_STEPS_PER_SUBMIT),
                 StepPolicy::Adaptive { .. } => left.min((self.n_log - self.unclocked) as u64),
             };
             let ops = self.plan.step.clone();

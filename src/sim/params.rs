@@ -49,11 +49,15 @@ pub struct SimParams {
     /// Bins per cell: 1, or 8 (octants) with a neighbour list (see `Grid`).
     pub sub_bins: u32,
     /// Squared radius within which the force kernels count neighbours into `force.w`
-    /// (1.5 nearest-neighbour distances; 0 counts none), a^2.
+    /// ([`COORD_RADIUS_NN`] nearest-neighbour distances; 0 counts none), a^2.
     pub coord_r2: f32,
     pub _pad: [u32; 3],
 }
 const _: () = assert!(std::mem::size_of::<SimParams>() == 112);
+
+/// The radius, in nearest-neighbour distances, within which a particle's neighbours are
+/// counted for the renderer's culling (between the first shell, 1, and the second, √2).
+pub const COORD_RADIUS_NN: f64 = 1.5;
 
 /// The neighbour list's state on the GPU. Keep in sync with shaders/common/nlist.wgsl.
 #[repr(C)]

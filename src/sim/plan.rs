@@ -59,17 +59,29 @@ pub const NL_ROWS: u64 = 9;
 /// 186 neighbours a cluster of 8 has on average in the intact lattice and up to 334 measured
 /// in the impact, which then walk their cells.
 pub const LIST_CAP: u32 = 320;
+/// The list radius [`LIST_CAP`] was measured at: the default cutoff 2.1 a plus skin 0.3 a.
+pub const LIST_CAP_RADIUS: f64 = 2.4;
 
 /// Entries of a cluster's list for a system's list radius: [`LIST_CAP`] scaled with the
 /// radius cubed (the neighbours within it), in multiples of 32. At skin 0.5 a with the default
 /// cap, 18180 clusters overflowed at the impact's start and the run took twice as long.
 pub fn list_cap(sys: &System) -> u32 {
-    let scale = ((sys.cutoff + sys.skin) / 2.4).powi(3).max(0.25);
+    let scale = ((sys.cutoff + sys.skin) / LIST_CAP_RADIUS).powi(3).max(0.25);
     ((LIST_CAP as f64 * scale / 32.0).ceil() as u32).max(1) * 32
 }
 pub const NL_WORDS: u64 = 4;
 /// Clusters per block of the per-cluster list buffers (`NL_BLOCK` in nlist.wgsl).
 pub const NL_BLOCK: u64 = 8;
+
+/// The adapter limits a plan must fit, in one place (the counted check before a scene is
+/// built, `setup::Estimate::check_adapter`, and the plan's, `sim::check_fits`): the largest
+/// storage buffer a pass can bind, bytes, and the most workgroups one dispatch can reach
+/// (two dimensions).
+pub fn adapter_limits(limits: &wgpu::Limits) -> (u64, u64) {
+    let storage = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+    let dim = limits.max_compute_workgroups_per_dimension as u64;
+    (storage, dim * dim)
+}
 
 /// Sorted slots of a system: its particles, and with a neighbour list up to `CLUSTER - 1`
 /// padding slots per row of cells.

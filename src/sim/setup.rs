@@ -378,7 +378,7 @@ impl Extents {
     /// The initial gap between ball and plate, a, and the ball centre's height.
     fn gap_and_centre(&self, scene: &Scene) -> (f64, f64) {
         // By default just outside the cutoff: no pair interacts before the ball moves.
-        let gap = scene.projectile.gap_a.unwrap_or(scene.model.cutoff + 0.1);
+        let gap = scene.gap_a();
         (gap, gap - self.ball_low)
     }
 }
@@ -520,7 +520,7 @@ impl Estimate {
     /// Refuses a scene whose buffers would not fit the adapter's limits: the largest storage
     /// buffer against the binding and buffer limits, and the dispatch size.
     pub fn check_adapter(&self, scene: &Scene, limits: &wgpu::Limits, adapter: &str) -> Result<(), SceneError> {
-        let allowed = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+        let (allowed, max_groups) = crate::sim::plan::adapter_limits(limits);
         let (name, big) = self.largest;
         if big > allowed {
             // The neighbour list is the largest buffer (160 B per particle); without it the
@@ -540,14 +540,12 @@ impl Estimate {
                 ),
             ));
         }
-        let max_dim = limits.max_compute_workgroups_per_dimension as u64;
         let groups = self.particles().div_ceil(crate::sim::params::WG as u64);
-        if groups > max_dim * max_dim || self.particles() >= u32::MAX as u64 {
+        if groups > max_groups || self.particles() >= u32::MAX as u64 {
             return Err(self.refusal(
                 scene,
                 format!(
-                    "it needs {groups} workgroups per pass, more than the {} adapter `{adapter}` can dispatch (or more particles than 32-bit indices count)",
-                    max_dim * max_dim
+                    "it needs {groups} workgroups per pass, more than the {max_groups} adapter `{adapter}` can dispatch (or more particles than 32-bit indices count)"
                 ),
             ));
         }

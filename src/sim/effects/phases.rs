@@ -1,4 +1,4 @@
-//! `phases`: the four phases of the impact (METHOD.md), found from the run's own observables.
+//! `phases`: the four phases of the impact (docs/model.md), found from the run's own observables.
 //! On sample steps `ball_momentum` sums the ball's z momentum; with the depth probe's
 //! projectile front, the ball's rear (from the ball histogram) and the crater depth the host
 //! finds each phase's start:
