@@ -208,23 +208,21 @@ fn run_chain(spec: &PulseSpec, with_pulse: bool, t_end: f64, every: u64) -> (Vec
             1.0
         }
     };
-    let energy = |c: &Chain, e: &[f64]| -> f64 {
-        interior.iter().map(|&p| 0.5 * c.v[p] * c.v[p] + e[p]).sum()
-    };
+    let energy = |c: &Chain, e: &[f64]| -> f64 { interior.iter().map(|&p| 0.5 * c.v[p] * c.v[p] + e[p]).sum() };
     let (mut f, mut e) = forces(&c, spec, kmax);
     let mut curve = vec![(0.0, energy(&c, &e))];
     let mut steps = 0u64;
     let mut t = 0.0;
     while t < t_end {
         for _ in 0..every {
-            for p in 0..n {
-                c.v[p] += 0.5 * tau * f[p];
-                c.z[p] += tau * c.v[p];
+            for ((v, z), fp) in c.v.iter_mut().zip(c.z.iter_mut()).zip(&f).take(n) {
+                *v += 0.5 * tau * fp;
+                *z += tau * *v;
             }
             (f, e) = forces(&c, spec, kmax);
-            for p in 0..n {
-                c.v[p] += 0.5 * tau * f[p];
-                c.v[p] *= damp(c.z[p]);
+            for ((v, z), fp) in c.v.iter_mut().zip(&c.z).zip(&f).take(n) {
+                *v += 0.5 * tau * fp;
+                *v *= damp(*z);
             }
             steps += 1;
         }

@@ -55,7 +55,13 @@ pub fn scene_for(base: &Scene, total: u64) -> Scene {
 
 /// GPU milliseconds per step of each pass of `scene` (after `warmup` steps), from timestamp
 /// queries; `None` without them. `fuse` as `System::fuse_passes`.
-pub fn profile_scene(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32, fuse: bool) -> Result<Option<Vec<(String, f64)>>> {
+pub fn profile_scene(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    warmup: u64,
+    steps: u32,
+    fuse: bool,
+) -> Result<Option<Vec<(String, f64)>>> {
     let st = setup::build(scene)?;
     let mut sim = Simulation::new(ctx, &st.system.with_fusion(fuse))?;
     sim.advance(warmup)?;
@@ -193,7 +199,16 @@ pub fn bench_render(ctx: Arc<GpuContext>, scene: &Scene, size: [u32; 2], frames:
         png_bytes = encode_png(&rgba, size)?.len();
     }
     let encode_ms = t1.elapsed().as_secs_f64() * 1e3 / frames.max(1) as f64;
-    Ok(RenderRow { particles: st.system.n(), size, drawn, draw_readback_ms, unculled_ms, single_sample_ms, encode_ms, png_bytes })
+    Ok(RenderRow {
+        particles: st.system.n(),
+        size,
+        drawn,
+        draw_readback_ms,
+        unculled_ms,
+        single_sample_ms,
+        encode_ms,
+        png_bytes,
+    })
 }
 
 /// What one effect costs on a scene (`crater bench --effects`).
@@ -218,7 +233,12 @@ pub struct EffectCost {
 /// Verlet, depth probe per sample). The plan is built unfused (`System::fuse_passes` off), so
 /// that every effect's work is a pass of its own. Returns the core's ms per step and the table rows;
 /// `None` without timestamp queries.
-pub fn effect_costs(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32) -> Result<Option<(f64, Vec<EffectCost>)>> {
+pub fn effect_costs(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    warmup: u64,
+    steps: u32,
+) -> Result<Option<(f64, Vec<EffectCost>)>> {
     use crate::scene::{Effect, Integrator};
     let mut s = scene.clone();
     let adaptive = matches!(s.integrator, Integrator::Adaptive { .. });
@@ -232,12 +252,16 @@ pub fn effect_costs(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32
     let Some(step) = sim.profile_steps(steps)? else { return Ok(None) };
     let sample = sim.profile_ops(&plan.sample, steps)?.unwrap_or_default();
     let owner = |label: &str| plan.passes.iter().find(|p| p.label == label).and_then(|p| p.effect);
-    let sum = |rows: &[(String, f64)], who: Option<&str>| rows.iter().filter(|(l, _)| owner(l) == who).map(|r| r.1).sum::<f64>() + 0.0;
+    let sum = |rows: &[(String, f64)], who: Option<&str>| {
+        rows.iter().filter(|(l, _)| owner(l) == who).map(|r| r.1).sum::<f64>() + 0.0
+    };
     let core = sum(&step, None) + sum(&sample, None) / every;
     let mut rows = Vec::new();
     for e in Effect::ALL.iter().filter(|e| st.system.effects.contains(e)) {
         let name = e.name();
-        let demand_ms = match plan.on_demand.iter().find(|d| d.ops.iter().any(|op| matches!(op, crate::sim::plan::Op::Pass(i) if plan.passes[*i].effect == Some(name)))) {
+        let demand_ms = match plan.on_demand.iter().find(|d| {
+            d.ops.iter().any(|op| matches!(op, crate::sim::plan::Op::Pass(i) if plan.passes[*i].effect == Some(name)))
+        }) {
             Some(d) => sim.profile_ops(&d.ops, steps.clamp(1, 20))?.map(|r| r.iter().map(|x| x.1).sum()),
             None => None,
         };
@@ -256,7 +280,14 @@ pub fn effect_costs(ctx: Arc<GpuContext>, scene: &Scene, warmup: u64, steps: u32
     Ok(Some((core, rows)))
 }
 
-pub fn effects_table(adapter: &str, scene: &str, particles: usize, sample_every: u32, core_ms: f64, rows: &[EffectCost]) -> String {
+pub fn effects_table(
+    adapter: &str,
+    scene: &str,
+    particles: usize,
+    sample_every: u32,
+    core_ms: f64,
+    rows: &[EffectCost],
+) -> String {
     let mut t = format!("adapter: {adapter}\nscene: {scene}, {particles} particles, a sample every {sample_every} steps; core step {core_ms:.3} ms (GPU)\n");
     t += "| effect | every step, ms | per sample, ms | on request, ms | per step, ms | % of a step | GPU memory |\n";
     t += "|---|---:|---:|---:|---:|---:|---:|\n";

@@ -166,7 +166,8 @@ pub fn read(path: &Path) -> Result<Checkpoint> {
     if h.scene_hash != format!("{:016x}", scene_hash(&h.source)) {
         return Err(bad("the scene's hash does not match the scene text it holds"));
     }
-    let state_len = h.buffers.iter().try_fold(0u64, |s, (_, n)| s.checked_add(*n)).ok_or_else(|| bad("buffer lengths overflow"))?;
+    let state_len =
+        h.buffers.iter().try_fold(0u64, |s, (_, n)| s.checked_add(*n)).ok_or_else(|| bad("buffer lengths overflow"))?;
     let rest = file_len - start - len;
     if state_len != rest {
         return Err(bad(&format!(

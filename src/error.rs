@@ -62,12 +62,7 @@ pub enum Error {
     #[error(
         "the run does not fit the adapter `{adapter}`: {what} needs {needed} but the adapter allows {allowed}.\n  Lower projectile.particles or the plate size (target.width_*, target.thickness_*)."
     )]
-    TooLarge {
-        adapter: String,
-        what: String,
-        needed: String,
-        allowed: String,
-    },
+    TooLarge { adapter: String, what: String, needed: String, allowed: String },
 
     /// An input file other than a scene (a LAMMPS dump, ...) is malformed: file, line, what.
     #[error("{0}")]
@@ -98,11 +93,7 @@ pub enum Error {
     Interrupted { signal: i32 },
 
     #[error("the run became unstable at step {step} (t = {time_us:.4} µs): {reason}")]
-    Unstable {
-        step: u64,
-        time_us: f64,
-        reason: String,
-    },
+    Unstable { step: u64, time_us: f64, reason: String },
 }
 
 fn signal_name(signal: i32) -> &'static str {

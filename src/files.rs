@@ -112,9 +112,9 @@ pub fn read_text(path: &Path, what: &str, max: u64) -> Result<String> {
 
 /// `n` bytes in words: 1 MiB, 16 MiB, 3.2 GB.
 pub fn bytes_text(n: u64) -> String {
-    if n >= 1 << 20 && n % (1 << 20) == 0 && n < 1 << 30 {
+    if n >= 1 << 20 && n.is_multiple_of(1 << 20) && n < 1 << 30 {
         format!("{} MiB", n >> 20)
-    } else if n >= 1 << 10 && n % (1 << 10) == 0 && n < 1 << 20 {
+    } else if n >= 1 << 10 && n.is_multiple_of(1 << 10) && n < 1 << 20 {
         format!("{} KiB", n >> 10)
     } else if n >= 1_000_000_000 {
         format!("{:.1} GB", n as f64 / 1e9)
@@ -364,7 +364,9 @@ mod tests {
         let c = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
         // SAFETY: a NUL-terminated path.
         assert_eq!(unsafe { libc::mkfifo(c.as_ptr(), 0o600) }, 0);
-        for (p, kind) in [(fifo.as_path(), "FIFO"), (Path::new("/dev/zero"), "character device"), (dir.as_path(), "folder")] {
+        for (p, kind) in
+            [(fifo.as_path(), "FIFO"), (Path::new("/dev/zero"), "character device"), (dir.as_path(), "folder")]
+        {
             let e = read_text(p, "scene file", SCENE_MAX_BYTES).unwrap_err().to_string();
             assert!(e.contains(kind) && e.contains("not a regular file"), "{e}");
         }
@@ -403,7 +405,10 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let held = FolderLock::take(&dir, "crater run a").unwrap();
         let e = FolderLock::take(&dir, "crater run b").err().unwrap().to_string();
-        assert!(e.contains("in use") && e.contains(&format!("pid {}", std::process::id())) && e.contains("crater run a"), "{e}");
+        assert!(
+            e.contains("in use") && e.contains(&format!("pid {}", std::process::id())) && e.contains("crater run a"),
+            "{e}"
+        );
         drop(held);
         assert!(!dir.join(LOCK_FILE).exists());
         drop(FolderLock::take(&dir, "crater run b").unwrap());

@@ -56,6 +56,8 @@
 //!   buffers.
 //! - [`run`]: a scene run to its end: the sample loop, the stop rules, the stability guard and
 //!   the summary; progress through a callback.
+//! - [`statistics`]: a replica set's results apart from running it: mean, standard deviation,
+//!   standard error, the band over time (`replicas` re-exports them).
 //! - [`replicas`]: `run.replicas`: a scene run several times, each replica with its own lateral
 //!   impact point drawn from `run.seed`; mean, standard deviation, standard error, the band
 //!   over time, and reuse of finished replicas.
@@ -86,9 +88,13 @@
 //! files in `docs/` cover scenes, outputs, effects, the model, rendering, the campaign,
 //! replicas and convergence, the explorer, accuracy, tests, performance and limitations.
 
+// `!(x >= lo && x <= hi)` is the house idiom for "outside the range, or NaN": the partial_cmp
+// form clippy prefers hides exactly that.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
+pub mod absorber;
 #[cfg(feature = "gui")]
 pub mod app;
-pub mod absorber;
 pub mod bench;
 pub mod campaign;
 pub mod checkpoint;
@@ -103,6 +109,7 @@ pub mod report;
 pub mod run;
 pub mod scene;
 pub mod sim;
+pub mod statistics;
 pub mod study;
 pub mod units;
 

@@ -369,7 +369,9 @@ impl Chart {
                             .map_err(e)?;
                     }
                     Style::Markers { shape, size, filled } => {
-                        with_marker!(shape, size.min(8), *color, filled, |m| area.draw(&m((gx + 10, cy))).map_err(e)?);
+                        with_marker!(shape, size.min(8), *color, filled, |m| area
+                            .draw(&m((gx + 10, cy)))
+                            .map_err(e)?);
                     }
                 }
                 area.draw_text(name, &text, (gx + glyph_w, cy - 8)).map_err(e)?;
@@ -418,7 +420,10 @@ fn axis_range(title: &str, axis: &Axis, values: impl Iterator<Item = f64>) -> Re
             let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
             for v in values {
                 if log && v <= 0.0 {
-                    return Err(plot_error(title, format!("axis `{}` is logarithmic but has the value {v}", axis.label)));
+                    return Err(plot_error(
+                        title,
+                        format!("axis `{}` is logarithmic but has the value {v}", axis.label),
+                    ));
                 }
                 lo = lo.min(v);
                 hi = hi.max(v);
@@ -439,7 +444,10 @@ fn axis_range(title: &str, axis: &Axis, values: impl Iterator<Item = f64>) -> Re
     if !(lo < hi) || !lo.is_finite() || !hi.is_finite() || (log && lo <= 0.0) {
         return Err(plot_error(
             title,
-            format!("axis `{}` has the range [{lo}, {hi}]; it must be finite, increasing and positive on a log axis", axis.label),
+            format!(
+                "axis `{}` has the range [{lo}, {hi}]; it must be finite, increasing and positive on a log axis",
+                axis.label
+            ),
         ));
     }
     Ok((lo, hi))

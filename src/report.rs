@@ -40,9 +40,7 @@ pub fn depth_csv(out: &RunOutcome) -> String {
 }
 
 pub fn energy_csv(out: &RunOutcome) -> Option<String> {
-    if out.samples.first()?.kinetic_j.is_none() {
-        return None;
-    }
+    out.samples.first()?.kinetic_j?;
     let mut s = String::from("time_us,kinetic_j,potential_j,total_j\n");
     for d in &out.samples {
         let (k, p) = (d.kinetic_j.unwrap_or(f64::NAN), d.potential_j.unwrap_or(f64::NAN));
@@ -57,7 +55,10 @@ pub fn ejecta_csv(out: &RunOutcome) -> Option<String> {
     let mut s = String::from("time_us,count,mass_kg,momentum_z_kg_m_s,momentum_kg_m_s\n");
     for d in &out.samples {
         let e = d.ejecta.unwrap_or_default();
-        s += &format!("{:.6},{},{:.9e},{:.9e},{:.9e}\n", d.time_us, e.count, e.mass_kg, e.momentum_z_kg_m_s, e.momentum_kg_m_s);
+        s += &format!(
+            "{:.6},{},{:.9e},{:.9e},{:.9e}\n",
+            d.time_us, e.count, e.mass_kg, e.momentum_z_kg_m_s, e.momentum_kg_m_s
+        );
     }
     Some(s)
 }
@@ -81,7 +82,10 @@ pub fn damage_csv(out: &RunOutcome) -> Option<String> {
     let mut s = String::from("time_us,damaged_particles,broken_bonds,zone_depth_mm,zone_radius_mm\n");
     for d in &out.samples {
         let g = d.damage.unwrap_or_default();
-        s += &format!("{:.6},{},{},{:.6},{:.6}\n", d.time_us, g.damaged_particles, g.broken_bonds, g.zone_depth_mm, g.zone_radius_mm);
+        s += &format!(
+            "{:.6},{},{},{:.6},{:.6}\n",
+            d.time_us, g.damaged_particles, g.broken_bonds, g.zone_depth_mm, g.zone_radius_mm
+        );
     }
     Some(s)
 }
@@ -114,7 +118,14 @@ pub fn phases_csv(out: &RunOutcome) -> Option<String> {
     for r in &out.phase_rows {
         s += &format!(
             "{:.6},{},{:.6},{:.6},{:.9e},{:.6e},{:.3},{:.3}\n",
-            r.time_us, r.phase, r.front_mm, r.rear_mm, r.ball_momentum_kg_m_s, r.contact_pressure_pa, r.rear_speed_m_s, r.front_speed_m_s
+            r.time_us,
+            r.phase,
+            r.front_mm,
+            r.rear_mm,
+            r.ball_momentum_kg_m_s,
+            r.contact_pressure_pa,
+            r.rear_speed_m_s,
+            r.front_speed_m_s
         );
     }
     Some(s)
@@ -181,7 +192,7 @@ pub fn read_depth_csv(text: &str) -> Option<Vec<crate::run::DepthSample>> {
 
 /// `depth.csv` of a replica set: the replicas' mean at each time of the band, in the columns
 /// of a single run's depth.csv (escaped and steps rounded).
-pub fn mean_depth_csv(set: &crate::replicas::ReplicaSet) -> String {
+pub fn mean_depth_csv(set: &crate::statistics::ReplicaSet) -> String {
     let d = set.summary.ball_diameter_mm;
     let mut s =
         String::from("time_us,depth_mm,h_over_d,depth_raw_mm,front_depth_mm,front_over_d,surface_z_mm,escaped,steps\n");
@@ -204,7 +215,7 @@ pub fn mean_depth_csv(set: &crate::replicas::ReplicaSet) -> String {
 
 /// `depth_band.csv` of a replica set: per time, the replicas still running and the mean,
 /// standard deviation, standard error, minimum and maximum of h/d and front/d.
-pub fn depth_band_csv(set: &crate::replicas::ReplicaSet) -> String {
+pub fn depth_band_csv(set: &crate::statistics::ReplicaSet) -> String {
     let mut s = String::from(
         "time_us,running,h_over_d_mean,h_over_d_std,h_over_d_stderr,h_over_d_min,h_over_d_max,front_over_d_mean,front_over_d_std,front_over_d_stderr,front_over_d_min,front_over_d_max\n",
     );
@@ -220,7 +231,7 @@ pub fn depth_band_csv(set: &crate::replicas::ReplicaSet) -> String {
 
 /// `depth.png` of a replica set: each replica's h/d against time (thin), the mean (thick) and
 /// the band of ± one standard deviation, and the projectile front's mean (dashed).
-pub fn depth_chart(set: &crate::replicas::ReplicaSet) -> crate::plot::Chart {
+pub fn depth_chart(set: &crate::statistics::ReplicaSet) -> crate::plot::Chart {
     use crate::plot::{Axis, Chart, Corner, Rgb, Scale, Series, Style};
     let s = &set.summary;
     let st = set.stats();
@@ -255,7 +266,12 @@ pub fn depth_chart(set: &crate::replicas::ReplicaSet) -> crate::plot::Chart {
     });
     c = c.with(Series {
         name: "mean projectile front / d".into(),
-        points: set.band.iter().filter(|b| b.front_over_d.mean >= 0.0).map(|b| (b.time_us, b.front_over_d.mean)).collect(),
+        points: set
+            .band
+            .iter()
+            .filter(|b| b.front_over_d.mean >= 0.0)
+            .map(|b| (b.time_us, b.front_over_d.mean))
+            .collect(),
         style: Style::Line { width: 2, dashed: true },
         color: Some(Rgb(214, 39, 40)),
     });
@@ -273,7 +289,7 @@ pub fn depth_chart(set: &crate::replicas::ReplicaSet) -> crate::plot::Chart {
 /// [`write_run`], with the statistics in summary.json. Several: summary.json (the set's),
 /// depth.csv (the mean curve), depth_band.csv and depth.png at the top; each replica's own
 /// files are already in `replicas/NN/` (written as it finished).
-pub fn write_replica_set(dir: &Path, set: &crate::replicas::ReplicaSet) -> Result<Vec<PathBuf>> {
+pub fn write_replica_set(dir: &Path, set: &crate::statistics::ReplicaSet) -> Result<Vec<PathBuf>> {
     let json = serde_json::to_string_pretty(&set.summary).map_err(|e| Error::Gpu(e.to_string()))?;
     if set.runs.len() == 1 {
         if let Some(out) = &set.runs[0].outcome {
@@ -336,7 +352,11 @@ pub fn check_writable(dir: &Path) -> Result<Claim> {
     let probe = dir.join(format!(".crater-write-check.{}.tmp", std::process::id()));
     std::fs::write(&probe, b"").map_err(err)?;
     let _ = std::fs::remove_file(&probe);
-    let command = std::env::args_os().map(|a| a.to_string_lossy().into_owned()).map(|a| if a.contains(' ') { format!("{a:?}") } else { a }).collect::<Vec<_>>().join(" ");
+    let command = std::env::args_os()
+        .map(|a| a.to_string_lossy().into_owned())
+        .map(|a| if a.contains(' ') { format!("{a:?}") } else { a })
+        .collect::<Vec<_>>()
+        .join(" ");
     let lock = match crate::files::FolderLock::take(dir, &command) {
         Ok(l) => l,
         Err(e) => {
@@ -457,12 +477,20 @@ pub fn summary_table(s: &Summary) -> String {
             "projectile front",
             match &s.replicas {
                 Some(r) if r.replicas > 1 => {
-                    format!("{:.3} mm ({:.4} ± {:.4} d)", s.front_mm, r.front_over_d_mean, r.front_over_d_stderr.unwrap_or(0.0))
+                    format!(
+                        "{:.3} mm ({:.4} ± {:.4} d)",
+                        s.front_mm,
+                        r.front_over_d_mean,
+                        r.front_over_d_stderr.unwrap_or(0.0)
+                    )
                 }
                 _ => format!("{:.3} mm ({:.4} d)", s.front_mm, s.front_over_d),
             },
         ),
-        ("deepest (transient)", format!("{:.3} mm (h/d {:.4}) at {:.1} µs", s.max_depth_mm, s.max_h_over_d, s.max_depth_us)),
+        (
+            "deepest (transient)",
+            format!("{:.3} mm (h/d {:.4}) at {:.1} µs", s.max_depth_mm, s.max_h_over_d, s.max_depth_us),
+        ),
         ("escaped particles", format!("{}", s.escaped)),
         ("wall time", format!("{:.2} s", s.wall_s)),
         ("particle-steps/s", format!("{:.3e}", s.particle_steps_per_s)),
@@ -478,7 +506,10 @@ pub fn summary_table(s: &Summary) -> String {
         rows.push(("phase IV (oscillation)", us(p.oscillation_us)));
     }
     if let Some(e) = &s.ejecta {
-        rows.push(("ejecta", format!("{} particles, {:.4e} kg, p_z {:.4e} kg m/s", e.count, e.mass_kg, e.momentum_z_kg_m_s)));
+        rows.push((
+            "ejecta",
+            format!("{} particles, {:.4e} kg, p_z {:.4e} kg m/s", e.count, e.mass_kg, e.momentum_z_kg_m_s),
+        ));
     }
     if let Some(d) = &s.damage {
         rows.push((
@@ -490,10 +521,16 @@ pub fn summary_table(s: &Summary) -> String {
         ));
     }
     if let Some(t) = s.plate_thermal_e {
-        rows.push(("plate thermal KE", format!("{t:.4} E per particle ({:.4e} J), plate frame, at the end", t * s.energy_j)));
+        rows.push((
+            "plate thermal KE",
+            format!("{t:.4} E per particle ({:.4e} J), plate frame, at the end", t * s.energy_j),
+        ));
     }
     if s.effects.iter().any(|e| e == "crater_profile") {
-        rows.push(("crater radius", s.crater_radius_mm.map(|r| format!("{r:.3} mm")).unwrap_or_else(|| "not found".into())));
+        rows.push((
+            "crater radius",
+            s.crater_radius_mm.map(|r| format!("{r:.3} mm")).unwrap_or_else(|| "not found".into()),
+        ));
     }
     let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
     let mut t = String::new();

@@ -277,7 +277,12 @@ fn describe_step(scene: &Scene) -> String {
 }
 
 /// Runs a scene from its set-up until its stop rule is met.
-pub fn run(ctx: Arc<GpuContext>, scene: &Scene, setup: &Setup, on_progress: impl FnMut(&Progress)) -> Result<RunOutcome> {
+pub fn run(
+    ctx: Arc<GpuContext>,
+    scene: &Scene,
+    setup: &Setup,
+    on_progress: impl FnMut(&Progress),
+) -> Result<RunOutcome> {
     run_observed(ctx, scene, setup, on_progress, None)
 }
 
@@ -429,7 +434,9 @@ impl Tracker {
         let flat = match (self.tolerance, self.contact) {
             // Only once a whole window has passed since contact: before it, the floor is 0
             // because the ball fills the crater.
-            (Some(tol), Some(tc)) => s.time >= tc + self.window && depth::settled(&self.curve, tol, self.window, SETTLE_SHARE),
+            (Some(tol), Some(tc)) => {
+                s.time >= tc + self.window && depth::settled(&self.curve, tol, self.window, SETTLE_SHARE)
+            }
             _ => false,
         };
         self.settled_since = if flat { self.settled_since.or(Some(s.time)) } else { None };
@@ -549,7 +556,8 @@ fn run_inner(
     let probe = sys.probe.ok_or_else(|| Error::Gpu("a scene run needs the depth probe".into()))?;
     // The effects' read-outs of a sample, added to the tracker's depth sample.
     let effect_reads = |s: &crate::sim::Sample, ds: &mut DepthSample| {
-        ds.ejecta = s.effect_read("ejecta_total").map(|b| {            let r = ejecta::read(&bytemuck::pod_collect_to_vec::<u8, f32>(b));
+        ds.ejecta = s.effect_read("ejecta_total").map(|b| {
+            let r = ejecta::read(&bytemuck::pod_collect_to_vec::<u8, f32>(b));
             let p = units.mass_kg * units.speed_m_s(1.0);
             let [px, py, pz] = r.momentum;
             EjectaSample {
@@ -560,7 +568,10 @@ fn run_inner(
             }
         });
         ds.plate_thermal_e = match (s.effect_read("thermal_total"), s.effect_read("thermal_count_total")) {
-            (Some(t), Some(c)) => temperature::read(&bytemuck::pod_collect_to_vec::<u8, f32>(t), &bytemuck::pod_collect_to_vec::<u8, f32>(c)),
+            (Some(t), Some(c)) => temperature::read(
+                &bytemuck::pod_collect_to_vec::<u8, f32>(t),
+                &bytemuck::pod_collect_to_vec::<u8, f32>(c),
+            ),
             _ => None,
         };
         ds.damage = s.effect_read("damage_hist").map(|b| {
@@ -579,14 +590,15 @@ fn run_inner(
         Ok(Some(profile::read(sys, &hist, surface_z)))
     };
     let mut profile_base: Vec<profile::ProfilePoint> = Vec::new();
-    let take_profile = |sim: &mut Simulation, surface_z: f64, base: &[profile::ProfilePoint]| -> Result<Option<ProfileSnapshot>> {
-        let Some(raw) = raw_profile(sim, surface_z)? else { return Ok(None) };
-        let points = profile::relative(&raw, base)
-            .iter()
-            .map(|q| (units.length_mm(q.radius), units.length_mm(q.depth)))
-            .collect();
-        Ok(Some(ProfileSnapshot { time_us: units.time_us(sim.time()), points }))
-    };
+    let take_profile =
+        |sim: &mut Simulation, surface_z: f64, base: &[profile::ProfilePoint]| -> Result<Option<ProfileSnapshot>> {
+            let Some(raw) = raw_profile(sim, surface_z)? else { return Ok(None) };
+            let points = profile::relative(&raw, base)
+                .iter()
+                .map(|q| (units.length_mm(q.radius), units.length_mm(q.depth)))
+                .collect();
+            Ok(Some(ProfileSnapshot { time_us: units.time_us(sim.time()), points }))
+        };
     let profile_every = scene.effect_params.profile_every_us.map(|us| units.from_us(us));
     let mut next_profile = profile_every.unwrap_or(f64::INFINITY);
     let mut profiles = Vec::new();
@@ -657,7 +669,11 @@ fn run_inner(
                 next_profile += profile_every.unwrap_or(f64::INFINITY);
             }
             let elapsed = start.elapsed().as_secs_f64();
-            on_progress(&Progress { sample: ds.clone(), end_us: scene.run.end_us, steps_per_s: s.steps as f64 / elapsed });
+            on_progress(&Progress {
+                sample: ds.clone(),
+                end_us: scene.run.end_us,
+                steps_per_s: s.steps as f64 / elapsed,
+            });
             samples.push(ds);
 
             if let Some(r) = tracker.stop_reason(s.steps, s.time) {
@@ -744,7 +760,14 @@ fn run_inner(
 /// deepest depths, the stop reason and its warnings. The GPU's figures (adapter, bytes, speed)
 /// and the effects' summaries are left empty for the caller (`run::run` fills them; `crater
 /// analyze` of a LAMMPS dump has none).
-pub fn summarise(scene: &Scene, setup: &Setup, tracker: &Tracker, last: &DepthSample, reason: StopReason, wall_s: f64) -> Summary {
+pub fn summarise(
+    scene: &Scene,
+    setup: &Setup,
+    tracker: &Tracker,
+    last: &DepthSample,
+    reason: StopReason,
+    wall_s: f64,
+) -> Summary {
     let units = &setup.units;
     let d_mm = scene.projectile.diameter_mm;
     let mut warnings = scene.warnings.clone();
@@ -760,7 +783,8 @@ pub fn summarise(scene: &Scene, setup: &Setup, tracker: &Tracker, last: &DepthSa
         ));
     }
     if last.escaped > 0 {
-        warnings.push(format!("{} particles left the grid (escaped ejecta); they fly free and are counted", last.escaped));
+        warnings
+            .push(format!("{} particles left the grid (escaped ejecta); they fly free and are counted", last.escaped));
     }
     let p = &scene.projectile;
     Summary {

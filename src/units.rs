@@ -1,9 +1,19 @@
 //! The one place that converts between physical units (SI, mm, µs, kgf/mm²) and the reduced
 //! units of the simulation: length a (the LJ bond length), energy E (the binding energy),
 //! mass m (one particle), time tau = a sqrt(m/E). Nothing else in the crate converts.
+//!
+//! This module depends on nothing else in the crate: the scene reaches it through
+//! [`Units::new`] (`Units::from_scene` is written beside the scene types).
 
-use crate::scene::{Binding, Scene};
-use crate::sim::lattice::V0;
+/// Volume per particle of an FCC packing with unit nearest-neighbour distance, √2/2.
+pub const V0: f64 = std::f64::consts::SQRT_2 / 2.0;
+
+/// How the binding energy E is set: the paper's E = κ H V_p, or given in joules.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum EnergyRule {
+    Kappa { kappa: f64, hardness_pa: f64 },
+    Joules(f64),
+}
 
 /// Period of one nearest-neighbour bond's oscillation, T0 = 2 pi / sqrt(Phi''(a)) with
 /// Phi''(a) = 72 E/a^2, in tau.
@@ -39,18 +49,18 @@ pub struct Units {
 }
 
 impl Units {
-    /// The paper's rule: a = (1/gamma) (V_s / (beta V0 N))^(1/3); m = rho V_s / N;
-    /// E = kappa H V_p (V_p = V_s / N) or the scene's explicit energy.
-    pub fn from_scene(scene: &Scene) -> Self {
-        let p = &scene.projectile;
-        let vs = ball_volume_m3(p.diameter_mm);
-        let n = p.particles as f64;
-        let a_m = (vs / (scene.model.beta * V0 * n)).cbrt() / scene.model.gamma;
+    /// The paper's rule for a ball of `diameter_mm` filled with `particles` particles of a
+    /// metal of `density` (kg/m³): a = (1/gamma) (V_s / (beta V0 N))^(1/3); m = rho V_s / N;
+    /// E = kappa H V_p (V_p = V_s / N) or an explicit energy.
+    pub fn new(diameter_mm: f64, particles: f64, beta: f64, gamma: f64, density: f64, energy: EnergyRule) -> Self {
+        let vs = ball_volume_m3(diameter_mm);
+        let n = particles;
+        let a_m = (vs / (beta * V0 * n)).cbrt() / gamma;
         let vp = vs / n;
-        let mass_kg = p.metal.density * vp;
-        let energy_j = match scene.model.binding {
-            Binding::Kappa(k) => k * scene.target.metal.hardness_pa * vp,
-            Binding::EnergyJ(e) => e,
+        let mass_kg = density * vp;
+        let energy_j = match energy {
+            EnergyRule::Kappa { kappa, hardness_pa } => kappa * hardness_pa * vp,
+            EnergyRule::Joules(e) => e,
         };
         let tau_s = a_m * (mass_kg / energy_j).sqrt();
         Self { a_m, energy_j, mass_kg, tau_s, particle_volume_m3: vp }

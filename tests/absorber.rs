@@ -27,7 +27,13 @@ fn the_default_layer_reflects_under_five_percent_of_a_ball_sized_pulse() {
     // is the ball's radius, the length of the compression an impact at about twice the model's
     // sound speed sends in (c_l d / v).
     let r = reflection(&default_layer(3.0));
-    eprintln!("default layer ({:.2} a, {} per T0, power {}): {:.2}% reflected", r.spec.thickness, r.spec.rate_per_t0, r.spec.power, 100.0 * r.reflected);
+    eprintln!(
+        "default layer ({:.2} a, {} per T0, power {}): {:.2}% reflected",
+        r.spec.thickness,
+        r.spec.rate_per_t0,
+        r.spec.power,
+        100.0 * r.reflected
+    );
     assert!(r.reflected < 0.05, "the default layer reflects {:.2}% of the pulse", 100.0 * r.reflected);
     assert!(r.reflected > -0.01, "a negative reflection means the measurement is broken: {}", r.reflected);
 }

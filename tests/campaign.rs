@@ -85,7 +85,8 @@ fn binding_energy_is_proportional_to_hardness_at_fixed_particle_size() {
     let s2 = campaign::scene_with(&quick(), &tiny(), "copper", Some(1000.0), Some(0.6)).unwrap();
     let e2 = setup::build(&s2).unwrap().units.energy_j / s2.target.metal.hardness_pa;
     assert!((e2 / k0 - 2.0).abs() < 1e-12);
-    let s3 = campaign::scene_with(&quick(), &["projectile.particles=480".into()], "copper", Some(1000.0), Some(0.3)).unwrap();
+    let s3 = campaign::scene_with(&quick(), &["projectile.particles=480".into()], "copper", Some(1000.0), Some(0.3))
+        .unwrap();
     let e3 = setup::build(&s3).unwrap().units.energy_j / s3.target.metal.hardness_pa;
     assert!((e3 / k0 - 0.125).abs() < 1e-12, "E/H ratio {}", e3 / k0);
 }
@@ -139,7 +140,10 @@ fn the_default_kappa_is_the_shipped_calibration() {
     assert!(cal.converged, "{}", cal.note);
     assert_eq!(cal.scene, "quick");
     let quick = Scene::load(&quick(), &[]).unwrap();
-    assert_eq!(cal.ball_particles_requested, quick.projectile.particles, "the default belongs to the quick scene's resolution");
+    assert_eq!(
+        cal.ball_particles_requested, quick.projectile.particles,
+        "the default belongs to the quick scene's resolution"
+    );
     assert!(cal.reference.contains("stand-in"));
 }
 
@@ -158,7 +162,10 @@ fn every_run_of_a_small_sweep_settles_and_a_rerun_reuses_them() {
     assert_eq!(rows.len(), 4);
     for r in &rows {
         let s = &r.summary;
-        eprintln!("{} {} m/s: B = {:.2} h/d = {:.4} settled {} ({} steps)", r.metal, r.speed_m_s, r.b, s.h_over_d, s.settled, s.steps);
+        eprintln!(
+            "{} {} m/s: B = {:.2} h/d = {:.4} settled {} ({} steps)",
+            r.metal, r.speed_m_s, r.b, s.h_over_d, s.settled, s.steps
+        );
         assert!(s.settled, "{} at {} m/s did not settle", r.metal, r.speed_m_s);
         assert!(s.h_over_d > 0.0 && s.h_over_d.is_finite());
         assert_eq!(s.kappa, Some(TINY_KAPPA));
@@ -261,7 +268,8 @@ fn bad_campaign_input_exits_2_with_a_clear_message() {
     let out = crater_cli(&["sweep", "scenes/quick.toml", "--speeds", "500:abc:250"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--speeds"));
-    let out = crater_cli(&["sweep", "scenes/quick.toml", "--metals", "copper,unobtainium", "--out", dir.to_str().unwrap()]);
+    let out =
+        crater_cli(&["sweep", "scenes/quick.toml", "--metals", "copper,unobtainium", "--out", dir.to_str().unwrap()]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("unobtainium"), "{err}");

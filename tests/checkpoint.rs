@@ -19,8 +19,16 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 const SET: &[&str] = &[
-    "--set", "projectile.particles=60", "--set", "run.stop=end_time", "--set", "run.end_us=60", "--set", "measure.sample_every=10",
-    "--set", "effects=[\"absorbing_boundary\",\"temperature\",\"phases\",\"energy\",\"damage\",\"ejecta\"]",
+    "--set",
+    "projectile.particles=60",
+    "--set",
+    "run.stop=end_time",
+    "--set",
+    "run.end_us=60",
+    "--set",
+    "measure.sample_every=10",
+    "--set",
+    "effects=[\"absorbing_boundary\",\"temperature\",\"phases\",\"energy\",\"damage\",\"ejecta\"]",
 ];
 
 fn crater(args: &[&str]) -> Command {
@@ -47,7 +55,8 @@ fn kill_after_first_checkpoint(mut cmd: Command, ck: &Path) {
 }
 
 fn summary_without_wall_times(dir: &Path) -> serde_json::Value {
-    let mut v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
     for k in ["wall_s", "particle_steps_per_s", "replica_wall_s"] {
         v.as_object_mut().unwrap().remove(k);
     }
@@ -61,7 +70,8 @@ fn a_run_killed_after_a_checkpoint_resumes_to_the_uninterrupted_outputs() {
     args.extend_from_slice(SET);
     assert!(crater(&args).stdout(Stdio::null()).stderr(Stdio::null()).status().unwrap().success());
 
-    let mut args = vec!["run", "scenes/quick.toml", "-q", "--checkpoint-every-us", "5", "--out", resumed.to_str().unwrap()];
+    let mut args =
+        vec!["run", "scenes/quick.toml", "-q", "--checkpoint-every-us", "5", "--out", resumed.to_str().unwrap()];
     args.extend_from_slice(SET);
     let ck = resumed.join("checkpoint.bin");
     kill_after_first_checkpoint(crater(&args), &ck);
@@ -105,7 +115,18 @@ fn a_damaged_checkpoint_is_refused_with_its_path() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("checkpoint.bin: a checkpoint of format 2, written by another version of crater"), "{err}");
     assert!(err.contains("this version reads format 4"), "{err}");
-    let out = crater(&["run", "scenes/quick.toml", "--checkpoint-every-us", "5", "--set", "run.replicas=2", "--out", dir.to_str().unwrap()]).output().unwrap();
+    let out = crater(&[
+        "run",
+        "scenes/quick.toml",
+        "--checkpoint-every-us",
+        "5",
+        "--set",
+        "run.replicas=2",
+        "--out",
+        dir.to_str().unwrap(),
+    ])
+    .output()
+    .unwrap();
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("checkpoints a single run"));
     let _ = std::fs::remove_dir_all(&dir);
@@ -157,7 +178,16 @@ fn an_edited_or_flipped_checkpoint_is_refused_naming_the_part() {
 fn a_sweep_killed_inside_a_run_resumes_from_that_run_s_checkpoint() {
     let (reference, resumed) = (scratch("sweep-reference"), scratch("sweep-resumed"));
     let sweep = |out: &Path, ck: bool| {
-        let mut args = vec!["sweep", "scenes/quick.toml", "--metals", "copper", "--speeds", "1046", "--out", out.to_str().unwrap()];
+        let mut args = vec![
+            "sweep",
+            "scenes/quick.toml",
+            "--metals",
+            "copper",
+            "--speeds",
+            "1046",
+            "--out",
+            out.to_str().unwrap(),
+        ];
         if ck {
             args.extend_from_slice(&["--checkpoint-every-us", "5"]);
         }
@@ -174,7 +204,8 @@ fn a_sweep_killed_inside_a_run_resumes_from_that_run_s_checkpoint() {
     assert!(err.contains("copper-1046 (resuming from its checkpoint)"), "{err}");
     assert!(!ck.exists(), "the finished run's checkpoint is removed");
     for f in ["depth.csv", "temperature.csv", "phases.csv"] {
-        let (a, b) = (std::fs::read(reference.join("runs/copper-1046").join(f)).unwrap(), std::fs::read(run.join(f)).unwrap());
+        let (a, b) =
+            (std::fs::read(reference.join("runs/copper-1046").join(f)).unwrap(), std::fs::read(run.join(f)).unwrap());
         assert!(a == b, "{f} differs after the resume");
     }
     let _ = std::fs::remove_dir_all(&reference);

@@ -11,11 +11,7 @@ fn root() -> &'static Path {
 }
 
 fn crater(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_crater"))
-        .args(args)
-        .current_dir(root())
-        .output()
-        .expect("the crater binary runs")
+    Command::new(env!("CARGO_BIN_EXE_crater")).args(args).current_dir(root()).output().expect("the crater binary runs")
 }
 
 fn text(b: &[u8]) -> String {
@@ -114,17 +110,29 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
     // The layer's damping and the adaptive step's maxima follow the second kick directly, so
     // they run inside it every step; the maxima also run alone once at set-up.
     let every = section(&plan, "passes every step:");
-    assert!(every.iter().any(|x| x == "verlet_kick + absorbing_boundary + motion_max"), "the kick is not fused:\n{plan}");
-    assert!(!every.iter().any(|x| x == "motion_max" || x == "absorbing_boundary"), "fused passes also run alone:\n{plan}");
+    assert!(
+        every.iter().any(|x| x == "verlet_kick + absorbing_boundary + motion_max"),
+        "the kick is not fused:\n{plan}"
+    );
+    assert!(
+        !every.iter().any(|x| x == "motion_max" || x == "absorbing_boundary"),
+        "fused passes also run alone:\n{plan}"
+    );
     assert!(section(&plan, "passes once at start:").iter().any(|x| x == "motion_max"), "no maxima at set-up:\n{plan}");
     // The neighbour list (the default skin): binning and the build only on rebuilds; the
     // build's positions are saved by bin_count, and no pass clears the counts.
     for want in ["nlist_check", "nlist_decide", "nlist_build  (on rebuilds)", "bin_count + nlist_ref  (on rebuilds)"] {
         assert!(plan.contains(want), "the list's plan lacks `{want}`:\n{plan}");
     }
-    assert!(!p.iter().any(|x| x == "nlist_ref" || x == "nlist_ref  (on rebuilds)" || x.starts_with("bin_clear")), "{plan}");
+    assert!(
+        !p.iter().any(|x| x == "nlist_ref" || x == "nlist_ref  (on rebuilds)" || x.starts_with("bin_clear")),
+        "{plan}"
+    );
     let cells = passes(&dry_run("scenes/quick.toml", &["integrator.skin=0"]));
-    assert!(cells.iter().any(|x| x == "lj_force") && !cells.iter().any(|x| x.starts_with("nlist")), "skin 0: {cells:?}");
+    assert!(
+        cells.iter().any(|x| x == "lj_force") && !cells.iter().any(|x| x.starts_with("nlist")),
+        "skin 0: {cells:?}"
+    );
     assert!(!plan.contains("energy_terms"), "energy passes without the energy effect:\n{plan}");
     // A dry run creates nothing.
     let out = crater(&["run", "scenes/quick.toml", "--dry-run", "--out", od]);
@@ -151,7 +159,10 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
 
     // The energy effect adds its passes (and only then).
     let plan = dry_run("scenes/quick.toml", &["effects=[\"energy\"]"]);
-    assert!(passes(&plan).iter().any(|x| x == "energy_terms_list"), "no energy_terms_list with effects = [\"energy\"]:\n{plan}");
+    assert!(
+        passes(&plan).iter().any(|x| x == "energy_terms_list"),
+        "no energy_terms_list with effects = [\"energy\"]:\n{plan}"
+    );
     assert!(plan.contains("energy_total"));
     // Each pass and buffer of an effect names its owner.
     assert!(plan.contains("energy_terms_list  [energy]") && plan.contains("step_size  [adaptive_step]"), "{plan}");
@@ -159,7 +170,11 @@ fn dry_run_prints_the_plan_the_scene_asks_for() {
     let plan = dry_run("scenes/quick.toml", &["effects=[\"energy\"]", "integrator.skin=0"]);
     assert!(plan.contains("energy_terms  [energy]") && !plan.contains("energy_terms_list"), "{plan}");
     let plan = dry_run("scenes/quick.toml", &["effects=[\"crater_profile\"]"]);
-    assert_eq!(section(&plan, "passes on request (crater_profile):"), ["clear profile_hist", "crater_profile"], "{plan}");
+    assert_eq!(
+        section(&plan, "passes on request (crater_profile):"),
+        ["clear profile_hist", "crater_profile"],
+        "{plan}"
+    );
 }
 
 #[test]
@@ -204,7 +219,9 @@ fn a_tiny_run_writes_summary_and_depth_files() {
     assert!(header.starts_with("time_us,depth_mm,h_over_d,"), "header: {header}");
     let cols = header.split(',').count();
     let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse::<f64>().unwrap_or_else(|_| panic!("bad field {x:?} in {l:?}"))).collect())
+        .map(|l| {
+            l.split(',').map(|x| x.parse::<f64>().unwrap_or_else(|_| panic!("bad field {x:?} in {l:?}"))).collect()
+        })
         .collect();
     assert!(rows.len() >= 2, "only {} samples", rows.len());
     assert!(rows.iter().all(|r| r.len() == cols), "a row has the wrong number of fields");
@@ -216,7 +233,10 @@ fn a_tiny_run_writes_summary_and_depth_files() {
     for e in std::fs::read_dir(&out_dir).unwrap() {
         let name = e.unwrap().file_name().to_string_lossy().into_owned();
         // The manifest of what the run wrote is the one hidden file that stays.
-        assert!(name == ".crater-outputs" || (!name.starts_with('.') && !name.ends_with(".tmp")), "left a temporary file {name}");
+        assert!(
+            name == ".crater-outputs" || (!name.starts_with('.') && !name.ends_with(".tmp")),
+            "left a temporary file {name}"
+        );
     }
     let _ = std::fs::remove_dir_all(&out_dir);
 }
@@ -257,10 +277,8 @@ fn a_tiny_render_writes_frames_and_an_animation() {
     ];
     let out = crater(&[&base[..], &["--every-us", "1"]].concat());
     assert!(out.status.success(), "render failed:\n{}", text(&out.stderr));
-    let mut frames: Vec<String> = std::fs::read_dir(&out_dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
+    let mut frames: Vec<String> =
+        std::fs::read_dir(&out_dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
     frames.sort();
     // t = 0, 1, 2 µs and the end (3 µs and a little), and the animation; nothing temporary.
     assert!(frames.iter().all(|f| !f.starts_with('.') || f == ".crater-outputs"), "temporary files left: {frames:?}");
@@ -334,7 +352,8 @@ fn a_scene_that_cannot_fit_is_refused_from_its_counts_without_building_it() {
     // (Without the list `pos` and `pos_sorted`, 16 B per particle each, are the largest.)
     for (skin, buffer) in [("0.3", "nl_list"), ("0", "pos")] {
         let set_skin = format!("integrator.skin={skin}");
-        let out = crater(&["run", "scenes/quick.toml", "--dry-run", "--set", "projectile.particles=2e5", "--set", &set_skin]);
+        let out =
+            crater(&["run", "scenes/quick.toml", "--dry-run", "--set", "projectile.particles=2e5", "--set", &set_skin]);
         let err = text(&out.stderr);
         if err.contains("exceeds the") {
             assert_eq!(out.status.code(), Some(2), "stderr:\n{err}");
@@ -356,7 +375,22 @@ fn every_writing_command_refuses_an_unwritable_folder_before_it_starts() {
         vec!["view", "scenes/quick.toml", "--frames", "1", "--out", bad],
         vec!["sweep", "scenes/quick.toml", "--metals", "copper", "--speeds", "1000", "--out", bad],
         vec!["calibrate", "scenes/quick.toml", "--max-trials", "1", "--out", "/proc/crater-cannot-write/cal.json"],
-        vec!["study", "scenes/quick.toml", "--resolutions", "60", "--fixed-steps", "none", "--adaptive", "none", "--potentials", "none", "--precisions", "none", "--out", bad],
+        vec![
+            "study",
+            "scenes/quick.toml",
+            "--resolutions",
+            "60",
+            "--fixed-steps",
+            "none",
+            "--adaptive",
+            "none",
+            "--potentials",
+            "none",
+            "--precisions",
+            "none",
+            "--out",
+            bad,
+        ],
     ];
     for case in cases {
         let mut args = case.clone();

@@ -24,6 +24,7 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 /// Extended XYZ: (species, position, velocity) per line after the two header lines.
+#[allow(clippy::type_complexity)]
 fn read_xyz(path: &Path) -> (String, Vec<(String, [f64; 3], [f64; 3])>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
@@ -50,7 +51,12 @@ fn a_written_frame_parses_back_to_the_positions_it_was_written_from() {
     let pos = sim.read_positions().unwrap();
     let vel = sim.read_velocities().unwrap();
     let ball = |p: &[f32; 4]| (p[3] as u32 & crater::sim::params::flags::BALL) != 0;
-    for (format, units) in [(DumpFormat::Lammps, DumpUnits::A), (DumpFormat::Lammps, DumpUnits::Mm), (DumpFormat::Xyz, DumpUnits::A), (DumpFormat::Xyz, DumpUnits::Mm)] {
+    for (format, units) in [
+        (DumpFormat::Lammps, DumpUnits::A),
+        (DumpFormat::Lammps, DumpUnits::Mm),
+        (DumpFormat::Xyz, DumpUnits::A),
+        (DumpFormat::Xyz, DumpUnits::Mm),
+    ] {
         let dir = scratch(&format!("{format:?}-{units:?}"));
         let mut d = Dumper::new(&dir, 1.0, format, units, &st);
         d.watch(&sim, 0.0, true).unwrap();
@@ -59,7 +65,13 @@ fn a_written_frame_parses_back_to_the_positions_it_was_written_from() {
         let scale = if units == DumpUnits::Mm { st.units.a_m * 1e3 } else { 1.0 };
         let vscale = if units == DumpUnits::Mm { st.units.speed_unit_m_s() } else { 1.0 };
         // a: the f32 state exactly; mm: to the last bit of an f64 product.
-        let close = |x: f64, want: f64| if units == DumpUnits::A { x == want } else { (x - want).abs() <= 1e-12 * want.abs().max(1.0) };
+        let close = |x: f64, want: f64| {
+            if units == DumpUnits::A {
+                x == want
+            } else {
+                (x - want).abs() <= 1e-12 * want.abs().max(1.0)
+            }
+        };
         match format {
             DumpFormat::Lammps => {
                 let f = lammps::read_dump(&files[0]).unwrap();
@@ -67,12 +79,21 @@ fn a_written_frame_parses_back_to_the_positions_it_was_written_from() {
                 let f = &f[0];
                 assert_eq!(f.timestep, sim.steps());
                 let want_t = if units == DumpUnits::A { sim.time() } else { st.units.time_us(sim.time()) };
-                assert!((f.time.unwrap() - want_t).abs() <= 1e-12 * want_t, "time {} against {want_t}", f.time.unwrap());
+                assert!(
+                    (f.time.unwrap() - want_t).abs() <= 1e-12 * want_t,
+                    "time {} against {want_t}",
+                    f.time.unwrap()
+                );
                 let v = f.vel.as_ref().unwrap();
                 for i in 0..pos.len() {
                     assert_eq!(f.types[i], if ball(&pos[i]) { lammps::TYPE_BALL } else { lammps::TYPE_PLATE });
                     for k in 0..3 {
-                        assert!(close(f.pos[i][k], pos[i][k] as f64 * scale), "{format:?} {units:?} atom {i}: {:?} against {:?}", f.pos[i], pos[i]);
+                        assert!(
+                            close(f.pos[i][k], pos[i][k] as f64 * scale),
+                            "{format:?} {units:?} atom {i}: {:?} against {:?}",
+                            f.pos[i],
+                            pos[i]
+                        );
                         assert!(close(v[i][k], vel[i][k] as f64 * vscale));
                     }
                 }
@@ -97,7 +118,16 @@ fn a_written_frame_parses_back_to_the_positions_it_was_written_from() {
 fn crater_run_dumps_its_frames_and_analyze_reads_back_the_front() {
     let out = scratch("run");
     let an = scratch("analyzed");
-    let set = ["--set", "projectile.particles=60", "--set", "run.stop=end_time", "--set", "run.end_us=30", "--set", "measure.sample_every=10"];
+    let set = [
+        "--set",
+        "projectile.particles=60",
+        "--set",
+        "run.stop=end_time",
+        "--set",
+        "run.end_us=30",
+        "--set",
+        "measure.sample_every=10",
+    ];
     let mut args = vec!["run", "scenes/quick.toml", "-q", "--dump-every-us", "2", "--out", out.to_str().unwrap()];
     args.extend_from_slice(&set);
     let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
@@ -108,13 +138,19 @@ fn crater_run_dumps_its_frames_and_analyze_reads_back_the_front() {
     assert!((15..=17).contains(&files.len()), "{} dumps", files.len());
     let bytes: u64 = files.iter().map(|f| std::fs::metadata(f).unwrap().len()).sum();
     let n = lammps::read_dump(&files[0]).unwrap()[0].ids.len() as u64;
-    eprintln!("{} frames of {n} particles, {:.0} B per particle and frame", files.len(), bytes as f64 / (n * files.len() as u64) as f64);
+    eprintln!(
+        "{} frames of {n} particles, {:.0} B per particle and frame",
+        files.len(),
+        bytes as f64 / (n * files.len() as u64) as f64
+    );
     let dumps = out.join("dumps");
-    let mut args = vec!["analyze", dumps.to_str().unwrap(), "--scene", "scenes/quick.toml", "--out", an.to_str().unwrap()];
+    let mut args =
+        vec!["analyze", dumps.to_str().unwrap(), "--scene", "scenes/quick.toml", "--out", an.to_str().unwrap()];
     args.extend_from_slice(&set);
     let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let read = |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let read =
+        |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
     let (a, b) = (read(an.join("summary.json")), read(out.join("summary.json")));
     // The last dump is the run's last sample: the same front on the CPU as on the GPU (which
     // sums the surface heights in f32: measured 4e-6 d apart).
@@ -129,13 +165,28 @@ fn the_effects_add_displacement_and_broken_bonds_to_the_frames() {
     for format in ["lammps", "xyz"] {
         let out = scratch(&format!("effects-{format}"));
         let args = [
-            "run", "scenes/quick.toml", "-q", "--dump-every-us", "10", "--dump-format", format, "--out", out.to_str().unwrap(),
-            "--set", "projectile.particles=60", "--set", "run.stop=end_time", "--set", "run.end_us=30",
-            "--set", "effects=[\"displacement\",\"damage\"]",
+            "run",
+            "scenes/quick.toml",
+            "-q",
+            "--dump-every-us",
+            "10",
+            "--dump-format",
+            format,
+            "--out",
+            out.to_str().unwrap(),
+            "--set",
+            "projectile.particles=60",
+            "--set",
+            "run.stop=end_time",
+            "--set",
+            "run.end_us=30",
+            "--set",
+            "effects=[\"displacement\",\"damage\"]",
         ];
         let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(args).current_dir(root()).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let mut files: Vec<PathBuf> = std::fs::read_dir(out.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
+        let mut files: Vec<PathBuf> =
+            std::fs::read_dir(out.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
         files.sort();
         // (max |displacement|, broken bonds in all) of the first and the last frame.
         let read = |f: &Path| -> (f64, u64) {

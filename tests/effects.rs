@@ -48,12 +48,18 @@ fn owned(e: Effect) -> (&'static [&'static str], &'static [&'static str]) {
     match e {
         Effect::AdaptiveStep => (&["motion_max", "step_size"], &["tau_log"]),
         Effect::Energy => (&["energy_terms_list", "sum_partials (energy)"], &["energy_partials", "energy_total"]),
-        Effect::FixedBase => (&["fixed_base (drift)", "fixed_base (kick)"], &["fixed_base_params", "fixed_ids", "fixed_sites"]),
+        Effect::FixedBase => {
+            (&["fixed_base (drift)", "fixed_base (kick)"], &["fixed_base_params", "fixed_ids", "fixed_sites"])
+        }
         Effect::AbsorbingBoundary => (&["absorbing_boundary"], &["absorbing_params"]),
         Effect::Displacement => (&[], &["pos0"]),
-        Effect::Damage => (&["damage_bonds", "damage_zone"], &["damage_params", "damage_bonds", "damage_mask", "damage_hist"]),
+        Effect::Damage => {
+            (&["damage_bonds", "damage_zone"], &["damage_params", "damage_bonds", "damage_mask", "damage_hist"])
+        }
         Effect::CraterProfile => (&["crater_profile"], &["profile_params", "profile_hist"]),
-        Effect::Ejecta => (&["ejecta", "sum_partials4 (ejecta)"], &["ejecta_params", "ejecta_partials", "ejecta_total"]),
+        Effect::Ejecta => {
+            (&["ejecta", "sum_partials4 (ejecta)"], &["ejecta_params", "ejecta_partials", "ejecta_total"])
+        }
         Effect::Phases => (&["ball_momentum", "sum_partials (ball momentum)"], &["phase_partials", "phase_total"]),
         Effect::Temperature => (
             &["plate_thermal", "sum_partials4 (temperature)", "sum_partials4 (temperature count)"],
@@ -68,7 +74,8 @@ fn each_effect_builds_its_passes_and_buffers_only_when_named() {
         let (passes, buffers) = owned(e);
         // Every other effect named, this one not (the adaptive step is left out by the fixed
         // integrator).
-        let others: Vec<&str> = Effect::ALL.iter().filter(|&&o| o != e && o != Effect::AdaptiveStep).map(|o| o.name()).collect();
+        let others: Vec<&str> =
+            Effect::ALL.iter().filter(|&&o| o != e && o != Effect::AdaptiveStep).map(|o| o.name()).collect();
         let without = plan_of(&with_effects(&others, &["integrator.kind=fixed"]));
         assert!(!without.has_effect(e.name()), "{}: present without being named", e.name());
         for p in passes {
@@ -94,7 +101,10 @@ fn each_effect_builds_its_passes_and_buffers_only_when_named() {
         // A pass the plan compiles is always scheduled somewhere.
         let scheduled = |i: usize| {
             let op = Op::Pass(i);
-            with.setup.contains(&op) || with.step.contains(&op) || with.sample.contains(&op) || with.on_demand.iter().any(|d| d.ops.contains(&op))
+            with.setup.contains(&op)
+                || with.step.contains(&op)
+                || with.sample.contains(&op)
+                || with.on_demand.iter().any(|d| d.ops.contains(&op))
         };
         assert!((0..with.passes.len()).all(scheduled), "{}: a compiled pass is never dispatched", e.name());
     }
@@ -188,10 +198,16 @@ fn a_fixed_base_does_not_move() {
     }
     // The layers just above the held ones do move, and without the effect the bottom moves.
     let plate = |i: usize| (st.system.pos[i][3] as u32 & flags::BALL) == 0;
-    let above = (0..st.system.n()).filter(|&i| plate(i) && !held.contains(&(i as u32))).map(|i| moved(&pos, i)).fold(0.0, f32::max);
+    let above = (0..st.system.n())
+        .filter(|&i| plate(i) && !held.contains(&(i as u32)))
+        .map(|i| moved(&pos, i))
+        .fold(0.0, f32::max);
     let (_, free, _) = run(&[]);
     let bottom = held.iter().map(|&i| moved(&free, i as usize)).fold(0.0, f32::max);
-    eprintln!("fixed base: {} held; free plate moves up to {above:.3e} a; without the effect the bottom moves {bottom:.3e} a", held.len());
+    eprintln!(
+        "fixed base: {} held; free plate moves up to {above:.3e} a; without the effect the bottom moves {bottom:.3e} a",
+        held.len()
+    );
     assert!(above > 1e-3 && bottom > 1e-4, "above {above}, free bottom {bottom}");
 }
 
@@ -225,7 +241,10 @@ fn an_absorbing_layer_drains_the_impact_energy_from_the_plate() {
     };
     let (free, t) = run(&[]);
     let (damped, _) = run(&["absorbing_boundary"]);
-    eprintln!("absorbing layer: plate KE at t = {t:.3} tau: {free:.4} E free, {damped:.4} E with the layer ({:.2})", damped / free);
+    eprintln!(
+        "absorbing layer: plate KE at t = {t:.3} tau: {free:.4} E free, {damped:.4} E with the layer ({:.2})",
+        damped / free
+    );
     assert!(damped < 0.5 * free, "free faces {free} E, absorbing layer {damped} E");
 }
 
@@ -233,7 +252,9 @@ fn an_absorbing_layer_drains_the_impact_energy_from_the_plate() {
 fn damage_is_zero_before_contact_and_grows_after() {
     let _g = gpu_lock();
     let (st, mut sim) = build(&with_effects(&["damage"], &[]));
-    let read = |s: &crater::sim::Sample| damage::read(&st.system, &bytemuck::pod_collect_to_vec(s.effect_read("damage_hist").unwrap()));
+    let read = |s: &crater::sim::Sample| {
+        damage::read(&st.system, &bytemuck::pod_collect_to_vec(s.effect_read("damage_hist").unwrap()))
+    };
     // Every interior particle starts with its 12 bonds.
     let bonds = damage::bonds(&st.system);
     let full = (0..st.system.n()).filter(|&i| bonds[12 * i..12 * i + 12].iter().all(|&j| j != u32::MAX)).count();
@@ -244,13 +265,19 @@ fn damage_is_zero_before_contact_and_grows_after() {
     sim.advance(550).unwrap();
     let after = read(&sim.sample().unwrap());
     eprintln!("damage after impact: {after:?}");
-    assert!(after.damaged > 10 && after.broken_bonds > 10 && after.zone_depth > 1.0 && after.zone_radius > 1.0, "{after:?}");
+    assert!(
+        after.damaged > 10 && after.broken_bonds > 10 && after.zone_depth > 1.0 && after.zone_radius > 1.0,
+        "{after:?}"
+    );
 }
 
 #[test]
 fn the_crater_profile_is_flat_before_and_has_the_crater_near_the_axis_after() {
     let _g = gpu_lock();
-    let (st, mut sim) = build(&with_effects(&["crater_profile"], &["projectile.particles=300", "target.thickness_diameters=2", "integrator.max_displacement=0.04"]));
+    let (st, mut sim) = build(&with_effects(
+        &["crater_profile"],
+        &["projectile.particles=300", "target.thickness_diameters=2", "integrator.max_displacement=0.04"],
+    ));
     let profile_now = |sim: &mut Simulation| {
         let z = surface(&sim.sample().unwrap());
         let reads = sim.on_demand(profile::DEMAND).unwrap().expect("on-demand profile");
@@ -265,7 +292,10 @@ fn the_crater_profile_is_flat_before_and_has_the_crater_near_the_axis_after() {
     assert!(flat.iter().all(|p| p.depth <= 0.05 && p.depth >= -0.85), "intact plate: {flat:?}");
     sim.advance(700).unwrap();
     let after = profile::relative(&profile_now(&mut sim), &flat);
-    eprintln!("profile after impact (radius a, depth a): {:?}", after.iter().map(|p| (p.radius, (p.depth * 100.0).round() / 100.0)).collect::<Vec<_>>());
+    eprintln!(
+        "profile after impact (radius a, depth a): {:?}",
+        after.iter().map(|p| (p.radius, (p.depth * 100.0).round() / 100.0)).collect::<Vec<_>>()
+    );
     // The crater lies within a ball diameter of the axis; rings beyond 1.2 d are still at the
     // surface.
     let d = st.info.ball_diameter;
@@ -278,8 +308,10 @@ fn the_crater_profile_is_flat_before_and_has_the_crater_near_the_axis_after() {
 #[test]
 fn ejecta_appear_only_after_the_impact_and_move_up() {
     let _g = gpu_lock();
-    let (_, mut sim) = build(&with_effects(&["ejecta"], &["projectile.speed_m_s=2500", "effect_params.ejecta.height_a=1"]));
-    let read = |s: &crater::sim::Sample| ejecta::read(&bytemuck::pod_collect_to_vec(s.effect_read("ejecta_total").unwrap()));
+    let (_, mut sim) =
+        build(&with_effects(&["ejecta"], &["projectile.speed_m_s=2500", "effect_params.ejecta.height_a=1"]));
+    let read =
+        |s: &crater::sim::Sample| ejecta::read(&bytemuck::pod_collect_to_vec(s.effect_read("ejecta_total").unwrap()));
     let before = read(&sim.sample().unwrap());
     assert_eq!(before.count, 0, "the incoming ball is not ejecta");
     sim.advance(1200).unwrap();
@@ -331,7 +363,8 @@ fn the_displacement_effect_keeps_the_initial_sites() {
     let _g = gpu_lock();
     let (st, mut sim) = build(&with_effects(&["displacement"], &[]));
     sim.advance(300).unwrap();
-    let pos0: Vec<[f32; 4]> = crater::gpu::readback::read_vec(sim.context(), sim.buffer("pos0").unwrap(), st.system.n()).unwrap();
+    let pos0: Vec<[f32; 4]> =
+        crater::gpu::readback::read_vec(sim.context(), sim.buffer("pos0").unwrap(), st.system.n()).unwrap();
     assert_eq!(pos0, st.system.pos, "pos0 holds the initial sites");
     let pos = sim.read_positions().unwrap();
     let max = pos.iter().zip(&pos0).map(|(a, b)| (a[2] - b[2]).abs()).fold(0.0, f32::max);

@@ -45,7 +45,8 @@ fn compare(s: &Scene, steps: u64, fused_label: &str) -> (usize, usize) {
         fused.advance(50).unwrap();
         plain.advance(50).unwrap();
         let (a, b) = (fused.read_positions().unwrap(), plain.read_positions().unwrap());
-        let same = |x: &[[f32; 4]], y: &[[f32; 4]]| x.iter().zip(y).all(|(u, v)| u.map(f32::to_bits) == v.map(f32::to_bits));
+        let same =
+            |x: &[[f32; 4]], y: &[[f32; 4]]| x.iter().zip(y).all(|(u, v)| u.map(f32::to_bits) == v.map(f32::to_bits));
         assert!(same(&a, &b), "positions differ after {} steps", 50 * (k + 1));
         let (a, b) = (fused.read_velocities().unwrap(), plain.read_velocities().unwrap());
         assert!(same(&a, &b), "velocities differ after {} steps", 50 * (k + 1));
@@ -71,10 +72,14 @@ fn the_build_s_positions_are_saved_by_bin_count_when_fused() {
     let st = setup::build(&scene(&[])).unwrap_or_else(|e| panic!("{e}"));
     let labels = |sys: &crater::sim::setup::System| {
         let plan = crater::sim::plan::Plan::new(sys);
-        let mut v: Vec<String> = plan.step.iter().filter_map(|op| match op {
-            Op::IfRebuild(i) => Some(plan.passes[*i].full_label()),
-            _ => None,
-        }).collect();
+        let mut v: Vec<String> = plan
+            .step
+            .iter()
+            .filter_map(|op| match op {
+                Op::IfRebuild(i) => Some(plan.passes[*i].full_label()),
+                _ => None,
+            })
+            .collect();
         v.truncate(2);
         v
     };
@@ -82,13 +87,20 @@ fn the_build_s_positions_are_saved_by_bin_count_when_fused() {
     let plain = labels(&st.system.clone().with_fusion(false));
     assert_eq!(plain, ["bin_count", "nlist_pad"]);
     let plan = crater::sim::plan::Plan::new(&st.system.clone().with_fusion(false));
-    assert!(plan.step.iter().any(|op| matches!(op, Op::IfRebuild(i) if plan.passes[*i].label == "nlist_ref")), "{}", plan.describe());
+    assert!(
+        plan.step.iter().any(|op| matches!(op, Op::IfRebuild(i) if plan.passes[*i].label == "nlist_ref")),
+        "{}",
+        plan.describe()
+    );
 }
 
 #[test]
 fn fused_kick_gives_the_same_trajectory_with_a_fixed_step_and_without_a_list() {
     let _g = gpu_lock();
-    let s = scene_from("tests/scenes/good/minimal.toml", &["integrator.kind=fixed", "integrator.skin=0", "effects=[\"absorbing_boundary\"]"]);
+    let s = scene_from(
+        "tests/scenes/good/minimal.toml",
+        &["integrator.kind=fixed", "integrator.skin=0", "effects=[\"absorbing_boundary\"]"],
+    );
     let (fused, plain) = compare(&s, 200, "verlet_kick + absorbing_boundary");
     assert_eq!(fused + 1, plain, "one pass fewer per step");
 }
@@ -100,7 +112,11 @@ fn a_correction_between_keeps_the_later_ones_apart() {
     let s = scene(&["effects=[\"fixed_base\", \"absorbing_boundary\"]"]);
     let st = setup::build(&s).unwrap_or_else(|e| panic!("{e}"));
     let plan = crater::sim::plan::Plan::new(&st.system);
-    let labels: Vec<String> = plan.step.iter().filter_map(|op| if let Op::Pass(i) = op { Some(plan.passes[*i].full_label()) } else { None }).collect();
+    let labels: Vec<String> = plan
+        .step
+        .iter()
+        .filter_map(|op| if let Op::Pass(i) = op { Some(plan.passes[*i].full_label()) } else { None })
+        .collect();
     let tail: Vec<&str> = labels.iter().skip_while(|l| *l != "verlet_kick").map(|s| s.as_str()).collect();
     assert_eq!(tail, ["verlet_kick", "fixed_base (kick)", "absorbing_boundary", "motion_max"], "{}", plan.describe());
 }

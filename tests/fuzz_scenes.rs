@@ -83,25 +83,127 @@ impl Rng {
 
 /// Values a user (or a broken script) might write.
 const NASTY: &[&str] = &[
-    "0", "-0", "-1", "1", "2", "13", "12", "0.5", "1e308", "-1e308", "1e309", "1e-300", "5e-324", "nan", "+nan", "inf", "-inf",
-    "4294967295", "4294967296", "9223372036854775807", "-9223372036854775808", "1e19", "5e7", "50000000", "1e9", "1e10",
-    "2.5", "0.1", "100", "20000", "20001", "true", "false", "\"\"", "\"copper\"", "\"steel\"", "\"nope\"", "\"end_time\"",
-    "\"settled\"", "\"fixed\"", "\"adaptive\"", "\"shifted\"", "\"f64\"", "[]", "{}", "[1, 2]", "[0, 0, 0]", "[1e308, -1e308]",
-    "[\"energy\"]", "[\"absorbing_boundary\", \"temperature\"]", "[\"damage\", \"damage\"]", "{ a = 1 }", "1979-05-27T07:32:00Z",
-    "0x10", "1_000", "'single'", "\"\"\"multi\nline\"\"\"", "\"\\u0000\"", "\"ü∂ƒ©\"",
+    "0",
+    "-0",
+    "-1",
+    "1",
+    "2",
+    "13",
+    "12",
+    "0.5",
+    "1e308",
+    "-1e308",
+    "1e309",
+    "1e-300",
+    "5e-324",
+    "nan",
+    "+nan",
+    "inf",
+    "-inf",
+    "4294967295",
+    "4294967296",
+    "9223372036854775807",
+    "-9223372036854775808",
+    "1e19",
+    "5e7",
+    "50000000",
+    "1e9",
+    "1e10",
+    "2.5",
+    "0.1",
+    "100",
+    "20000",
+    "20001",
+    "true",
+    "false",
+    "\"\"",
+    "\"copper\"",
+    "\"steel\"",
+    "\"nope\"",
+    "\"end_time\"",
+    "\"settled\"",
+    "\"fixed\"",
+    "\"adaptive\"",
+    "\"shifted\"",
+    "\"f64\"",
+    "[]",
+    "{}",
+    "[1, 2]",
+    "[0, 0, 0]",
+    "[1e308, -1e308]",
+    "[\"energy\"]",
+    "[\"absorbing_boundary\", \"temperature\"]",
+    "[\"damage\", \"damage\"]",
+    "{ a = 1 }",
+    "1979-05-27T07:32:00Z",
+    "0x10",
+    "1_000",
+    "'single'",
+    "\"\"\"multi\nline\"\"\"",
+    "\"\\u0000\"",
+    "\"ü∂ƒ©\"",
 ];
 
 const KEYS: &[&str] = &[
-    "name", "description", "effects", "projectile.metal", "projectile.diameter_mm", "projectile.particles", "projectile.speed_m_s",
-    "projectile.gap_a", "target.metal", "target.width_mm", "target.width_diameters", "target.thickness_mm",
-    "target.thickness_diameters", "model.cutoff", "model.gamma", "model.beta", "model.kappa", "model.energy_j", "model.potential",
-    "integrator.kind", "integrator.max_displacement", "integrator.max_step_fraction", "integrator.step_fraction",
-    "integrator.precision", "run.stop", "run.end_us", "run.settle_tolerance", "run.settle_window_us", "run.max_steps",
-    "run.replicas", "run.seed", "measure.sample_every", "measure.column_radius", "measure.fill_fraction",
-    "measure.front_quantile", "output.dir", "render.camera", "render.color", "render.range", "render.size", "render.every_us",
-    "render.cut", "render.cut_normal", "render.cut_offset_mm", "render.fov_deg", "metals.x.density_kg_m3", "metals.x.hardness_pa",
-    "effect_params.absorbing_boundary.thickness_a", "effect_params.absorbing_boundary.max_rate", "effect_params.damage.stretch",
-    "projectile", "a.b.c.d.e.f.g.h", "", ".", "..", "projectile.", ".speed", "x y", "ü",
+    "name",
+    "description",
+    "effects",
+    "projectile.metal",
+    "projectile.diameter_mm",
+    "projectile.particles",
+    "projectile.speed_m_s",
+    "projectile.gap_a",
+    "target.metal",
+    "target.width_mm",
+    "target.width_diameters",
+    "target.thickness_mm",
+    "target.thickness_diameters",
+    "model.cutoff",
+    "model.gamma",
+    "model.beta",
+    "model.kappa",
+    "model.energy_j",
+    "model.potential",
+    "integrator.kind",
+    "integrator.max_displacement",
+    "integrator.max_step_fraction",
+    "integrator.step_fraction",
+    "integrator.precision",
+    "run.stop",
+    "run.end_us",
+    "run.settle_tolerance",
+    "run.settle_window_us",
+    "run.max_steps",
+    "run.replicas",
+    "run.seed",
+    "measure.sample_every",
+    "measure.column_radius",
+    "measure.fill_fraction",
+    "measure.front_quantile",
+    "output.dir",
+    "render.camera",
+    "render.color",
+    "render.range",
+    "render.size",
+    "render.every_us",
+    "render.cut",
+    "render.cut_normal",
+    "render.cut_offset_mm",
+    "render.fov_deg",
+    "metals.x.density_kg_m3",
+    "metals.x.hardness_pa",
+    "effect_params.absorbing_boundary.thickness_a",
+    "effect_params.absorbing_boundary.max_rate",
+    "effect_params.damage.stretch",
+    "projectile",
+    "a.b.c.d.e.f.g.h",
+    "",
+    ".",
+    "..",
+    "projectile.",
+    ".speed",
+    "x y",
+    "ü",
 ];
 
 fn corpus() -> Vec<(PathBuf, String)> {
@@ -159,7 +261,10 @@ fn mutate(rng: &mut Rng, text: &str, others: &[(PathBuf, String)]) -> String {
                 let i = rng.below(n.max(1));
                 let junk: String = (0..1 + rng.below(12))
                     .map(|_| {
-                        let c = rng.pick(&['"', '\'', '[', ']', '{', '}', '=', '.', ',', '#', '\\', '\n', '\t', ' ', 'a', '1', 'e', '-', 'é', '\u{0}', '\u{7f}', '\u{feff}', '𝄞']);
+                        let c = rng.pick(&[
+                            '"', '\'', '[', ']', '{', '}', '=', '.', ',', '#', '\\', '\n', '\t', ' ', 'a', '1', 'e',
+                            '-', 'é', '\u{0}', '\u{7f}', '\u{feff}', '𝄞',
+                        ]);
                         *c
                     })
                     .collect();
@@ -176,7 +281,19 @@ fn mutate(rng: &mut Rng, text: &str, others: &[(PathBuf, String)]) -> String {
                 lines.truncate(keep);
             }
             7 => {
-                let header = rng.pick(&["[projectile]", "[target]", "[model]", "[run]", "[metals.x]", "[[run]]", "[effect_params.damage]", "[a.b.c.d.e.f.g.h.i.j]", "[render]", "[]", "[projectile.metal]"]);
+                let header = rng.pick(&[
+                    "[projectile]",
+                    "[target]",
+                    "[model]",
+                    "[run]",
+                    "[metals.x]",
+                    "[[run]]",
+                    "[effect_params.damage]",
+                    "[a.b.c.d.e.f.g.h.i.j]",
+                    "[render]",
+                    "[]",
+                    "[projectile.metal]",
+                ]);
                 lines.insert(rng.below(n + 1), header.to_string());
             }
             8 => {
@@ -207,7 +324,10 @@ fn mutate(rng: &mut Rng, text: &str, others: &[(PathBuf, String)]) -> String {
 }
 
 /// Plausible values: inside or near the keys' ranges.
-const PLAUSIBLE: &[&str] = &["0.02", "0.04", "0.5", "1", "2", "3", "5", "13", "60", "100", "300", "800", "1046", "2500", "1e3", "2e4", "0.9", "1.1", "2.1", "2.5"];
+const PLAUSIBLE: &[&str] = &[
+    "0.02", "0.04", "0.5", "1", "2", "3", "5", "13", "60", "100", "300", "800", "1046", "2500", "1e3", "2e4", "0.9",
+    "1.1", "2.1", "2.5",
+];
 
 fn gentle(rng: &mut Rng, text: &str) -> (String, Vec<String>) {
     if rng.below(2) == 0 {
@@ -227,11 +347,17 @@ fn gentle(rng: &mut Rng, text: &str) -> (String, Vec<String>) {
 
 /// A case's text for a failure message: long lines and long files cut.
 fn shorten(text: &str) -> String {
-    let lines: Vec<String> = text
-        .lines()
-        .take(80)
-        .map(|l| if l.chars().count() > 160 { l.chars().take(160).collect::<String>() + " [...]" } else { l.to_string() })
-        .collect();
+    let lines: Vec<String> =
+        text.lines()
+            .take(80)
+            .map(|l| {
+                if l.chars().count() > 160 {
+                    l.chars().take(160).collect::<String>() + " [...]"
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect();
     lines.join("\n")
 }
 
@@ -333,7 +459,10 @@ fn mutated_scenes_and_overrides_load_or_fail_cleanly() {
         slowest.as_secs_f64() * 1e3,
         most_bytes as f64 / 1e6
     );
-    assert!(loaded > CASES / 20 && refused > CASES / 2, "the mutations do not cover both outcomes: {loaded} loaded, {refused} refused");
+    assert!(
+        loaded > CASES / 20 && refused > CASES / 2,
+        "the mutations do not cover both outcomes: {loaded} loaded, {refused} refused"
+    );
 
     // Through the binary: exit 0 (a dry run of a scene that loads and fits) or 2 (refused),
     // never a panic (101) or a signal.

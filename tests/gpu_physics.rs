@@ -445,7 +445,8 @@ fn a_small_impact_settles_to_a_finite_depth() {
     // depth still crept by 3.6% over the last fifth at 800 µs, and the stop rule (which must
     // hold for a further window) rightly did not call it settled.
     // Samples every 10 steps, so that each third of the last fifth holds several.
-    let scene = quick_scene(&["effects=[\"absorbing_boundary\",\"temperature\",\"phases\"]", "measure.sample_every=10"]);
+    let scene =
+        quick_scene(&["effects=[\"absorbing_boundary\",\"temperature\",\"phases\"]", "measure.sample_every=10"]);
     let st = setup::build(&scene).unwrap();
     let t = std::time::Instant::now();
     let out = crater::run::run(gpu(), &scene, &st, |_| {}).unwrap();
@@ -466,8 +467,12 @@ fn a_small_impact_settles_to_a_finite_depth() {
     // 19.92 µs), so II and III may fall on the same sample.
     let ph = s.phases.expect("phases effect");
     eprintln!("phases: {ph:?}");
-    let times = [ph.contact_us, ph.quasi_steady_us, ph.inertial_us, ph.oscillation_us].map(|t| t.expect("every phase found"));
-    assert!(times[0] < times[1] && times[1] <= times[2] && times[2] < times[3] && times[3] < s.simulated_us, "{times:?}");
+    let times =
+        [ph.contact_us, ph.quasi_steady_us, ph.inertial_us, ph.oscillation_us].map(|t| t.expect("every phase found"));
+    assert!(
+        times[0] < times[1] && times[1] <= times[2] && times[2] < times[3] && times[3] < s.simulated_us,
+        "{times:?}"
+    );
     let gap_us = st.info.gap * st.units.a_m * 1e3 / scene.projectile.speed_m_s * 1e3;
     assert!(times[0] >= gap_us, "contact at {} us before the ball crossed the {gap_us} us gap", times[0]);
     assert!(s.depth_mm > 0.0 && s.depth_mm < scene.target.thickness_mm, "depth {} mm", s.depth_mm);

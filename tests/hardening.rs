@@ -29,13 +29,26 @@ fn crater(args: &[&str]) -> Command {
 }
 
 /// A 60-particle ball for 30 µs (a few seconds).
-const TINY: &[&str] =
-    &["--set", "projectile.particles=60", "--set", "run.stop=end_time", "--set", "run.end_us=30", "--set", "measure.sample_every=10"];
+const TINY: &[&str] = &[
+    "--set",
+    "projectile.particles=60",
+    "--set",
+    "run.stop=end_time",
+    "--set",
+    "run.end_us=30",
+    "--set",
+    "measure.sample_every=10",
+];
 
 /// Runs `cmd` to its end (killed after `limit`): exit code, stderr, wall time and peak
 /// resident memory in bytes (from wait4's rusage of this child alone).
+#[allow(clippy::zombie_processes)] // reaped by wait4 below, which std's Child does not see
 fn measured(mut cmd: Command, limit: Duration) -> (Option<i32>, String, Duration, u64) {
-    let err = std::env::temp_dir().join(format!("crater-hardening-{}-stderr-{:?}", std::process::id(), std::thread::current().id()));
+    let err = std::env::temp_dir().join(format!(
+        "crater-hardening-{}-stderr-{:?}",
+        std::process::id(),
+        std::thread::current().id()
+    ));
     let child = cmd.stdout(Stdio::null()).stderr(std::fs::File::create(&err).unwrap()).spawn().unwrap();
     let pid = child.id() as libc::pid_t;
     let t = Instant::now();
@@ -86,7 +99,8 @@ fn devices_fifos_and_huge_files_are_refused_fast_and_small() {
     }
     let out = dir.join("out");
     let scene = root().join("scenes/quick.toml");
-    let (fifo, big, out, scene) = (fifo.to_str().unwrap(), big.to_str().unwrap(), out.to_str().unwrap(), scene.to_str().unwrap());
+    let (fifo, big, out, scene) =
+        (fifo.to_str().unwrap(), big.to_str().unwrap(), out.to_str().unwrap(), scene.to_str().unwrap());
     let cases: Vec<(Vec<&str>, &str)> = vec![
         (vec!["run", "/dev/zero", "--dry-run"], "character device"),
         (vec!["run", "/dev/urandom"], "character device"),
@@ -100,7 +114,12 @@ fn devices_fifos_and_huge_files_are_refused_fast_and_small() {
     ];
     for (args, want) in cases {
         let (code, err, wall, rss) = measured(crater(&args), Duration::from_secs(20));
-        eprintln!("{args:?}: exit {code:?} in {:.3} s, {:.1} MB resident: {}", wall.as_secs_f64(), rss as f64 / 1e6, err.trim());
+        eprintln!(
+            "{args:?}: exit {code:?} in {:.3} s, {:.1} MB resident: {}",
+            wall.as_secs_f64(),
+            rss as f64 / 1e6,
+            err.trim()
+        );
         assert_eq!(code, Some(2), "{args:?}: {err}");
         assert!(err.contains(want), "{args:?}: {err}");
         assert!(wall < Duration::from_secs(5), "{args:?} took {wall:?}");
@@ -186,7 +205,8 @@ fn one_run_at_a_time_per_folder_and_no_stale_file_survives() {
         let o = run_cmd(&out, second).output().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         assert_eq!(out.join("energy.csv").exists(), second == energy, "a stale effect CSV survived");
-        let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
         let effects = summary["effects"].to_string();
         assert_eq!(effects.contains("energy"), second == energy, "{effects}");
         let _ = std::fs::remove_dir_all(&out);

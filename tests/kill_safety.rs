@@ -22,8 +22,16 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 /// The tiny scene every command here runs: a 60-particle ball for 30 µs.
-const TINY: &[&str] =
-    &["--set", "projectile.particles=60", "--set", "run.stop=end_time", "--set", "run.end_us=30", "--set", "measure.sample_every=10"];
+const TINY: &[&str] = &[
+    "--set",
+    "projectile.particles=60",
+    "--set",
+    "run.stop=end_time",
+    "--set",
+    "run.end_us=30",
+    "--set",
+    "measure.sample_every=10",
+];
 
 fn command(args: &[&str], out: &Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_crater"));
@@ -95,7 +103,8 @@ fn check_complete(dir: &Path, when: &str) -> usize {
         let ext = if name == ".crater-outputs" { Some("txt") } else { f.extension().and_then(|e| e.to_str()) };
         match ext {
             Some("json") => {
-                let v: serde_json::Value = serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{what}: not whole JSON: {e}"));
+                let v: serde_json::Value =
+                    serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{what}: not whole JSON: {e}"));
                 assert!(v.is_object(), "{what}");
             }
             Some("csv") => {
@@ -104,12 +113,19 @@ fn check_complete(dir: &Path, when: &str) -> usize {
                 let mut lines = text.lines();
                 let fields = csv_fields(lines.next().unwrap_or_else(|| panic!("{what}: empty")));
                 for (k, l) in lines.enumerate() {
-                    assert_eq!(csv_fields(l), fields, "{what}: row {} has {} fields, the header {fields}", k + 1, csv_fields(l));
+                    assert_eq!(
+                        csv_fields(l),
+                        fields,
+                        "{what}: row {} has {} fields, the header {fields}",
+                        k + 1,
+                        csv_fields(l)
+                    );
                 }
             }
             Some("png") => {
-                let mut reader =
-                    png::Decoder::new(std::io::Cursor::new(bytes)).read_info().unwrap_or_else(|e| panic!("{what}: not a whole PNG: {e}"));
+                let mut reader = png::Decoder::new(std::io::Cursor::new(bytes))
+                    .read_info()
+                    .unwrap_or_else(|e| panic!("{what}: not a whole PNG: {e}"));
                 let mut buf = vec![0; reader.output_buffer_size().unwrap_or(0)];
                 reader.next_frame(&mut buf).unwrap_or_else(|e| panic!("{what}: not a whole PNG: {e}"));
             }
@@ -205,7 +221,10 @@ fn a_killed_sweep_never_leaves_a_half_written_cache_and_resumes_to_the_same_rows
     let args = ["sweep", "scenes/quick.toml", "--metals", "copper", "--speeds", "800,1200,1600"];
     let (out, reference) = exercise(&args, "sweep", 5, 0xC0FF_EE00_0000_0002);
     for run in ["copper-800", "copper-1200", "copper-1600"] {
-        let (a, b) = (json(&out.join("runs").join(run).join("summary.json")), json(&reference.join("runs").join(run).join("summary.json")));
+        let (a, b) = (
+            json(&out.join("runs").join(run).join("summary.json")),
+            json(&reference.join("runs").join(run).join("summary.json")),
+        );
         assert_eq!(a["h_over_d"], b["h_over_d"], "{run}");
         assert_eq!(a["steps"], b["steps"], "{run}");
     }
@@ -216,8 +235,19 @@ fn a_killed_sweep_never_leaves_a_half_written_cache_and_resumes_to_the_same_rows
 #[test]
 fn a_killed_study_never_leaves_a_half_written_cache() {
     let args = [
-        "study", "scenes/quick.toml", "-q", "--resolutions", "40,60", "--fixed-steps", "none", "--adaptive", "none", "--potentials",
-        "none", "--precisions", "none",
+        "study",
+        "scenes/quick.toml",
+        "-q",
+        "--resolutions",
+        "40,60",
+        "--fixed-steps",
+        "none",
+        "--adaptive",
+        "none",
+        "--potentials",
+        "none",
+        "--precisions",
+        "none",
     ];
     let (out, reference) = exercise(&args, "study", 4, 0xC0FF_EE00_0000_0003);
     // The same runs are in both caches (wall times differ; the depths do not).
@@ -225,7 +255,9 @@ fn a_killed_study_never_leaves_a_half_written_cache() {
         let mut v: Vec<(String, String)> = files(&dir.join("runs"))
             .into_iter()
             .filter(|p| p.extension().is_some_and(|e| e == "json"))
-            .map(|p| (p.file_name().unwrap().to_string_lossy().into_owned(), json(&p)["measured"]["h_over_d"].to_string()))
+            .map(|p| {
+                (p.file_name().unwrap().to_string_lossy().into_owned(), json(&p)["measured"]["h_over_d"].to_string())
+            })
             .collect();
         v.sort();
         v

@@ -52,14 +52,26 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
     let (base, check) = (&jobs[0], &jobs[1]);
     assert_eq!(check.b, vec![40.0]);
     assert!((check.plate[0] / base.plate[0] - 1.5).abs() < 1e-9 && (check.plate[1] / base.plate[1] - 1.5).abs() < 1e-9);
-    assert!(check.particles_total > 2 * base.particles_total, "a 1.5x wider and thicker plate holds about 3.4x the particles");
+    assert!(
+        check.particles_total > 2 * base.particles_total,
+        "a 1.5x wider and thicker plate holds about 3.4x the particles"
+    );
     assert_eq!(check.ball_particles, base.ball_particles);
 
     let points = ladder::run_ladder(gpu(), &quick(), &spec, &jobs, |_, _, _| {}).unwrap();
     assert_eq!(points.len(), 2 + 1 + 1 + 1);
     for p in &points {
         let s = &p.row.summary;
-        eprintln!("n={} plate {:?} B={} h/d={:.4} ± {:.4} settled {} E/Ecoh {:.3}", p.particles_requested, p.plate, p.b, p.h(), p.se(), s.settled, p.energy_fraction);
+        eprintln!(
+            "n={} plate {:?} B={} h/d={:.4} ± {:.4} settled {} E/Ecoh {:.3}",
+            p.particles_requested,
+            p.plate,
+            p.b,
+            p.h(),
+            p.se(),
+            s.settled,
+            p.energy_fraction
+        );
         assert_eq!(p.row.replicas().0, 2);
         assert!((p.x - p.b / 0.03).abs() < 1e-9 * p.x);
         assert!(p.h().is_finite() && p.h() >= 0.0);
@@ -100,7 +112,8 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
 
     // The analysis, table and figures.
     let reference = ReferenceCurve::standin();
-    let rungs: Vec<ladder::RungAnalysis> = (0..2).filter_map(|i| ladder::analyse_rung(&points, i, &spec, &reference)).collect();
+    let rungs: Vec<ladder::RungAnalysis> =
+        (0..2).filter_map(|i| ladder::analyse_rung(&points, i, &spec, &reference)).collect();
     assert_eq!(rungs.len(), 2);
     assert_eq!(rungs[0].curve.len(), 2);
     let csv = ladder::csv(&points);
@@ -121,7 +134,17 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
     }
     // The dry run counts the finished replicas and estimates nothing left to run.
     let dry = Command::new(env!("CARGO_BIN_EXE_crater"))
-        .args(["ladder", quick().to_str().unwrap(), "--dry-run", "--out", out.to_str().unwrap(), "--rung", "40:15,40:2", "--rung", "60:40:2"])
+        .args([
+            "ladder",
+            quick().to_str().unwrap(),
+            "--dry-run",
+            "--out",
+            out.to_str().unwrap(),
+            "--rung",
+            "40:15,40:2",
+            "--rung",
+            "60:40:2",
+        ])
         .args(user().iter().flat_map(|s| ["--set".to_string(), s.clone()]))
         .output()
         .unwrap();
@@ -145,7 +168,11 @@ fn bad_ladder_options_exit_2_and_name_the_option() {
         (vec!["--slope-range", "40:5"], "LOW < HIGH"),
         (vec!["--metal", "unobtainium"], "unobtainium"),
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_crater")).args(["ladder", quick().to_str().unwrap(), "--dry-run"]).args(&args).output().unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_crater"))
+            .args(["ladder", quick().to_str().unwrap(), "--dry-run"])
+            .args(&args)
+            .output()
+            .unwrap();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(needle), "{args:?}: {err}");

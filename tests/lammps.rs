@@ -20,19 +20,30 @@ fn root() -> &'static Path {
 
 /// The venv's `lmp` binary (installing the wheel when the venv lacks it).
 fn lammps() -> (PathBuf, PathBuf) {
-    let venv = std::env::var_os("CRATER_LAMMPS_VENV").map(PathBuf::from).unwrap_or_else(|| root().join("target/lammps-venv"));
+    let venv =
+        std::env::var_os("CRATER_LAMMPS_VENV").map(PathBuf::from).unwrap_or_else(|| root().join("target/lammps-venv"));
     let find = |venv: &Path| -> Option<PathBuf> {
         let lib = venv.join("lib");
-        std::fs::read_dir(&lib).ok()?.filter_map(|e| e.ok()).map(|e| e.path().join("site-packages/lammps/lmp")).find(|p| p.is_file())
+        std::fs::read_dir(&lib)
+            .ok()?
+            .filter_map(|e| e.ok())
+            .map(|e| e.path().join("site-packages/lammps/lmp"))
+            .find(|p| p.is_file())
     };
     if find(&venv).is_none() {
         eprintln!("installing {WHEEL} into {}", venv.display());
         let ok = Command::new("python3").args(["-m", "venv"]).arg(&venv).status().is_ok_and(|s| s.success());
-        assert!(ok, "`python3 -m venv {}` failed: LAMMPS cannot be installed (Debian: apt-get install python3-venv)", venv.display());
-        let ok = Command::new(venv.join("bin/pip")).args(["install", "--quiet", WHEEL]).status().is_ok_and(|s| s.success());
+        assert!(
+            ok,
+            "`python3 -m venv {}` failed: LAMMPS cannot be installed (Debian: apt-get install python3-venv)",
+            venv.display()
+        );
+        let ok =
+            Command::new(venv.join("bin/pip")).args(["install", "--quiet", WHEEL]).status().is_ok_and(|s| s.success());
         assert!(ok, "`pip install {WHEEL}` into {} failed: LAMMPS cannot be installed", venv.display());
     }
-    let lmp = find(&venv).unwrap_or_else(|| panic!("no lammps/lmp under {}/lib after installing {WHEEL}", venv.display()));
+    let lmp =
+        find(&venv).unwrap_or_else(|| panic!("no lammps/lmp under {}/lib after installing {WHEEL}", venv.display()));
     (lmp, venv.join("lib"))
 }
 
@@ -48,7 +59,8 @@ fn depth_rows(path: &Path) -> Vec<(u64, f64, f64, f64)> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     let head: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let col = |n: &str| head.iter().position(|h| *h == n).unwrap_or_else(|| panic!("{n} missing in {}", path.display()));
+    let col =
+        |n: &str| head.iter().position(|h| *h == n).unwrap_or_else(|| panic!("{n} missing in {}", path.display()));
     let (cs, ct, cf, ch) = (col("steps"), col("time_us"), col("front_over_d"), col("h_over_d"));
     lines
         .map(|l| {
@@ -66,21 +78,49 @@ fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
     let (deck, analysed, ours) = (tmp.join("deck"), tmp.join("analysed"), tmp.join("crater"));
     // About 5000 particles, a fixed step of 0.005 T0, 40 µs (through contact and one transit).
     let set = [
-        "--set", "projectile.particles=60", "--set", "integrator.kind=fixed", "--set", "integrator.step_fraction=0.005",
-        "--set", "run.stop=end_time", "--set", "run.end_us=40", "--set", "measure.sample_every=10",
-        "--set", "effects=[\"absorbing_boundary\"]",
+        "--set",
+        "projectile.particles=60",
+        "--set",
+        "integrator.kind=fixed",
+        "--set",
+        "integrator.step_fraction=0.005",
+        "--set",
+        "run.stop=end_time",
+        "--set",
+        "run.end_us=40",
+        "--set",
+        "measure.sample_every=10",
+        "--set",
+        "effects=[\"absorbing_boundary\"]",
     ];
     let mut args = vec!["export", "lammps", "tests/scenes/good/minimal.toml", deck.to_str().unwrap()];
     args.extend_from_slice(&set);
     crater(&args);
 
     let t = std::time::Instant::now();
-    let out = Command::new(&lmp).args(["-in", "in.crater.lmp", "-log", "log.lammps"]).env("LD_LIBRARY_PATH", &lib).current_dir(&deck).output().unwrap();
+    let out = Command::new(&lmp)
+        .args(["-in", "in.crater.lmp", "-log", "log.lammps"])
+        .env("LD_LIBRARY_PATH", &lib)
+        .current_dir(&deck)
+        .output()
+        .unwrap();
     let lammps_s = t.elapsed().as_secs_f64();
-    assert!(out.status.success(), "LAMMPS failed:\n{}\n{}", String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "LAMMPS failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 
     let dump = deck.join("dump.lammpstrj");
-    let mut args = vec!["analyze", dump.to_str().unwrap(), "--scene", "tests/scenes/good/minimal.toml", "--out", analysed.to_str().unwrap()];
+    let mut args = vec![
+        "analyze",
+        dump.to_str().unwrap(),
+        "--scene",
+        "tests/scenes/good/minimal.toml",
+        "--out",
+        analysed.to_str().unwrap(),
+    ];
     args.extend_from_slice(&set);
     crater(&args);
     let t = std::time::Instant::now();
@@ -91,7 +131,8 @@ fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
 
     let l = depth_rows(&analysed.join("depth.csv"));
     let c = depth_rows(&ours.join("depth.csv"));
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(ours.join("summary.json")).unwrap()).unwrap();
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(ours.join("summary.json")).unwrap()).unwrap();
     let speed_mm_us = summary["speed_m_s"].as_f64().unwrap() * 1e-3;
     let d_mm = summary["ball_diameter_mm"].as_f64().unwrap();
     // Contact: the first crater sample with the front below the surface.

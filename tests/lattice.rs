@@ -58,10 +58,7 @@ fn nearest_distances(sites: &[DVec3], cell: f64) -> Vec<f64> {
 
 /// Sites as integer multiples of the half cube edge h (exact for lattice points).
 fn as_ints(sites: &[DVec3], h: f64) -> HashSet<(i64, i64, i64)> {
-    sites
-        .iter()
-        .map(|p| ((p.x / h).round() as i64, (p.y / h).round() as i64, (p.z / h).round() as i64))
-        .collect()
+    sites.iter().map(|p| ((p.x / h).round() as i64, (p.y / h).round() as i64, (p.z / h).round() as i64)).collect()
 }
 
 #[test]
@@ -312,7 +309,11 @@ fn reference_forces_obey_newtons_third_law_and_the_energy() {
                 let down = reference::potential_energy(&p, 2.1, shift);
                 let fd = -(up - down) / (2.0 * h);
                 let err = (fd - f[i][axis]).abs();
-                assert!(err < 1e-5 * f[i].length().max(1.0), "particle {i} axis {axis}: F = {}, -dU/dx = {fd}", f[i][axis]);
+                assert!(
+                    err < 1e-5 * f[i].length().max(1.0),
+                    "particle {i} axis {axis}: F = {}, -dU/dx = {fd}",
+                    f[i][axis]
+                );
             }
         }
     }
@@ -347,7 +348,12 @@ fn verlet_step_is_second_order() {
     let t0 = units::lj_period();
     let (e1, ev) = dimer_energy_error(t0 / 100.0);
     let (e2, _) = dimer_energy_error(t0 / 200.0);
-    eprintln!("dimer: energy error {:.3e} (T0/100), {:.3e} (T0/200) of {ev:.3e}; ratio {:.3}", e1 / ev, e2 / ev, e1 / e2);
+    eprintln!(
+        "dimer: energy error {:.3e} (T0/100), {:.3e} (T0/200) of {ev:.3e}; ratio {:.3}",
+        e1 / ev,
+        e2 / ev,
+        e1 / e2
+    );
     assert!(e1 < 4e-3 * ev, "energy error {:e} of the vibration energy", e1 / ev);
     assert!((3.5..4.5).contains(&(e1 / e2)), "error ratio {} for half the step", e1 / e2);
 }

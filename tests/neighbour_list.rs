@@ -118,7 +118,10 @@ fn nve_energy_with_the_list() {
     }
     let n_builds = builds(&sim);
     let worst = errs.iter().fold(0.0f64, |w, e| w.max(e.abs()));
-    eprintln!("1500 steps, {n_builds} builds: dE/KE0 {:?}", errs.iter().map(|e| format!("{e:+.2e}")).collect::<Vec<_>>());
+    eprintln!(
+        "1500 steps, {n_builds} builds: dE/KE0 {:?}",
+        errs.iter().map(|e| format!("{e:+.2e}")).collect::<Vec<_>>()
+    );
     assert!(n_builds >= 2, "only {n_builds} builds");
     // As with the cell gather (gpu_physics.rs): a bounded O(tau^2) offset near 2e-3 KE0.
     assert!(worst < 3e-3, "energy error {worst:e} of KE0");
@@ -193,7 +196,12 @@ fn overflowing_clusters_walk_the_cells() {
     let sim = Simulation::new(gpu(), &sys).unwrap();
     let st = sim.list_state().unwrap().unwrap();
     let err = rel_l2(&to_f64(&sim.read_forces().unwrap()), &reference::forces(&to_f64(&sys.pos), RC));
-    eprintln!("{} particles, {} of {} clusters overflowed; relative L2 force error {err:.3e}", pos.len(), st.overflows, st.last_clusters);
+    eprintln!(
+        "{} particles, {} of {} clusters overflowed; relative L2 force error {err:.3e}",
+        pos.len(),
+        st.overflows,
+        st.last_clusters
+    );
     assert!(st.overflows > 0, "nothing overflowed: the test does not reach the fallback");
     assert!(err < 1e-5, "relative L2 force error {err:e}");
 }
@@ -206,11 +214,17 @@ fn an_impact_with_the_list_follows_the_cell_gather() {
     let _g = gpu_lock();
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick.toml");
     let run = |skin: &str, steps: u64| {
-        let sets: Vec<String> = ["projectile.particles=60", "target.width_diameters=3", "target.thickness_diameters=1.5", "model.kappa=0.07", "effects=[]"]
-            .iter()
-            .map(|s| s.to_string())
-            .chain([format!("integrator.skin={skin}")])
-            .collect();
+        let sets: Vec<String> = [
+            "projectile.particles=60",
+            "target.width_diameters=3",
+            "target.thickness_diameters=1.5",
+            "model.kappa=0.07",
+            "effects=[]",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .chain([format!("integrator.skin={skin}")])
+        .collect();
         let scene = crater::scene::Scene::load(&path, &sets).unwrap();
         let st = crater::sim::setup::build(&scene).unwrap();
         let mut sim = Simulation::new(gpu(), &st.system).unwrap();

@@ -35,7 +35,8 @@ fn compare(name: &str, rgba: &[u8]) -> Result<(), String> {
         std::fs::write(&golden, encode_png(rgba, SIZE).unwrap()).unwrap();
         return Ok(());
     }
-    let (want, size) = decode_png(&golden).map_err(|e| format!("{name}: {e} (regenerate with CRATER_UPDATE_GOLDEN=1)"))?;
+    let (want, size) =
+        decode_png(&golden).map_err(|e| format!("{name}: {e} (regenerate with CRATER_UPDATE_GOLDEN=1)"))?;
     if size != SIZE {
         return Err(format!("{name}: reference is {size:?}, frame is {SIZE:?}"));
     }
@@ -92,9 +93,18 @@ fn three_views_match_their_references() {
     sim.advance(300).unwrap();
     let sample = DepthSample { steps: sim.steps(), time_us: st.units.time_us(sim.time()), ..Default::default() };
     let views = [
-        ("section-body", FrameOptions { size: SIZE, color: ColorMode::Body, camera: Preset::Section, ..Default::default() }),
-        ("section-speed", FrameOptions { size: SIZE, color: ColorMode::Speed, camera: Preset::Section, ..Default::default() }),
-        ("oblique-body", FrameOptions { size: SIZE, color: ColorMode::Body, camera: Preset::Oblique, ..Default::default() }),
+        (
+            "section-body",
+            FrameOptions { size: SIZE, color: ColorMode::Body, camera: Preset::Section, ..Default::default() },
+        ),
+        (
+            "section-speed",
+            FrameOptions { size: SIZE, color: ColorMode::Speed, camera: Preset::Section, ..Default::default() },
+        ),
+        (
+            "oblique-body",
+            FrameOptions { size: SIZE, color: ColorMode::Body, camera: Preset::Oblique, ..Default::default() },
+        ),
     ];
     let mut failures = Vec::new();
     for (name, opts) in views {
@@ -132,10 +142,11 @@ fn culling_draws_fewer_particles_and_the_same_picture() {
     use crater::render::output::FrameReader;
     use crater::render::Renderer;
     let _g = gpu_lock();
-    let sets: Vec<String> = ["projectile.particles=300", "target.width_diameters=3", "target.thickness_diameters=1.5", "effects=[]"]
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
+    let sets: Vec<String> =
+        ["projectile.particles=300", "target.width_diameters=3", "target.thickness_diameters=1.5", "effects=[]"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
     let scene = Scene::load(&root().join("scenes/quick.toml"), &sets).unwrap();
     let st = setup::build(&scene).unwrap();
     let ctx = gpu();
@@ -143,7 +154,9 @@ fn culling_draws_fewer_particles_and_the_same_picture() {
     sim.advance(400).unwrap();
     let n = sim.n_particles();
     let size = [320, 240];
-    for (color, camera) in [(ColorMode::Body, Preset::Section), (ColorMode::Speed, Preset::Section), (ColorMode::Body, Preset::Oblique)] {
+    for (color, camera) in
+        [(ColorMode::Body, Preset::Section), (ColorMode::Speed, Preset::Section), (ColorMode::Body, Preset::Oblique)]
+    {
         let opts = FrameOptions { size, color, camera, ..Default::default() };
         let view = view_for(&st, &opts);
         let overlay = overlay_for(&scene, &st, &view, size, 0.0, &DepthSample::default());
@@ -160,7 +173,11 @@ fn culling_draws_fewer_particles_and_the_same_picture() {
         let (culled, drawn) = frame(true);
         assert_eq!(none, None);
         let drawn = drawn.expect("a culled frame counts its instances") as usize;
-        let differing = all.chunks(4).zip(culled.chunks(4)).filter(|(a, b)| a[..3].iter().zip(&b[..3]).any(|(x, y)| x.abs_diff(*y) > 48)).count();
+        let differing = all
+            .chunks(4)
+            .zip(culled.chunks(4))
+            .filter(|(a, b)| a[..3].iter().zip(&b[..3]).any(|(x, y)| x.abs_diff(*y) > 48))
+            .count();
         let mean = all.iter().zip(&culled).map(|(a, b)| a.abs_diff(*b) as f64).sum::<f64>() / all.len() as f64;
         eprintln!("{color:?} {camera:?}: drew {drawn} of {n} particles; mean difference {mean:.4}, {differing} pixels beyond 48");
         assert!(drawn < n / 2, "culling kept {drawn} of {n}");

@@ -55,7 +55,12 @@ fn impact_points_lie_within_one_cell_and_follow_the_seed() {
     let a = setup::build_replica(&set, 0).unwrap();
     let b = setup::build_replica(&set, 1).unwrap();
     let ratio = a.info.plate_particles as f64 / b.info.plate_particles as f64;
-    assert!((ratio - 1.0).abs() < 0.02, "plates of {} and {} particles", a.info.plate_particles, b.info.plate_particles);
+    assert!(
+        (ratio - 1.0).abs() < 0.02,
+        "plates of {} and {} particles",
+        a.info.plate_particles,
+        b.info.plate_particles
+    );
     assert!((a.info.plate_half_width - b.info.plate_half_width).abs() < 1e-9 + edge);
 }
 
@@ -124,8 +129,18 @@ fn crater_run_with_replicas_writes_the_set_and_each_replica() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{}\n{stdout}", String::from_utf8_lossy(&out.stderr));
     assert!(stdout.contains("mean ± standard error over 2 replicas"), "{stdout}");
-    let summary: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
-    for key in ["replicas", "h_over_d_mean", "h_over_d_std", "h_over_d_stderr", "replica_h_over_d", "front_over_d_mean", "front_over_d_stderr", "replica_front_over_d"] {
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();
+    for key in [
+        "replicas",
+        "h_over_d_mean",
+        "h_over_d_std",
+        "h_over_d_stderr",
+        "replica_h_over_d",
+        "front_over_d_mean",
+        "front_over_d_stderr",
+        "replica_front_over_d",
+    ] {
         assert!(summary.get(key).is_some(), "summary.json lacks {key}");
     }
     assert_eq!(summary["replicas"], 2);
@@ -138,14 +153,19 @@ fn crater_run_with_replicas_writes_the_set_and_each_replica() {
     for k in 0..2 {
         let r = replicas::replica_dir(&dir, k);
         assert!(r.join("summary.json").is_file() && r.join("depth.csv").is_file(), "{}", r.display());
-        let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(r.join("summary.json")).unwrap()).unwrap();
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(r.join("summary.json")).unwrap()).unwrap();
         particle_steps += s["steps"].as_f64().unwrap() * particles;
         wall += s["wall_s"].as_f64().unwrap();
     }
     // The set's rate: every replica's particle-steps over the set's wall time (the replicas
     // run one after another), not one replica's particle-steps over it.
     let rate = summary["particle_steps_per_s"].as_f64().unwrap();
-    assert!((rate / (particle_steps / wall) - 1.0).abs() < 1e-9, "set rate {rate}, replicas' {}", particle_steps / wall);
+    assert!(
+        (rate / (particle_steps / wall) - 1.0).abs() < 1e-9,
+        "set rate {rate}, replicas' {}",
+        particle_steps / wall
+    );
     assert_eq!(summary["steps"].as_f64().unwrap() * particles, particle_steps);
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -24,9 +24,7 @@ fn toml_files(sub: &str) -> Vec<PathBuf> {
 fn first_line_tag(path: &Path, tag: &str) -> Option<String> {
     let text = fs::read_to_string(path).expect("readable");
     let first = text.lines().next()?;
-    first
-        .strip_prefix(&format!("# {tag}: "))
-        .map(|s| s.trim_end().to_string())
+    first.strip_prefix(&format!("# {tag}: ")).map(|s| s.trim_end().to_string())
 }
 
 fn sets(v: &[&str]) -> Vec<String> {
@@ -38,8 +36,7 @@ fn good_scenes_load() {
     let files = toml_files("tests/scenes/good");
     assert!(files.len() >= 5, "good scenes missing");
     for path in files {
-        let scene = Scene::load(&path, &[])
-            .unwrap_or_else(|e| panic!("{} should load: {e}", path.display()));
+        let scene = Scene::load(&path, &[]).unwrap_or_else(|e| panic!("{} should load: {e}", path.display()));
         match first_line_tag(&path, "warns") {
             Some(w) => assert!(
                 scene.warnings.iter().any(|x| x.contains(&w)),
@@ -47,12 +44,7 @@ fn good_scenes_load() {
                 path.display(),
                 scene.warnings
             ),
-            None => assert!(
-                scene.warnings.is_empty(),
-                "{}: unexpected warnings {:?}",
-                path.display(),
-                scene.warnings
-            ),
+            None => assert!(scene.warnings.is_empty(), "{}: unexpected warnings {:?}", path.display(), scene.warnings),
         }
     }
 }
@@ -66,23 +58,14 @@ fn bad_scenes_fail_with_the_promised_message() {
         let expect = first_line_tag(&path, "expect")
             .unwrap_or_else(|| panic!("{} lacks a `# expect: ` first line", path.display()));
         match Scene::load(&path, &[]) {
-            Ok(_) => wrong.push(format!(
-                "{}: loaded, expected an error containing {expect:?}",
-                path.display()
-            )),
+            Ok(_) => wrong.push(format!("{}: loaded, expected an error containing {expect:?}", path.display())),
             Err(e) => {
                 let shown = e.to_string();
                 println!("{shown}");
                 if !shown.contains(&expect) {
-                    wrong.push(format!(
-                        "{}:\n  expected: {expect}\n  got:      {shown}",
-                        path.display()
-                    ));
+                    wrong.push(format!("{}:\n  expected: {expect}\n  got:      {shown}", path.display()));
                 }
-                assert!(
-                    shown.starts_with(&path.display().to_string()),
-                    "{shown} does not name its file"
-                );
+                assert!(shown.starts_with(&path.display().to_string()), "{shown} does not name its file");
                 assert!(e.line_col.is_some(), "{shown} has no line:col");
             }
         }
@@ -115,11 +98,8 @@ fn override_a_number() {
     let s = Scene::load(&minimal(), &sets(&["projectile.speed_m_s=1500"])).expect("valid");
     assert_eq!(s.projectile.speed_m_s, 1500.0);
     // Later overrides win.
-    let s = Scene::load(
-        &minimal(),
-        &sets(&["projectile.speed_m_s=1500", "projectile.speed_m_s = 700.5"]),
-    )
-    .expect("valid");
+    let s =
+        Scene::load(&minimal(), &sets(&["projectile.speed_m_s=1500", "projectile.speed_m_s = 700.5"])).expect("valid");
     assert_eq!(s.projectile.speed_m_s, 700.5);
 }
 
@@ -133,11 +113,7 @@ fn override_a_list() {
 fn override_a_string_quoted_or_bare() {
     let s = Scene::load(&minimal(), &sets(&["model.potential=\"shifted\""])).expect("valid");
     assert_eq!(s.model.potential, Potential::Shifted);
-    let s = Scene::load(
-        &minimal(),
-        &sets(&["model.potential=shifted", "target.metal=steel"]),
-    )
-    .expect("valid");
+    let s = Scene::load(&minimal(), &sets(&["model.potential=shifted", "target.metal=steel"])).expect("valid");
     assert_eq!(s.model.potential, Potential::Shifted);
     assert_eq!(s.target.metal.name, "steel");
 }
@@ -155,43 +131,29 @@ fn override_creates_tables() {
     )
     .expect("valid");
     assert_eq!(s.projectile.metal.name, "lead");
-    assert_eq!(
-        s.integrator,
-        Integrator::Fixed {
-            step_fraction: 0.01
-        }
-    );
+    assert_eq!(s.integrator, Integrator::Fixed { step_fraction: 0.01 });
 }
 
 #[test]
 fn override_a_bad_key_suggests() {
-    let e =
-        Scene::load(&minimal(), &sets(&["projectile.spead_m_s=1500"])).expect_err("unknown key");
+    let e = Scene::load(&minimal(), &sets(&["projectile.spead_m_s=1500"])).expect_err("unknown key");
     assert_eq!(e.origin, "--set");
     assert_eq!(e.line_col, None);
     assert_eq!(e.key.as_deref(), Some("projectile.spead_m_s"));
     assert!(
-        e.to_string()
-            .starts_with("--set: `projectile.spead_m_s`: unknown key `spead_m_s` in [projectile]; did you mean `speed_m_s`?"),
+        e.to_string().starts_with(
+            "--set: `projectile.spead_m_s`: unknown key `spead_m_s` in [projectile]; did you mean `speed_m_s`?"
+        ),
         "{e}"
     );
 }
 
 #[test]
 fn override_a_bad_value() {
-    let e =
-        Scene::load(&minimal(), &sets(&["projectile.speed_m_s=50000"])).expect_err("out of range");
-    assert_eq!(
-        e.to_string(),
-        "--set: `projectile.speed_m_s`: 50000 is out of range: allowed (0, 20000] m/s"
-    );
-    let e =
-        Scene::load(&minimal(), &sets(&["projectile.speed_m_s=fast"])).expect_err("not a number");
-    assert!(
-        e.to_string()
-            .starts_with("--set: `projectile.speed_m_s`: expected a number"),
-        "{e}"
-    );
+    let e = Scene::load(&minimal(), &sets(&["projectile.speed_m_s=50000"])).expect_err("out of range");
+    assert_eq!(e.to_string(), "--set: `projectile.speed_m_s`: 50000 is out of range: allowed (0, 20000] m/s");
+    let e = Scene::load(&minimal(), &sets(&["projectile.speed_m_s=fast"])).expect_err("not a number");
+    assert!(e.to_string().starts_with("--set: `projectile.speed_m_s`: expected a number"), "{e}");
     let e = Scene::load(&minimal(), &sets(&["model.potential=cut"])).expect_err("bad enum");
     assert!(e.to_string().contains("unknown potential \"cut\""), "{e}");
 }
@@ -205,11 +167,7 @@ fn malformed_override() {
 
 #[test]
 fn supersonic_is_a_warning() {
-    let s = Scene::load(
-        &minimal(),
-        &sets(&["model.kappa=0.05", "integrator.kind=fixed"]),
-    )
-    .expect("only a warning");
+    let s = Scene::load(&minimal(), &sets(&["model.kappa=0.05", "integrator.kind=fixed"])).expect("only a warning");
     assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
     let w = &s.warnings[0];
     let c_l = s.sound_speed_m_s();
@@ -227,11 +185,7 @@ fn supersonic_is_a_warning() {
 #[test]
 fn unreadable_file() {
     let e = Scene::load(Path::new("tests/scenes/no-such-file.toml"), &[]).expect_err("missing");
-    assert!(
-        e.to_string()
-            .starts_with("tests/scenes/no-such-file.toml: cannot read the scene file"),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with("tests/scenes/no-such-file.toml: cannot read the scene file"), "{e}");
 }
 
 #[test]
@@ -264,9 +218,24 @@ fn good_and_bundled_scenes_build_a_setup() {
             gpu,
             est.gpu_bytes
         );
-        assert!((est.ball as f64 - ball).abs() <= 0.12 * ball + 8.0, "{}: ball {ball} counted {}", path.display(), est.ball);
-        assert!(est.plate as f64 >= plate && est.plate as f64 <= 1.02 * plate, "{}: plate {plate} counted {}", path.display(), est.plate);
-        assert!((est.gpu_bytes as f64 - gpu).abs() <= 0.05 * gpu, "{}: GPU bytes {gpu} counted {}", path.display(), est.gpu_bytes);
+        assert!(
+            (est.ball as f64 - ball).abs() <= 0.12 * ball + 8.0,
+            "{}: ball {ball} counted {}",
+            path.display(),
+            est.ball
+        );
+        assert!(
+            est.plate as f64 >= plate && est.plate as f64 <= 1.02 * plate,
+            "{}: plate {plate} counted {}",
+            path.display(),
+            est.plate
+        );
+        assert!(
+            (est.gpu_bytes as f64 - gpu).abs() <= 0.05 * gpu,
+            "{}: GPU bytes {gpu} counted {}",
+            path.display(),
+            est.gpu_bytes
+        );
     }
 }
 

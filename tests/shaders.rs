@@ -17,7 +17,8 @@ fn every_stage_parses_and_validates() {
     // fused variants are checked below).
     let variants = STAGES.iter().map(|(name, _)| (*name, &[][..])).chain([("sphere_fragment", &["srgb_out"][..])]);
     for (name, defines) in variants {
-        let src = shaders::source_with(name, defines).unwrap_or_else(|| panic!("stage `{name}` has an unresolvable include"));
+        let src =
+            shaders::source_with(name, defines).unwrap_or_else(|| panic!("stage `{name}` has an unresolvable include"));
         assert!(!src.contains("//#include"), "`{name}`: an include was left unexpanded");
         let module = match naga::front::wgsl::parse_str(&src) {
             Ok(m) => m,
@@ -75,13 +76,22 @@ fn every_pass_of_every_plan_names_a_stage() {
     // step's guard is checked by the second plan).
     use crater::scene::{Effect, Scene};
     let all: Vec<String> = Effect::ALL.iter().map(|e| format!("\"{}\"", e.name())).collect();
-    let others: Vec<String> = Effect::ALL.iter().filter(|e| **e != Effect::AdaptiveStep).map(|e| format!("\"{}\"", e.name())).collect();
+    let others: Vec<String> =
+        Effect::ALL.iter().filter(|e| **e != Effect::AdaptiveStep).map(|e| format!("\"{}\"", e.name())).collect();
     for sets in [
         vec!["projectile.particles=100".to_string(), format!("effects=[{}]", all.join(","))],
-        vec!["projectile.particles=100".to_string(), format!("effects=[{}]", others.join(",")), "integrator.kind=fixed".into()],
+        vec![
+            "projectile.particles=100".to_string(),
+            format!("effects=[{}]", others.join(",")),
+            "integrator.kind=fixed".into(),
+        ],
         // The damping layer and the adaptive step fused into the second kick.
         vec!["projectile.particles=100".to_string(), "effects=[\"absorbing_boundary\"]".into()],
-        vec!["projectile.particles=100".to_string(), "effects=[\"absorbing_boundary\"]".into(), "integrator.kind=fixed".into()],
+        vec![
+            "projectile.particles=100".to_string(),
+            "effects=[\"absorbing_boundary\"]".into(),
+            "integrator.kind=fixed".into(),
+        ],
     ] {
         let scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.toml"), &sets)
             .expect("minimal.toml loads");
@@ -92,13 +102,16 @@ fn every_pass_of_every_plan_names_a_stage() {
                 .unwrap_or_else(|| panic!("pass `{}` uses unknown stage `{}`", p.label, p.shader));
             // The pass binds exactly the stage's resources, in binding order, each a buffer
             // of the plan (a binding the shader does not use would fail at set-up).
-            let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{}: {}", p.full_label(), e.emit_to_string(&src)));
+            let module = naga::front::wgsl::parse_str(&src)
+                .unwrap_or_else(|e| panic!("{}: {}", p.full_label(), e.emit_to_string(&src)));
             if let Err(e) = Validator::new(ValidationFlags::all(), Capabilities::all()).validate(&module) {
                 panic!("{}: validation error:\n{}", p.full_label(), e.emit_to_string(&src));
             }
             // Bindings the stage uses (wgpu's automatic layout drops declared but unused ones).
             let referenced = |h: naga::Handle<naga::GlobalVariable>| {
-                let uses = |f: &naga::Function| f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::GlobalVariable(g) if *g == h));
+                let uses = |f: &naga::Function| {
+                    f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::GlobalVariable(g) if *g == h))
+                };
                 module.entry_points.iter().any(|ep| uses(&ep.function)) || module.functions.iter().any(|(_, f)| uses(f))
             };
             let mut used: Vec<u32> = module
@@ -116,7 +129,13 @@ fn every_pass_of_every_plan_names_a_stage() {
             // A pass fused in must have its section in the stage, or its work would vanish.
             let raw = STAGES.iter().find(|(n, _)| *n == p.shader).map(|s| s.1).unwrap_or_default();
             for part in &p.parts {
-                assert!(raw.contains(&format!("//#if {}", part.define)), "{}: no //#if {} section in {}", p.full_label(), part.define, p.shader);
+                assert!(
+                    raw.contains(&format!("//#if {}", part.define)),
+                    "{}: no //#if {} section in {}",
+                    p.full_label(),
+                    part.define,
+                    p.shader
+                );
             }
         }
         assert!(Effect::ALL.iter().filter(|e| scene.has_effect(**e)).all(|e| plan.has_effect(e.name())));
@@ -137,7 +156,10 @@ fn per_thread_constants_match_the_dispatch() {
     let check = crater::gpu::shaders::source("nlist_check").unwrap();
     assert!(check.contains(&format!("const CHUNK: u32 = {MOTION_CHUNK}u;")), "nlist_check CHUNK != MOTION_CHUNK");
     let kick = crater::gpu::shaders::source_with("verlet_kick", &["adaptive_step"]).unwrap();
-    assert!(kick.contains(&format!("const CHUNK: u32 = {MOTION_CHUNK}u;")) && !kick.contains("const CHUNK: u32 = 1u;"), "{kick}");
+    assert!(
+        kick.contains(&format!("const CHUNK: u32 = {MOTION_CHUNK}u;")) && !kick.contains("const CHUNK: u32 = 1u;"),
+        "{kick}"
+    );
     let plain = crater::gpu::shaders::source("verlet_kick").unwrap();
     assert!(plain.contains("const CHUNK: u32 = 1u;") && !plain.contains("atomicMax(&"), "{plain}");
 }
@@ -149,7 +171,9 @@ fn conditional_sections_follow_the_defines() {
     assert!(both.contains("fn absorb_factor") && both.contains("var<uniform> absorb") && both.contains("atomicMax(&"));
     assert!(both.contains("read_write> step: StepAtomics") && !both.contains("read> step: StepState"));
     let none = source_with("verlet_kick", &[]).unwrap();
-    assert!(!none.contains("fn absorb_factor") && !none.contains("var<uniform> absorb") && !none.contains("atomicMax(&"));
+    assert!(
+        !none.contains("fn absorb_factor") && !none.contains("var<uniform> absorb") && !none.contains("atomicMax(&")
+    );
     assert!(none.contains("read> step: StepState"));
     // No directive survives expansion.
     assert!(!both.contains("//#") && !none.contains("//#"));

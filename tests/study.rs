@@ -135,7 +135,10 @@ fn bad_axis_values_are_refused_before_anything_runs() {
     let out = crater(&["study", "scenes/quick.toml", "--adaptive", "0.9", "--out", "/nonexistent/never"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(err.contains("--adaptive") && err.contains("integrator.max_displacement") && err.contains("(0, 0.5]"), "{err}");
+    assert!(
+        err.contains("--adaptive") && err.contains("integrator.max_displacement") && err.contains("(0, 0.5]"),
+        "{err}"
+    );
     let out = crater(&["study", "scenes/quick.toml", "--preset", "huge"]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_ne!(out.status.code(), Some(0));

@@ -102,7 +102,10 @@ fn rebuild_applies_a_new_speed_and_restarts_and_bad_values_are_refused() {
     ex.params.energy = true;
     ex.apply(Action::Rebuild);
     assert!(ex.error.is_none(), "{:?}", ex.error);
-    assert_eq!((ex.scene.projectile.metal.name.as_str(), ex.scene.target.metal.name.as_str()), ("aluminium", "aluminium"));
+    assert_eq!(
+        (ex.scene.projectile.metal.name.as_str(), ex.scene.target.metal.name.as_str()),
+        ("aluminium", "aluminium")
+    );
     assert!(ex.latest().kinetic_j.is_some_and(|k| k > 0.0) && ex.latest().potential_j.is_some());
 }
 
@@ -152,7 +155,11 @@ fn saving_the_view_and_recording_write_pngs() {
     let t = ex.time_us();
     ex.apply(Action::ToggleRecord);
     assert!(!ex.is_recording() && ex.error.is_none(), "{:?}", ex.error);
-    let frames = std::fs::read_dir(&dir).expect("recording folder").filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().starts_with("frame_")).count();
+    let frames = std::fs::read_dir(&dir)
+        .expect("recording folder")
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("frame_"))
+        .count();
     // One frame at the start, then one at the first step past each 0.5 µs of simulated time.
     let want = (t / 0.5).floor() as usize + 1;
     assert!(frames >= 2 && frames.abs_diff(want) <= 1, "{frames} frames over {t:.3} µs (want about {want})");
@@ -176,7 +183,9 @@ impl Xvfb {
             .spawn()
             .unwrap_or_else(|e| panic!("the window test needs Xvfb (apt-get install xvfb): {e}"));
         let mut line = String::new();
-        std::io::BufReader::new(child.stdout.take().expect("stdout")).read_line(&mut line).expect("Xvfb prints its display");
+        std::io::BufReader::new(child.stdout.take().expect("stdout"))
+            .read_line(&mut line)
+            .expect("Xvfb prints its display");
         let n: u32 = line.trim().parse().unwrap_or_else(|_| panic!("Xvfb did not start (printed {line:?})"));
         Self { child, display: format!(":{n}") }
     }
@@ -246,11 +255,16 @@ fn the_window_shows_the_panel_and_the_particles() {
 
     // With a display but no adapter that can draw to it: the CLI's no-adapter error.
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_crater"));
-    cmd.args(["view", SCENE, "--set", SMALL, "--frames", "1"]).env("DISPLAY", &x.display).env("WGPU_ADAPTER_NAME", "no-such-adapter");
+    cmd.args(["view", SCENE, "--set", SMALL, "--frames", "1"])
+        .env("DISPLAY", &x.display)
+        .env("WGPU_ADAPTER_NAME", "no-such-adapter");
     let out = cmd.env_remove("WAYLAND_DISPLAY").output().expect("crater runs");
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(1), "{err}");
-    assert!(err.contains("no usable GPU adapter found that can draw to the window with WGPU_ADAPTER_NAME=no-such-adapter"), "{err}");
+    assert!(
+        err.contains("no usable GPU adapter found that can draw to the window with WGPU_ADAPTER_NAME=no-such-adapter"),
+        "{err}"
+    );
     assert!(err.contains("apt-get install mesa-vulkan-drivers"), "{err}");
 }
 

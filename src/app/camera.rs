@@ -49,7 +49,12 @@ impl OrbitCamera {
     }
 
     pub fn camera(&self) -> Camera {
-        Camera { eye: self.target + self.direction() * self.distance, target: self.target, up: Vec3::Z, fov_y: self.fov_y }
+        Camera {
+            eye: self.target + self.direction() * self.distance,
+            target: self.target,
+            up: Vec3::Z,
+            fov_y: self.fov_y,
+        }
     }
 
     /// Drag by (dx, dy) pixels: right turns the scene to the right, down tilts it toward the
@@ -137,7 +142,12 @@ mod tests {
         back.yaw = fitted.yaw;
         back.pitch = fitted.pitch;
         back.refit(bounds(), 1.6);
-        assert!((back.distance - fitted.distance).abs() < 1e-3 * fitted.distance, "{} vs {}", back.distance, fitted.distance);
+        assert!(
+            (back.distance - fitted.distance).abs() < 1e-3 * fitted.distance,
+            "{} vs {}",
+            back.distance,
+            fitted.distance
+        );
         assert_eq!(back.target, fitted.target);
     }
 }

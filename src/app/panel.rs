@@ -65,7 +65,11 @@ fn run_controls(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>)
     ui.horizontal(|ui| {
         ui.label("steps per frame");
         let mut auto = ex.steps_mode == StepsMode::Auto;
-        if ui.checkbox(&mut auto, "auto").on_hover_text("fits the steps to what each frame leaves (the window aims at 12.5 fps)").changed() {
+        if ui
+            .checkbox(&mut auto, "auto")
+            .on_hover_text("fits the steps to what each frame leaves (the window aims at 12.5 fps)")
+            .changed()
+        {
             ex.steps_mode = if auto { StepsMode::Auto } else { StepsMode::Fixed(ex.stats.auto_steps.max(1)) };
         }
         match &mut ex.steps_mode {
@@ -137,11 +141,15 @@ fn plots(ui: &mut egui::Ui, ex: &Explorer) {
             ex.samples.iter().filter_map(|s| f(s).map(|v| [s.time_us, v])).collect()
         };
         ui.label("energy, J, against t, µs");
-        Plot::new("energy").height(170.0).legend(Legend::default().position(Corner::RightBottom)).allow_scroll(false).show(ui, |p| {
-            p.line(Line::new("kinetic", PlotPoints::from(pick(|s| s.kinetic_j))));
-            p.line(Line::new("potential", PlotPoints::from(pick(|s| s.potential_j))));
-            p.line(Line::new("total", PlotPoints::from(pick(|s| Some(s.kinetic_j? + s.potential_j?)))));
-        });
+        Plot::new("energy")
+            .height(170.0)
+            .legend(Legend::default().position(Corner::RightBottom))
+            .allow_scroll(false)
+            .show(ui, |p| {
+                p.line(Line::new("kinetic", PlotPoints::from(pick(|s| s.kinetic_j))));
+                p.line(Line::new("potential", PlotPoints::from(pick(|s| s.potential_j))));
+                p.line(Line::new("total", PlotPoints::from(pick(|s| Some(s.kinetic_j? + s.potential_j?)))));
+            });
     }
 }
 
@@ -184,11 +192,14 @@ fn view_settings(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>
     ui.horizontal(|ui| {
         ui.label("colour");
         let before = v.color;
-        egui::ComboBox::from_id_salt("color").selected_text(format!("{:?}", v.color).to_lowercase()).show_ui(ui, |ui| {
-            for m in [ColorMode::Body, ColorMode::Speed, ColorMode::Kinetic, ColorMode::Displacement] {
-                ui.selectable_value(&mut v.color, m, format!("{m:?}").to_lowercase());
-            }
-        });
+        egui::ComboBox::from_id_salt("color").selected_text(format!("{:?}", v.color).to_lowercase()).show_ui(
+            ui,
+            |ui| {
+                for m in [ColorMode::Body, ColorMode::Speed, ColorMode::Kinetic, ColorMode::Displacement] {
+                    ui.selectable_value(&mut v.color, m, format!("{m:?}").to_lowercase());
+                }
+            },
+        );
         if v.color != before {
             v.range = None;
         }

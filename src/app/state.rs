@@ -15,11 +15,11 @@ use super::camera::OrbitCamera;
 use super::params::{self, SceneParams};
 use crate::campaign::reference::ReferenceCurve;
 use crate::error::{Error, Result};
+use crate::files::write_atomic;
 use crate::gpu::GpuContext;
 use crate::render::job::{overlay_for, scene_bounds, view_for, FrameOptions};
 use crate::render::output::{encode_png, write_apng, FrameReader, PngWriter};
 use crate::render::{ColorMode, Preset, Renderer, View};
-use crate::files::write_atomic;
 use crate::run::{DepthSample, StopReason, Tracker};
 use crate::scene::{Effect, Scene};
 use crate::sim::setup::{self, Setup};
@@ -205,13 +205,26 @@ fn start(ctx: &Arc<GpuContext>, mut scene: Scene) -> Result<Live> {
 impl Explorer {
     /// Loads the scene text (`origin` names it in errors) with the command line's overrides
     /// and starts it, paused or playing.
-    pub fn new(ctx: Arc<GpuContext>, text: String, origin: String, base_set: Vec<String>, out_dir: PathBuf) -> Result<Self> {
+    pub fn new(
+        ctx: Arc<GpuContext>,
+        text: String,
+        origin: String,
+        base_set: Vec<String>,
+        out_dir: PathBuf,
+    ) -> Result<Self> {
         let scene = Scene::from_toml_str(&text, &origin, &base_set)?;
         let live = start(&ctx, scene)?;
         let opts = FrameOptions::from_scene(&live.scene.render);
         let aspect = 16.0 / 10.0;
-        let camera = OrbitCamera::from_camera(&view_for(&live.setup, &FrameOptions { size: [1600, 1000], ..opts.clone() }).camera);
-        let (cut_normal, cut_offset_mm) = live.scene.render.cut.map(|(n, d)| (Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32), d)).unwrap_or((Vec3::NEG_Y, 0.0));
+        let camera = OrbitCamera::from_camera(
+            &view_for(&live.setup, &FrameOptions { size: [1600, 1000], ..opts.clone() }).camera,
+        );
+        let (cut_normal, cut_offset_mm) = live
+            .scene
+            .render
+            .cut
+            .map(|(n, d)| (Vec3::new(n[0] as f32, n[1] as f32, n[2] as f32), d))
+            .unwrap_or((Vec3::NEG_Y, 0.0));
         let view = ViewSettings {
             color: opts.color,
             range: opts.range,
@@ -477,7 +490,7 @@ impl Explorer {
             if let Some(r) = &mut self.recording {
                 r.step_us = Some((t1 - t0) / k as f64);
             }
-            if self.sim.steps() % every == 0 {
+            if self.sim.steps().is_multiple_of(every) {
                 self.take_sample()?;
             }
             if self.recording.as_ref().is_some_and(|r| self.setup.units.time_us(self.sim.time()) >= r.next_us) {
@@ -559,7 +572,8 @@ impl Explorer {
             return false;
         }
         let s = &self.stats;
-        s.draw_s <= CHEAP_DRAW_SHARE * PANEL_FRAME_S || s.last_draw.is_none_or(|t| t.elapsed().as_secs_f64() >= VIEW_INTERVAL_S)
+        s.draw_s <= CHEAP_DRAW_SHARE * PANEL_FRAME_S
+            || s.last_draw.is_none_or(|t| t.elapsed().as_secs_f64() >= VIEW_INTERVAL_S)
     }
 
     /// The wall time this frame can give the simulation: the frame's target less the panel's
@@ -632,7 +646,8 @@ impl Explorer {
         let target = self.renderer.as_ref().expect("drawn above").target();
         let mut reader: FrameReader<()> = FrameReader::new(&self.ctx, size);
         reader.push(&self.ctx, target, ())?;
-        let (rgba, _) = reader.take(&self.ctx)?.ok_or_else(|| Error::Gpu("the view's read-back returned nothing".into()))?;
+        let (rgba, _) =
+            reader.take(&self.ctx)?.ok_or_else(|| Error::Gpu("the view's read-back returned nothing".into()))?;
         let path = next_free(&self.out_dir, "view", ".png");
         write_atomic(&path, &encode_png(&rgba, size)?)?;
         Ok(path)
@@ -640,7 +655,10 @@ impl Explorer {
 
     fn start_recording(&mut self) -> Result<()> {
         if !(self.record_every_us.is_finite() && self.record_every_us > 0.0) {
-            return Err(Error::Gpu(format!("the recording interval must be positive, not {} µs", self.record_every_us)));
+            return Err(Error::Gpu(format!(
+                "the recording interval must be positive, not {} µs",
+                self.record_every_us
+            )));
         }
         let size = self.view_size().unwrap_or([1280, 800]);
         let dir = next_free(&self.out_dir, "recording", "");

@@ -17,10 +17,10 @@ use winit::window::{Window, WindowId};
 use super::panel;
 use super::state::{Action, Explorer};
 use crate::error::{Error, Result};
+use crate::files::write_atomic;
 use crate::gpu::{self, shaders, GpuContext};
 use crate::render::output::{encode_png, FrameReader};
 use crate::render::Preset;
-use crate::files::write_atomic;
 
 /// What `crater view` was asked for.
 #[derive(Debug, Clone)]
@@ -107,7 +107,10 @@ fn module(ctx: &GpuContext, name: &str) -> Result<wgpu::ShaderModule> {
     shaders::module(&ctx.device, name, &[])
 }
 
-fn present_pipeline(ctx: &GpuContext, format: wgpu::TextureFormat) -> Result<(wgpu::RenderPipeline, wgpu::BindGroupLayout)> {
+fn present_pipeline(
+    ctx: &GpuContext,
+    format: wgpu::TextureFormat,
+) -> Result<(wgpu::RenderPipeline, wgpu::BindGroupLayout)> {
     let d = &ctx.device;
     let layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("present"),
@@ -122,13 +125,22 @@ fn present_pipeline(ctx: &GpuContext, format: wgpu::TextureFormat) -> Result<(wg
             count: None,
         }],
     });
-    let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("present"), bind_group_layouts: &[Some(&layout)], immediate_size: 0 });
+    let pl = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("present"),
+        bind_group_layouts: &[Some(&layout)],
+        immediate_size: 0,
+    });
     let vs = module(ctx, "present_vertex")?;
     let fs = module(ctx, "present_fragment")?;
     let pipeline = d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some("present"),
         layout: Some(&pl),
-        vertex: wgpu::VertexState { module: &vs, entry_point: Some("main"), compilation_options: Default::default(), buffers: &[] },
+        vertex: wgpu::VertexState {
+            module: &vs,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
         primitive: wgpu::PrimitiveState::default(),
         depth_stencil: None,
         multisample: wgpu::MultisampleState::default(),
@@ -154,7 +166,9 @@ impl App {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(
             event_loop.owned_display_handle(),
         )));
-        let surface = instance.create_surface(window.clone()).map_err(|e| Error::Window(format!("cannot create a drawing surface: {e}")))?;
+        let surface = instance
+            .create_surface(window.clone())
+            .map_err(|e| Error::Window(format!("cannot create a drawing surface: {e}")))?;
         // The one device of the run must be able to draw to this window.
         let adapter = gpu::list_adapters(&instance)
             .into_iter()
@@ -182,7 +196,13 @@ impl App {
             color_space: wgpu::SurfaceColorSpace::Auto,
         };
         surface.configure(&ctx.device, &config);
-        let mut explorer = Explorer::new(ctx.clone(), self.text.clone(), self.origin.clone(), self.args.set.clone(), self.args.out_dir.clone())?;
+        let mut explorer = Explorer::new(
+            ctx.clone(),
+            self.text.clone(),
+            self.origin.clone(),
+            self.args.set.clone(),
+            self.args.out_dir.clone(),
+        )?;
         explorer.playing = !self.args.paused;
         explorer.render_scale = self.args.resolution.clamp(0.25, 1.0);
         let egui_ctx = egui::Context::default();
@@ -286,7 +306,9 @@ impl Win {
                     MouseButton::Left => {
                         let now = Instant::now();
                         let double = self.pointer.last_click.is_some_and(|(t, q)| {
-                            now.duration_since(t) < Duration::from_millis(400) && (p.0 - q.0).abs() < 6.0 && (p.1 - q.1).abs() < 6.0
+                            now.duration_since(t) < Duration::from_millis(400)
+                                && (p.0 - q.0).abs() < 6.0
+                                && (p.1 - q.1).abs() < 6.0
                         });
                         if double {
                             self.explorer.apply(Action::Refit);
@@ -335,11 +357,13 @@ impl Win {
         // a batch gets one pass up to the press, and the rest in the frame's own pass.
         let press = raw.events.iter().position(|e| matches!(e, egui::Event::PointerButton { pressed: true, .. }));
         let early = press
-            .filter(|&k| raw.events[k + 1..].iter().any(|e| matches!(e, egui::Event::PointerButton { pressed: false, .. })))
+            .filter(|&k| {
+                raw.events[k + 1..].iter().any(|e| matches!(e, egui::Event::PointerButton { pressed: false, .. }))
+            })
             .map(|k| {
                 let rest = raw.events.split_off(k + 1);
-                let first = egui::RawInput { events: std::mem::replace(&mut raw.events, rest), ..raw.clone() };
-                first
+
+                egui::RawInput { events: std::mem::replace(&mut raw.events, rest), ..raw.clone() }
             });
         let mut textures = egui::TexturesDelta::default();
         let mut free = egui::Rect::NOTHING;
@@ -425,7 +449,10 @@ impl Win {
                         view: target,
                         depth_slice: None,
                         resolve_target: None,
-                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(wgpu::Color::BLACK), store: wgpu::StoreOp::Store },
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                            store: wgpu::StoreOp::Store,
+                        },
                     })],
                     depth_stencil_attachment: None,
                     timestamp_writes: None,
@@ -473,7 +500,8 @@ impl Win {
             Some(t) => {
                 let mut reader: FrameReader<()> = FrameReader::new(&ctx, [sw, sh]);
                 reader.push(&ctx, &t, ())?;
-                let (mut rgba, _) = reader.take(&ctx)?.ok_or_else(|| Error::Gpu("the screenshot read-back returned nothing".into()))?;
+                let (mut rgba, _) =
+                    reader.take(&ctx)?.ok_or_else(|| Error::Gpu("the screenshot read-back returned nothing".into()))?;
                 if matches!(self.config.format, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb) {
                     for px in rgba.chunks_exact_mut(4) {
                         px.swap(0, 2);
@@ -511,7 +539,8 @@ impl ApplicationHandler for App {
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
         let Some(win) = self.win.as_mut() else { return };
         let response = win.egui_state.on_window_event(&win.window, &event);
-        let egui_has_it = response.consumed || win.egui_ctx.is_pointer_over_egui() || win.egui_ctx.egui_is_using_pointer();
+        let egui_has_it =
+            response.consumed || win.egui_ctx.is_pointer_over_egui() || win.egui_ctx.egui_is_using_pointer();
         let mut redraw = response.repaint;
         match &event {
             WindowEvent::CloseRequested => {
@@ -526,11 +555,13 @@ impl ApplicationHandler for App {
                 }
                 redraw = true;
             }
-            WindowEvent::KeyboardInput { event: key, .. } => {
-                if key.state == ElementState::Pressed && !response.consumed && !win.egui_ctx.egui_wants_keyboard_input() {
-                    if let PhysicalKey::Code(code) = key.physical_key {
-                        redraw |= win.key(code);
-                    }
+            WindowEvent::KeyboardInput { event: key, .. }
+                if key.state == ElementState::Pressed
+                    && !response.consumed
+                    && !win.egui_ctx.egui_wants_keyboard_input() =>
+            {
+                if let PhysicalKey::Code(code) = key.physical_key {
+                    redraw |= win.key(code);
                 }
             }
             WindowEvent::RedrawRequested => {
@@ -566,7 +597,13 @@ impl ApplicationHandler for App {
                         let path = self.args.screenshot.clone().expect("shot implies a path");
                         let r = encode_png(&rgba, size).and_then(|png| write_atomic(&path, &png));
                         if r.is_ok() {
-                            eprintln!("wrote {} ({}x{}) after {} frames", path.display(), size[0], size[1], self.frames);
+                            eprintln!(
+                                "wrote {} ({}x{}) after {} frames",
+                                path.display(),
+                                size[0],
+                                size[1],
+                                self.frames
+                            );
                         }
                         self.finish(event_loop, r);
                         return;

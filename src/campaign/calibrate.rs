@@ -41,7 +41,15 @@ pub struct CalibrationSpec {
 
 impl CalibrationSpec {
     pub fn new(metal: impl Into<String>, b: f64) -> Self {
-        CalibrationSpec { metal: metal.into(), b, tolerance: 0.01, kappa_tolerance: 1e-3, max_trials: 12, kappa_start: None, checkpoint_every_us: None }
+        CalibrationSpec {
+            metal: metal.into(),
+            b,
+            tolerance: 0.01,
+            kappa_tolerance: 1e-3,
+            max_trials: 12,
+            kappa_start: None,
+            checkpoint_every_us: None,
+        }
     }
 }
 
@@ -116,8 +124,11 @@ impl Calibration {
     pub fn load(path: &Path) -> Result<Self> {
         let text = crate::files::read_text(path, "calibration file", crate::files::TABLE_MAX_BYTES)?;
         serde_json::from_str(&text).map_err(|e| {
-            bad_option(&path.display().to_string(), format!("not a calibration file (as written by `crater calibrate`): {e}"))
-                .into()
+            bad_option(
+                &path.display().to_string(),
+                format!("not a calibration file (as written by `crater calibrate`): {e}"),
+            )
+            .into()
         })
     }
 
@@ -159,17 +170,16 @@ pub fn calibrate(
         return Err(bad_option("--max-trials", "at least 2 runs are needed").into());
     }
     let base = scene_with(path, overrides, &spec.metal, None, None)?;
-    let kappa0 = match (spec.kappa_start, base.model.binding) {
-        (Some(k), _) => k,
-        (None, Binding::Kappa(k)) => k,
-        (None, Binding::EnergyJ(_)) => {
-            return Err(bad_option(
+    let kappa0 =
+        match (spec.kappa_start, base.model.binding) {
+            (Some(k), _) => k,
+            (None, Binding::Kappa(k)) => k,
+            (None, Binding::EnergyJ(_)) => return Err(bad_option(
                 &path.display().to_string(),
                 "the scene sets model.energy_j; calibration searches kappa, so remove energy_j (or pass --kappa-start)",
             )
-            .into())
-        }
-    };
+            .into()),
+        };
     let speed = speed_for_b(&base, spec.b);
     let target = reference.require(spec.b)?;
     let start = std::time::Instant::now();
@@ -182,7 +192,14 @@ pub fn calibrate(
         counts = (st.info.ball_particles, st.info.plate_particles);
         let dir = trial_dir.map(|d| d.join(format!("trial-{:02}", trials.len() + 1)));
         let opts = crate::replicas::RunOptions { checkpoint_every_us: spec.checkpoint_every_us, ..Default::default() };
-        let set = crate::replicas::run_replicas_with(ctx.clone(), &scene, dir.as_deref(), &format!("kappa {kappa:?}\n"), opts, |_| {})?;
+        let set = crate::replicas::run_replicas_with(
+            ctx.clone(),
+            &scene,
+            dir.as_deref(),
+            &format!("kappa {kappa:?}\n"),
+            opts,
+            |_| {},
+        )?;
         if let Some(dir) = &dir {
             crate::report::write_replica_set(dir, &set)?;
         }
@@ -258,7 +275,12 @@ pub struct Eval {
 /// The root search of [`calibrate`] on any response: `eval(kappa)` gives h/d (one run);
 /// returns whether |h/d − target| ≤ tolerance · target was reached, and why not otherwise.
 /// Each call of `eval` counts against `spec.max_trials`.
-pub fn search(kappa0: f64, target: f64, spec: &CalibrationSpec, mut eval: impl FnMut(f64) -> Result<f64>) -> Result<(bool, String)> {
+pub fn search(
+    kappa0: f64,
+    target: f64,
+    spec: &CalibrationSpec,
+    mut eval: impl FnMut(f64) -> Result<f64>,
+) -> Result<(bool, String)> {
     search_with_error(kappa0, target, spec, |k| Ok(Eval { h_over_d: eval(k)?, stderr: 0.0, settled: true }))
 }
 
@@ -420,13 +442,17 @@ mod tests {
         let spec = CalibrationSpec { tolerance: 0.01, ..CalibrationSpec::new("copper", 15.0) };
         let target = 0.8385;
         let law = |k: f64| 0.3 * (k / 0.07f64).powf(-0.9);
-        let (ok, note) =
-            search_with_error(0.07, target, &spec, |k| Ok(Eval { h_over_d: 1.03 * law(k), stderr: 0.02 * target, settled: true })).unwrap();
+        let (ok, note) = search_with_error(0.07, target, &spec, |k| {
+            Ok(Eval { h_over_d: 1.03 * law(k), stderr: 0.02 * target, settled: true })
+        })
+        .unwrap();
         assert!(ok, "{note}");
         // The same with replicas that never all settle: never converged, and the note says why.
         let spec = CalibrationSpec { max_trials: 6, ..spec };
-        let (ok, note) =
-            search_with_error(0.07, target, &spec, |k| Ok(Eval { h_over_d: 1.03 * law(k), stderr: 0.02 * target, settled: false })).unwrap();
+        let (ok, note) = search_with_error(0.07, target, &spec, |k| {
+            Ok(Eval { h_over_d: 1.03 * law(k), stderr: 0.02 * target, settled: false })
+        })
+        .unwrap();
         assert!(!ok);
         assert!(note.contains("not every replica settled"), "{note}");
     }

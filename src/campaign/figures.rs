@@ -36,12 +36,9 @@ fn resolution(rows: &[SweepRow]) -> String {
 
 /// Fig. 3: final h/d against B, one marker series per metal, and the reference curve.
 pub fn hd_vs_b(rows: &[SweepRow], reference: &ReferenceCurve) -> Chart {
-    let mut c = Chart::new(
-        "Final crater depth against B",
-        Axis::new("B = ρv²/H", Scale::Log),
-        Axis::new("h/d", Scale::Log),
-    )
-    .legend_at(Corner::UpperLeft);
+    let mut c =
+        Chart::new("Final crater depth against B", Axis::new("B = ρv²/H", Scale::Log), Axis::new("h/d", Scale::Log))
+            .legend_at(Corner::UpperLeft);
     c = c.with(Series {
         name: reference.label.clone(),
         points: reference.dense(8),
@@ -56,11 +53,21 @@ pub fn hd_vs_b(rows: &[SweepRow], reference: &ReferenceCurve) -> Chart {
             if let Some(se) = r.stderr() {
                 let h = r.summary.h_over_d;
                 let lo = (h - se).max(0.02 * h);
-                c = c.with(Series { name: String::new(), points: vec![(r.b, lo), (r.b, h + se)], style: Style::Line { width: 1, dashed: false }, color: Some(color) });
+                c = c.with(Series {
+                    name: String::new(),
+                    points: vec![(r.b, lo), (r.b, h + se)],
+                    style: Style::Line { width: 1, dashed: false },
+                    color: Some(color),
+                });
             }
         }
         let pts = used.iter().map(|r| (r.b, r.summary.h_over_d)).collect();
-        c = c.with(Series { name: m.clone(), points: pts, style: Style::Markers { shape, size: 6, filled: true }, color: Some(color) });
+        c = c.with(Series {
+            name: m.clone(),
+            points: pts,
+            style: Style::Markers { shape, size: 6, filled: true },
+            color: Some(color),
+        });
     }
     // A floor at or below the plate's bottom in some replica: not a crater depth.
     let no_floor = |r: &SweepRow| {
@@ -123,7 +130,11 @@ pub fn depth_vs_time(rows: &[SweepRow], wanted: f64) -> Chart {
             for sign in [-1.0, 1.0] {
                 let edge = r.depth.iter().zip(&r.depth_std).map(|(d, s)| (d.0, (d.1 + sign * s).max(0.0))).collect();
                 c = c.with(Series {
-                    name: if sign > 0.0 { format!("{m}, ± 1 std over {} replicas", r.replicas().0) } else { String::new() },
+                    name: if sign > 0.0 {
+                        format!("{m}, ± 1 std over {} replicas", r.replicas().0)
+                    } else {
+                        String::new()
+                    },
                     points: edge,
                     style: Style::Line { width: 1, dashed: false },
                     color: Some(Rgb(color.0 / 2 + 127, color.1 / 2 + 127, color.2 / 2 + 127)),
@@ -184,7 +195,13 @@ pub fn energy_vs_hardness(rows: &[SweepRow], a: &Analysis) -> Chart {
 
 /// Writes the three figures into `dir`; returns their paths. Fig. 4 is skipped (with a
 /// message in the returned list's place) when fewer than two metals could be fitted.
-pub fn write_all(dir: &Path, rows: &[SweepRow], reference: &ReferenceCurve, a: &Analysis, depth_speed: f64) -> Result<Vec<PathBuf>> {
+pub fn write_all(
+    dir: &Path,
+    rows: &[SweepRow],
+    reference: &ReferenceCurve,
+    a: &Analysis,
+    depth_speed: f64,
+) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     let p = dir.join("fig3-hd-vs-B.png");
     hd_vs_b(rows, reference).write_png(&p)?;

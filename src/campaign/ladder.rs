@@ -61,7 +61,9 @@ pub fn default_rungs() -> Vec<Rung> {
 /// Parses `N:B1,B2,...:R` or `N:B1,B2,...:R:WxT` (plate width and thickness in ball
 /// diameters), e.g. `300:5,15,40:8` or `100:3,5,10:8:6x3.75`.
 pub fn parse_rung(s: &str) -> Result<Rung> {
-    let bad = |m: String| -> crate::error::Error { bad_option("--rung", format!("`{s}`: {m}; expected N:B1,B2,...:R[:WxT], e.g. 300:5,15,40:8")).into() };
+    let bad = |m: String| -> crate::error::Error {
+        bad_option("--rung", format!("`{s}`: {m}; expected N:B1,B2,...:R[:WxT], e.g. 300:5,15,40:8")).into()
+    };
     let parts: Vec<&str> = s.split(':').collect();
     if !(3..=4).contains(&parts.len()) {
         return Err(bad("wrong number of fields".into()));
@@ -89,7 +91,8 @@ pub fn parse_rung(s: &str) -> Result<Rung> {
     let plate = match parts.get(3) {
         None => None,
         Some(p) => {
-            let wt: Vec<Option<f64>> = p.split('x').map(|v| v.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0)).collect();
+            let wt: Vec<Option<f64>> =
+                p.split('x').map(|v| v.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0)).collect();
             match wt.as_slice() {
                 [Some(w), Some(t)] => Some([*w, *t]),
                 _ => return Err(bad(format!("`{p}` is not a plate WxT in ball diameters, e.g. 6x3.75"))),
@@ -262,7 +265,11 @@ impl Point {
     /// Its standard error (0 for one settled replica).
     pub fn se(&self) -> f64 {
         let m = self.moments();
-        if m.stderr.is_finite() { m.stderr } else { 0.0 }
+        if m.stderr.is_finite() {
+            m.stderr
+        } else {
+            0.0
+        }
     }
     /// (settled, all) replicas.
     pub fn settled_count(&self) -> (usize, usize) {
@@ -319,7 +326,9 @@ pub fn run_ladder(
         for (k, row) in rows.into_iter().enumerate() {
             let scene = scene_with(path, &job.overrides, &spec.metal, Some(job.speeds[k]), spec.kappa)?;
             // κ of the run; a scene given `energy_j` has the κ that E implies, E / (H V_p).
-            let vp = std::f64::consts::PI * (scene.projectile.diameter_mm * 1e-3).powi(3) / 6.0 / scene.projectile.particles as f64;
+            let vp = std::f64::consts::PI * (scene.projectile.diameter_mm * 1e-3).powi(3)
+                / 6.0
+                / scene.projectile.particles as f64;
             let kappa = row.summary.kappa.unwrap_or(row.summary.energy_j / (scene.target.metal.hardness_pa * vp));
             points.push(Point {
                 rung: job.rung,
@@ -381,7 +390,11 @@ pub fn local_slope(a: &Obs, b: &Obs) -> Option<Est> {
 /// error from the fit's covariance (scaled by √(χ²/dof) when that exceeds 1), and χ²/dof.
 /// Needs three points with a crater and a non-zero SE.
 pub fn fitted_slope(points: &[Obs]) -> Option<(Est, f64)> {
-    let pts: Vec<(f64, f64, f64)> = points.iter().filter(|p| p.h > 0.0 && p.se > 0.0).map(|p| (p.b.ln(), p.h.ln(), (p.se / p.h).powi(-2))).collect();
+    let pts: Vec<(f64, f64, f64)> = points
+        .iter()
+        .filter(|p| p.h > 0.0 && p.se > 0.0)
+        .map(|p| (p.b.ln(), p.h.ln(), (p.se / p.h).powi(-2)))
+        .collect();
     if pts.len() < 3 {
         return None;
     }
@@ -488,7 +501,12 @@ pub struct RungAnalysis<'a> {
     pub check: Option<PlateCheck<'a>>,
 }
 
-pub fn analyse_rung<'a>(points: &'a [Point], rung: usize, spec: &LadderSpec, reference: &ReferenceCurve) -> Option<RungAnalysis<'a>> {
+pub fn analyse_rung<'a>(
+    points: &'a [Point],
+    rung: usize,
+    spec: &LadderSpec,
+    reference: &ReferenceCurve,
+) -> Option<RungAnalysis<'a>> {
     let base: Vec<&Point> = points.iter().filter(|p| p.rung == rung && !p.check).collect();
     let first = base.first()?;
     let check = plate_check(points, rung);
@@ -500,12 +518,23 @@ pub fn analyse_rung<'a>(points: &'a [Point], rung: usize, spec: &LadderSpec, ref
         })
         .collect();
     let obs: Vec<Obs> = curve.iter().map(|p| p.obs()).collect();
-    let slopes = obs.windows(2).filter(|w| w[0].usable && w[1].usable).filter_map(|w| local_slope(&w[0], &w[1]).map(|s| (w[0].b, w[1].b, s))).collect();
+    let slopes = obs
+        .windows(2)
+        .filter(|w| w[0].usable && w[1].usable)
+        .filter_map(|w| local_slope(&w[0], &w[1]).map(|s| (w[0].b, w[1].b, s)))
+        .collect();
     // The fit, like the slopes, stays on one plate: the rung's own.
-    let in_range: Vec<Obs> =
-        obs.iter().copied().filter(|p| p.usable && p.b >= spec.slope_range.0 && p.b <= spec.slope_range.1 && p.plate == first.plate).collect();
+    let in_range: Vec<Obs> = obs
+        .iter()
+        .copied()
+        .filter(|p| p.usable && p.b >= spec.slope_range.0 && p.b <= spec.slope_range.1 && p.plate == first.plate)
+        .collect();
     let kappa = reference.h_over_d(spec.calibrate_b).and_then(|t| kappa_n(&obs, spec.calibrate_b, t));
-    let threshold = curve.iter().filter(|p| p.no_crater()).map(|p| (p.x, p.b)).fold(None, |m: Option<(f64, f64)>, v| Some(m.map_or(v, |m| if v.0 > m.0 { v } else { m })));
+    let threshold = curve
+        .iter()
+        .filter(|p| p.no_crater())
+        .map(|p| (p.x, p.b))
+        .fold(None, |m: Option<(f64, f64)>, v| Some(m.map_or(v, |m| if v.0 > m.0 { v } else { m })));
     Some(RungAnalysis {
         rung,
         particles_requested: first.particles_requested,
@@ -596,7 +625,14 @@ pub fn csv(points: &[Point]) -> String {
             settled,
             p.h(),
             p.se(),
-            { let h = p.settled_h(); if h.len() > 1 { format!("{:.5}", crate::replicas::Moments::of(&h).std) } else { String::new() } },
+            {
+                let h = p.settled_h();
+                if h.len() > 1 {
+                    format!("{:.5}", crate::replicas::Moments::of(&h).std)
+                } else {
+                    String::new()
+                }
+            },
             m.max_h_over_d,
             m.front_over_d,
             p.energy_fraction,
@@ -614,7 +650,13 @@ fn est(e: Est, digits: usize) -> String {
 
 /// `ladder.md`: per rung its points, slopes, κ_N, threshold and plate check, then the summary
 /// over the rungs.
-pub fn markdown(points: &[Point], rungs: &[RungAnalysis], spec: &LadderSpec, reference: &ReferenceCurve, adapter: &str) -> String {
+pub fn markdown(
+    points: &[Point],
+    rungs: &[RungAnalysis],
+    spec: &LadderSpec,
+    reference: &ReferenceCurve,
+    adapter: &str,
+) -> String {
     let mut s = String::from("# The master-curve ladder\n\n");
     s += &format!(
         "{} at κ = {}; h/d is the mean ± standard error over the replicas that settled (an unsettled replica is named and left out; a point is used when at least two and at least half of its replicas settled, each with a crater floor inside the plate). x = B/κ. E/E_coh: the impact's kinetic energy over the plate's cohesive energy. Adapter: {adapter}.\n\n",
@@ -622,7 +664,10 @@ pub fn markdown(points: &[Point], rungs: &[RungAnalysis], spec: &LadderSpec, ref
         points.first().map(|p| format!("{}", p.kappa)).unwrap_or_default()
     );
     s += "## Summary\n\n| requested | ball particles | κ_N (calibrated at B = ";
-    s += &format!("{}) | fitted slope, B = {}–{} | χ²/dof | x_th (B_th) | wall s per replica | plate check at top B |\n", spec.calibrate_b, spec.slope_range.0, spec.slope_range.1);
+    s += &format!(
+        "{}) | fitted slope, B = {}–{} | χ²/dof | x_th (B_th) | wall s per replica | plate check at top B |\n",
+        spec.calibrate_b, spec.slope_range.0, spec.slope_range.1
+    );
     s += "|---:|---:|---|---|---:|---|---:|---|\n";
     for r in rungs {
         let walls: Vec<f64> = r.curve.iter().map(|p| p.wall_per_replica()).collect();
@@ -631,10 +676,14 @@ pub fn markdown(points: &[Point], rungs: &[RungAnalysis], spec: &LadderSpec, ref
             "| {} | {} | {} | {} | {} | {} | {:.0} | {} |\n",
             r.particles_requested,
             r.ball_particles,
-            r.kappa.map(|(k, lo, hi)| format!("{} (between B = {lo} and {hi})", est(k, 4))).unwrap_or_else(|| "not bracketed".into()),
+            r.kappa
+                .map(|(k, lo, hi)| format!("{} (between B = {lo} and {hi})", est(k, 4)))
+                .unwrap_or_else(|| "not bracketed".into()),
             r.fitted.map(|(e, _)| est(e, 3)).unwrap_or_else(|| "fewer than 3 usable points".into()),
             r.fitted.map(|(_, c)| format!("{c:.2}")).unwrap_or_default(),
-            r.threshold.map(|(x, b)| format!("{x:.0} ({b})")).unwrap_or_else(|| "none (every point has a crater)".into()),
+            r.threshold
+                .map(|(x, b)| format!("{x:.0} ({b})"))
+                .unwrap_or_else(|| "none (every point has a crater)".into()),
             wall,
             r.check.as_ref().map(check_text).unwrap_or_else(|| "not run".into()),
         );
@@ -661,10 +710,15 @@ pub fn markdown(points: &[Point], rungs: &[RungAnalysis], spec: &LadderSpec, ref
             let refh = cal.and_then(|b| reference.h_over_d(b));
             let mut remark = ladder_remark(p);
             if p.check {
-                remark = if remark.is_empty() { "plate-size check".into() } else { format!("plate-size check; {remark}") };
+                remark =
+                    if remark.is_empty() { "plate-size check".into() } else { format!("plate-size check; {remark}") };
             }
             if !r.curve.iter().any(|q| std::ptr::eq(*q, p)) {
-                remark = if remark.is_empty() { "replaced in the curve by the bigger plate".into() } else { format!("{remark}; replaced in the curve by the bigger plate") };
+                remark = if remark.is_empty() {
+                    "replaced in the curve by the bigger plate".into()
+                } else {
+                    format!("{remark}; replaced in the curve by the bigger plate")
+                };
             }
             s += &format!(
                 "| {} | {:.0} | {}×{} | {} | {} | {settled}/{n} | {:.3} | {:.3} | {:.3} | {:.0} | {:.1} | {} | {} | {} | {} |\n",
@@ -714,7 +768,8 @@ pub fn slope_trend(fits: &[(f64, Est)]) -> Option<(Est, f64)> {
 }
 
 fn trend_text(rungs: &[RungAnalysis]) -> String {
-    let fits: Vec<(f64, Est)> = rungs.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
+    let fits: Vec<(f64, Est)> =
+        rungs.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
     match slope_trend(&fits) {
         None => String::new(),
         Some((b, n)) => format!(
@@ -731,7 +786,11 @@ fn trend_text(rungs: &[RungAnalysis]) -> String {
 
 /// At the rung's own κ_N: the largest relative deviation from the reference over its used
 /// points with B' = B κ_N/κ inside `range`, how many are within 10%, and of how many.
-pub fn calibrated_deviation(r: &RungAnalysis, reference: &ReferenceCurve, range: (f64, f64)) -> Option<(f64, usize, usize)> {
+pub fn calibrated_deviation(
+    r: &RungAnalysis,
+    reference: &ReferenceCurve,
+    range: (f64, f64),
+) -> Option<(f64, usize, usize)> {
     let (k, _, _) = r.kappa?;
     let devs: Vec<f64> = r
         .curve
@@ -760,7 +819,13 @@ fn ladder_remark(p: &Point) -> String {
         parts.push("no floor found in some replicas".to_string());
     }
     if k < n {
-        let with: Vec<String> = p.replicas().iter().enumerate().filter(|(_, r)| !r.1 && r.0 > 0.0).map(|(i, r)| format!("{i} ({:.3})", r.0)).collect();
+        let with: Vec<String> = p
+            .replicas()
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| !r.1 && r.0 > 0.0)
+            .map(|(i, r)| format!("{i} ({:.3})", r.0))
+            .collect();
         let without = p.replicas().iter().filter(|r| !r.1 && r.0 <= 0.0).count();
         let mut what = Vec::new();
         if !with.is_empty() {
@@ -779,7 +844,8 @@ fn ladder_remark(p: &Point) -> String {
 
 fn check_text(c: &PlateCheck) -> String {
     let rel = if c.base.h() > 0.0 { format!(" ({:+.1}%)", 100.0 * c.diff.value / c.base.h()) } else { String::new() };
-    let sig = if c.diff.se > 0.0 { format!(", {:.1} combined SE", c.diff.value.abs() / c.diff.se) } else { String::new() };
+    let sig =
+        if c.diff.se > 0.0 { format!(", {:.1} combined SE", c.diff.value.abs() / c.diff.se) } else { String::new() };
     format!(
         "{}×{} d plate {} against {}: {}{rel}{sig}{}; {}",
         num(c.big.plate[0]),
@@ -800,15 +866,29 @@ fn look(k: usize) -> (Rgb, Marker) {
 
 fn error_bar(c: Chart, x: f64, y: f64, se: f64, color: Rgb) -> Chart {
     let lo = (y - se).max(0.02 * y.abs());
-    c.with(Series { name: String::new(), points: vec![(x, lo), (x, y + se)], style: Style::Line { width: 1, dashed: false }, color: Some(color) })
+    c.with(Series {
+        name: String::new(),
+        points: vec![(x, lo), (x, y + se)],
+        style: Style::Line { width: 1, dashed: false },
+        color: Some(color),
+    })
 }
 
 /// The master curve: each rung's F_N(B/κ_N) against B, log–log, ± 1 SE, with the reference.
 /// A rung whose κ_N is not bracketed is drawn at the run's κ, and its legend says so.
 pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) -> Chart {
-    let mut c = Chart::new("The master curve, each resolution at its own κ_N", Axis::new("B = ρv²/H (copper)", Scale::Log), Axis::new("h/d", Scale::Log))
-        .legend_at(Corner::UpperLeft);
-    c = c.with(Series { name: reference.label.clone(), points: reference.dense(8), style: Style::Line { width: 2, dashed: true }, color: Some(Rgb(60, 60, 60)) });
+    let mut c = Chart::new(
+        "The master curve, each resolution at its own κ_N",
+        Axis::new("B = ρv²/H (copper)", Scale::Log),
+        Axis::new("h/d", Scale::Log),
+    )
+    .legend_at(Corner::UpperLeft);
+    c = c.with(Series {
+        name: reference.label.clone(),
+        points: reference.dense(8),
+        style: Style::Line { width: 2, dashed: true },
+        color: Some(Rgb(60, 60, 60)),
+    });
     for (k, r) in rungs.iter().enumerate() {
         let (color, shape) = look(k);
         let scale = |p: &Point| r.kappa.map_or(1.0, |(e, _, _)| e.value / p.kappa);
@@ -823,10 +903,22 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
         // The rung's own plate joined by a line; a point from a bigger plate (where the
         // plate-size check failed) drawn hollow and apart.
         let own = r.curve.first().map(|p| p.plate);
-        let pts: Vec<(f64, f64)> = used.iter().filter(|p| Some(p.plate) == own).map(|p| (p.b * scale(p), p.h())).collect();
-        let big: Vec<(f64, f64)> = used.iter().filter(|p| Some(p.plate) != own).map(|p| (p.b * scale(p), p.h())).collect();
-        c = c.with(Series { name: String::new(), points: pts.clone(), style: Style::Line { width: 1, dashed: false }, color: Some(color) });
-        c = c.with(Series { name, points: pts, style: Style::Markers { shape, size: 6, filled: true }, color: Some(color) });
+        let pts: Vec<(f64, f64)> =
+            used.iter().filter(|p| Some(p.plate) == own).map(|p| (p.b * scale(p), p.h())).collect();
+        let big: Vec<(f64, f64)> =
+            used.iter().filter(|p| Some(p.plate) != own).map(|p| (p.b * scale(p), p.h())).collect();
+        c = c.with(Series {
+            name: String::new(),
+            points: pts.clone(),
+            style: Style::Line { width: 1, dashed: false },
+            color: Some(color),
+        });
+        c = c.with(Series {
+            name,
+            points: pts,
+            style: Style::Markers { shape, size: 6, filled: true },
+            color: Some(color),
+        });
         if !big.is_empty() {
             c = c.with(Series {
                 name: format!("{} ball particles on the plate-size check's bigger plate", r.ball_particles),
@@ -846,12 +938,21 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
 /// The local slope against ball particles (log x), one series per B interval, ± 1 SE, with
 /// the fitted slope over the slope range and the line 1/3.
 pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
-    let mut c = Chart::new("Local slope d ln(h/d) / d ln B against resolution", Axis::new("ball particles", Scale::Log), Axis::new("slope", Scale::Linear))
-        .legend_at(Corner::UpperRight);
+    let mut c = Chart::new(
+        "Local slope d ln(h/d) / d ln B against resolution",
+        Axis::new("ball particles", Scale::Log),
+        Axis::new("slope", Scale::Linear),
+    )
+    .legend_at(Corner::UpperRight);
     let ns: Vec<f64> = rungs.iter().map(|r| r.ball_particles as f64).collect();
     let (lo, hi) = (ns.iter().copied().fold(f64::INFINITY, f64::min), ns.iter().copied().fold(0.0, f64::max));
     if lo.is_finite() {
-        c = c.with(Series { name: "1/3 (the stand-in's slope)".into(), points: vec![(lo / 1.5, 1.0 / 3.0), (hi * 1.5, 1.0 / 3.0)], style: Style::Line { width: 2, dashed: true }, color: Some(Rgb(60, 60, 60)) });
+        c = c.with(Series {
+            name: "1/3 (the stand-in's slope)".into(),
+            points: vec![(lo / 1.5, 1.0 / 3.0), (hi * 1.5, 1.0 / 3.0)],
+            style: Style::Line { width: 2, dashed: true },
+            color: Some(Rgb(60, 60, 60)),
+        });
     }
     let mut intervals: Vec<(f64, f64)> = Vec::new();
     for r in rungs {
@@ -869,15 +970,31 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
             if let Some((_, _, e)) = r.slopes.iter().find(|s| (s.0, s.1) == *iv) {
                 // A small offset per interval so the error bars do not overlap.
                 let x = r.ball_particles as f64 * (1.0 + 0.04 * k as f64);
-                c = c.with(Series { name: String::new(), points: vec![(x, e.value - e.se), (x, e.value + e.se)], style: Style::Line { width: 1, dashed: false }, color: Some(color) });
+                c = c.with(Series {
+                    name: String::new(),
+                    points: vec![(x, e.value - e.se), (x, e.value + e.se)],
+                    style: Style::Line { width: 1, dashed: false },
+                    color: Some(color),
+                });
                 pts.push((x, e.value));
             }
         }
-        c = c.with(Series { name: format!("B = {}–{}", iv.0, iv.1), points: pts, style: Style::Markers { shape, size: 5, filled: true }, color: Some(color) });
+        c = c.with(Series {
+            name: format!("B = {}–{}", iv.0, iv.1),
+            points: pts,
+            style: Style::Markers { shape, size: 5, filled: true },
+            color: Some(color),
+        });
     }
-    let fitted: Vec<(f64, Est)> = rungs.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
+    let fitted: Vec<(f64, Est)> =
+        rungs.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
     for (n, e) in &fitted {
-        c = c.with(Series { name: String::new(), points: vec![(*n, e.value - e.se), (*n, e.value + e.se)], style: Style::Line { width: 2, dashed: false }, color: Some(Rgb(0, 0, 0)) });
+        c = c.with(Series {
+            name: String::new(),
+            points: vec![(*n, e.value - e.se), (*n, e.value + e.se)],
+            style: Style::Line { width: 2, dashed: false },
+            color: Some(Rgb(0, 0, 0)),
+        });
     }
     if !fitted.is_empty() {
         c = c.with(Series {
@@ -894,7 +1011,12 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
 }
 
 /// Writes the two figures into `dir`; returns their paths.
-pub fn write_figures(dir: &Path, rungs: &[RungAnalysis], spec: &LadderSpec, reference: &ReferenceCurve) -> Result<Vec<PathBuf>> {
+pub fn write_figures(
+    dir: &Path,
+    rungs: &[RungAnalysis],
+    spec: &LadderSpec,
+    reference: &ReferenceCurve,
+) -> Result<Vec<PathBuf>> {
     let a = dir.join("fig-master-curve.png");
     master_curve_chart(rungs, reference).write_png(&a)?;
     let b = dir.join("fig-slope-vs-n.png");
@@ -920,7 +1042,16 @@ mod tests {
 
     /// Points of h/d = c B^s at κ = 0.03, each with a relative error `rel`.
     fn power_law(c: f64, s: f64, rel: f64, bs: &[f64]) -> Vec<Obs> {
-        bs.iter().map(|&b| Obs { b, x: b / 0.03, h: c * b.powf(s), se: rel * c * b.powf(s), usable: true, plate: [4.0, 2.5] }).collect()
+        bs.iter()
+            .map(|&b| Obs {
+                b,
+                x: b / 0.03,
+                h: c * b.powf(s),
+                se: rel * c * b.powf(s),
+                usable: true,
+                plate: [4.0, 2.5],
+            })
+            .collect()
     }
 
     #[test]
@@ -962,7 +1093,13 @@ mod tests {
         // h/d = c x^s with x = B/κ: the κ that gives the target at b_cal is exact under
         // log–log interpolation.
         let (c, s) = (0.004, 0.9);
-        let obs: Vec<Obs> = [3.0, 5.0, 10.0, 15.0, 25.0].iter().map(|&b| { let x = b / 0.03; Obs { b, x, h: c * x.powf(s), se: 0.01 * c * x.powf(s), usable: true, plate: [4.0, 2.5] } }).collect();
+        let obs: Vec<Obs> = [3.0, 5.0, 10.0, 15.0, 25.0]
+            .iter()
+            .map(|&b| {
+                let x = b / 0.03;
+                Obs { b, x, h: c * x.powf(s), se: 0.01 * c * x.powf(s), usable: true, plate: [4.0, 2.5] }
+            })
+            .collect();
         let target = 0.8385;
         let (k, lo, hi) = kappa_n(&obs, 15.0, target).unwrap();
         let want = 15.0 / (target / c).powf(1.0 / s);

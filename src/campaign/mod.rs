@@ -6,8 +6,8 @@
 
 pub mod calibrate;
 pub mod figures;
-pub mod reference;
 pub mod ladder;
+pub mod reference;
 pub mod sweep;
 
 use std::path::Path;
@@ -21,7 +21,13 @@ pub use sweep::{run_sweep, SweepRow, SweepSpec};
 
 /// Loads `path` with the user's overrides, then sets the metal of ball and plate and, where
 /// given, the speed and kappa (these win over the user's overrides).
-pub fn scene_with(path: &Path, user: &[String], metal: &str, speed_m_s: Option<f64>, kappa: Option<f64>) -> Result<Scene> {
+pub fn scene_with(
+    path: &Path,
+    user: &[String],
+    metal: &str,
+    speed_m_s: Option<f64>,
+    kappa: Option<f64>,
+) -> Result<Scene> {
     let mut set = user.to_vec();
     set.push(format!("projectile.metal=\"{metal}\""));
     set.push(format!("target.metal=\"{metal}\""));

@@ -24,7 +24,8 @@ pub struct ReferenceCurve {
 impl ReferenceCurve {
     /// The shipped stand-in.
     pub fn standin() -> Self {
-        let mut c = Self::parse(STANDIN_CSV, "assets/reference/hd_vs_B_standin.csv").expect("the shipped curve is valid");
+        let mut c =
+            Self::parse(STANDIN_CSV, "assets/reference/hd_vs_B_standin.csv").expect("the shipped curve is valid");
         c.label = STANDIN_LABEL.to_string();
         c
     }
@@ -34,7 +35,11 @@ impl ReferenceCurve {
         let text = crate::files::read_text(path, "reference curve", crate::files::TABLE_MAX_BYTES)?;
         let mut c = Self::parse(&text, &path.display().to_string())?;
         let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        c.label = if name.contains("standin") { format!("stand-in reference ({name})") } else { format!("reference ({name})") };
+        c.label = if name.contains("standin") {
+            format!("stand-in reference ({name})")
+        } else {
+            format!("reference ({name})")
+        };
         Ok(c)
     }
 
@@ -56,9 +61,16 @@ impl ReferenceCurve {
             }
             let fields: Vec<&str> = line.split(',').map(str::trim).collect();
             if fields.len() != 2 {
-                return Err(err(line_no, format!("expected two fields `B,h_over_d`, found {}: `{line}`", fields.len())));
+                return Err(err(
+                    line_no,
+                    format!("expected two fields `B,h_over_d`, found {}: `{line}`", fields.len()),
+                ));
             }
-            if !header_seen && points.is_empty() && fields[0].eq_ignore_ascii_case("b") && fields[1].eq_ignore_ascii_case("h_over_d") {
+            if !header_seen
+                && points.is_empty()
+                && fields[0].eq_ignore_ascii_case("b")
+                && fields[1].eq_ignore_ascii_case("h_over_d")
+            {
                 header_seen = true;
                 continue;
             }
@@ -155,7 +167,8 @@ mod tests {
 
     #[test]
     fn header_comments_and_blank_lines_are_accepted() {
-        let c = ReferenceCurve::parse("# a comment\nB,h_over_d\n\n1,0.5\n # indented comment\n4, 1.0\n", "t.csv").unwrap();
+        let c =
+            ReferenceCurve::parse("# a comment\nB,h_over_d\n\n1,0.5\n # indented comment\n4, 1.0\n", "t.csv").unwrap();
         assert_eq!(c.points, vec![(1.0, 0.5), (4.0, 1.0)]);
         assert!((c.h_over_d(2.0).unwrap() - 0.5f64 * 2f64.sqrt()).abs() < 1e-12);
     }

@@ -98,7 +98,10 @@ impl SweepRow {
         } else if h.iter().any(|&x| x <= 0.0) {
             parts.push("no crater in some replicas".to_string());
         }
-        if h.iter().any(|&x| x > 0.0) && !self.floor_found() && h.iter().any(|&x| x * self.summary.ball_diameter_mm >= self.thickness_mm) {
+        if h.iter().any(|&x| x > 0.0)
+            && !self.floor_found()
+            && h.iter().any(|&x| x * self.summary.ball_diameter_mm >= self.thickness_mm)
+        {
             parts.push("no floor found".to_string());
         }
         if settled < n {
@@ -154,7 +157,10 @@ pub fn run_name(metal: &str, speed: f64) -> String {
 fn inputs_text(scene_text: &str, overrides: &[String], metal: &str, v: f64, kappa: Option<f64>) -> String {
     let mut set = overrides.to_vec();
     set.push(format!("metal={metal} speed={v:?} kappa={kappa:?}"));
-    format!("# the inputs of this run; a sweep reuses the run only if they match\n{scene_text}\n# overrides\n{}\n", set.join("\n"))
+    format!(
+        "# the inputs of this run; a sweep reuses the run only if they match\n{scene_text}\n# overrides\n{}\n",
+        set.join("\n")
+    )
 }
 
 /// The inputs of the sweep point of `metal` at `v` (what [`run_sweep`] keys it by).
@@ -192,7 +198,8 @@ pub fn run_sweep(
         on_event(i, total, &name, None);
         let (summary, depth, depth_std, reused) = if scene.run.replicas > 1 {
             // Replicas: each is reused from runs/<name>/replicas/NN/ when its inputs match.
-            let opts = crate::replicas::RunOptions { checkpoint_every_us: spec.checkpoint_every_us, ..Default::default() };
+            let opts =
+                crate::replicas::RunOptions { checkpoint_every_us: spec.checkpoint_every_us, ..Default::default() };
             let set = crate::replicas::run_replicas_with(ctx.clone(), &scene, Some(&dir), &inputs, opts, |_| {})?;
             crate::report::forget_inputs(&dir)?;
             crate::report::write_replica_set(&dir, &set)?;
@@ -213,7 +220,16 @@ pub fn run_sweep(
                     let st = setup::build(&scene)?;
                     crate::report::forget_inputs(&dir)?;
                     let out = match spec.checkpoint_every_us {
-                        Some(every) => crate::replicas::run_resumable(ctx.clone(), &scene, &st, &dir, &inputs, every, None, |_| {})?,
+                        Some(every) => crate::replicas::run_resumable(
+                            ctx.clone(),
+                            &scene,
+                            &st,
+                            &dir,
+                            &inputs,
+                            every,
+                            None,
+                            |_| {},
+                        )?,
                         None => crate::run::run(ctx.clone(), &scene, &st, |_| {})?,
                     };
                     crate::report::write_run(&dir, &out)?;
@@ -291,6 +307,7 @@ pub struct Analysis {
     pub collapse: Vec<(f64, String, String, f64, f64, Option<f64>)>,
     /// Deviation from the reference over the usable points: (metal, speed, B, h/d, SE,
     /// reference, deviation in SE).
+    #[allow(clippy::type_complexity)]
     pub deviations: Vec<(String, f64, f64, f64, Option<f64>, f64, Option<f64>)>,
     /// Per metal: (metal, H Pa, fitted E J, fitted kappa) at the fit speed.
     pub fitted: Vec<(String, f64, f64, f64)>,
@@ -334,7 +351,7 @@ fn monotone(ys: &[f64]) -> Vec<f64> {
             blocks.push(((a * na as f64 + b * nb as f64) / (na + nb) as f64, na + nb));
         }
     }
-    blocks.into_iter().flat_map(|(v, n)| std::iter::repeat(v).take(n)).collect()
+    blocks.into_iter().flat_map(|(v, n)| std::iter::repeat_n(v, n)).collect()
 }
 
 /// Least-squares line y = a + b x and R².
@@ -397,8 +414,11 @@ pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) ->
         .collect();
     let names = metals(rows);
     let curve = |m: &str| {
-        let mut p: Vec<(f64, f64, f64)> =
-            rows.iter().filter(|r| r.metal == m && hd(r) > 0.0).map(|r| (r.b, hd(r), r.stderr().unwrap_or(f64::NAN))).collect();
+        let mut p: Vec<(f64, f64, f64)> = rows
+            .iter()
+            .filter(|r| r.metal == m && hd(r) > 0.0)
+            .map(|r| (r.b, hd(r), r.stderr().unwrap_or(f64::NAN)))
+            .collect();
         p.sort_by(|a, b| a.0.total_cmp(&b.0));
         p
     };
@@ -426,10 +446,8 @@ pub fn analyse(rows: &[SweepRow], reference: &ReferenceCurve, fit_speed: f64) ->
     }
 
     // F(x), x = B / kappa, over all runs.
-    let mut f: Vec<(f64, f64)> = rows
-        .iter()
-        .filter_map(|r| r.summary.kappa.filter(|_| hd(r) > 0.0).map(|k| (r.b / k, hd(r))))
-        .collect();
+    let mut f: Vec<(f64, f64)> =
+        rows.iter().filter_map(|r| r.summary.kappa.filter(|_| hd(r) > 0.0).map(|k| (r.b / k, hd(r)))).collect();
     f.sort_by(|a, b| a.0.total_cmp(&b.0));
     let ys = monotone(&f.iter().map(|p| p.1).collect::<Vec<_>>());
     // Inverse: x as a function of h/d, over the strictly increasing part.
@@ -496,7 +514,13 @@ pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wal
             refh.map(|h| format!("{:+.1}%", 100.0 * (r.summary.h_over_d / h - 1.0))).unwrap_or_else(|| "–".into()),
             r.summary.max_h_over_d,
             r.summary.front_over_d,
-            if n > 1 { format!("{settled}/{n}") } else if settled == 1 { "yes".into() } else { "no".into() },
+            if n > 1 {
+                format!("{settled}/{n}")
+            } else if settled == 1 {
+                "yes".into()
+            } else {
+                "no".into()
+            },
             r.summary.steps,
             r.summary.wall_s,
             r.remark()
@@ -514,7 +538,10 @@ pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wal
     let in_se: Vec<f64> = a.deviations.iter().filter_map(|d| d.6).collect();
     if !in_se.is_empty() {
         let within = in_se.iter().filter(|x| x.abs() <= 2.0).count();
-        s += &format!("Deviation in standard errors of the mean: {within} of {} points within 2 SE of the reference.\n", in_se.len());
+        s += &format!(
+            "Deviation in standard errors of the mean: {within} of {} points within 2 SE of the reference.\n",
+            in_se.len()
+        );
     }
     if let Some((g, ma, mb, b, se)) = &a.collapse_gap {
         s += &format!(
@@ -529,7 +556,10 @@ pub fn markdown(rows: &[SweepRow], a: &Analysis, reference: &ReferenceCurve, wal
         s += &format!("Collapse: {within} of {} metal pairs at equal B agree within 2 combined SE.\n", gaps.len());
     }
     if !a.fitted.is_empty() {
-        s += &format!("\nFitted binding energy at {} m/s (from the collapsed curve, see `campaign::sweep::analyse`):\n\n", a.fit_speed_m_s);
+        s += &format!(
+            "\nFitted binding energy at {} m/s (from the collapsed curve, see `campaign::sweep::analyse`):\n\n",
+            a.fit_speed_m_s
+        );
         s += "| metal | H, Pa | fitted kappa | fitted E, J |\n|---|---:|---:|---:|\n";
         for (m, h, e, k) in &a.fitted {
             s += &format!("| {m} | {h:.4e} | {k:.4} | {e:.4e} |\n");

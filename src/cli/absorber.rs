@@ -29,7 +29,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     cmd_absorber(&a.thickness, &a.rates, &a.sigma, a.strain, &a.power, a.interior)
 }
 
-fn cmd_absorber(thickness: &[f64], rates: &[f64], sigma: &[f64], strain: f64, power: &[f64], interior: f64) -> anyhow::Result<()> {
+fn cmd_absorber(
+    thickness: &[f64],
+    rates: &[f64],
+    sigma: &[f64],
+    strain: f64,
+    power: &[f64],
+    interior: f64,
+) -> anyhow::Result<()> {
     let check = |name: &str, v: &[f64], lo: f64, hi: f64| -> anyhow::Result<()> {
         match v.iter().find(|x| !(x.is_finite() && **x > lo && **x <= hi)) {
             Some(x) => Err(usage(name, format!("{x} is out of range: allowed ({lo}, {hi}]"))),

@@ -72,7 +72,12 @@ fn cmd_bench(
         eprintln!("timing ~{total} particles ...");
         rows.push(bench::bench_scene(ctx.clone(), &scene, warmup, steps, fuse)?);
     }
-    println!("scene: {} (ball + 4d x 4d x 2d plate), {}{}", base.name, run_policy(&base), if fuse { "" } else { ", passes unfused" });
+    println!(
+        "scene: {} (ball + 4d x 4d x 2d plate), {}{}",
+        base.name,
+        run_policy(&base),
+        if fuse { "" } else { ", passes unfused" }
+    );
     print!("{}", bench::table(&ctx.adapter_name(), &rows));
     if passes {
         for (total, row) in sizes.iter().zip(&rows) {
@@ -93,7 +98,13 @@ fn cmd_bench(
     Ok(())
 }
 
-fn cmd_bench_effects(path: &Path, sizes: Option<Vec<u64>>, steps: u64, warmup: u64, set: &[String]) -> anyhow::Result<()> {
+fn cmd_bench_effects(
+    path: &Path,
+    sizes: Option<Vec<u64>>,
+    steps: u64,
+    warmup: u64,
+    set: &[String],
+) -> anyhow::Result<()> {
     let base = load_scene(path, set)?;
     let ctx = Arc::new(GpuContext::new()?);
     let scenes: Vec<Scene> = match sizes {
@@ -103,10 +114,14 @@ fn cmd_bench_effects(path: &Path, sizes: Option<Vec<u64>>, steps: u64, warmup: u
     for scene in scenes {
         let st = crater::sim::setup::build(&scene).map_err(Error::Scene)?;
         eprintln!("profiling {} particles with every effect ...", st.system.n());
-        let Some((core, rows)) = bench::effect_costs(ctx.clone(), &scene, warmup, steps.min(u32::MAX as u64) as u32)? else {
+        let Some((core, rows)) = bench::effect_costs(ctx.clone(), &scene, warmup, steps.min(u32::MAX as u64) as u32)?
+        else {
             anyhow::bail!("the adapter has no timestamp queries: effect costs need them");
         };
-        println!("{}", bench::effects_table(&ctx.adapter_name(), &scene.name, st.system.n(), st.system.sample_every, core, &rows));
+        println!(
+            "{}",
+            bench::effects_table(&ctx.adapter_name(), &scene.name, st.system.n(), st.system.sample_every, core, &rows)
+        );
     }
     Ok(())
 }

@@ -60,7 +60,10 @@ fn cmd_calibrate(
     let reference = load_reference(reference)?;
     if spec.b.is_finite() && spec.b > 0.0 && reference.h_over_d(spec.b).is_none() {
         let (lo, hi) = reference.range();
-        return Err(super::common::usage("at-b", format!("{} is outside the {}: allowed B from {lo} to {hi}", spec.b, reference.label)));
+        return Err(super::common::usage(
+            "at-b",
+            format!("{} is outside the {}: allowed B from {lo} to {hi}", spec.b, reference.label),
+        ));
     }
     let scene = load_scene(path, set)?;
     let out = out.unwrap_or_else(|| campaign::calibrate::default_path(&scene.name));
@@ -96,7 +99,11 @@ fn cmd_calibrate(
             cal.speed_m_s,
             100.0 * cal.relative_error,
             cal.iterations,
-            if cal.converged { format!("converged (tolerance max({}, 2 SE))", cal.tolerance) } else { "NOT converged".into() }
+            if cal.converged {
+                format!("converged (tolerance max({}, 2 SE))", cal.tolerance)
+            } else {
+                "NOT converged".into()
+            }
         );
         println!(
             "resolution: scene {}, {} ball particles (requested {}), {} plate particles; {:.0} s",

@@ -262,7 +262,10 @@ pub fn check_output_space(
         // The new checkpoint is written beside the old one before it replaces it.
         let bytes = crater::sim::plan::Plan::new(&st.system).total_bytes().saturating_mul(2);
         need = need.saturating_add(bytes);
-        what.push(format!("checkpoints: {} (two at a time while one replaces the other)", crater::files::bytes_text(bytes)));
+        what.push(format!(
+            "checkpoints: {} (two at a time while one replaces the other)",
+            crater::files::bytes_text(bytes)
+        ));
     }
     if let Some(free) = crater::files::free_bytes(out_dir) {
         if need > free {

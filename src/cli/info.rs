@@ -18,7 +18,10 @@ fn cmd_info() -> anyhow::Result<()> {
         let f = a.features();
         println!("{}{}", if k == 0 { "* " } else { "  " }, gpu::describe(&info));
         println!("    driver: {} {}", info.driver, info.driver_info);
-        println!("    max storage buffer binding: {}", crater::sim::plan::human_bytes(l.max_storage_buffer_binding_size as u64));
+        println!(
+            "    max storage buffer binding: {}",
+            crater::sim::plan::human_bytes(l.max_storage_buffer_binding_size)
+        );
         println!("    max buffer size: {}", crater::sim::plan::human_bytes(l.max_buffer_size));
         println!("    storage buffers per stage: {}", l.max_storage_buffers_per_shader_stage);
         println!("    workgroups per dimension: {}", l.max_compute_workgroups_per_dimension);

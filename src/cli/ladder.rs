@@ -59,9 +59,16 @@ pub struct Args {
 }
 
 pub fn run(a: Args) -> anyhow::Result<()> {
-    let rungs = if a.rungs.is_empty() { ladder::default_rungs() } else { a.rungs.iter().map(|r| ladder::parse_rung(r)).collect::<Result<Vec<_>, _>>()? };
+    let rungs = if a.rungs.is_empty() {
+        ladder::default_rungs()
+    } else {
+        a.rungs.iter().map(|r| ladder::parse_rung(r)).collect::<Result<Vec<_>, _>>()?
+    };
     if !(a.plate_check == 0.0 || (a.plate_check > 1.0 && a.plate_check <= 4.0)) {
-        return Err(super::common::usage("plate-check", format!("`{}`: allowed 0 (off) or a factor in (1, 4]", a.plate_check)));
+        return Err(super::common::usage(
+            "plate-check",
+            format!("`{}`: allowed 0 (off) or a factor in (1, 4]", a.plate_check),
+        ));
     }
     if !(a.calibrate_b > 0.0 && a.calibrate_b.is_finite()) {
         return Err(super::common::usage("calibrate-b", format!("`{}`: allowed B > 0", a.calibrate_b)));
@@ -93,17 +100,28 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let result = (|| -> anyhow::Result<()> {
         // The largest scene must fit the machine and the adapter before anything runs.
         let big = jobs.iter().max_by_key(|j| j.particles_total).expect("plan has jobs");
-        let big_scene = campaign::scene_with(&a.scene, &big.overrides, &spec.metal, big.speeds.first().copied(), spec.kappa)?;
+        let big_scene =
+            campaign::scene_with(&a.scene, &big.overrides, &spec.metal, big.speeds.first().copied(), spec.kappa)?;
         let ctx = open_for(&big_scene)?;
         let adapter = ctx.adapter_name();
         eprintln!("adapter: {adapter}");
         let start = std::time::Instant::now();
-        let jobs_run: Vec<ladder::Job> = if a.report_only { finished_only(&jobs, &a.scene, &spec)? } else { jobs.clone() };
+        let jobs_run: Vec<ladder::Job> =
+            if a.report_only { finished_only(&jobs, &a.scene, &spec)? } else { jobs.clone() };
         if jobs_run.is_empty() {
-            return Err(super::common::usage("report-only", format!("{} holds no point whose every replica has finished", out.display())));
+            return Err(super::common::usage(
+                "report-only",
+                format!("{} holds no point whose every replica has finished", out.display()),
+            ));
         }
         let points = ladder::run_ladder(ctx, &a.scene, &spec, &jobs_run, |job, i, row| match row {
-            None => eprint!("[n={} {}×{} d] B = {} ... ", job.particles, ladder::num(job.plate[0]), ladder::num(job.plate[1]), job.b[i]),
+            None => eprint!(
+                "[n={} {}×{} d] B = {} ... ",
+                job.particles,
+                ladder::num(job.plate[0]),
+                ladder::num(job.plate[1]),
+                job.b[i]
+            ),
             Some(r) if r.reused => eprintln!("done earlier: h/d = {:.4}{}", r.summary.h_over_d, se(r)),
             Some(r) => eprintln!(
                 "h/d = {:.4}{}, {}/{} settled, {:.1} s",
@@ -115,7 +133,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             ),
         })?;
         let wall = start.elapsed().as_secs_f64();
-        let analyses: Vec<ladder::RungAnalysis> = (0..spec.rungs.len()).filter_map(|i| ladder::analyse_rung(&points, i, &spec, &reference)).collect();
+        let analyses: Vec<ladder::RungAnalysis> =
+            (0..spec.rungs.len()).filter_map(|i| ladder::analyse_rung(&points, i, &spec, &reference)).collect();
         let mut md = ladder::markdown(&points, &analyses, &spec, &reference, &adapter);
         md += &format!("\nThis invocation: {wall:.0} s of wall time (replicas reused from the store cost nothing).\n");
         crater::files::write_atomic(&out.join("ladder.csv"), ladder::csv(&points).as_bytes())?;
@@ -123,7 +142,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         let mut figs = ladder::write_figures(&out, &analyses, &spec, &reference)?;
         let command = std::env::args().collect::<Vec<_>>().join(" ");
         for r in &analyses {
-            let set = jobs.iter().find(|j| j.rung == r.rung && !j.check).map(|j| j.overrides.clone()).unwrap_or_default();
+            let set =
+                jobs.iter().find(|j| j.rung == r.rung && !j.check).map(|j| j.overrides.clone()).unwrap_or_default();
             if let Some(cal) = ladder::calibration(r, &spec, &reference, &set, &adapter, &command, &today()) {
                 let p = out.join(format!("calibration-n{:04}.json", r.particles_requested));
                 cal.write(&p)?;
@@ -144,7 +164,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 
 /// Today's date (UTC), YYYY-MM-DD.
 fn today() -> String {
-    let days = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() / 86_400).unwrap_or(0) as i64;
+    let days =
+        std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_secs() / 86_400).unwrap_or(0)
+            as i64;
     // Civil date from days since 1970-01-01 (Howard Hinnant's algorithm).
     let z = days + 719_468;
     let era = z.div_euclid(146_097);
@@ -157,7 +179,6 @@ fn today() -> String {
     let y = yoe + era * 400 + i64::from(m <= 2);
     format!("{y:04}-{m:02}-{d:02}")
 }
-
 
 fn se(r: &campaign::SweepRow) -> String {
     r.stderr().map(|s| format!(" ± {s:.4}")).unwrap_or_default()
@@ -184,7 +205,12 @@ fn finished_only(jobs: &[ladder::Job], path: &Path, spec: &ladder::LadderSpec) -
 }
 
 /// The store's finished replicas of point `k` of a job: (steps, wall s, particle-steps/s).
-fn finished_replicas(j: &ladder::Job, k: usize, path: &Path, spec: &ladder::LadderSpec) -> anyhow::Result<Vec<(f64, f64, f64)>> {
+fn finished_replicas(
+    j: &ladder::Job,
+    k: usize,
+    path: &Path,
+    spec: &ladder::LadderSpec,
+) -> anyhow::Result<Vec<(f64, f64, f64)>> {
     let dir = j.dir.join("runs").join(campaign::sweep::run_name(&spec.metal, j.speeds[k]));
     let inputs = campaign::sweep::point_inputs(path, &j.overrides, &spec.metal, j.speeds[k], spec.kappa)?;
     let scene = campaign::scene_with(path, &j.overrides, &spec.metal, Some(j.speeds[k]), spec.kappa)?;
@@ -223,7 +249,9 @@ fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: 
     }
     let rate_of = |n: usize| -> Option<f64> {
         rate.or_else(|| {
-            let near = measured.iter().min_by(|a, b| ((a.0 as f64 / n as f64).ln().abs()).total_cmp(&(b.0 as f64 / n as f64).ln().abs()))?;
+            let near = measured
+                .iter()
+                .min_by(|a, b| ((a.0 as f64 / n as f64).ln().abs()).total_cmp(&(b.0 as f64 / n as f64).ln().abs()))?;
             let same: Vec<f64> = measured.iter().filter(|m| m.0 == near.0).map(|m| m.2).collect();
             Some(same.iter().sum::<f64>() / same.len() as f64)
         })
@@ -242,7 +270,10 @@ fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: 
                 } else {
                     measured
                         .iter()
-                        .min_by(|a, c| ((a.0 as f64 / j.ball_particles as f64).ln().abs()).total_cmp(&(c.0 as f64 / j.ball_particles as f64).ln().abs()))
+                        .min_by(|a, c| {
+                            ((a.0 as f64 / j.ball_particles as f64).ln().abs())
+                                .total_cmp(&(c.0 as f64 / j.ball_particles as f64).ln().abs())
+                        })
                         .map(|m| {
                             let same: Vec<f64> = measured.iter().filter(|x| x.0 == m.0).map(|x| x.1).collect();
                             same.iter().sum::<f64>() / same.len() as f64 * (j.ball_particles as f64 / m.0 as f64).cbrt()

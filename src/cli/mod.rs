@@ -61,7 +61,15 @@ enum Command {
 pub fn dispatch(cli: Cli) -> anyhow::Result<()> {
     // The commands that run simulations stop at the next sample on SIGINT or SIGTERM and
     // clean up (a second signal stops them at once); the others keep the default.
-    if matches!(cli.command, Command::Run(_) | Command::Render(_) | Command::Study(_) | Command::Calibrate(_) | Command::Sweep(_) | Command::Ladder(_)) {
+    if matches!(
+        cli.command,
+        Command::Run(_)
+            | Command::Render(_)
+            | Command::Study(_)
+            | Command::Calibrate(_)
+            | Command::Sweep(_)
+            | Command::Ladder(_)
+    ) {
         crater::files::stop_at_next_sample_on_signal();
     }
     match cli.command {

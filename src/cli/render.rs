@@ -86,7 +86,8 @@ struct RenderFlags {
 }
 
 fn parse_samples(s: &str) -> Result<u32, String> {
-    let k: u64 = s.trim().parse().map_err(|_| format!("`{}`: expected 1 (no multisampling) or 4 (4x MSAA)", s.trim()))?;
+    let k: u64 =
+        s.trim().parse().map_err(|_| format!("`{}`: expected 1 (no multisampling) or 4 (4x MSAA)", s.trim()))?;
     crater::scene::schema::samples(k)
 }
 
@@ -144,7 +145,9 @@ fn cmd_render(
     let opts = &flags.apply(crater::render::job::FrameOptions::from_scene(&scene.render));
     let every_us = every_us.or(scene.render.every_us);
     // A colour mode that needs extra data asks for it through the scene's effects.
-    if opts.color == crater::render::ColorMode::Displacement && !scene.effects.contains(&crater::scene::Effect::Displacement) {
+    if opts.color == crater::render::ColorMode::Displacement
+        && !scene.effects.contains(&crater::scene::Effect::Displacement)
+    {
         scene.effects.push(crater::scene::Effect::Displacement);
     }
     if opts.color == crater::render::ColorMode::Damage && !scene.effects.contains(&crater::scene::Effect::Damage) {
@@ -177,7 +180,8 @@ fn render_into(
     let ctx = open_for(scene)?;
     let st = setup::build(scene).map_err(Error::Scene)?;
     // About 60 frames: over end_us if the scene has one, else over 30 ball transits.
-    let span_us = scene.run.end_us.unwrap_or_else(|| 30.0 * scene.projectile.diameter_mm * 1e3 / scene.projectile.speed_m_s);
+    let span_us =
+        scene.run.end_us.unwrap_or_else(|| 30.0 * scene.projectile.diameter_mm * 1e3 / scene.projectile.speed_m_s);
     let every = every_us.unwrap_or(span_us / 60.0);
     eprintln!("adapter: {}", ctx.adapter_name());
     let bar = if quiet { indicatif::ProgressBar::hidden() } else { progress_bar(scene.run.end_us) };

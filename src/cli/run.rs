@@ -10,7 +10,9 @@ use crater::sim::setup;
 use crater::{report, Error};
 use std::sync::Arc;
 
-use super::common::{check_adapter, check_host, check_output_space, load_scene, open_for, progress_bar, usage, with_calibration};
+use super::common::{
+    check_adapter, check_host, check_output_space, load_scene, open_for, progress_bar, usage, with_calibration,
+};
 
 /// Arguments of `crater run`.
 #[derive(clap::Args)]
@@ -97,7 +99,10 @@ fn cmd_run(
     if checkpoint_every_us.is_some() && scene.run.replicas > 1 {
         return Err(usage(
             "checkpoint-every-us",
-            format!("checkpoints a single run, but run.replicas = {} (a replica set resumes per finished replica)", scene.run.replicas),
+            format!(
+                "checkpoints a single run, but run.replicas = {} (a replica set resumes per finished replica)",
+                scene.run.replicas
+            ),
         ));
     }
     if dry_run {
@@ -118,14 +123,16 @@ fn cmd_run(
             st.system.grid.dims[0],
             st.system.grid.dims[1],
             st.system.grid.dims[2],
-            if scene.run.replicas > 1 { format!(", {} replicas run one after another", scene.run.replicas) } else { String::new() }
+            if scene.run.replicas > 1 {
+                format!(", {} replicas run one after another", scene.run.replicas)
+            } else {
+                String::new()
+            }
         );
         print!("{}", plan.describe());
         return Ok(());
     }
-    let out_dir = out
-        .or_else(|| scene.output.dir.clone())
-        .unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
+    let out_dir = out.or_else(|| scene.output.dir.clone()).unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     // Before any step: a run must not be lost at the end to a folder it cannot write, nor
     // start one that cannot fit.
     let created = report::check_writable(&out_dir)?;
@@ -135,14 +142,14 @@ fn cmd_run(
     }
     let text = crater::files::read_text(path, "scene file", crater::files::SCENE_MAX_BYTES)?;
     let source = crater::checkpoint::Source { text, origin: path.display().to_string(), overrides: set.to_vec() };
-    let result = open_for(&scene).and_then(|ctx| run_and_write(ctx, &scene, &out_dir, &source, fresh, quiet, dump, checkpoint_every_us));
+    let result = open_for(&scene)
+        .and_then(|ctx| run_and_write(ctx, &scene, &out_dir, &source, fresh, quiet, dump, checkpoint_every_us));
     if result.is_err() {
         report::remove_created(&created);
     }
     result
 }
 
-#[allow(clippy::too_many_arguments)]
 /// Runs the scene (its replicas, with dumps or checkpoints as asked) and writes the outputs;
 /// `source` is the scene's text and overrides, which key the reuse of finished replicas and
 /// of checkpoints.

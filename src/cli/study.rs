@@ -52,7 +52,10 @@ pub struct Args {
 pub fn run(a: Args) -> anyhow::Result<()> {
     let preset = &a.preset;
     let mut axes = crater::study::Axes::preset(preset).ok_or_else(|| {
-        super::common::usage("preset", format!("unknown study preset `{preset}` (allowed: {})", crater::study::Axes::PRESETS.join(", ")))
+        super::common::usage(
+            "preset",
+            format!("unknown study preset `{preset}` (allowed: {})", crater::study::Axes::PRESETS.join(", ")),
+        )
     })?;
     if let Some(v) = a.resolutions {
         axes.resolutions = v.0;
@@ -117,7 +120,8 @@ fn cmd_study(
             !fresh,
             |i, n, s, reused| {
                 let what = if reused { ", reusing the earlier run" } else { "" };
-                let line = format!("[{}/{n}] {}{what} ({:.0} s so far)", i + 1, s.label, started.elapsed().as_secs_f64());
+                let line =
+                    format!("[{}/{n}] {}{what} ({:.0} s so far)", i + 1, s.label, started.elapsed().as_secs_f64());
                 if quiet {
                     eprintln!("{line}");
                 } else {
@@ -126,14 +130,18 @@ fn cmd_study(
             },
             |p| {
                 let s = &p.sample;
-                bar.set_message(format!("t = {:.1} µs  {:.0} steps/s  h/d {:.3}", s.time_us, p.steps_per_s, s.h_over_d));
+                bar.set_message(format!(
+                    "t = {:.1} µs  {:.0} steps/s  h/d {:.3}",
+                    s.time_us, p.steps_per_s, s.h_over_d
+                ));
             },
         );
         bar.finish_and_clear();
         let analysed = study::analysis::analyse(results?);
         let md = study::output::markdown(&analysed, &base.name, &adapter);
         print!("{md}");
-        let files = study::output::write(&out_dir, &analysed, &base.name, &adapter).with_context(|| "writing the study")?;
+        let files =
+            study::output::write(&out_dir, &analysed, &base.name, &adapter).with_context(|| "writing the study")?;
         for f in files {
             println!("wrote {}", f.display());
         }

@@ -43,7 +43,18 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let every = super::common::checkpoint_interval(a.checkpoint_every_us)?;
-    cmd_sweep(&a.scene, a.metals, &a.speeds, a.calibration.as_deref(), a.reference.as_deref(), a.fit_speed, a.depth_speed, a.out, &a.set, every)
+    cmd_sweep(
+        &a.scene,
+        a.metals,
+        &a.speeds,
+        a.calibration.as_deref(),
+        a.reference.as_deref(),
+        a.fit_speed,
+        a.depth_speed,
+        a.out,
+        &a.set,
+        every,
+    )
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -70,14 +81,24 @@ fn cmd_sweep(
     // Before any run: the sweep's folder must be writable.
     let created = report::check_writable(&out)?;
     let result = (|| -> anyhow::Result<()> {
-        let spec = campaign::SweepSpec { metals, speeds, kappa: cal.as_ref().map(|c| c.kappa), out: out.clone(), checkpoint_every_us };
+        let spec = campaign::SweepSpec {
+            metals,
+            speeds,
+            kappa: cal.as_ref().map(|c| c.kappa),
+            out: out.clone(),
+            checkpoint_every_us,
+        };
         let ctx = open_for(&scene)?;
         eprintln!("adapter: {}", ctx.adapter_name());
         let start = std::time::Instant::now();
         let rows = campaign::run_sweep(ctx, path, set, &spec, |i, n, name, row| match row {
             None => {
                 let resuming = crater::checkpoint::path_in(&out.join("runs").join(name)).exists();
-                eprint!("[{:2}/{n}] {name}{} ... ", i + 1, if resuming { " (resuming from its checkpoint)" } else { "" })
+                eprint!(
+                    "[{:2}/{n}] {name}{} ... ",
+                    i + 1,
+                    if resuming { " (resuming from its checkpoint)" } else { "" }
+                )
             }
             Some(r) if r.reused => eprintln!("done earlier: h/d = {:.4} (B = {:.2})", r.summary.h_over_d, r.b),
             Some(r) => eprintln!(

@@ -77,6 +77,8 @@ fn cmd_view(
     #[cfg(not(feature = "gui"))]
     {
         let _ = (out, size, paused, resolution, frames, screenshot);
-        anyhow::bail!("this crater was built without the `gui` feature: `crater view` is not available; use `crater render`")
+        anyhow::bail!(
+            "this crater was built without the `gui` feature: `crater view` is not available; use `crater render`"
+        )
     }
 }

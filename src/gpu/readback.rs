@@ -20,9 +20,7 @@ pub fn read_buffers(ctx: &GpuContext, sources: &[(&wgpu::Buffer, u64)]) -> Resul
         usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
-    let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
-        label: Some("readback"),
-    });
+    let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("readback") });
     for ((buf, size), off) in sources.iter().zip(&offsets) {
         let padded = size.div_ceil(align) * align;
         if padded > 0 {
@@ -44,13 +42,8 @@ fn read_staging(ctx: &GpuContext, staging: &wgpu::Buffer, parts: Vec<(u64, u64)>
         .map_err(|e| Error::Gpu(format!("read-back channel closed: {e}")))?
         .map_err(|e| Error::Gpu(format!("buffer map failed: {e}")))?;
     let out = {
-        let data = slice
-            .get_mapped_range()
-            .map_err(|e| Error::Gpu(format!("mapped range unavailable: {e:?}")))?;
-        parts
-            .iter()
-            .map(|(size, off)| data[*off as usize..(*off + *size) as usize].to_vec())
-            .collect()
+        let data = slice.get_mapped_range().map_err(|e| Error::Gpu(format!("mapped range unavailable: {e:?}")))?;
+        parts.iter().map(|(size, off)| data[*off as usize..(*off + *size) as usize].to_vec()).collect()
     };
     staging.unmap();
     Ok(out)

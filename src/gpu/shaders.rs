@@ -62,7 +62,10 @@ pub const STAGES: &[(&str, &str)] = &[
 pub fn module(device: &wgpu::Device, name: &str, defines: &[&str]) -> crate::error::Result<wgpu::ShaderModule> {
     let src = source_with(name, defines)
         .ok_or_else(|| crate::error::Error::Gpu(format!("no shader named `{name}` (or an unbalanced //#if in it)")))?;
-    Ok(device.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some(name), source: wgpu::ShaderSource::Wgsl(src.into()) }))
+    Ok(device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(name),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    }))
 }
 
 /// The complete WGSL of a stage with its includes expanded, or `None` for an unknown name.

@@ -8,11 +8,11 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::interop::lammps::{Frame, TYPE_BALL};
-use crate::replicas::{ReplicaRun, ReplicaSet};
 use crate::run::{self, DepthSample, RunOutcome, StopReason, Tracker};
 use crate::scene::Scene;
 use crate::sim::depth::ProbeData;
 use crate::sim::setup::{self, Setup};
+use crate::statistics::{ReplicaRun, ReplicaSet};
 
 /// How a dump's numbers map to crater's frame.
 #[derive(Debug, Clone, Copy)]
@@ -186,8 +186,14 @@ pub fn analyze_replicas(scene: &Scene, dumps: &[std::path::PathBuf], spec: &Anal
     let mut runs = Vec::new();
     for (k, path) in dumps.iter().enumerate() {
         let out = analyze_frames(scene, crate::interop::lammps::run_frames(path)?, spec, path)?;
-        runs.push(ReplicaRun { index: k as u32, summary: out.summary.clone(), samples: out.samples.clone(), outcome: Some(out), reused: false });
+        runs.push(ReplicaRun {
+            index: k as u32,
+            summary: out.summary.clone(),
+            samples: out.samples.clone(),
+            outcome: Some(out),
+            reused: false,
+        });
     }
     let seed = scene.run.seed.unwrap_or(crate::scene::schema::DEFAULT_SEED);
-    Ok(crate::replicas::combine(runs, seed, &scene.warnings))
+    Ok(crate::statistics::combine(runs, seed, &scene.warnings))
 }

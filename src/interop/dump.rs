@@ -151,7 +151,8 @@ pub fn format_frame(
             }
             let _ = writeln!(s, "ITEM: UNITS\n{style}");
             let _ = writeln!(s, "ITEM: TIME\n{t}\nITEM: TIMESTEP\n{steps}\nITEM: NUMBER OF ATOMS\n{}", pos.len());
-            let _ = writeln!(s, "ITEM: BOX BOUNDS ss ss ss\n{} {}\n{} {}\n{} {}", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
+            let _ =
+                writeln!(s, "ITEM: BOX BOUNDS ss ss ss\n{} {}\n{} {}\n{} {}", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
             let _ = writeln!(s, "ITEM: ATOMS id type x y z vx vy vz{lammps_names}");
             for (i, (p, w)) in pos.iter().zip(vel).enumerate() {
                 let ty = if ball(p) { TYPE_BALL } else { TYPE_PLATE };
@@ -216,7 +217,13 @@ impl DumpEstimate {
 }
 
 /// The frames and bytes of one run's dumps every `every_us` (see [`DumpEstimate`]).
-pub fn estimate(scene: &crate::scene::Scene, setup: &Setup, every_us: f64, format: DumpFormat, units: DumpUnits) -> DumpEstimate {
+pub fn estimate(
+    scene: &crate::scene::Scene,
+    setup: &Setup,
+    every_us: f64,
+    format: DumpFormat,
+    units: DumpUnits,
+) -> DumpEstimate {
     use crate::sim::setup::StepPolicy;
     let u = setup.units;
     let sys = &setup.system;
@@ -226,7 +233,8 @@ pub fn estimate(scene: &crate::scene::Scene, setup: &Setup, every_us: f64, forma
         // The smallest step is taken at the impact speed (nothing moves faster).
         StepPolicy::Adaptive { max_displacement, tau_cap } => ((max_displacement / speed).min(tau_cap), tau_cap),
     };
-    let span_tau = scene.run.end_us.map(|us| u.from_us(us)).unwrap_or(f64::INFINITY).min(scene.run.max_steps as f64 * tau_max);
+    let span_tau =
+        scene.run.end_us.map(|us| u.from_us(us)).unwrap_or(f64::INFINITY).min(scene.run.max_steps as f64 * tau_max);
     let steps = (span_tau / tau_min).ceil().min(scene.run.max_steps as f64).max(1.0);
     // The dumper is asked for a frame this often (see `run::WATCHES_PER_SAMPLE`).
     let every_steps = (sys.sample_every as u64 / crate::run::WATCHES_PER_SAMPLE).max(1) as f64;
@@ -241,7 +249,8 @@ pub fn estimate(scene: &crate::scene::Scene, setup: &Setup, every_us: f64, forma
     let v = (speed * 1e-3) as f32 * 0.987_654_3;
     let vel: Vec<[f32; 4]> = vec![[v, -v, v, 0.0]; k];
     // Lattice sites print with few digits; a moved particle's with all of them.
-    let pos: Vec<[f32; 4]> = sys.pos[..k].iter().map(|p| [p[0] + 0.012_345_7, p[1] - 0.012_345_7, p[2] + 0.012_345_7, p[3]]).collect();
+    let pos: Vec<[f32; 4]> =
+        sys.pos[..k].iter().map(|p| [p[0] + 0.012_345_7, p[1] - 0.012_345_7, p[2] + 0.012_345_7, p[3]]).collect();
     let extra = Extra::default();
     let one = format_frame(format, units, &u, 1_000_000, span_tau, &pos, &vel, &extra).len() as f64;
     let none = format_frame(format, units, &u, 1_000_000, span_tau, &pos[..0], &vel[..0], &extra).len() as f64;
@@ -286,11 +295,15 @@ impl Dumper {
 
     /// Waits for the frame in flight, if any, and hands it to the writer.
     fn collect(&mut self) -> Result<()> {
-        let (Some((path, steps, time)), Some((buf, ready)), Some(ctx)) = (self.pending.take(), &self.staging, &self.ctx) else {
+        let (Some((path, steps, time)), Some((buf, ready)), Some(ctx)) =
+            (self.pending.take(), &self.staging, &self.ctx)
+        else {
             return Ok(());
         };
         while !ready.load(Ordering::SeqCst) {
-            ctx.device.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| Error::Gpu(format!("waiting for a dump frame: {e}")))?;
+            ctx.device
+                .poll(wgpu::PollType::wait_indefinitely())
+                .map_err(|e| Error::Gpu(format!("waiting for a dump frame: {e}")))?;
         }
         let n = self.particles as usize;
         let (pos, vel, extra) = {

@@ -39,13 +39,16 @@ pub struct Deck {
 /// Each particle's type and, for the layer's types, the drag rate (1/tau) of its `fix viscous`.
 fn atom_types(setup: &Setup) -> (Vec<u32>, Vec<(u32, f64, usize)>) {
     let sys = &setup.system;
-    let held: std::collections::HashSet<u32> =
-        if sys.has_effect(Effect::FixedBase) { fixed_base::held(sys).into_iter().collect() } else { Default::default() };
+    let held: std::collections::HashSet<u32> = if sys.has_effect(Effect::FixedBase) {
+        fixed_base::held(sys).into_iter().collect()
+    } else {
+        Default::default()
+    };
     let absorb = sys.has_effect(Effect::AbsorbingBoundary).then(|| absorbing::params(sys));
     let first_layer = TYPE_BASE + 1;
     let mut types = Vec::with_capacity(sys.n());
     // Per layer bin: the sum of the rates of its particles and their count.
-    let mut bins = vec![(0.0f64, 0usize); LAYER_BINS];
+    let mut bins = [(0.0f64, 0usize); LAYER_BINS];
     for (i, p) in sys.pos.iter().enumerate() {
         let f = p[3] as u32;
         let t = if f & flags::BALL != 0 {
@@ -95,7 +98,16 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
         scene.name
     );
     let _ = writeln!(data, "{} atoms\n{n_types} atom types\n", sys.n());
-    let _ = writeln!(data, "{} {} xlo xhi\n{} {} ylo yhi\n{} {} zlo zhi\n", g.origin[0], hi(0), g.origin[1], hi(1), g.origin[2], hi(2));
+    let _ = writeln!(
+        data,
+        "{} {} xlo xhi\n{} {} ylo yhi\n{} {} zlo zhi\n",
+        g.origin[0],
+        hi(0),
+        g.origin[1],
+        hi(1),
+        g.origin[2],
+        hi(2)
+    );
     let _ = writeln!(data, "Masses\n");
     for t in 1..=n_types {
         let _ = writeln!(data, "{t} 1.0");
@@ -116,12 +128,39 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
     };
     let end_tau = scene.run.end_us.map(|us| u.from_us(us));
     let mut d = String::new();
-    let _ = writeln!(d, "# crater scene `{}` ({}), replica {replica}, exported for LAMMPS by crater {}.", scene.name, scene.description, env!("CARGO_PKG_VERSION"));
+    let _ = writeln!(
+        d,
+        "# crater scene `{}` ({}), replica {replica}, exported for LAMMPS by crater {}.",
+        scene.name,
+        scene.description,
+        env!("CARGO_PKG_VERSION")
+    );
     let _ = writeln!(d, "#");
-    let _ = writeln!(d, "# Units: `units lj` with crater's reduced units. Length a = {:.6e} mm (the LJ minimum;", u.a_m * 1e3);
-    let _ = writeln!(d, "#   sigma = 2^(-1/6) a), energy E = {:.6e} J (epsilon), mass m = {:.6e} kg (one particle),", u.energy_j, u.mass_kg);
-    let _ = writeln!(d, "#   time tau = a sqrt(m/E) = {:.6e} us, speed a/tau = {:.6e} m/s.", u.tau_s * 1e6, u.speed_unit_m_s());
-    let _ = writeln!(d, "# Ball: {} particles, d = {:.4} a, {} m/s = {:.6} a/tau; plate: {} particles.", setup.info.ball_particles, setup.info.ball_diameter, scene.projectile.speed_m_s, setup.info.speed, setup.info.plate_particles);
+    let _ = writeln!(
+        d,
+        "# Units: `units lj` with crater's reduced units. Length a = {:.6e} mm (the LJ minimum;",
+        u.a_m * 1e3
+    );
+    let _ = writeln!(
+        d,
+        "#   sigma = 2^(-1/6) a), energy E = {:.6e} J (epsilon), mass m = {:.6e} kg (one particle),",
+        u.energy_j, u.mass_kg
+    );
+    let _ = writeln!(
+        d,
+        "#   time tau = a sqrt(m/E) = {:.6e} us, speed a/tau = {:.6e} m/s.",
+        u.tau_s * 1e6,
+        u.speed_unit_m_s()
+    );
+    let _ = writeln!(
+        d,
+        "# Ball: {} particles, d = {:.4} a, {} m/s = {:.6} a/tau; plate: {} particles.",
+        setup.info.ball_particles,
+        setup.info.ball_diameter,
+        scene.projectile.speed_m_s,
+        setup.info.speed,
+        setup.info.plate_particles
+    );
     let _ = writeln!(d, "# Atom types: 1 plate, 2 ball, 3 fixed base, 4-{} the absorbing layer's bins.", n_types);
     let _ = writeln!(d, "#");
     let _ = writeln!(d, "# Run it in this folder, on one machine or many:");
@@ -129,16 +168,22 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
     let _ = writeln!(d, "# and read its dump back with crater's depth probe:");
     let _ = writeln!(d, "#   crater analyze {DUMP_FILE} --scene SCENE.toml --out DIR");
     let _ = writeln!(d, "#");
-    let _ = writeln!(d, "# Differences from crater's own run: the absorbing layer is {} `fix viscous` groups assigned", layers.len());
+    let _ = writeln!(
+        d,
+        "# Differences from crater's own run: the absorbing layer is {} `fix viscous` groups assigned",
+        layers.len()
+    );
     let _ = writeln!(d, "# from the start positions (crater damps by the current position, exp(-rate tau) per step);");
     let _ = writeln!(d, "# `fix dt/reset` sets the next step from this one's motion (crater from the step's start);");
-    let _ = writeln!(d, "# the run ends at end_us (crater's stop = \"settled\" is applied afterwards by crater analyze).");
+    let _ =
+        writeln!(d, "# the run ends at end_us (crater's stop = \"settled\" is applied afterwards by crater analyze).");
     let _ = writeln!(d);
     let _ = writeln!(d, "units        lj\natom_style   atomic\nboundary     s s s\natom_modify  map array");
     let _ = writeln!(d, "read_data    {DATA_FILE}");
     let _ = writeln!(d, "pair_style   lj/cut {}", sys.cutoff);
     let _ = writeln!(d, "pair_coeff   * * 1.0 {:.16}", sigma());
-    let _ = writeln!(d, "pair_modify  shift {}", if matches!(sys.potential, Potential::Shifted) { "yes" } else { "no" });
+    let _ =
+        writeln!(d, "pair_modify  shift {}", if matches!(sys.potential, Potential::Shifted) { "yes" } else { "no" });
     let _ = writeln!(d, "neighbor     0.3 bin\nneigh_modify every 1 delay 0 check yes");
     let _ = writeln!(d, "group        ball type {TYPE_BALL}");
     let _ = writeln!(d, "group        base type {TYPE_BASE}");
@@ -158,10 +203,17 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
     let _ = writeln!(d, "dump_modify  frames sort id time yes format float %.9g");
     if let Some(t) = end_tau {
         let _ = writeln!(d, "variable     t equal time");
-        let _ = writeln!(d, "fix          stop all halt {every} v_t >= {t:.9e} error continue    # end_us = {}", scene.run.end_us.unwrap_or(0.0));
+        let _ = writeln!(
+            d,
+            "fix          stop all halt {every} v_t >= {t:.9e} error continue    # end_us = {}",
+            scene.run.end_us.unwrap_or(0.0)
+        );
     }
     if matches!(scene.run.stop, StopRule::Settled { .. }) {
-        let _ = writeln!(d, "# stop = \"settled\": this deck runs to end_us or max_steps; crater analyze finds the plateau.");
+        let _ = writeln!(
+            d,
+            "# stop = \"settled\": this deck runs to end_us or max_steps; crater analyze finds the plateau."
+        );
     }
     let _ = writeln!(d, "run          {}", scene.run.max_steps);
     Deck { data, input: d }
@@ -174,7 +226,7 @@ pub fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for k in 0..n {
         let setup = crate::sim::setup::build_replica(scene, k)?;
-        let d = if n > 1 { crate::replicas::replica_dir(dir, k) } else { dir.to_path_buf() };
+        let d = if n > 1 { crate::statistics::replica_dir(dir, k) } else { dir.to_path_buf() };
         let deck = deck(scene, &setup, k);
         crate::files::write_atomic(&d.join(DATA_FILE), deck.data.as_bytes())?;
         crate::files::write_atomic(&d.join(DECK_FILE), deck.input.as_bytes())?;
@@ -232,7 +284,8 @@ impl Iterator for DumpReader {
 /// The frames of one run, streamed: a dump file, or a folder of dumps (`*.lammpstrj`, as
 /// `crater run --dump-every-us` writes them, one frame each) in name order.
 pub fn run_frames(path: &Path) -> Result<Box<dyn Iterator<Item = Result<Frame>>>> {
-    let meta = std::fs::metadata(path).map_err(|e| Error::Input(format!("{}: cannot read the dump: {e}", path.display())))?;
+    let meta =
+        std::fs::metadata(path).map_err(|e| Error::Input(format!("{}: cannot read the dump: {e}", path.display())))?;
     if !meta.is_dir() {
         return Ok(Box::new(DumpReader::open(path)?));
     }
@@ -323,7 +376,10 @@ impl DumpReader {
 
     fn next_number(&mut self, what: &str) -> Result<f64> {
         let (n, l) = self.expect_line(what)?;
-        l.split_whitespace().next().and_then(|w| w.parse::<f64>().ok()).ok_or_else(|| self.bad(n, format!("expected {what}")))
+        l.split_whitespace()
+            .next()
+            .and_then(|w| w.parse::<f64>().ok())
+            .ok_or_else(|| self.bad(n, format!("expected {what}")))
     }
 
     /// The next frame, or None after the last; a dump with no frame at all is refused.
@@ -347,7 +403,9 @@ impl DumpReader {
         let mut n = None;
         // Header items (TIME comes before TIMESTEP in LAMMPS's own dumps) up to ATOMS.
         let (atoms_line, atoms) = loop {
-            let (ln, l) = self.next_line()?.ok_or_else(|| bad(&self.path, self.line + 1, "the frame ends before `ITEM: ATOMS`".into()))?;
+            let (ln, l) = self
+                .next_line()?
+                .ok_or_else(|| bad(&self.path, self.line + 1, "the frame ends before `ITEM: ATOMS`".into()))?;
             let l = l.trim().to_string();
             if l == "ITEM: TIMESTEP" {
                 timestep = Some(self.next_number("the timestep")? as u64);
@@ -355,7 +413,7 @@ impl DumpReader {
                 time = Some(self.next_number("the time")?);
             } else if l == "ITEM: NUMBER OF ATOMS" {
                 let v = self.next_number("the number of atoms")?;
-                if !(v >= 0.0 && v < 4.0e9) {
+                if !(0.0..4.0e9).contains(&v) {
                     return Err(self.bad(self.line, format!("{v} atoms is out of range")));
                 }
                 n = Some(v as usize);
@@ -397,7 +455,9 @@ impl DumpReader {
         let mut rows: Vec<(u64, u32, [f64; 3], [f64; 3])> = Vec::with_capacity(n.min(1 << 16));
         for k in 0..n {
             let Some((line, text)) = self.next_line()? else {
-                return Err(self.bad(self.line, format!("the frame at timestep {timestep} has {k} of its {n} atom lines")));
+                return Err(
+                    self.bad(self.line, format!("the frame at timestep {timestep} has {k} of its {n} atom lines"))
+                );
             };
             let w: Vec<&str> = text.split_whitespace().collect();
             let get = |c: usize| w.get(c).and_then(|s| s.parse::<f64>().ok()).filter(|x| x.is_finite());
@@ -467,9 +527,15 @@ mod tests {
         for (text, want) in [
             ("", "no frames"),
             ("hello\n", ":1: expected `ITEM: TIMESTEP`"),
-            ("ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n2\nITEM: ATOMS id type x y z\n1 1 0 0 0\n", "has 1 of its 2 atom lines"),
+            (
+                "ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n2\nITEM: ATOMS id type x y z\n1 1 0 0 0\n",
+                "has 1 of its 2 atom lines",
+            ),
             ("ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n1\nITEM: ATOMS id x y z\n1 0 0 0\n", "no `type` column"),
-            ("ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n1\nITEM: ATOMS id type x y z\n1 1 0 nan 0\n", ":6: bad coordinate"),
+            (
+                "ITEM: TIMESTEP\n1\nITEM: NUMBER OF ATOMS\n1\nITEM: ATOMS id type x y z\n1 1 0 nan 0\n",
+                ":6: bad coordinate",
+            ),
         ] {
             let e = parse_dump(text, Path::new("d.lammpstrj")).unwrap_err().to_string();
             assert!(e.contains(want) && e.starts_with("d.lammpstrj:"), "{e:?} lacks {want:?}");

@@ -115,7 +115,14 @@ pub fn view_for(setup: &Setup, opts: &FrameOptions) -> View {
 }
 
 /// Overlay text, legend and scale bar for one frame.
-pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_us: f64, d: &DepthSample) -> OverlayContent {
+pub fn overlay_for(
+    scene: &Scene,
+    setup: &Setup,
+    view: &View,
+    size: [u32; 2],
+    t_us: f64,
+    d: &DepthSample,
+) -> OverlayContent {
     let p = &scene.projectile;
     let b = impact_parameter(p.metal.density, p.speed_m_s, scene.target.metal.hardness_pa);
     let u = &setup.units;
@@ -142,7 +149,10 @@ pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_
     // Rank: the time and the depth are kept longest, then the scene, then the phase.
     let mut lines = vec![
         OverlayLine::new(
-            format!("{}: {} ball into {}, {} m/s, B = {:.1}", scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b),
+            format!(
+                "{}: {} ball into {}, {} m/s, B = {:.1}",
+                scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b
+            ),
             format!("{} {} m/s B={:.1}", p.metal.name, p.speed_m_s, b),
             2,
         ),
@@ -157,11 +167,7 @@ pub fn overlay_for(scene: &Scene, setup: &Setup, view: &View, size: [u32; 2], t_
         let name = crate::sim::effects::phases::phase_name(phase);
         lines.push(OverlayLine::new(format!("phase: {name}"), name.to_string(), 3));
     }
-    OverlayContent {
-        lines,
-        legend,
-        px_per_mm: Some((1.0 / (a_per_px as f64 * u.a_m * 1e3)) as f32),
-    }
+    OverlayContent { lines, legend, px_per_mm: Some((1.0 / (a_per_px as f64 * u.a_m * 1e3)) as f32) }
 }
 
 pub struct RenderOutcome {
@@ -187,7 +193,8 @@ pub fn render_scene(
     dump: Option<crate::replicas::DumpSpec>,
     on_progress: impl FnMut(&Progress),
 ) -> Result<RenderOutcome> {
-    let mut dumper = dump.map(|d| crate::interop::dump::Dumper::new(&out.join("dumps"), d.every_us, d.format, d.units, setup));
+    let mut dumper =
+        dump.map(|d| crate::interop::dump::Dumper::new(&out.join("dumps"), d.every_us, d.format, d.units, setup));
     let mut renderer = Renderer::with_samples(&ctx, opts.size, opts.samples)?;
     let mut reader: FrameReader<PathBuf> = FrameReader::new(&ctx, opts.size);
     let writer = PngWriter::new();
@@ -233,7 +240,13 @@ pub fn render_scene(
         Ok(())
     };
     let steps = (setup.system.sample_every as u64 / run::WATCHES_PER_SAMPLE).max(1);
-    let run = run::run_observed(ctx.clone(), scene, setup, on_progress, Some(Watcher { every_steps: steps, watch: &mut watch }))?;
+    let run = run::run_observed(
+        ctx.clone(),
+        scene,
+        setup,
+        on_progress,
+        Some(Watcher { every_steps: steps, watch: &mut watch }),
+    )?;
     let frames = writer.finish()?;
     if let Some(d) = dumper {
         d.finish()?;
@@ -249,7 +262,14 @@ pub fn render_scene(
 }
 
 /// One still of the current state of `sim` as RGBA8 (for tests and captures).
-pub fn still(ctx: &GpuContext, sim: &Simulation, scene: &Scene, setup: &Setup, opts: &FrameOptions, sample: &DepthSample) -> Result<Vec<u8>> {
+pub fn still(
+    ctx: &GpuContext,
+    sim: &Simulation,
+    scene: &Scene,
+    setup: &Setup,
+    opts: &FrameOptions,
+    sample: &DepthSample,
+) -> Result<Vec<u8>> {
     let mut renderer = Renderer::with_samples(ctx, opts.size, opts.samples)?;
     let view = View { drift_z: setup.units.from_mm(sample.surface_z_mm) as f32, ..view_for(setup, opts) };
     let overlay = overlay_for(scene, setup, &view, opts.size, sample.time_us, sample);

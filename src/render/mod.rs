@@ -177,7 +177,8 @@ impl Renderer {
         let vs = module(ctx, "sphere_vertex")?;
         // With one sample the target's own encoding measured cheaper than the stage's (34.6 ms
         // a frame of the quick scene on lavapipe against 38.3, separate runs), so it stays.
-        let own_srgb = samples > 1 && ctx.adapter.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::VIEW_FORMATS);
+        let own_srgb =
+            samples > 1 && ctx.adapter.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::VIEW_FORMATS);
         let sphere_format = if own_srgb { SPHERE_FORMAT } else { TARGET_FORMAT };
         let fs = module_with(ctx, "sphere_fragment", if own_srgb { &["srgb_out"] } else { &[] })?;
         let uniform = d.create_buffer(&wgpu::BufferDescriptor {
@@ -233,7 +234,11 @@ impl Renderer {
                     Some(wgpu::VertexBufferLayout {
                         array_stride: 4,
                         step_mode: wgpu::VertexStepMode::Instance,
-                        attributes: &[wgpu::VertexAttribute { format: wgpu::VertexFormat::Uint32, offset: 0, shader_location: 3 }],
+                        attributes: &[wgpu::VertexAttribute {
+                            format: wgpu::VertexFormat::Uint32,
+                            offset: 0,
+                            shader_location: 3,
+                        }],
                     }),
                 ],
             },
@@ -272,19 +277,24 @@ impl Renderer {
                 view_formats,
             })
         };
-        let msaa = (samples > 1)
-            .then(|| tex("msaa", sphere_format, samples, wgpu::TextureUsages::RENDER_ATTACHMENT, &[]).create_view(&Default::default()));
+        let msaa = (samples > 1).then(|| {
+            tex("msaa", sphere_format, samples, wgpu::TextureUsages::RENDER_ATTACHMENT, &[])
+                .create_view(&Default::default())
+        });
         let depth = tex("depth", DEPTH_FORMAT, samples, wgpu::TextureUsages::RENDER_ATTACHMENT, &[])
             .create_view(&Default::default());
         let target = tex(
             "frame",
             TARGET_FORMAT,
             1,
-            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC | wgpu::TextureUsages::TEXTURE_BINDING,
+            wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
             if own_srgb { &views } else { &[] },
         );
         let target_view = target.create_view(&Default::default());
-        let sphere_view = target.create_view(&wgpu::TextureViewDescriptor { format: Some(sphere_format), ..Default::default() });
+        let sphere_view =
+            target.create_view(&wgpu::TextureViewDescriptor { format: Some(sphere_format), ..Default::default() });
         // The clear colour as the spheres' target stores it (encoded by hand when it is not sRGB).
         let background = if own_srgb {
             let e = |c: f64| if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
@@ -311,7 +321,10 @@ impl Renderer {
         let args = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("draw args"),
             size: 16,
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC,
+            usage: wgpu::BufferUsages::STORAGE
+                | wgpu::BufferUsages::INDIRECT
+                | wgpu::BufferUsages::COPY_DST
+                | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
@@ -414,13 +427,19 @@ impl Renderer {
                         view: msaa,
                         depth_slice: None,
                         resolve_target: Some(&self.sphere_view),
-                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(self.background), store: wgpu::StoreOp::Discard },
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(self.background),
+                            store: wgpu::StoreOp::Discard,
+                        },
                     },
                     None => wgpu::RenderPassColorAttachment {
                         view: &self.sphere_view,
                         depth_slice: None,
                         resolve_target: None,
-                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(self.background), store: wgpu::StoreOp::Store },
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(self.background),
+                            store: wgpu::StoreOp::Store,
+                        },
                     },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -460,7 +479,15 @@ impl Renderer {
 
     /// Records the cull pass: the particles that can show, copied into the compact instance
     /// buffers, their count in the indirect draw's arguments.
-    fn cull_into(&mut self, ctx: &GpuContext, enc: &mut wgpu::CommandEncoder, src: [&wgpu::Buffer; 5], n: usize, plane: [f32; 4], cut: u32) {
+    fn cull_into(
+        &mut self,
+        ctx: &GpuContext,
+        enc: &mut wgpu::CommandEncoder,
+        src: [&wgpu::Buffer; 5],
+        n: usize,
+        plane: [f32; 4],
+        cut: u32,
+    ) {
         let d = &ctx.device;
         if self.instances.as_ref().is_none_or(|i| i.capacity < n) {
             let buf = |label, bytes: usize| {
@@ -483,18 +510,35 @@ impl Renderer {
         let params = CullParams { plane, cut, n_particles: n as u32, min_count: BULK_COUNT, layer: CUT_LAYER };
         ctx.queue.write_buffer(&self.cull_uniform, 0, bytemuck::bytes_of(&params));
         ctx.queue.write_buffer(&self.args, 0, bytemuck::cast_slice(&[4u32, 0, 0, 0]));
-        let entries: Vec<wgpu::BindGroupEntry> = [&self.cull_uniform, src[0], src[1], src[2], src[3], src[4], &inst.pos, &inst.vel, &inst.pos0, &inst.damage, &self.args]
-            .iter()
-            .enumerate()
-            .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
-            .collect();
+        let entries: Vec<wgpu::BindGroupEntry> = [
+            &self.cull_uniform,
+            src[0],
+            src[1],
+            src[2],
+            src[3],
+            src[4],
+            &inst.pos,
+            &inst.vel,
+            &inst.pos0,
+            &inst.damage,
+            &self.args,
+        ]
+        .iter()
+        .enumerate()
+        .map(|(i, b)| wgpu::BindGroupEntry { binding: i as u32, resource: b.as_entire_binding() })
+        .collect();
         let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("sphere_cull"),
             layout: &self.cull.get_bind_group_layout(0),
             entries: &entries,
         });
-        let groups = crate::sim::plan::dispatch_1d(n as u64, crate::sim::params::WG as u64, ctx.limits.max_compute_workgroups_per_dimension);
-        let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sphere_cull"), timestamp_writes: None });
+        let groups = crate::sim::plan::dispatch_1d(
+            n as u64,
+            crate::sim::params::WG as u64,
+            ctx.limits.max_compute_workgroups_per_dimension,
+        );
+        let mut pass =
+            enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sphere_cull"), timestamp_writes: None });
         pass.set_pipeline(&self.cull);
         pass.set_bind_group(0, &bind, &[]);
         pass.dispatch_workgroups(groups[0], groups[1], groups[2]);

@@ -8,8 +8,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 
 use crate::error::{Error, Result};
-use crate::gpu::GpuContext;
 use crate::files::write_atomic;
+use crate::gpu::GpuContext;
 
 fn padded_row(width: u32) -> u32 {
     let unpadded = 4 * width;
@@ -137,6 +137,8 @@ pub fn decode_png(path: &Path) -> Result<(Vec<u8>, [u32; 2])> {
 
 /// PNG encoding and writing on a worker thread.
 pub struct PngWriter {
+    /// Frames to write: path, RGBA8 and size.
+    #[allow(clippy::type_complexity)]
     tx: Option<std::sync::mpsc::Sender<(PathBuf, Vec<u8>, [u32; 2])>>,
     worker: Option<std::thread::JoinHandle<Result<Vec<PathBuf>>>>,
 }
@@ -197,7 +199,7 @@ pub fn write_apng(frames: &[PathBuf], out: &Path, fps: u16) -> Result<()> {
         let (ihdr, idats) = png_parts(&file).map_err(|why| Error::Gpu(format!("{}: {why}", f.display())))?;
         match &header {
             None => {
-                push_chunk(&mut bytes, b"IHDR", &ihdr);
+                push_chunk(&mut bytes, b"IHDR", ihdr);
                 let mut actl = Vec::with_capacity(8);
                 actl.extend_from_slice(&(frames.len() as u32).to_be_bytes());
                 actl.extend_from_slice(&0u32.to_be_bytes()); // loop for ever
@@ -205,7 +207,11 @@ pub fn write_apng(frames: &[PathBuf], out: &Path, fps: u16) -> Result<()> {
                 header = Some(ihdr.to_vec());
             }
             Some(h) if h.as_slice() != ihdr => {
-                return Err(Error::Gpu(format!("{}: frame size or format differs from {}", f.display(), frames[0].display())));
+                return Err(Error::Gpu(format!(
+                    "{}: frame size or format differs from {}",
+                    f.display(),
+                    frames[0].display()
+                )));
             }
             Some(_) => {}
         }

@@ -78,7 +78,10 @@ pub fn layout(size: [u32; 2], content: &OverlayContent, width_of: &dyn Fn(&str, 
             return Some(l.short.clone());
         }
         let chars: Vec<char> = l.short.chars().collect();
-        (1..chars.len()).rev().map(|k| chars[..k].iter().collect::<String>() + "…").find(|t| width_of(t, FONT_PT) <= avail)
+        (1..chars.len())
+            .rev()
+            .map(|k| chars[..k].iter().collect::<String>() + "…")
+            .find(|t| width_of(t, FONT_PT) <= avail)
     };
     // Lines in order, each with its fitted text; dropped by rank (highest first) until the
     // block fits.
@@ -101,7 +104,8 @@ pub fn layout(size: [u32; 2], content: &OverlayContent, width_of: &dyn Fn(&str, 
         let text_h = MARGIN_PT + kept.len() as f32 * LINE_PT;
         let beside = has_legend && block_w(&kept) + 2.0 * MARGIN_PT + legend_w + MARGIN_PT <= sw;
         let stacked = has_legend && !beside;
-        let total_h = if stacked { text_h + legend_h } else { text_h.max(if has_legend { MARGIN_PT + legend_h } else { 0.0 }) };
+        let total_h =
+            if stacked { text_h + legend_h } else { text_h.max(if has_legend { MARGIN_PT + legend_h } else { 0.0 }) };
         if total_h <= max_h || kept.is_empty() {
             break;
         }
@@ -110,21 +114,26 @@ pub fn layout(size: [u32; 2], content: &OverlayContent, width_of: &dyn Fn(&str, 
         let at = kept.iter().rposition(|(r, _)| *r == worst).unwrap_or(kept.len() - 1);
         kept.remove(at);
     }
-    let lines: Vec<(egui::Pos2, String)> =
-        kept.iter().enumerate().map(|(k, (_, t))| (egui::pos2(MARGIN_PT, MARGIN_PT + k as f32 * LINE_PT), t.clone())).collect();
+    let lines: Vec<(egui::Pos2, String)> = kept
+        .iter()
+        .enumerate()
+        .map(|(k, (_, t))| (egui::pos2(MARGIN_PT, MARGIN_PT + k as f32 * LINE_PT), t.clone()))
+        .collect();
     let text_bottom = if lines.is_empty() { 0.0 } else { MARGIN_PT + lines.len() as f32 * LINE_PT };
     let legend_bar = if has_legend {
         let beside = block_w(&kept) + 2.0 * MARGIN_PT + legend_w + MARGIN_PT <= sw;
         // The bar sits under its label and over its end values.
         let top = if beside { MARGIN_PT + text_row } else { text_bottom + text_row };
         let left = if beside { sw - MARGIN_PT - legend_w } else { MARGIN_PT };
-        (top + 14.0 + text_row <= sh).then(|| egui::Rect::from_min_size(egui::pos2(left, top), egui::vec2(legend_w, 14.0)))
+        (top + 14.0 + text_row <= sh)
+            .then(|| egui::Rect::from_min_size(egui::pos2(left, top), egui::vec2(legend_w, 14.0)))
     } else {
         None
     };
     let covered = legend_bar.map_or(text_bottom, |b| text_bottom.max(b.bottom() + text_row));
     let scale_y = sh - 24.0;
-    let scale_at = (content.px_per_mm.is_some() && scale_y - 8.0 > covered && sw >= 80.0).then(|| (egui::pos2(14.0, scale_y), (sw - 28.0 - 70.0).min(160.0)));
+    let scale_at = (content.px_per_mm.is_some() && scale_y - 8.0 > covered && sw >= 80.0)
+        .then(|| (egui::pos2(14.0, scale_y), (sw - 28.0 - 70.0).min(160.0)));
     Layout { ppp, lines, legend_bar, scale_at, small_pt }
 }
 pub struct Overlay {
@@ -171,7 +180,9 @@ impl Overlay {
         // Lay out with the fonts' own measures (egui loads them in the first pass).
         let measure_ctx = self.egui.clone();
         let width_of = move |t: &str, pt: f32| {
-            measure_ctx.fonts_mut(|f| f.layout_no_wrap(t.to_string(), egui::FontId::monospace(pt), egui::Color32::WHITE).size().x)
+            measure_ctx.fonts_mut(|f| {
+                f.layout_no_wrap(t.to_string(), egui::FontId::monospace(pt), egui::Color32::WHITE).size().x
+            })
         };
         let ppp = (h / 720.0).max(MIN_FONT_PX / FONT_PT);
         let input = egui::RawInput {
@@ -200,7 +211,13 @@ impl Overlay {
                 let small = egui::FontId::monospace(lay.small_pt);
                 let (a, b) = legend_values(*lo, *hi);
                 painter.text(bar.left_bottom() + egui::vec2(0.0, 3.0), egui::Align2::LEFT_TOP, a, small.clone(), text);
-                painter.text(bar.right_bottom() + egui::vec2(0.0, 3.0), egui::Align2::RIGHT_TOP, b, small.clone(), text);
+                painter.text(
+                    bar.right_bottom() + egui::vec2(0.0, 3.0),
+                    egui::Align2::RIGHT_TOP,
+                    b,
+                    small.clone(),
+                    text,
+                );
                 painter.text(bar.center_top() - egui::vec2(0.0, 2.0), egui::Align2::CENTER_BOTTOM, label, small, text);
             }
             if let (Some(ppmm), Some((at, max_len))) = (content.px_per_mm, lay.scale_at) {
@@ -217,9 +234,18 @@ impl Overlay {
                     let (x, y) = (at.x, at.y);
                     painter.line_segment([egui::pos2(x, y), egui::pos2(x + len, y)], egui::Stroke::new(3.0, text));
                     for xe in [x, x + len] {
-                        painter.line_segment([egui::pos2(xe, y - 5.0), egui::pos2(xe, y + 5.0)], egui::Stroke::new(2.0, text));
+                        painter.line_segment(
+                            [egui::pos2(xe, y - 5.0), egui::pos2(xe, y + 5.0)],
+                            egui::Stroke::new(2.0, text),
+                        );
                     }
-                    painter.text(egui::pos2(x + len + 8.0, y), egui::Align2::LEFT_CENTER, format!("{mm} mm"), egui::FontId::monospace(lay.small_pt.max(14.0)), text);
+                    painter.text(
+                        egui::pos2(x + len + 8.0, y),
+                        egui::Align2::LEFT_CENTER,
+                        format!("{mm} mm"),
+                        egui::FontId::monospace(lay.small_pt.max(14.0)),
+                        text,
+                    );
                 }
             }
         });
@@ -289,10 +315,16 @@ mod tests {
             .collect();
         if let Some(b) = l.legend_bar {
             let row = 1.15 * l.small_pt + 2.0;
-            v.push(("legend".into(), egui::Rect::from_min_max(b.min - egui::vec2(0.0, row), b.max + egui::vec2(0.0, row + 3.0))));
+            v.push((
+                "legend".into(),
+                egui::Rect::from_min_max(b.min - egui::vec2(0.0, row), b.max + egui::vec2(0.0, row + 3.0)),
+            ));
         }
         if let Some((p, len)) = l.scale_at {
-            v.push(("scale".into(), egui::Rect::from_min_max(p - egui::vec2(0.0, 8.0), p + egui::vec2(len + 70.0, 8.0))));
+            v.push((
+                "scale".into(),
+                egui::Rect::from_min_max(p - egui::vec2(0.0, 8.0), p + egui::vec2(len + 70.0, 8.0)),
+            ));
         }
         v
     }
@@ -306,17 +338,33 @@ mod tests {
                     let c = content(legend);
                     let l = layout([w, h], &c, &mono);
                     assert!(FONT_PT * l.ppp >= MIN_FONT_PX - 1e-3, "{w}x{h}: text of {} px", FONT_PT * l.ppp);
-                    assert!(l.small_pt * l.ppp >= MIN_FONT_PX - 1e-3, "{w}x{h}: legend text of {} px", l.small_pt * l.ppp);
+                    assert!(
+                        l.small_pt * l.ppp >= MIN_FONT_PX - 1e-3,
+                        "{w}x{h}: legend text of {} px",
+                        l.small_pt * l.ppp
+                    );
                     if let (Some(bar), Some((label, lo, hi))) = (l.legend_bar, &c.legend) {
                         let (a, b) = legend_values(*lo, *hi);
-                        assert!(mono(&a, l.small_pt) + mono(&b, l.small_pt) < bar.width(), "{w}x{h}: the legend's values overlap");
-                        assert!(mono(label, l.small_pt) <= bar.width(), "{w}x{h}: the legend's label is wider than its bar");
+                        assert!(
+                            mono(&a, l.small_pt) + mono(&b, l.small_pt) < bar.width(),
+                            "{w}x{h}: the legend's values overlap"
+                        );
+                        assert!(
+                            mono(label, l.small_pt) <= bar.width(),
+                            "{w}x{h}: the legend's label is wider than its bar"
+                        );
                     }
                     let (sw, sh) = (w as f32 / l.ppp, h as f32 / l.ppp);
                     let b = boxes(&l);
                     for (name, r) in &b {
-                        assert!(r.min.x >= 0.0 && r.max.x <= sw + 0.5, "{w}x{h}: {name} leaves the frame sideways: {r:?} in {sw}");
-                        assert!(r.min.y >= 0.0 && r.max.y <= sh + 0.5, "{w}x{h}: {name} leaves the frame: {r:?} in {sh}");
+                        assert!(
+                            r.min.x >= 0.0 && r.max.x <= sw + 0.5,
+                            "{w}x{h}: {name} leaves the frame sideways: {r:?} in {sw}"
+                        );
+                        assert!(
+                            r.min.y >= 0.0 && r.max.y <= sh + 0.5,
+                            "{w}x{h}: {name} leaves the frame: {r:?} in {sh}"
+                        );
                     }
                     for i in 0..b.len() {
                         for j in i + 1..b.len() {
@@ -325,7 +373,11 @@ mod tests {
                     }
                     // Lines are dropped by rank: the time is the last to go.
                     if !l.lines.is_empty() {
-                        assert!(l.lines.iter().any(|(_, t)| t.starts_with("t")), "{w}x{h}: lines kept without the time: {:?}", l.lines);
+                        assert!(
+                            l.lines.iter().any(|(_, t)| t.starts_with("t")),
+                            "{w}x{h}: lines kept without the time: {:?}",
+                            l.lines
+                        );
                     }
                 }
             }

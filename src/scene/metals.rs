@@ -6,12 +6,8 @@ use super::Metal;
 pub const KGF_MM2_TO_PA: f64 = 9.80665e6;
 
 /// Built-in metals: (name, density kg/m³, Vickers hardness kgf/mm²).
-const BUILTIN: &[(&str, f64, f64)] = &[
-    ("aluminium", 2700.0, 26.0),
-    ("copper", 8900.0, 65.0),
-    ("steel", 7850.0, 167.0),
-    ("duralumin", 2800.0, 67.0),
-];
+const BUILTIN: &[(&str, f64, f64)] =
+    &[("aluminium", 2700.0, 26.0), ("copper", 8900.0, 65.0), ("steel", 7850.0, 167.0), ("duralumin", 2800.0, 67.0)];
 
 /// Other accepted names for built-in metals: (alias, canonical name).
 pub(crate) const ALIASES: &[(&str, &str)] = &[("mild_steel", "steel")];
@@ -21,11 +17,7 @@ pub(crate) const ALIASES: &[(&str, &str)] = &[("mild_steel", "steel")];
 pub fn builtin_metals() -> Vec<Metal> {
     BUILTIN
         .iter()
-        .map(|&(name, density, hv)| Metal {
-            name: name.to_string(),
-            density,
-            hardness_pa: hv * KGF_MM2_TO_PA,
-        })
+        .map(|&(name, density, hv)| Metal { name: name.to_string(), density, hardness_pa: hv * KGF_MM2_TO_PA })
         .collect()
 }
 
@@ -38,11 +30,7 @@ pub(crate) fn builtin_names() -> Vec<&'static str> {
 
 /// The built-in metal called `name` (or one of its aliases).
 pub(crate) fn builtin(name: &str) -> Option<Metal> {
-    let canonical = ALIASES
-        .iter()
-        .find(|a| a.0 == name)
-        .map(|a| a.1)
-        .unwrap_or(name);
+    let canonical = ALIASES.iter().find(|a| a.0 == name).map(|a| a.1).unwrap_or(name);
     builtin_metals().into_iter().find(|m| m.name == canonical)
 }
 

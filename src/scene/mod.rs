@@ -413,6 +413,22 @@ pub fn read_scene_text(path: &Path) -> Result<String, SceneError> {
     })
 }
 
+impl crate::units::Units {
+    /// The units a scene fixes: its ball (diameter, requested particles, the projectile's
+    /// density), the lattice's beta and gamma, and its binding (κ with the target's hardness,
+    /// or E in joules); the rules are [`crate::units::Units::new`]'s.
+    pub fn from_scene(scene: &Scene) -> Self {
+        let p = &scene.projectile;
+        let energy = match scene.model.binding {
+            Binding::Kappa(kappa) => {
+                crate::units::EnergyRule::Kappa { kappa, hardness_pa: scene.target.metal.hardness_pa }
+            }
+            Binding::EnergyJ(e) => crate::units::EnergyRule::Joules(e),
+        };
+        Self::new(p.diameter_mm, p.particles as f64, scene.model.beta, scene.model.gamma, p.metal.density, energy)
+    }
+}
+
 impl Scene {
     /// Reads, overrides and validates the scene file at `path`. `overrides` are
     /// `key.path=value` strings (`--set`), applied in order before validation.
@@ -424,11 +440,7 @@ impl Scene {
 
     /// Like [`Scene::load`] for TOML text; `origin` names it in errors (e.g. `<inline>`) and
     /// its file stem is the default name.
-    pub fn from_toml_str(
-        text: &str,
-        origin: &str,
-        overrides: &[String],
-    ) -> Result<Scene, SceneError> {
+    pub fn from_toml_str(text: &str, origin: &str, overrides: &[String]) -> Result<Scene, SceneError> {
         let doc = toml::de::DeTable::parse(text).map_err(|e| {
             let message = e.message().trim().to_string();
             SceneError {

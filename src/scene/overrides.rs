@@ -12,12 +12,7 @@ use crate::SceneError;
 pub(crate) const SET_ORIGIN: &str = "--set";
 
 fn set_error(key: Option<String>, message: String) -> SceneError {
-    SceneError {
-        origin: SET_ORIGIN.to_string(),
-        line_col: None,
-        key,
-        message,
-    }
+    SceneError { origin: SET_ORIGIN.to_string(), line_col: None, key, message }
 }
 
 /// Splits `key.path=value` into the key's parts and the parsed value.
@@ -25,9 +20,7 @@ pub(crate) fn parse(text: &str) -> Result<(Vec<String>, Node), SceneError> {
     let Some((key, value)) = text.split_once('=') else {
         return Err(set_error(
             None,
-            format!(
-                "malformed override {text:?}: expected key.path=value, e.g. projectile.speed_m_s=1500"
-            ),
+            format!("malformed override {text:?}: expected key.path=value, e.g. projectile.speed_m_s=1500"),
         ));
     };
     let key = key.trim();
@@ -43,12 +36,7 @@ pub(crate) fn parse(text: &str) -> Result<(Vec<String>, Node), SceneError> {
     let value = value.trim();
     let mut node = match DeValue::parse(value) {
         Ok(v) => from_value(v.get_ref(), v.span(), None),
-        Err(_) => Node {
-            val: Val::Str(value.to_string()),
-            key_span: None,
-            span: None,
-            from_set: true,
-        },
+        Err(_) => Node { val: Val::Str(value.to_string()), key_span: None, span: None, from_set: true },
     };
     node.mark_set();
     Ok((parts, node))
@@ -72,10 +60,7 @@ fn set(root: &mut Node, parts: &[String], value: Node) -> Result<(), SceneError>
         let Val::Table(entries) = &mut cur.val else {
             return Err(set_error(
                 Some(dotted.clone()),
-                format!(
-                    "cannot set `{dotted}`: `{}` is {type_name}, not a table",
-                    parts[..depth].join(".")
-                ),
+                format!("cannot set `{dotted}`: `{}` is {type_name}, not a table", parts[..depth].join(".")),
             ));
         };
         let pos = match entries.iter().position(|(k, _)| k == part) {

@@ -67,38 +67,14 @@ pub(crate) const ROOT_KEYS: &[&str] = &[
     "metals",
 ];
 pub(crate) const PROJECTILE_KEYS: &[&str] = &["metal", "diameter_mm", "particles", "speed_m_s", "gap_a"];
-pub(crate) const TARGET_KEYS: &[&str] = &[
-    "metal",
-    "width_mm",
-    "width_diameters",
-    "thickness_mm",
-    "thickness_diameters",
-];
-pub(crate) const MODEL_KEYS: &[&str] =
-    &["cutoff", "gamma", "beta", "kappa", "energy_j", "potential"];
-pub(crate) const INTEGRATOR_KEYS: &[&str] = &[
-    "kind",
-    "step_fraction",
-    "max_displacement",
-    "max_step_fraction",
-    "precision",
-    "skin",
-];
-pub(crate) const RUN_KEYS: &[&str] = &[
-    "stop",
-    "end_us",
-    "settle_tolerance",
-    "settle_window_us",
-    "max_steps",
-    "replicas",
-    "seed",
-];
-pub(crate) const MEASURE_KEYS: &[&str] = &[
-    "sample_every",
-    "column_radius",
-    "fill_fraction",
-    "front_quantile",
-];
+pub(crate) const TARGET_KEYS: &[&str] =
+    &["metal", "width_mm", "width_diameters", "thickness_mm", "thickness_diameters"];
+pub(crate) const MODEL_KEYS: &[&str] = &["cutoff", "gamma", "beta", "kappa", "energy_j", "potential"];
+pub(crate) const INTEGRATOR_KEYS: &[&str] =
+    &["kind", "step_fraction", "max_displacement", "max_step_fraction", "precision", "skin"];
+pub(crate) const RUN_KEYS: &[&str] =
+    &["stop", "end_us", "settle_tolerance", "settle_window_us", "max_steps", "replicas", "seed"];
+pub(crate) const MEASURE_KEYS: &[&str] = &["sample_every", "column_radius", "fill_fraction", "front_quantile"];
 pub(crate) const OUTPUT_KEYS: &[&str] = &["dir"];
 pub(crate) const RENDER_KEYS: &[&str] = &[
     "camera",
@@ -235,11 +211,7 @@ pub(crate) fn fmt_num(x: f64) -> String {
         return "nan".to_string();
     }
     if x.is_infinite() {
-        return if x > 0.0 {
-            "inf".to_string()
-        } else {
-            "-inf".to_string()
-        };
+        return if x > 0.0 { "inf".to_string() } else { "-inf".to_string() };
     }
     // Round to 12 significant digits so that 1.5 * 9.4 prints as 14.1, not 14.100000000000001.
     let x: f64 = format!("{x:.11e}").parse().unwrap_or(x);
@@ -267,8 +239,7 @@ pub(crate) const BETA: Range = Range::new(Open(0.5), Closed(1.5), "");
 pub(crate) const KAPPA: Range = Range::new(Open(0.0), Closed(100.0), "");
 pub(crate) const ENERGY_J: Range = Range::new(Open(0.0), Bound::None, "J");
 pub(crate) const STEP_FRACTION: Range = Range::new(Open(0.0), Closed(0.5), "of the period T0");
-pub(crate) const MAX_DISPLACEMENT: Range =
-    Range::new(Open(0.0), Closed(0.5), "a (lattice spacings)");
+pub(crate) const MAX_DISPLACEMENT: Range = Range::new(Open(0.0), Closed(0.5), "a (lattice spacings)");
 pub(crate) const MAX_STEP_FRACTION: Range = Range::new(Open(0.0), Closed(0.5), "of the period T0");
 pub(crate) const SKIN: Range = Range::new(Closed(0.0), Closed(1.0), "a (lattice spacings; 0 = no neighbour list)");
 pub(crate) const END_US: Range = Range::new(Open(0.0), Closed(1e6), "µs");
@@ -307,8 +278,7 @@ pub(crate) const RING_WIDTH_A: Range = Range::new(Closed(0.25), Closed(10.0), "a
 pub(crate) const PROFILE_RADIUS: Range = Range::new(Open(0.0), Closed(10.0), "ball diameters");
 pub(crate) const EJECTA_HEIGHT_A: Range = Range::new(Closed(0.0), Closed(100.0), "a (lattice spacings)");
 pub(crate) const SAMPLE_EVERY: Range = Range::new(Closed(1.0), Closed(100_000.0), "steps");
-pub(crate) const COLUMN_RADIUS: Range =
-    Range::new(Closed(0.5), Closed(20.0), "a (lattice spacings)");
+pub(crate) const COLUMN_RADIUS: Range = Range::new(Closed(0.5), Closed(20.0), "a (lattice spacings)");
 pub(crate) const FILL_FRACTION: Range = Range::new(Open(0.0), Closed(1.0), "");
 pub(crate) const FRONT_QUANTILE: Range = Range::new(Closed(0.0), Closed(0.2), "");
 pub(crate) const DENSITY_KG_M3: Range = Range::new(Open(0.0), Closed(30_000.0), "kg/m³");

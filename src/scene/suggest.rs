@@ -38,11 +38,7 @@ pub(crate) fn did_you_mean(word: &str, candidates: &[&str], quote: &str) -> Stri
 
 /// `a, b, c` with each item wrapped in `quote`.
 pub(crate) fn list(items: &[&str], quote: &str) -> String {
-    items
-        .iter()
-        .map(|i| format!("{quote}{i}{quote}"))
-        .collect::<Vec<_>>()
-        .join(", ")
+    items.iter().map(|i| format!("{quote}{i}{quote}")).collect::<Vec<_>>().join(", ")
 }
 
 #[cfg(test)]

@@ -43,21 +43,12 @@ fn minimal_scene_gets_all_defaults() {
             potential: Potential::Truncated
         }
     );
-    assert_eq!(
-        s.integrator,
-        Integrator::Adaptive {
-            max_displacement: 0.02,
-            max_step_fraction: 0.05
-        }
-    );
+    assert_eq!(s.integrator, Integrator::Adaptive { max_displacement: 0.02, max_step_fraction: 0.05 });
     assert_eq!(
         s.run,
         Run {
             end_us: None,
-            stop: StopRule::Settled {
-                tolerance: 0.02,
-                window_us: None
-            },
+            stop: StopRule::Settled { tolerance: 0.02, window_us: None },
             max_steps: 200_000,
             replicas: 1,
             seed: None
@@ -119,26 +110,14 @@ hardness_pa = 1e9
     let s = load(text).expect("valid");
     assert_eq!(s.name, "x");
     assert_eq!(s.effects, vec![Effect::Energy]);
-    assert_eq!(
-        s.projectile.metal,
-        Metal {
-            name: "mine".into(),
-            density: 7000.0,
-            hardness_pa: 1e9
-        }
-    );
+    assert_eq!(s.projectile.metal, Metal { name: "mine".into(), density: 7000.0, hardness_pa: 1e9 });
     assert_eq!(s.projectile.particles, 1000);
     assert_eq!(s.target.metal.name, "steel");
     assert_eq!(s.target.width_mm, 20.0);
     assert_eq!(s.target.thickness_mm, 7.5);
     assert_eq!(s.model.binding, Binding::EnergyJ(1e-5));
     assert_eq!(s.model.potential, Potential::Shifted);
-    assert_eq!(
-        s.integrator,
-        Integrator::Fixed {
-            step_fraction: 0.01
-        }
-    );
+    assert_eq!(s.integrator, Integrator::Fixed { step_fraction: 0.01 });
     assert_eq!(s.run.stop, StopRule::EndTime);
     assert_eq!(s.run.end_us, Some(10.0));
     assert_eq!(s.run.max_steps, 1000);
@@ -148,10 +127,7 @@ hardness_pa = 1e9
 #[test]
 fn errors_name_file_line_column_and_key() {
     let e = err("[projectile]\nmetal = \"copper\"\nparticles = 300\nspeed_m_s = 50000\n");
-    assert_eq!(
-        e,
-        "t.toml:4:13: `projectile.speed_m_s`: 50000 is out of range: allowed (0, 20000] m/s"
-    );
+    assert_eq!(e, "t.toml:4:13: `projectile.speed_m_s`: 50000 is out of range: allowed (0, 20000] m/s");
     let e = err("[projectile]\nmetal = \"copper\"\nparticles = 300\nspead_m_s = 5\n");
     assert!(
         e.starts_with(
@@ -164,33 +140,24 @@ fn errors_name_file_line_column_and_key() {
 #[test]
 fn type_errors_have_positions() {
     let e = err("[projectile]\nmetal = \"copper\"\nparticles = 300\nspeed_m_s = \"fast\"\n");
-    assert!(
-        e.starts_with("t.toml:4:13: `projectile.speed_m_s`: expected a number"),
-        "{e}"
-    );
+    assert!(e.starts_with("t.toml:4:13: `projectile.speed_m_s`: expected a number"), "{e}");
     let e = err("[projectile]\nmetal = 3\n");
-    assert!(
-        e.contains(":2:9: `projectile.metal`: expected a string"),
-        "{e}"
-    );
+    assert!(e.contains(":2:9: `projectile.metal`: expected a string"), "{e}");
     let e = err("projectile = 3\n");
     assert!(e.contains("expected a table ([projectile])"), "{e}");
     let e = err(&format!("{MINIMAL}[run]\nmax_steps = 2.5\n"));
-    assert!(
-        e.contains("`run.max_steps`: expected a whole number"),
-        "{e}"
-    );
+    assert!(e.contains("`run.max_steps`: expected a whole number"), "{e}");
 }
 
 #[test]
 fn missing_required_keys() {
     let e = err("[projectile]\nmetal = \"copper\"\nspeed_m_s = 5\n");
+    assert!(e.starts_with("t.toml:1:2: `projectile.particles`: missing required key"), "{e}");
+    let e = err("");
     assert!(
-        e.starts_with("t.toml:1:2: `projectile.particles`: missing required key"),
+        e.starts_with("t.toml: `projectile.metal`: missing required key `metal`: the [projectile] table is missing"),
         "{e}"
     );
-    let e = err("");
-    assert!(e.starts_with("t.toml: `projectile.metal`: missing required key `metal`: the [projectile] table is missing"), "{e}");
 }
 
 #[test]
@@ -202,16 +169,8 @@ fn syntax_errors_have_positions() {
 
 #[test]
 fn nonsense_numbers_are_refused() {
-    for v in [
-        "nan",
-        "inf",
-        "-inf",
-        "-1",
-        "99999999999999999999999999999999999999999",
-    ] {
-        let e = err(&format!(
-            "[projectile]\nmetal = \"copper\"\nparticles = 300\nspeed_m_s = {v}\n"
-        ));
+    for v in ["nan", "inf", "-inf", "-1", "99999999999999999999999999999999999999999"] {
+        let e = err(&format!("[projectile]\nmetal = \"copper\"\nparticles = 300\nspeed_m_s = {v}\n"));
         assert!(e.contains("out of range"), "{v}: {e}");
     }
     let e = err("[projectile]\nmetal = \"copper\"\nparticles = 1e30\nspeed_m_s = 1\n");
@@ -220,23 +179,12 @@ fn nonsense_numbers_are_refused() {
 
 #[test]
 fn overrides() {
-    let s = load_set(
-        MINIMAL,
-        &[
-            "projectile.speed_m_s=1500",
-            "effects=[\"energy\"]",
-            "model.potential=shifted",
-        ],
-    )
-    .expect("valid");
+    let s = load_set(MINIMAL, &["projectile.speed_m_s=1500", "effects=[\"energy\"]", "model.potential=shifted"])
+        .expect("valid");
     assert_eq!(s.projectile.speed_m_s, 1500.0);
     assert_eq!(s.effects, vec![Effect::Energy]);
     assert_eq!(s.model.potential, Potential::Shifted);
-    let s = load_set(
-        MINIMAL,
-        &["model.potential=\"shifted\"", "output.dir=out/here"],
-    )
-    .expect("valid");
+    let s = load_set(MINIMAL, &["model.potential=\"shifted\"", "output.dir=out/here"]).expect("valid");
     assert_eq!(s.model.potential, Potential::Shifted);
     assert_eq!(s.output.dir, Some("out/here".into()));
 
@@ -245,28 +193,14 @@ fn overrides() {
     assert_eq!(e.line_col, None);
     assert_eq!(e.key.as_deref(), Some("projectile.speed_m_s"));
     let e = load_set(MINIMAL, &["projectile.spead_m_s=5"]).expect_err("unknown");
-    assert!(
-        e.to_string()
-            .starts_with("--set: `projectile.spead_m_s`: unknown key"),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with("--set: `projectile.spead_m_s`: unknown key"), "{e}");
     assert!(e.message.contains("did you mean `speed_m_s`?"), "{e}");
     let e = load_set(MINIMAL, &["projectile.speed_m_s"]).expect_err("malformed");
-    assert!(
-        e.to_string().starts_with("--set: malformed override"),
-        "{e}"
-    );
+    assert!(e.to_string().starts_with("--set: malformed override"), "{e}");
     // The file's other keys keep their positions.
-    let e = load_set(
-        "[projectile]\nmetal = \"copper\"\nparticles = 3\n",
-        &["projectile.speed_m_s=5"],
-    )
-    .expect_err("too few");
-    assert!(
-        e.to_string()
-            .starts_with("t.toml:3:13: `projectile.particles`"),
-        "{e}"
-    );
+    let e = load_set("[projectile]\nmetal = \"copper\"\nparticles = 3\n", &["projectile.speed_m_s=5"])
+        .expect_err("too few");
+    assert!(e.to_string().starts_with("t.toml:3:13: `projectile.particles`"), "{e}");
 }
 
 #[test]
@@ -283,9 +217,7 @@ fn supersonic_warning() {
     assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
     let w = &s.warnings[0];
     assert!(
-        w.starts_with(
-            "projectile.speed_m_s = 1046 m/s is above the model's longitudinal sound speed c_l = "
-        ),
+        w.starts_with("projectile.speed_m_s = 1046 m/s is above the model's longitudinal sound speed c_l = "),
         "{w}"
     );
     assert!(w.contains("supersonic"), "{w}");
@@ -328,15 +260,7 @@ fn never_panics_on_odd_input() {
         let r = Scene::from_toml_str(text, "t.toml", &[]);
         assert!(r.is_err(), "{text:?} should fail: {r:?}");
     }
-    let sets = [
-        "",
-        "=",
-        "a.=1",
-        ".=1",
-        "projectile=1",
-        "projectile.metal.x=1",
-        "effects={a=1}",
-    ];
+    let sets = ["", "=", "a.=1", ".=1", "projectile=1", "projectile.metal.x=1", "effects={a=1}"];
     for set in sets {
         let r = Scene::from_toml_str(MINIMAL, "t.toml", &[set.to_string()]);
         assert!(r.is_err(), "{set:?} should fail: {r:?}");
@@ -346,7 +270,11 @@ fn never_panics_on_odd_input() {
 #[test]
 fn default_kappa_at_another_resolution_warns() {
     let with = |set: &[&str]| load_set(MINIMAL, set).expect("valid");
-    let says = |s: &Scene| s.warnings.iter().any(|w| w.starts_with("model.kappa defaults to 0.03, calibrated at projectile.particles = 300; this scene has"));
+    let says = |s: &Scene| {
+        s.warnings.iter().any(|w| {
+            w.starts_with("model.kappa defaults to 0.03, calibrated at projectile.particles = 300; this scene has")
+        })
+    };
     // The resolution the default belongs to, and one within the ratio: no warning.
     assert!(!says(&with(&[])));
     assert!(!says(&with(&["projectile.particles=360"])));

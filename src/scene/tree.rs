@@ -35,12 +35,7 @@ pub(crate) struct Node {
 impl Node {
     /// An empty table with no position, used for the root and for tables an override creates.
     pub fn empty_table(from_set: bool) -> Node {
-        Node {
-            val: Val::Table(Vec::new()),
-            key_span: None,
-            span: None,
-            from_set,
-        }
+        Node { val: Val::Table(Vec::new()), key_span: None, span: None, from_set }
     }
 
     /// The entries when this is a table.
@@ -108,48 +103,27 @@ impl Node {
 
 /// Converts a parsed document into a `Node` table.
 pub(crate) fn from_document(doc: &DeTable<'_>) -> Node {
-    Node {
-        val: table_val(doc),
-        key_span: None,
-        span: None,
-        from_set: false,
-    }
+    Node { val: table_val(doc), key_span: None, span: None, from_set: false }
 }
 
 /// Converts one parsed value (with its span) into a `Node`.
-pub(crate) fn from_value(
-    value: &DeValue<'_>,
-    span: Range<usize>,
-    key_span: Option<Range<usize>>,
-) -> Node {
+pub(crate) fn from_value(value: &DeValue<'_>, span: Range<usize>, key_span: Option<Range<usize>>) -> Node {
     let val = match value {
         DeValue::String(s) => Val::Str(s.to_string()),
         DeValue::Integer(i) => match i128::from_str_radix(i.as_str(), i.radix()) {
             Ok(n) => Val::Int(n),
             // Too wide even for i128: keep the magnitude so range checks reject it.
-            Err(_) => Val::Float(if i.as_str().starts_with('-') {
-                f64::NEG_INFINITY
-            } else {
-                f64::INFINITY
-            }),
+            Err(_) => Val::Float(if i.as_str().starts_with('-') { f64::NEG_INFINITY } else { f64::INFINITY }),
         },
         DeValue::Float(x) => Val::Float(parse_float(x.as_str())),
         DeValue::Boolean(b) => Val::Bool(*b),
         DeValue::Datetime(d) => Val::Datetime(d.to_string()),
-        DeValue::Array(items) => Val::Array(
-            items
-                .iter()
-                .map(|item| from_value(item.get_ref(), item.span(), None))
-                .collect(),
-        ),
+        DeValue::Array(items) => {
+            Val::Array(items.iter().map(|item| from_value(item.get_ref(), item.span(), None)).collect())
+        }
         DeValue::Table(t) => table_val(t),
     };
-    Node {
-        val,
-        key_span,
-        span: Some(span),
-        from_set: false,
-    }
+    Node { val, key_span, span: Some(span), from_set: false }
 }
 
 fn table_val(t: &DeTable<'_>) -> Val {
@@ -218,14 +192,8 @@ mod tests {
         assert_eq!(entries[0].0, "speed_m_s");
         let n = &entries[0].1;
         assert_eq!(n.val, Val::Int(1046));
-        assert_eq!(
-            line_col(text, n.key_span.clone().expect("key").start),
-            (2, 1)
-        );
-        assert_eq!(
-            line_col(text, n.span.clone().expect("value").start),
-            (2, 13)
-        );
+        assert_eq!(line_col(text, n.key_span.clone().expect("key").start), (2, 1));
+        assert_eq!(line_col(text, n.span.clone().expect("value").start), (2, 13));
         assert_eq!(entries[1].1.val, Val::Float(1500.0));
     }
 

@@ -17,20 +17,9 @@ pub(crate) struct Ctx<'a> {
 }
 
 impl Ctx<'_> {
-    fn error(
-        &self,
-        from_set: bool,
-        span: Option<&ByteRange<usize>>,
-        key: &str,
-        message: String,
-    ) -> SceneError {
+    fn error(&self, from_set: bool, span: Option<&ByteRange<usize>>, key: &str, message: String) -> SceneError {
         if from_set {
-            SceneError {
-                origin: SET_ORIGIN.to_string(),
-                line_col: None,
-                key: Some(key.to_string()),
-                message,
-            }
+            SceneError { origin: SET_ORIGIN.to_string(), line_col: None, key: Some(key.to_string()), message }
         } else {
             SceneError {
                 origin: self.origin.to_string(),
@@ -43,22 +32,12 @@ impl Ctx<'_> {
 
     /// An error about `node`'s value.
     fn at(&self, node: &Node, key: &str, message: String) -> SceneError {
-        self.error(
-            node.from_set,
-            node.span.as_ref().or(node.key_span.as_ref()),
-            key,
-            message,
-        )
+        self.error(node.from_set, node.span.as_ref().or(node.key_span.as_ref()), key, message)
     }
 
     /// An error about `node`'s key (unknown, not allowed here, ...).
     fn at_key(&self, node: &Node, key: &str, message: String) -> SceneError {
-        self.error(
-            node.from_set,
-            node.key_span.as_ref().or(node.span.as_ref()),
-            key,
-            message,
-        )
+        self.error(node.from_set, node.key_span.as_ref().or(node.span.as_ref()), key, message)
     }
 }
 
@@ -97,27 +76,13 @@ impl<'a> Sec<'a> {
     fn sub(&self, key: &str) -> Result<Sec<'a>, SceneError> {
         let path = self.full(key);
         match self.get(key) {
-            None => Ok(Sec {
-                ctx: self.ctx,
-                path,
-                node: None,
-                entries: &[],
-            }),
+            None => Ok(Sec { ctx: self.ctx, path, node: None, entries: &[] }),
             Some(node) => match node.entries() {
-                Some(entries) => Ok(Sec {
-                    ctx: self.ctx,
-                    path,
-                    node: Some(node),
-                    entries,
-                }),
+                Some(entries) => Ok(Sec { ctx: self.ctx, path, node: Some(node), entries }),
                 None => Err(self.ctx.at(
                     node,
                     &path,
-                    format!(
-                        "expected a table ([{path}]), found {} {}",
-                        node.type_name(),
-                        node.show()
-                    ),
+                    format!("expected a table ([{path}]), found {} {}", node.type_name(), node.show()),
                 )),
             },
         }
@@ -145,10 +110,7 @@ impl<'a> Sec<'a> {
     /// A missing required key: points at the table's header when there is one.
     fn missing(&self, key: &str, hint: &str) -> SceneError {
         let message = if self.node.is_none() && !self.path.is_empty() {
-            format!(
-                "missing required key `{key}`: the [{}] table is missing ({hint})",
-                self.path
-            )
+            format!("missing required key `{key}`: the [{}] table is missing ({hint})", self.path)
         } else {
             format!("missing required key `{key}` {} ({hint})", self.header())
         };
@@ -171,12 +133,7 @@ impl<'a> Sec<'a> {
             return Err(self.ctx.at(
                 node,
                 &self.full(key),
-                format!(
-                    "expected a number {}, found {} {}",
-                    range.phrase(),
-                    node.type_name(),
-                    node.show()
-                ),
+                format!("expected a number {}, found {} {}", range.phrase(), node.type_name(), node.show()),
             ));
         };
         if !x.is_finite() || !range.contains(x) {
@@ -203,12 +160,7 @@ impl<'a> Sec<'a> {
             return Err(self.ctx.at(
                 node,
                 &self.full(key),
-                format!(
-                    "expected a whole number {}, found {} {}",
-                    range.phrase(),
-                    node.type_name(),
-                    node.show()
-                ),
+                format!("expected a whole number {}, found {} {}", range.phrase(), node.type_name(), node.show()),
             ));
         }
         let x = self.num(key, range)?.unwrap_or(0.0);
@@ -224,11 +176,7 @@ impl<'a> Sec<'a> {
             _ => Err(self.ctx.at(
                 node,
                 &self.full(key),
-                format!(
-                    "expected a string, found {} {}",
-                    node.type_name(),
-                    node.show()
-                ),
+                format!("expected a string, found {} {}", node.type_name(), node.show()),
             )),
         }
     }
@@ -248,11 +196,7 @@ impl<'a> Sec<'a> {
             None => Err(self.ctx.at(
                 node,
                 &self.full(key),
-                format!(
-                    "unknown {what} {v:?}{} (allowed: {})",
-                    did_you_mean(v, allowed, "\""),
-                    list(allowed, "\"")
-                ),
+                format!("unknown {what} {v:?}{} (allowed: {})", did_you_mean(v, allowed, "\""), list(allowed, "\"")),
             )),
         }
     }
@@ -270,11 +214,7 @@ impl<'a> Sec<'a> {
             return Err(self.ctx.at_key(
                 node,
                 &self.full(key),
-                format!(
-                    "give either `{}` or `{}`, not both",
-                    self.full(a),
-                    self.full(b)
-                ),
+                format!("give either `{}` or `{}`, not both", self.full(a), self.full(b)),
             ));
         }
         Ok(())
@@ -291,28 +231,17 @@ impl<'a> Sec<'a> {
 
 /// Builds and checks the whole scene.
 pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<Scene, SceneError> {
-    let root = Sec {
-        ctx,
-        path: String::new(),
-        node: Some(root),
-        entries: root.entries().unwrap_or(&[]),
-    };
+    let root = Sec { ctx, path: String::new(), node: Some(root), entries: root.entries().unwrap_or(&[]) };
     root.check_keys(s::ROOT_KEYS)?;
 
     let name = match root.string("name")? {
         Some((n, node)) if n.trim().is_empty() => {
-            return Err(ctx.at(
-                node,
-                "name",
-                "must not be empty (it names reports and output folders)".into(),
-            ));
+            return Err(ctx.at(node, "name", "must not be empty (it names reports and output folders)".into()));
         }
         Some((n, _)) => n.to_string(),
         None => default_name,
     };
-    let description = root
-        .string("description")?
-        .map_or(String::new(), |(d, _)| d.to_string());
+    let description = root.string("description")?.map_or(String::new(), |(d, _)| d.to_string());
 
     let user_metals = user_metals(&root)?;
     let projectile = projectile(&root, &user_metals)?;
@@ -358,9 +287,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
     let c_l = sound_speed_m_s(&projectile, &target, &model);
     if projectile.speed_m_s > c_l {
         let advice = match integrator {
-            Integrator::Fixed { .. } => {
-                "use the adaptive integrator (integrator.kind = \"adaptive\")"
-            }
+            Integrator::Fixed { .. } => "use the adaptive integrator (integrator.kind = \"adaptive\")",
             Integrator::Adaptive { .. } => "keep the adaptive integrator",
         };
         warnings.push(format!(
@@ -436,9 +363,7 @@ fn user_metals(root: &Sec<'_>) -> Result<Vec<Metal>, SceneError> {
     for (name, node) in table.entries {
         let path = table.full(name);
         if name.trim().is_empty() {
-            return Err(table
-                .ctx
-                .at_key(node, &path, "a metal name must not be empty".into()));
+            return Err(table.ctx.at_key(node, &path, "a metal name must not be empty".into()));
         }
         if builtins.iter().any(|b| b.eq_ignore_ascii_case(name)) {
             return Err(table.ctx.at_key(
@@ -453,11 +378,7 @@ fn user_metals(root: &Sec<'_>) -> Result<Vec<Metal>, SceneError> {
         let m = table.sub(name)?;
         m.check_keys(s::METAL_KEYS)?;
         let density = m.num("density_kg_m3", &s::DENSITY_KG_M3)?;
-        let density = m.required(
-            density,
-            "density_kg_m3",
-            &format!("allowed {}", s::DENSITY_KG_M3),
-        )?;
+        let density = m.required(density, "density_kg_m3", &format!("allowed {}", s::DENSITY_KG_M3))?;
         m.at_most_one("hardness_kgf_mm2", "hardness_pa")?;
         let kgf = m.num("hardness_kgf_mm2", &s::HARDNESS_KGF_MM2)?;
         let pa = m.num("hardness_pa", &s::HARDNESS_PA)?;
@@ -467,19 +388,11 @@ fn user_metals(root: &Sec<'_>) -> Result<Vec<Metal>, SceneError> {
             (None, None) => {
                 return Err(m.missing(
                     "hardness_kgf_mm2",
-                    &format!(
-                        "give `hardness_kgf_mm2` ({}) or `hardness_pa` ({})",
-                        s::HARDNESS_KGF_MM2,
-                        s::HARDNESS_PA
-                    ),
+                    &format!("give `hardness_kgf_mm2` ({}) or `hardness_pa` ({})", s::HARDNESS_KGF_MM2, s::HARDNESS_PA),
                 ))
             }
         };
-        out.push(Metal {
-            name: name.clone(),
-            density,
-            hardness_pa,
-        });
+        out.push(Metal { name: name.clone(), density, hardness_pa });
     }
     Ok(out)
 }
@@ -519,9 +432,7 @@ fn projectile(root: &Sec<'_>, user: &[Metal]) -> Result<Projectile, SceneError> 
     p.check_keys(s::PROJECTILE_KEYS)?;
     let metal = metal(&p, "metal", user)?;
     let metal = p.required(metal, "metal", &known_metals_hint(user))?;
-    let diameter_mm = p
-        .num("diameter_mm", &s::DIAMETER_MM)?
-        .unwrap_or(s::DEFAULT_DIAMETER_MM);
+    let diameter_mm = p.num("diameter_mm", &s::DIAMETER_MM)?.unwrap_or(s::DEFAULT_DIAMETER_MM);
     if let Some(node) = p.get("particles") {
         if node.as_f64().is_some_and(|n| n < s::MIN_PARTICLES as f64) {
             return Err(p.ctx.at(
@@ -557,10 +468,7 @@ fn target(root: &Sec<'_>, user: &[Metal], p: &Projectile) -> Result<Target, Scen
     let d = p.diameter_mm;
 
     t.at_most_one("width_mm", "width_diameters")?;
-    let width_mm = match (
-        t.num("width_mm", &s::PLATE_MM)?,
-        t.num("width_diameters", &s::PLATE_DIAMETERS)?,
-    ) {
+    let width_mm = match (t.num("width_mm", &s::PLATE_MM)?, t.num("width_diameters", &s::PLATE_DIAMETERS)?) {
         (Some(w), _) => w,
         (None, Some(k)) => k * d,
         (None, None) => s::DEFAULT_WIDTH_DIAMETERS * d,
@@ -578,10 +486,8 @@ fn target(root: &Sec<'_>, user: &[Metal], p: &Projectile) -> Result<Target, Scen
     }
 
     t.at_most_one("thickness_mm", "thickness_diameters")?;
-    let thickness_mm = match (
-        t.num("thickness_mm", &s::PLATE_MM)?,
-        t.num("thickness_diameters", &s::PLATE_DIAMETERS)?,
-    ) {
+    let thickness_mm = match (t.num("thickness_mm", &s::PLATE_MM)?, t.num("thickness_diameters", &s::PLATE_DIAMETERS)?)
+    {
         (Some(h), _) => h,
         (None, Some(k)) => k * d,
         (None, None) => s::DEFAULT_THICKNESS_DIAMETERS * d,
@@ -596,11 +502,7 @@ fn target(root: &Sec<'_>, user: &[Metal], p: &Projectile) -> Result<Target, Scen
         );
         return Err(position(&t, key, node, message));
     }
-    Ok(Target {
-        metal,
-        width_mm,
-        thickness_mm,
-    })
+    Ok(Target { metal, width_mm, thickness_mm })
 }
 
 /// The first of `keys` present in `sec` (or the first key when none is).
@@ -624,7 +526,7 @@ fn position(sec: &Sec<'_>, key: &str, node: Option<&Node>, message: String) -> S
 /// h/d from a κ that does not belong to it: say so.
 fn default_kappa_warning(kappa_defaulted: bool, particles: u32) -> Option<String> {
     let ratio = f64::from(particles) / f64::from(s::DEFAULT_KAPPA_PARTICLES);
-    let far = ratio > s::DEFAULT_KAPPA_RESOLUTION_RATIO || ratio < 1.0 / s::DEFAULT_KAPPA_RESOLUTION_RATIO;
+    let far = !(1.0 / s::DEFAULT_KAPPA_RESOLUTION_RATIO..=s::DEFAULT_KAPPA_RESOLUTION_RATIO).contains(&ratio);
     (kappa_defaulted && far).then(|| {
         format!(
             "model.kappa defaults to {}, calibrated at projectile.particles = {}; this scene has {particles}, and h/d at a fixed κ depends on the resolution: set model.kappa, or pass --calibration with a calibration made at this resolution (docs/campaign.md#the-master-curve-ladder).",
@@ -652,16 +554,7 @@ fn model(root: &Sec<'_>) -> Result<(Model, bool), SceneError> {
         _ => Potential::Truncated,
     };
     let defaulted = m.num("kappa", &s::KAPPA)?.is_none() && m.num("energy_j", &s::ENERGY_J)?.is_none();
-    Ok((
-        Model {
-            cutoff,
-            gamma,
-            beta,
-            binding,
-            potential,
-        },
-        defaulted,
-    ))
+    Ok((Model { cutoff, gamma, beta, binding, potential }, defaulted))
 }
 
 fn integrator(root: &Sec<'_>) -> Result<Integrator, SceneError> {
@@ -680,9 +573,7 @@ fn integrator(root: &Sec<'_>) -> Result<Integrator, SceneError> {
                     ),
                 )?;
             }
-            let step_fraction = i
-                .num("step_fraction", &s::STEP_FRACTION)?
-                .unwrap_or(s::DEFAULT_STEP_FRACTION);
+            let step_fraction = i.num("step_fraction", &s::STEP_FRACTION)?.unwrap_or(s::DEFAULT_STEP_FRACTION);
             Ok(Integrator::Fixed { step_fraction })
         }
         _ => {
@@ -692,16 +583,11 @@ fn integrator(root: &Sec<'_>) -> Result<Integrator, SceneError> {
                     "`step_fraction` applies only to the fixed integrator, but integrator.kind is \"adaptive\"{default_note}; the adaptive integrator takes `max_displacement` and `max_step_fraction` (or set kind = \"fixed\")"
                 ),
             )?;
-            let max_displacement = i
-                .num("max_displacement", &s::MAX_DISPLACEMENT)?
-                .unwrap_or(s::DEFAULT_MAX_DISPLACEMENT);
-            let max_step_fraction = i
-                .num("max_step_fraction", &s::MAX_STEP_FRACTION)?
-                .unwrap_or(s::DEFAULT_MAX_STEP_FRACTION);
-            Ok(Integrator::Adaptive {
-                max_displacement,
-                max_step_fraction,
-            })
+            let max_displacement =
+                i.num("max_displacement", &s::MAX_DISPLACEMENT)?.unwrap_or(s::DEFAULT_MAX_DISPLACEMENT);
+            let max_step_fraction =
+                i.num("max_step_fraction", &s::MAX_STEP_FRACTION)?.unwrap_or(s::DEFAULT_MAX_STEP_FRACTION);
+            Ok(Integrator::Adaptive { max_displacement, max_step_fraction })
         }
     }
 }
@@ -711,35 +597,23 @@ fn run(root: &Sec<'_>) -> Result<Run, SceneError> {
     r.check_keys(s::RUN_KEYS)?;
     let stop_choice = r.choice("stop", s::STOP_RULES, "stop rule")?;
     let end_us = r.num("end_us", &s::END_US)?;
-    let max_steps = r
-        .int("max_steps", &s::MAX_STEPS)?
-        .unwrap_or(s::DEFAULT_MAX_STEPS);
+    let max_steps = r.int("max_steps", &s::MAX_STEPS)?.unwrap_or(s::DEFAULT_MAX_STEPS);
     let stop = match stop_choice {
         Some(("end_time", stop_node)) => {
             for key in ["settle_tolerance", "settle_window_us"] {
-                r.forbid(
-                    key,
-                    &format!(
-                        "`{key}` applies only to stop = \"settled\", but run.stop is \"end_time\""
-                    ),
-                )?;
+                r.forbid(key, &format!("`{key}` applies only to stop = \"settled\", but run.stop is \"end_time\""))?;
             }
             if end_us.is_none() {
                 return Err(r.ctx.at(
                     stop_node,
                     &r.full("end_us"),
-                    format!(
-                        "stop = \"end_time\" needs `run.end_us` (the simulated end time, {})",
-                        s::END_US.phrase()
-                    ),
+                    format!("stop = \"end_time\" needs `run.end_us` (the simulated end time, {})", s::END_US.phrase()),
                 ));
             }
             StopRule::EndTime
         }
         _ => {
-            let tolerance = r
-                .num("settle_tolerance", &s::SETTLE_TOLERANCE)?
-                .unwrap_or(s::DEFAULT_SETTLE_TOLERANCE);
+            let tolerance = r.num("settle_tolerance", &s::SETTLE_TOLERANCE)?.unwrap_or(s::DEFAULT_SETTLE_TOLERANCE);
             let window_us = r.num("settle_window_us", &s::SETTLE_WINDOW_US)?;
             if let (Some(w), Some(end)) = (window_us, end_us) {
                 if w > end {
@@ -756,44 +630,24 @@ fn run(root: &Sec<'_>) -> Result<Run, SceneError> {
                     }
                 }
             }
-            StopRule::Settled {
-                tolerance,
-                window_us,
-            }
+            StopRule::Settled { tolerance, window_us }
         }
     };
-    let replicas = r
-        .int("replicas", &s::REPLICAS)?
-        .map(|n| n as u32)
-        .unwrap_or(s::DEFAULT_REPLICAS);
+    let replicas = r.int("replicas", &s::REPLICAS)?.map(|n| n as u32).unwrap_or(s::DEFAULT_REPLICAS);
     let seed = r.int("seed", &s::SEED)?;
-    Ok(Run {
-        end_us,
-        stop,
-        max_steps,
-        replicas,
-        seed,
-    })
+    Ok(Run { end_us, stop, max_steps, replicas, seed })
 }
 
 fn measure(root: &Sec<'_>) -> Result<Measure, SceneError> {
     let m = root.sub("measure")?;
     m.check_keys(s::MEASURE_KEYS)?;
-    let sample_every = m
-        .int("sample_every", &s::SAMPLE_EVERY)?
-        .unwrap_or(s::DEFAULT_SAMPLE_EVERY);
+    let sample_every = m.int("sample_every", &s::SAMPLE_EVERY)?.unwrap_or(s::DEFAULT_SAMPLE_EVERY);
     Ok(Measure {
         // The range check keeps it within u32.
         sample_every: u32::try_from(sample_every).unwrap_or(u32::MAX),
-        column_radius: m
-            .num("column_radius", &s::COLUMN_RADIUS)?
-            .unwrap_or(s::DEFAULT_COLUMN_RADIUS),
-        fill_fraction: m
-            .num("fill_fraction", &s::FILL_FRACTION)?
-            .unwrap_or(s::DEFAULT_FILL_FRACTION),
-        front_quantile: m
-            .num("front_quantile", &s::FRONT_QUANTILE)?
-            .unwrap_or(s::DEFAULT_FRONT_QUANTILE),
+        column_radius: m.num("column_radius", &s::COLUMN_RADIUS)?.unwrap_or(s::DEFAULT_COLUMN_RADIUS),
+        fill_fraction: m.num("fill_fraction", &s::FILL_FRACTION)?.unwrap_or(s::DEFAULT_FILL_FRACTION),
+        front_quantile: m.num("front_quantile", &s::FRONT_QUANTILE)?.unwrap_or(s::DEFAULT_FRONT_QUANTILE),
     })
 }
 
@@ -835,16 +689,11 @@ fn effects(root: &Sec<'_>) -> Result<Vec<Effect>, SceneError> {
             return Err(root.ctx.at(
                 item,
                 "effects",
-                format!(
-                    "unknown effect {name:?}{dym} (known: {})",
-                    list(s::EFFECTS, "\"")
-                ),
+                format!("unknown effect {name:?}{dym} (known: {})", list(s::EFFECTS, "\"")),
             ));
         };
         if out.contains(&effect) {
-            return Err(root
-                .ctx
-                .at(item, "effects", format!("effect {name:?} is listed twice")));
+            return Err(root.ctx.at(item, "effects", format!("effect {name:?} is listed twice")));
         }
         out.push(effect);
     }
@@ -884,11 +733,7 @@ fn effect_params(root: &Sec<'_>, effects: &[Effect]) -> Result<EffectParams, Sce
         let keys = s::EFFECT_PARAM_KEYS.iter().find(|(n, _)| *n == name).map(|(_, k)| *k).unwrap_or(&[]);
         if keys.is_empty() {
             if let Some((key, n)) = sec.entries.first() {
-                return Err(t.ctx.at_key(
-                    n,
-                    &sec.full(key),
-                    format!("effect \"{name}\" takes no parameters"),
-                ));
+                return Err(t.ctx.at_key(n, &sec.full(key), format!("effect \"{name}\" takes no parameters")));
             }
         }
         sec.check_keys(keys)?;
@@ -946,11 +791,7 @@ fn output(root: &Sec<'_>) -> Result<Output, SceneError> {
     o.check_keys(s::OUTPUT_KEYS)?;
     let dir = match o.string("dir")? {
         Some((d, node)) if d.trim().is_empty() => {
-            return Err(o.ctx.at(
-                node,
-                "output.dir",
-                "must not be empty; leave the key out for the default".into(),
-            ));
+            return Err(o.ctx.at(node, "output.dir", "must not be empty; leave the key out for the default".into()));
         }
         Some((d, _)) => Some(PathBuf::from(d)),
         None => None,
@@ -989,7 +830,11 @@ fn render(root: &Sec<'_>) -> Result<Render, SceneError> {
     let range = match numbers(&r, "range", 2, &s::ANY)? {
         Some(v) if v[1] <= v[0] => {
             let node = r.get("range").expect("range was read");
-            return Err(r.ctx.at(node, "render.range", format!("[{}, {}]: the high end must exceed the low end", v[0], v[1])));
+            return Err(r.ctx.at(
+                node,
+                "render.range",
+                format!("[{}, {}]: the high end must exceed the low end", v[0], v[1]),
+            ));
         }
         Some(v) => Some((v[0], v[1])),
         None => None,
@@ -1005,14 +850,20 @@ fn render(root: &Sec<'_>) -> Result<Render, SceneError> {
     };
     let samples = match r.int("samples", &s::SAMPLES)? {
         None => s::DEFAULT_SAMPLES,
-        Some(k) => s::samples(k).map_err(|why| r.ctx.at(r.get("samples").expect("samples was read"), "render.samples", why))?,
+        Some(k) => {
+            s::samples(k).map_err(|why| r.ctx.at(r.get("samples").expect("samples was read"), "render.samples", why))?
+        }
     };
     let cut_on = match r.get("cut") {
         None => true,
         Some(node) => match node.val {
             Val::Bool(b) => b,
             _ => {
-                return Err(r.ctx.at(node, "render.cut", format!("expected true or false, found {} {}", node.type_name(), node.show())))
+                return Err(r.ctx.at(
+                    node,
+                    "render.cut",
+                    format!("expected true or false, found {} {}", node.type_name(), node.show()),
+                ))
             }
         },
     };
@@ -1036,7 +887,11 @@ fn render(root: &Sec<'_>) -> Result<Render, SceneError> {
                 let node = r.get("camera_eye_mm").expect("eye was read");
                 return Err(r.ctx.at(node, "render.camera_eye_mm", "the eye must differ from camera_target_mm".into()));
             }
-            Some(ExplicitCamera { eye_mm: [e[0], e[1], e[2]], target_mm: [t[0], t[1], t[2]], fov_deg: fov.unwrap_or(s::DEFAULT_FOV_DEG) })
+            Some(ExplicitCamera {
+                eye_mm: [e[0], e[1], e[2]],
+                target_mm: [t[0], t[1], t[2]],
+                fov_deg: fov.unwrap_or(s::DEFAULT_FOV_DEG),
+            })
         }
         (None, None) => {
             if fov.is_some() {
@@ -1044,8 +899,18 @@ fn render(root: &Sec<'_>) -> Result<Render, SceneError> {
             }
             None
         }
-        (Some(_), None) => return Err(r.missing("camera_target_mm", "an explicit camera needs both camera_eye_mm and camera_target_mm, [x, y, z] in mm")),
-        (None, Some(_)) => return Err(r.missing("camera_eye_mm", "an explicit camera needs both camera_eye_mm and camera_target_mm, [x, y, z] in mm")),
+        (Some(_), None) => {
+            return Err(r.missing(
+                "camera_target_mm",
+                "an explicit camera needs both camera_eye_mm and camera_target_mm, [x, y, z] in mm",
+            ))
+        }
+        (None, Some(_)) => {
+            return Err(r.missing(
+                "camera_eye_mm",
+                "an explicit camera needs both camera_eye_mm and camera_target_mm, [x, y, z] in mm",
+            ))
+        }
     };
     Ok(Render {
         camera,
@@ -1082,7 +947,7 @@ fn meaningful(scene: &Scene) -> Result<(), (&'static str, String)> {
     };
     let v = units.from_m_s(scene.projectile.speed_m_s); // a/tau
     let kinetic = 0.5 * v * v; // E per ball particle (mass 1)
-    if !(kinetic.is_finite() && kinetic <= MAX_KINETIC_PER_PARTICLE) || !units.tau_s.is_finite() || units.tau_s <= 0.0 {
+    if !(kinetic.is_finite() && kinetic <= MAX_KINETIC_PER_PARTICLE && units.tau_s.is_finite() && units.tau_s > 0.0) {
         return Err(err(
             "projectile.speed_m_s",
             format!(

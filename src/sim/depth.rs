@@ -165,11 +165,8 @@ pub fn settled(samples: &[(f64, f64)], tolerance: f64, window: f64, share: f64) 
         v.sort_by(|a, b| a.total_cmp(b));
         Some(v[v.len() / 2])
     };
-    let levels = [
-        level(start, start + w / 3.0),
-        level(start + w / 3.0, start + 2.0 * w / 3.0),
-        level(start + 2.0 * w / 3.0, t),
-    ];
+    let levels =
+        [level(start, start + w / 3.0), level(start + w / 3.0, start + 2.0 * w / 3.0), level(start + 2.0 * w / 3.0, t)];
     let [Some(a), Some(b), Some(c)] = levels else { return false };
     c > 0.0 && c.is_finite() && (a - c).abs() <= tolerance * c && (b - c).abs() <= tolerance * c
 }

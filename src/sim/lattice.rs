@@ -5,7 +5,7 @@
 use glam::DVec3;
 
 /// Volume per particle of an FCC packing with unit nearest-neighbour distance.
-pub const V0: f64 = std::f64::consts::SQRT_2 / 2.0;
+pub use crate::units::V0;
 
 /// Sites of an FCC lattice with nearest-neighbour distance `nn` within `radius` of the
 /// origin (a site sits at the origin). Sorted by (z, y, x) so that memory order is spatial.

@@ -165,7 +165,11 @@ impl Simulation {
                 }
             };
             // Positions, velocities and initial sites are also the renderer's instance inputs.
-            let usage = if matches!(spec.name, "pos" | "vel" | "pos0" | "damage_mask") { usage | wgpu::BufferUsages::VERTEX } else { usage };
+            let usage = if matches!(spec.name, "pos" | "vel" | "pos0" | "damage_mask") {
+                usage | wgpu::BufferUsages::VERTEX
+            } else {
+                usage
+            };
             // The neighbour list's rebuild passes take their sizes from it.
             let usage = if spec.name == "nl_args" { usage | wgpu::BufferUsages::INDIRECT } else { usage };
             let buf = device.create_buffer(&wgpu::BufferDescriptor {
@@ -351,8 +355,11 @@ impl Simulation {
             match op {
                 Op::Pass(i) | Op::IfRebuild(i) => {
                     let p = cpass.get_or_insert_with(|| {
-                        enc.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sim"), timestamp_writes: None })
-                            .forget_lifetime()
+                        enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                            label: Some("sim"),
+                            timestamp_writes: None,
+                        })
+                        .forget_lifetime()
                     });
                     self.dispatch(p, *i, matches!(op, Op::IfRebuild(_)));
                 }
@@ -435,13 +442,25 @@ impl Simulation {
         let sources: Vec<(&wgpu::Buffer, u64)> =
             names.iter().map(|n| (&self.buffers[n], self.plan.buffer(n).map(|b| b.size).unwrap_or(0))).collect();
         let parts = readback::read_buffers(&self.ctx, &sources)?;
-        Ok(SimState { steps: self.steps, time: self.time, buffers: names.iter().map(|n| n.to_string()).zip(parts).collect() })
+        Ok(SimState {
+            steps: self.steps,
+            time: self.time,
+            buffers: names.iter().map(|n| n.to_string()).zip(parts).collect(),
+        })
     }
 
     /// Puts back a [`snapshot`](Self::snapshot) of a simulation built from the same system.
     pub fn restore(&mut self, state: &SimState) -> Result<()> {
-        if let Some(b) = self.plan.buffers.iter().find(|b| b.kind == BufferKind::Storage && !state.buffers.iter().any(|(n, _)| n == b.name)) {
-            return Err(Error::Input(format!("the checkpoint lacks the buffer `{}` this run has: it belongs to another scene", b.name)));
+        if let Some(b) = self
+            .plan
+            .buffers
+            .iter()
+            .find(|b| b.kind == BufferKind::Storage && !state.buffers.iter().any(|(n, _)| n == b.name))
+        {
+            return Err(Error::Input(format!(
+                "the checkpoint lacks the buffer `{}` this run has: it belongs to another scene",
+                b.name
+            )));
         }
         for (name, bytes) in &state.buffers {
             let spec = self
@@ -509,7 +528,9 @@ impl Simulation {
                 "column_hist" => {
                     probe.get_or_insert_with(ProbeData::default).column_hist = bytemuck::pod_collect_to_vec(&bytes)
                 }
-                "ball_hist" => probe.get_or_insert_with(ProbeData::default).ball_hist = bytemuck::pod_collect_to_vec(&bytes),
+                "ball_hist" => {
+                    probe.get_or_insert_with(ProbeData::default).ball_hist = bytemuck::pod_collect_to_vec(&bytes)
+                }
                 "counters" => {
                     let c: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
                     let p = probe.get_or_insert_with(ProbeData::default);
@@ -543,6 +564,7 @@ impl Simulation {
 
     /// Runs an effect's on-demand sequence (e.g. `crater_profile`) and reads its buffers back;
     /// `None` when the plan has no such sequence.
+    #[allow(clippy::type_complexity)]
     pub fn on_demand(&mut self, name: &str) -> Result<Option<Vec<(&'static str, Vec<u8>)>>> {
         let Some(d) = self.plan.demand(name).cloned() else { return Ok(None) };
         self.submit(|s, enc| s.encode(enc, &d.ops))?;
@@ -599,7 +621,8 @@ impl Simulation {
         let period_ns = self.ctx.queue.get_timestamp_period() as f64;
         let mut total = vec![0.0; passes.len()];
         for _ in 0..steps {
-            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
+            let mut enc =
+                self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
             for (k, &(i, conditional)) in passes.iter().enumerate() {
                 let kern = &self.kernels[i];
                 let mut p = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
@@ -628,19 +651,26 @@ impl Simulation {
             }
         }
         self.read_clock()?;
-        Ok(Some(passes.iter().zip(total).map(|(&(i, _), t)| (self.plan.passes[i].full_label(), t / steps as f64)).collect()))
+        Ok(Some(
+            passes.iter().zip(total).map(|(&(i, _), t)| (self.plan.passes[i].full_label(), t / steps as f64)).collect(),
+        ))
     }
 
     /// GPU time of each pass of `ops` (a sample or on-demand sequence, which do not advance
     /// the simulation), ms per run averaged over `repeats` runs; `None` without timestamp
     /// queries.
     pub fn profile_ops(&mut self, ops: &[Op], repeats: u32) -> Result<Option<Vec<(String, f64)>>> {
-        let passes: Vec<usize> = ops.iter().filter_map(|op| if let Op::Pass(i) = op { Some(*i) } else { None }).collect();
+        let passes: Vec<usize> =
+            ops.iter().filter_map(|op| if let Op::Pass(i) = op { Some(*i) } else { None }).collect();
         if !self.ctx.has_timestamps() || repeats == 0 || passes.is_empty() {
             return Ok(None);
         }
         let count = 2 * passes.len() as u32;
-        let qs = self.ctx.device.create_query_set(&wgpu::QuerySetDescriptor { label: Some("profile"), ty: wgpu::QueryType::Timestamp, count });
+        let qs = self.ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("profile"),
+            ty: wgpu::QueryType::Timestamp,
+            count,
+        });
         let resolve = self.ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("profile resolve"),
             size: 8 * count as u64,
@@ -650,7 +680,8 @@ impl Simulation {
         let period_ns = self.ctx.queue.get_timestamp_period() as f64;
         let mut total = vec![0.0; passes.len()];
         for _ in 0..repeats {
-            let mut enc = self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
+            let mut enc =
+                self.ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("profile") });
             let mut k = 0u32;
             for op in ops {
                 match op {
@@ -678,7 +709,9 @@ impl Simulation {
                 *t += ticks[2 * j + 1].saturating_sub(ticks[2 * j]) as f64 * period_ns * 1e-6;
             }
         }
-        Ok(Some(passes.iter().zip(total).map(|(&i, t)| (self.plan.passes[i].full_label(), t / repeats as f64)).collect()))
+        Ok(Some(
+            passes.iter().zip(total).map(|(&i, t)| (self.plan.passes[i].full_label(), t / repeats as f64)).collect(),
+        ))
     }
 
     /// Labels of the compiled passes, in plan order.

@@ -34,8 +34,14 @@ pub enum Dispatch {
 
 impl Dispatch {
     /// The kinds a rebuild dispatches indirectly, each with a place in `nl_args`.
-    pub const INDIRECT: [Dispatch; 6] =
-        [Dispatch::Particles, Dispatch::Cells, Dispatch::ScanBlocks, Dispatch::Single, Dispatch::Clusters, Dispatch::Rows];
+    pub const INDIRECT: [Dispatch; 6] = [
+        Dispatch::Particles,
+        Dispatch::Cells,
+        Dispatch::ScanBlocks,
+        Dispatch::Single,
+        Dispatch::Clusters,
+        Dispatch::Rows,
+    ];
 
     /// Where the neighbour list's indirect sizes of this kind sit in `nl_args` (words from
     /// the start of a half), for the kinds a rebuild dispatches.
@@ -78,7 +84,7 @@ pub const NL_BLOCK: u64 = 8;
 /// storage buffer a pass can bind, bytes, and the most workgroups one dispatch can reach
 /// (two dimensions).
 pub fn adapter_limits(limits: &wgpu::Limits) -> (u64, u64) {
-    let storage = (limits.max_storage_buffer_binding_size as u64).min(limits.max_buffer_size);
+    let storage = limits.max_storage_buffer_binding_size.min(limits.max_buffer_size);
     let dim = limits.max_compute_workgroups_per_dimension as u64;
     (storage, dim * dim)
 }
@@ -228,11 +234,24 @@ impl<'a> Builder<'a> {
         self.buffers.push(BufferSpec { name, size: size.max(16), kind, per_particle, effect: self.owner });
     }
     /// Adds a pass; it runs wherever its `Op` is staged.
-    pub fn pass(&mut self, label: &'static str, shader: &'static str, bindings: &[&'static str], dispatch: Dispatch) -> Op {
+    pub fn pass(
+        &mut self,
+        label: &'static str,
+        shader: &'static str,
+        bindings: &[&'static str],
+        dispatch: Dispatch,
+    ) -> Op {
         self.fused_pass(label, shader, bindings, dispatch, Vec::new())
     }
     /// Adds a pass that also does the work of `parts` (its stage's `//#if` sections).
-    fn fused_pass(&mut self, label: &'static str, shader: &'static str, bindings: &[&'static str], dispatch: Dispatch, parts: Vec<FusedPart>) -> Op {
+    fn fused_pass(
+        &mut self,
+        label: &'static str,
+        shader: &'static str,
+        bindings: &[&'static str],
+        dispatch: Dispatch,
+        parts: Vec<FusedPart>,
+    ) -> Op {
         self.passes.push(PassSpec { label, shader, bindings: bindings.to_vec(), dispatch, effect: self.owner, parts });
         Op::Pass(self.passes.len() - 1)
     }
@@ -409,12 +428,18 @@ impl Plan {
             rebuild.extend([build, expand]);
             (force, rebuild, check)
         } else {
-            let force = b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
+            let force =
+                b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
             (force, Vec::new(), Vec::new())
         };
         let kick_bind: &[&'static str] = &["params", "step", "force", "pos", "vel"];
         let kick_drift = if f64_state {
-            b.pass("verlet_kick_drift_f64", "verlet_kick_drift_f64", &["params", "step", "force", "pos", "vel", "state64"], Particles)
+            b.pass(
+                "verlet_kick_drift_f64",
+                "verlet_kick_drift_f64",
+                &["params", "step", "force", "pos", "vel", "state64"],
+                Particles,
+            )
         } else {
             b.pass("verlet_kick_drift", "verlet_kick_drift", kick_bind, Particles)
         };
@@ -423,7 +448,12 @@ impl Plan {
         let mut sample_reads = Vec::new();
         if !adaptive {
             sample.push(Op::Clear("guard"));
-            sample.push(b.pass("motion_max (guard)", "motion_max", &["params", "pos", "vel", "force", "guard"], MotionChunks));
+            sample.push(b.pass(
+                "motion_max (guard)",
+                "motion_max",
+                &["params", "pos", "vel", "force", "guard"],
+                MotionChunks,
+            ));
             sample_reads.push("guard");
         }
         if sys.probe.is_some() {
@@ -436,7 +466,12 @@ impl Plan {
                 &["params", "pos", "column_hist", "ball_hist", "counters", "surface_partials"],
                 Particles,
             ));
-            sample.push(b.pass("sum_partials (surface)", "sum_partials", &["surface_partials", "surface_total"], Single));
+            sample.push(b.pass(
+                "sum_partials (surface)",
+                "sum_partials",
+                &["surface_partials", "surface_total"],
+                Single,
+            ));
             sample_reads.extend(["column_hist", "ball_hist", "counters", "surface_total"]);
         }
 
@@ -457,7 +492,12 @@ impl Plan {
         let after_kick = b.ops(Stage::AfterKick);
         let mut fused = 0;
         let kick = if f64_state {
-            b.pass("verlet_kick_f64", "verlet_kick_f64", &["params", "step", "force", "pos", "vel", "state64"], Particles)
+            b.pass(
+                "verlet_kick_f64",
+                "verlet_kick_f64",
+                &["params", "step", "force", "pos", "vel", "state64"],
+                Particles,
+            )
         } else {
             let mut bindings = kick_bind.to_vec();
             let mut parts = Vec::new();
@@ -466,7 +506,11 @@ impl Plan {
                     let Some((_, extra)) = b.fusible.iter().find(|(f, _)| f == op) else { break };
                     let Op::Pass(i) = op else { break };
                     let spec = &b.passes[*i];
-                    parts.push(FusedPart { label: spec.label, effect: spec.effect, define: spec.effect.unwrap_or(spec.label) });
+                    parts.push(FusedPart {
+                        label: spec.label,
+                        effect: spec.effect,
+                        define: spec.effect.unwrap_or(spec.label),
+                    });
                     bindings.extend_from_slice(extra);
                     fused += 1;
                 }
@@ -516,7 +560,8 @@ impl Plan {
         }
         let clock_reads = if adaptive { vec!["step", "tau_log"] } else { Vec::new() };
 
-        let mut plan = Plan { passes: b.passes, buffers: b.buffers, setup, step, sample, sample_reads, clock_reads, on_demand };
+        let mut plan =
+            Plan { passes: b.passes, buffers: b.buffers, setup, step, sample, sample_reads, clock_reads, on_demand };
         plan.drop_unscheduled();
         plan
     }

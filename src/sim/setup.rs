@@ -285,8 +285,12 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
 
     let ball = lattice::ball(0.5 * d, nn);
     let offset = impact_offset(scene, k);
-    let (plate, top) =
-        lattice::plate_shifted(0.5 * units.from_mm(scene.target.width_mm), units.from_mm(scene.target.thickness_mm), nn, offset);
+    let (plate, top) = lattice::plate_shifted(
+        0.5 * units.from_mm(scene.target.width_mm),
+        units.from_mm(scene.target.thickness_mm),
+        nn,
+        offset,
+    );
     let ext = Extents {
         plate_half_width: plate.iter().map(|p| p.x.abs().max(p.y.abs())).fold(0.0, f64::max),
         plate_bottom: plate.iter().map(|p| p.z).fold(0.0, f64::min),
@@ -399,12 +403,8 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
     // The free plate recoils: leave room below it for its drift over the longest possible run
     // (momentum conservation gives its final speed), bounded by one plate thickness.
     let thickness = -ext.plate_bottom;
-    let t_bound = scene
-        .run
-        .end_us
-        .map(|us| units.from_us(us))
-        .unwrap_or(f64::INFINITY)
-        .min(scene.run.max_steps as f64 * tau_max);
+    let t_bound =
+        scene.run.end_us.map(|us| units.from_us(us)).unwrap_or(f64::INFINITY).min(scene.run.max_steps as f64 * tau_max);
     let drift_speed = speed * ext.n_ball as f64 / (ext.n_ball + ext.n_plate) as f64;
     let drift = (1.2 * drift_speed * t_bound).min(thickness);
     let side = 2.0 * cutoff;
@@ -434,7 +434,7 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
         grid,
         cutoff,
         skin,
-        potential: scene.model.potential.clone(),
+        potential: scene.model.potential,
         step,
         precision: scene.precision,
         sample_every: m.sample_every,
@@ -585,14 +585,7 @@ pub fn estimate(scene: &Scene) -> Estimate {
     let to_u64 = |x: f64| if x.is_finite() && x < 1.8e19 { x as u64 } else { u64::MAX / 4 };
     let (n_ball, n_plate) = (to_u64(ball), to_u64(plate));
     let n = n_ball.saturating_add(n_plate);
-    let ext = Extents {
-        plate_half_width: nw * h,
-        plate_bottom: -nt * h,
-        ball_low: -r,
-        ball_high: r,
-        n_ball,
-        n_plate,
-    };
+    let ext = Extents { plate_half_width: nw * h, plate_bottom: -nt * h, ball_low: -r, ball_high: r, n_ball, n_plate };
     // The plan of a system without particles, its per-particle buffers scaled to n.
     let skeleton = assemble(scene, &units, &ext, Vec::new(), Vec::new());
     let plan = crate::sim::plan::Plan::new(&skeleton);

@@ -18,8 +18,8 @@ use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::run::{self, Progress};
 use crate::scene::{Effect, Integrator, Potential, Precision, Scene};
-use crate::SceneError;
 use crate::sim::setup;
+use crate::SceneError;
 
 /// Which axis a setting varies.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -212,7 +212,13 @@ pub fn settings(base: &Scene, axes: &Axes, has_f64: bool) -> Vec<Setting> {
     for &f in &axes.fixed_steps {
         let i = Integrator::Fixed { step_fraction: f };
         if i != b.integrator {
-            out.push(Setting { label: format!("fixed step {f} T0"), axis: Axis::FixedStep, value: Some(f), integrator: i, ..b.clone() });
+            out.push(Setting {
+                label: format!("fixed step {f} T0"),
+                axis: Axis::FixedStep,
+                value: Some(f),
+                integrator: i,
+                ..b.clone()
+            });
         }
     }
     for &d in &axes.adaptive_bounds {
@@ -322,7 +328,10 @@ pub fn validate_setting(base: &Scene, s: &Setting) -> std::result::Result<(), Sc
                 origin: "--precisions".into(),
                 line_col: None,
                 key: Some("integrator.precision".into()),
-                message: format!("f64 is not available with the scene's effect \"{}\"; leave f64 out (--precisions f32)", e.name()),
+                message: format!(
+                    "f64 is not available with the scene's effect \"{}\"; leave f64 out (--precisions f32)",
+                    e.name()
+                ),
             });
         }
     }
@@ -362,10 +371,7 @@ pub fn energy_error(samples: &[run::DepthSample]) -> Option<f64> {
     if !(ke0 > 0.0) {
         return None;
     }
-    samples
-        .iter()
-        .filter_map(|s| Some((s.kinetic_j? + s.potential_j? - e0).abs() / ke0))
-        .reduce(f64::max)
+    samples.iter().filter_map(|s| Some((s.kinetic_j? + s.potential_j? - e0).abs() / ke0)).reduce(f64::max)
 }
 
 /// A finished run as kept in the study's cache: the full scene it ran (so a changed scene or

@@ -8,8 +8,8 @@ use std::path::{Path, PathBuf};
 use super::analysis::{Study, TARGETS};
 use super::Axis;
 use crate::error::Result;
-use crate::plot::{Axis as PlotAxis, Chart, Corner, Marker, Rgb, Scale, Series, Style, PALETTE};
 use crate::files::write_atomic;
+use crate::plot::{Axis as PlotAxis, Chart, Corner, Marker, Rgb, Scale, Series, Style, PALETTE};
 
 fn opt(x: Option<f64>, digits: usize) -> String {
     match x {
@@ -167,7 +167,8 @@ pub fn pareto_chart(study: &Study, scene: &str, adapter: &str) -> Chart {
     };
     // Ranges with room: at least a decade of seconds (so the log axis has labelled ticks) and
     // space above the points for the notes.
-    let pts: Vec<(f64, f64)> = (0..study.rows.len()).filter(|&i| Some(i) != study.reference).filter_map(point).collect();
+    let pts: Vec<(f64, f64)> =
+        (0..study.rows.len()).filter(|&i| Some(i) != study.reference).filter_map(point).collect();
     let span = |v: Vec<f64>, below: f64, above: f64| -> Option<(f64, f64)> {
         let lo = v.iter().copied().reduce(f64::min)?;
         let hi = v.iter().copied().reduce(f64::max)?;
@@ -196,7 +197,8 @@ pub fn pareto_chart(study: &Study, scene: &str, adapter: &str) -> Chart {
             });
         }
     }
-    let mut front: Vec<(f64, f64)> = (0..study.rows.len()).filter(|&i| study.rows[i].pareto).filter_map(point).collect();
+    let mut front: Vec<(f64, f64)> =
+        (0..study.rows.len()).filter(|&i| study.rows[i].pareto).filter_map(point).collect();
     front.sort_by(|a, b| a.0.total_cmp(&b.0));
     if front.len() > 1 {
         chart = chart.with(Series {
@@ -212,7 +214,8 @@ pub fn pareto_chart(study: &Study, scene: &str, adapter: &str) -> Chart {
     if let Some(i) = study.reference {
         let r = &study.rows[i];
         if let Some(m) = &r.result.outcome {
-            chart = chart.note(format!("reference: {}, h/d {:.4}, {:.0} s", r.result.setting.label, m.h_over_d, m.wall_s));
+            chart =
+                chart.note(format!("reference: {}, h/d {:.4}, {:.0} s", r.result.setting.label, m.h_over_d, m.wall_s));
         }
     }
     chart.note(format!("errors below {:.2}% drawn at {:.2}%; {adapter}", 100.0 * ERROR_FLOOR, 100.0 * ERROR_FLOOR))

@@ -8,7 +8,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::System;
 
 /// Keep in sync with shaders/common/absorb.wgsl.
@@ -64,7 +64,12 @@ pub fn register(b: &mut Builder<'_>) {
         b.at(Stage::AfterKick, pass);
     } else {
         // The second kick runs it when it follows directly (shaders/verlet_kick.wgsl).
-        let pass = b.pass("absorbing_boundary", "absorbing_boundary", &["params", "absorbing_params", "step", "pos", "vel"], Dispatch::Particles);
+        let pass = b.pass(
+            "absorbing_boundary",
+            "absorbing_boundary",
+            &["params", "absorbing_params", "step", "pos", "vel"],
+            Dispatch::Particles,
+        );
         b.after_kick_fusible(pass, &["absorbing_params"]);
     }
 }

@@ -5,7 +5,7 @@
 //! `integrator.kind = "adaptive"`; registered last so that its maxima see the velocities
 //! after every other effect's corrections.
 
-use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::StepPolicy;
 
 pub fn register(b: &mut Builder<'_>) {

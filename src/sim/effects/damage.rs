@@ -10,7 +10,7 @@ use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 
 use crate::sim::params::flags;
-use crate::sim::plan::{Builder, BufferKind, Dispatch, Op, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Op, Stage};
 use crate::sim::setup::System;
 
 /// Bond slots per particle (the FCC coordination number).
@@ -99,7 +99,12 @@ pub fn register(b: &mut Builder<'_>) {
     b.buffer("damage_bonds", 4 * BONDS as u64 * n, BufferKind::Storage, Some(4 * BONDS as u64));
     b.buffer("damage_mask", 4 * n, BufferKind::Storage, Some(4));
     let has_probe = b.has_buffer("surface_total");
-    let bonds = b.pass("damage_bonds", "damage_bonds", &["params", "damage_params", "pos", "damage_bonds", "damage_mask"], Dispatch::Particles);
+    let bonds = b.pass(
+        "damage_bonds",
+        "damage_bonds",
+        &["params", "damage_params", "pos", "damage_bonds", "damage_mask"],
+        Dispatch::Particles,
+    );
     b.at(Stage::AfterKick, bonds);
     if has_probe {
         b.buffer("damage_hist", 4 * (2 + p.n_depth + p.n_radial) as u64, BufferKind::Storage, None);

@@ -1,7 +1,7 @@
 //! `displacement`: each particle's initial site (`pos0`, 16 B/particle, written once at
 //! set-up), for the renderer's `displacement` colour mode and for analysis. No pass.
 
-use crate::sim::plan::{Builder, BufferKind};
+use crate::sim::plan::{BufferKind, Builder};
 use crate::sim::setup::System;
 
 pub fn register(b: &mut Builder<'_>) {

@@ -5,7 +5,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::System;
 
 /// Keep in sync with shaders/ejecta.wgsl.

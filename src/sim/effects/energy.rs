@@ -2,7 +2,7 @@
 //! GPU partial sums on sample steps (every `measure.sample_every` steps), added up in a fixed
 //! order. Read back as `energy_total`; the run writes `energy.csv`.
 
-use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 
 pub fn register(b: &mut Builder<'_>, partials: u64) {
     b.buffer("energy_partials", 8 * partials, BufferKind::Storage, None);
@@ -13,11 +13,27 @@ pub fn register(b: &mut Builder<'_>, partials: u64) {
         b.pass(
             "energy_terms_list",
             "energy_terms_list",
-            &["params", "cell_start", "sorted", "pos_sorted", "pos_ref", "vel", "nl_count", "nl_base", "nl_mask", "energy_partials"],
+            &[
+                "params",
+                "cell_start",
+                "sorted",
+                "pos_sorted",
+                "pos_ref",
+                "vel",
+                "nl_count",
+                "nl_base",
+                "nl_mask",
+                "energy_partials",
+            ],
             Dispatch::Clusters,
         )
     } else {
-        b.pass("energy_terms", "energy_terms", &["params", "cell_start", "pos_sorted", "vel", "energy_partials"], Dispatch::Particles)
+        b.pass(
+            "energy_terms",
+            "energy_terms",
+            &["params", "cell_start", "pos_sorted", "vel", "energy_partials"],
+            Dispatch::Particles,
+        )
     };
     let sum = b.pass("sum_partials (energy)", "sum_partials", &["energy_partials", "energy_total"], Dispatch::Single);
     b.at(Stage::Sample, terms);

@@ -21,7 +21,7 @@
 //! Speeds and forces are central differences over neighbouring samples, smoothed over
 //! three, so a phase is known one to two samples (and for IV a window) after it starts.
 
-use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::ProbeConfig;
 
 pub const STEADY: f64 = 0.1;
@@ -35,8 +35,10 @@ pub fn register(b: &mut Builder<'_>, partials: u64) {
     }
     b.buffer("phase_partials", 8 * partials, BufferKind::Storage, None);
     b.buffer("phase_total", 8, BufferKind::Storage, None);
-    let pass = b.pass("ball_momentum", "ball_momentum", &["params", "pos", "vel", "phase_partials"], Dispatch::Particles);
-    let sum = b.pass("sum_partials (ball momentum)", "sum_partials", &["phase_partials", "phase_total"], Dispatch::Single);
+    let pass =
+        b.pass("ball_momentum", "ball_momentum", &["params", "pos", "vel", "phase_partials"], Dispatch::Particles);
+    let sum =
+        b.pass("sum_partials (ball momentum)", "sum_partials", &["phase_partials", "phase_total"], Dispatch::Single);
     b.at(Stage::Sample, pass);
     b.at(Stage::Sample, sum);
     b.read_on_sample("phase_total");
@@ -133,7 +135,13 @@ pub fn observables(s: &[PhaseInput], ball_diameter: f64, nn: f64) -> Vec<Observa
         .collect();
     let rear: Vec<f64> = (0..n).map(|k| -rate(s, k, |x| x.rear)).collect();
     let front: Vec<f64> = (0..n).map(|k| rate(s, k, |x| x.front)).collect();
-    (0..n).map(|k| Observables { pressure: smooth(&pressure, k), rear_speed: smooth(&rear, k), front_speed: smooth(&front, k) }).collect()
+    (0..n)
+        .map(|k| Observables {
+            pressure: smooth(&pressure, k),
+            rear_speed: smooth(&rear, k),
+            front_speed: smooth(&front, k),
+        })
+        .collect()
 }
 
 /// Finds the phase starts in the samples so far; `ball_diameter` and `nn` (the
@@ -178,7 +186,10 @@ pub fn detect(s: &[PhaseInput], ball_diameter: f64, nn: f64, transit: f64) -> Ph
             break;
         }
         let h = s[k].depth;
-        let exceeded = s[k + 1..].iter().take_while(|x| x.time <= s[k].time + window).any(|x| x.depth > h * (1.0 + GROWTH_TOLERANCE));
+        let exceeded = s[k + 1..]
+            .iter()
+            .take_while(|x| x.time <= s[k].time + window)
+            .any(|x| x.depth > h * (1.0 + GROWTH_TOLERANCE));
         if !exceeded && h > 0.0 {
             out.oscillation = Some(s[k].time);
             break;

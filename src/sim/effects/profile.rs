@@ -9,7 +9,7 @@
 use bytemuck::{Pod, Zeroable};
 
 use crate::sim::depth::{count_between, BELOW, WINDOW};
-use crate::sim::plan::{Builder, BufferKind, Dispatch, Op, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Op, Stage};
 use crate::sim::setup::{ProbeConfig, System};
 
 /// The name of the on-demand sequence.
@@ -30,7 +30,11 @@ const _: () = assert!(std::mem::size_of::<ProfileParams>() == 16);
 pub fn params(sys: &System) -> ProfileParams {
     let c = &sys.effect_config;
     let radius = c.profile_radius.min(c.plate_half_width).max(c.ring_width);
-    ProfileParams { inv_ring: (1.0 / c.ring_width) as f32, n_rings: (radius / c.ring_width).ceil() as u32, _pad: [0; 2] }
+    ProfileParams {
+        inv_ring: (1.0 / c.ring_width) as f32,
+        n_rings: (radius / c.ring_width).ceil() as u32,
+        _pad: [0; 2],
+    }
 }
 
 pub fn register(b: &mut Builder<'_>) {
@@ -38,7 +42,12 @@ pub fn register(b: &mut Builder<'_>) {
     let p = params(b.sys);
     b.buffer("profile_params", 16, BufferKind::Uniform, None);
     b.buffer("profile_hist", 4 * p.n_rings as u64 * probe.n_hist as u64, BufferKind::Storage, None);
-    let pass = b.pass("crater_profile", "crater_profile", &["params", "profile_params", "pos", "profile_hist"], Dispatch::Particles);
+    let pass = b.pass(
+        "crater_profile",
+        "crater_profile",
+        &["params", "profile_params", "pos", "profile_hist"],
+        Dispatch::Particles,
+    );
     b.at(Stage::OnDemand(DEMAND), Op::Clear("profile_hist"));
     b.at(Stage::OnDemand(DEMAND), pass);
     b.read_on_demand(DEMAND, "profile_hist");
@@ -94,7 +103,10 @@ pub fn relative(points: &[ProfilePoint], baseline: &[ProfilePoint]) -> Vec<Profi
     points
         .iter()
         .zip(baseline)
-        .map(|(p, b)| ProfilePoint { radius: p.radius, depth: p.depth - if b.depth.is_finite() { b.depth } else { 0.0 } })
+        .map(|(p, b)| ProfilePoint {
+            radius: p.radius,
+            depth: p.depth - if b.depth.is_finite() { b.depth } else { 0.0 },
+        })
         .collect()
 }
 

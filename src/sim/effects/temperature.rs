@@ -5,7 +5,7 @@
 //! (sum v^2 - |sum v|^2 / N) / (2 N), in E per particle (m = 1). Coherent wave motion counts
 //! as well as heat: the figure is the plate's kinetic energy apart from its drift.
 
-use crate::sim::plan::{Builder, BufferKind, Dispatch, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 
 pub fn register(b: &mut Builder<'_>, partials: u64) {
     b.buffer("thermal_partials", 16 * partials, BufferKind::Storage, None);
@@ -18,7 +18,12 @@ pub fn register(b: &mut Builder<'_>, partials: u64) {
         &["params", "pos", "vel", "thermal_partials", "thermal_count_partials"],
         Dispatch::Particles,
     );
-    let sum = b.pass("sum_partials4 (temperature)", "sum_partials4", &["thermal_partials", "thermal_total"], Dispatch::Single);
+    let sum = b.pass(
+        "sum_partials4 (temperature)",
+        "sum_partials4",
+        &["thermal_partials", "thermal_total"],
+        Dispatch::Single,
+    );
     let count = b.pass(
         "sum_partials4 (temperature count)",
         "sum_partials4",
