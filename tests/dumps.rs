@@ -118,18 +118,9 @@ fn a_written_frame_parses_back_to_the_positions_it_was_written_from() {
 fn crater_run_dumps_its_frames_and_analyze_reads_back_the_front() {
     let out = scratch("run");
     let an = scratch("analyzed");
-    let set = [
-        "--set",
-        "projectile.particles=60",
-        "--set",
-        "run.stop=end_time",
-        "--set",
-        "run.end_us=30",
-        "--set",
-        "measure.sample_every=10",
-    ];
+    let set = common::TINY;
     let mut args = vec!["run", "scenes/quick.toml", "-q", "--dump-every-us", "2", "--out", out.to_str().unwrap()];
-    args.extend_from_slice(&set);
+    args.extend_from_slice(set);
     let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mut files: Vec<PathBuf> = std::fs::read_dir(out.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
@@ -146,7 +137,7 @@ fn crater_run_dumps_its_frames_and_analyze_reads_back_the_front() {
     let dumps = out.join("dumps");
     let mut args =
         vec!["analyze", dumps.to_str().unwrap(), "--scene", "scenes/quick.toml", "--out", an.to_str().unwrap()];
-    args.extend_from_slice(&set);
+    args.extend_from_slice(set);
     let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let read =

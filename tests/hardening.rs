@@ -12,6 +12,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
@@ -28,17 +30,7 @@ fn crater(args: &[&str]) -> Command {
     c
 }
 
-/// A 60-particle ball for 30 µs (a few seconds).
-const TINY: &[&str] = &[
-    "--set",
-    "projectile.particles=60",
-    "--set",
-    "run.stop=end_time",
-    "--set",
-    "run.end_us=30",
-    "--set",
-    "measure.sample_every=10",
-];
+use common::TINY;
 
 /// Runs `cmd` to its end (killed after `limit`): exit code, stderr, wall time and peak
 /// resident memory in bytes (from wait4's rusage of this child alone).

@@ -11,6 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
+mod common;
+
 fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
@@ -21,17 +23,7 @@ fn scratch(name: &str) -> PathBuf {
     dir
 }
 
-/// The tiny scene every command here runs: a 60-particle ball for 30 µs.
-const TINY: &[&str] = &[
-    "--set",
-    "projectile.particles=60",
-    "--set",
-    "run.stop=end_time",
-    "--set",
-    "run.end_us=30",
-    "--set",
-    "measure.sample_every=10",
-];
+use common::TINY;
 
 fn command(args: &[&str], out: &Path) -> Command {
     let mut c = Command::new(env!("CARGO_BIN_EXE_crater"));

@@ -6,6 +6,19 @@ use std::sync::{Arc, Mutex, OnceLock};
 use crater::gpu::GpuContext;
 use glam::DVec3;
 
+/// The overrides of the tiny run the CLI tests use: a 60-particle ball for 30 µs, stopped at
+/// the end time, sampled every 10 steps (a few seconds on lavapipe).
+pub const TINY: &[&str] = &[
+    "--set",
+    "projectile.particles=60",
+    "--set",
+    "run.stop=end_time",
+    "--set",
+    "run.end_us=30",
+    "--set",
+    "measure.sample_every=10",
+];
+
 /// The test device. A test that finds no adapter fails (it never skips): CI has lavapipe.
 pub fn gpu() -> Arc<GpuContext> {
     static CTX: OnceLock<Arc<GpuContext>> = OnceLock::new();
