@@ -225,30 +225,39 @@ impl FolderLock {
     pub fn take(dir: &Path, command: &str) -> Result<FolderLock> {
         let path = dir.join(LOCK_FILE);
         let io = |source| Error::Write { path: path.clone(), source };
-        let mut file =
-            std::fs::OpenOptions::new().read(true).write(true).create(true).truncate(false).open(&path).map_err(io)?;
-        match file.try_lock() {
-            Ok(()) if !same_file(&file, &path) => {
-                // The holder removed the file between this open and this lock: take the new one.
-                drop(file);
-                return FolderLock::take(dir, command);
+        // A holder that ends removes its file between another's open and lock; the lock then
+        // sits on a removed file, and the next try opens the new one. A few tries settle it.
+        for _ in 0..8 {
+            let mut file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .map_err(io)?;
+            match file.try_lock() {
+                Ok(()) if !same_file(&file, &path) => continue,
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    let mut holder = String::new();
+                    let _ = (&file).take(4096).read_to_string(&mut holder);
+                    let holder = holder.trim();
+                    return Err(Error::Input(format!(
+                        "{}: the folder is in use by another crater process ({}); wait for it to finish, or give another --out",
+                        dir.display(),
+                        if holder.is_empty() { "its PID is not written yet".to_string() } else { holder.replace('\n', ", ") }
+                    )));
+                }
+                Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
             }
-            Ok(()) => {}
-            Err(std::fs::TryLockError::WouldBlock) => {
-                let mut holder = String::new();
-                let _ = (&file).take(4096).read_to_string(&mut holder);
-                let holder = holder.trim();
-                return Err(Error::Input(format!(
-                    "{}: the folder is in use by another crater process ({}); wait for it to finish, or give another --out",
-                    dir.display(),
-                    if holder.is_empty() { "its PID is not written yet".to_string() } else { holder.replace('\n', ", ") }
-                )));
-            }
-            Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+            file.set_len(0).map_err(io)?;
+            file.write_all(format!("pid {}\ncommand {command}\n", std::process::id()).as_bytes()).map_err(io)?;
+            return Ok(FolderLock { file, path });
         }
-        file.set_len(0).map_err(io)?;
-        file.write_all(format!("pid {}\ncommand {command}\n", std::process::id()).as_bytes()).map_err(io)?;
-        Ok(FolderLock { file, path })
+        Err(Error::Input(format!(
+            "{}: the folder's lock file kept changing while it was taken; is another crater process starting there?",
+            dir.display()
+        )))
     }
 }
 
