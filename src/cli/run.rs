@@ -135,12 +135,12 @@ fn cmd_run(
     let out_dir = out.or_else(|| scene.output.dir.clone()).unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     // Before any step: a run must not be lost at the end to a folder it cannot write, nor
     // start one that cannot fit.
+    let text = crater::files::read_text(path, "scene file", crater::files::SCENE_MAX_BYTES)?;
     let created = report::check_writable(&out_dir)?;
     if let Err(e) = check_output_space(&scene, dump, checkpoint_every_us, &out_dir) {
         report::remove_created(&created);
         return Err(e);
     }
-    let text = crater::files::read_text(path, "scene file", crater::files::SCENE_MAX_BYTES)?;
     let source = crater::checkpoint::Source { text, origin: path.display().to_string(), overrides: set.to_vec() };
     let result = open_for(&scene)
         .and_then(|ctx| run_and_write(ctx, &scene, &out_dir, &source, fresh, quiet, dump, checkpoint_every_us));
