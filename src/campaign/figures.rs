@@ -35,16 +35,21 @@ fn resolution(rows: &[SweepRow]) -> String {
 }
 
 /// Fig. 3: final h/d against B, one marker series per metal, and the reference curve.
-pub fn hd_vs_b(rows: &[SweepRow], reference: &ReferenceCurve) -> Chart {
-    let mut c =
-        Chart::new("Final crater depth against B", Axis::new("B = ρv²/H", Scale::Log), Axis::new("h/d", Scale::Log))
-            .legend_at(Corner::UpperLeft);
-    c = c.with(Series {
+/// The reference curve as the campaign's charts draw it: a dashed dark line.
+pub fn reference_series(reference: &ReferenceCurve) -> Series {
+    Series {
         name: reference.label.clone(),
         points: reference.dense(8),
         style: Style::Line { width: 2, dashed: true },
         color: Some(Rgb(60, 60, 60)),
-    });
+    }
+}
+
+pub fn hd_vs_b(rows: &[SweepRow], reference: &ReferenceCurve) -> Chart {
+    let mut c =
+        Chart::new("Final crater depth against B", Axis::new("B = ρv²/H", Scale::Log), Axis::new("h/d", Scale::Log))
+            .legend_at(Corner::UpperLeft);
+    c = c.with(reference_series(reference));
     for (k, m) in metals(rows).iter().enumerate() {
         let (color, shape) = look(m, k);
         let used: Vec<&SweepRow> = rows.iter().filter(|r| &r.metal == m && r.usable()).collect();

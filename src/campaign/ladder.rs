@@ -883,12 +883,7 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
         Axis::new("h/d", Scale::Log),
     )
     .legend_at(Corner::UpperLeft);
-    c = c.with(Series {
-        name: reference.label.clone(),
-        points: reference.dense(8),
-        style: Style::Line { width: 2, dashed: true },
-        color: Some(Rgb(60, 60, 60)),
-    });
+    c = c.with(super::figures::reference_series(reference));
     for (k, r) in rungs.iter().enumerate() {
         let (color, shape) = look(k);
         let scale = |p: &Point| r.kappa.map_or(1.0, |(e, _, _)| e.value / p.kappa);
