@@ -226,35 +226,37 @@ fn a_killed_sweep_never_leaves_a_half_written_cache_and_resumes_to_the_same_rows
 
 #[test]
 fn a_killed_study_never_leaves_a_half_written_cache() {
+    // Three settings of two replicas: the base, 40 ball particles, and the f64 reference.
     let args = [
         "study",
         "scenes/quick.toml",
         "-q",
+        "--replicas",
+        "2",
         "--resolutions",
-        "40,60",
-        "--fixed-steps",
-        "none",
+        "40",
         "--adaptive",
         "none",
-        "--potentials",
-        "none",
-        "--precisions",
+        "--stops",
         "none",
     ];
     let (out, reference) = exercise(&args, "study", 4, 0xC0FF_EE00_0000_0003);
-    // The same runs are in both caches (wall times differ; the depths do not).
+    // The same replicas are in both folders (wall times differ; the depths do not).
     let depths = |dir: &Path| {
         let mut v: Vec<(String, String)> = files(&dir.join("runs"))
             .into_iter()
-            .filter(|p| p.extension().is_some_and(|e| e == "json"))
+            .filter(|p| p.file_name().is_some_and(|n| n == "summary.json"))
             .map(|p| {
-                (p.file_name().unwrap().to_string_lossy().into_owned(), json(&p)["measured"]["h_over_d"].to_string())
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+                (rel, json(&p)["h_over_d"].to_string())
             })
             .collect();
         v.sort();
         v
     };
-    assert_eq!(depths(&out), depths(&reference));
+    let (a, b) = (depths(&out), depths(&reference));
+    assert_eq!(a.len(), 9, "three sets, each a summary and two replicas': {a:?}");
+    assert_eq!(a, b);
     let _ = std::fs::remove_dir_all(&out);
     let _ = std::fs::remove_dir_all(&reference);
 }
