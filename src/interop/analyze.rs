@@ -86,12 +86,23 @@ fn reference(frame: &Frame, spec: &AnalyzeSpec, nn: f64, path: &Path) -> Result<
 }
 
 /// The probe's read-out of one frame, computed as `shaders/depth_histogram.wgsl` does.
-fn probe(setup: &Setup, r: &Reference, frame: &Frame, spec: &AnalyzeSpec) -> ProbeData {
+/// `index[i]`: frame atom i's position in the first frame (None: the frames hold the same
+/// atoms); `lost`: the first frame's atoms this one lacks, counted as escaped (LAMMPS deletes
+/// an atom that leaves a fixed boundary, as crater's grid marks one escaped).
+fn probe(
+    setup: &Setup,
+    r: &Reference,
+    frame: &Frame,
+    spec: &AnalyzeSpec,
+    index: Option<&[usize]>,
+    lost: u32,
+) -> ProbeData {
     let cfg = setup.system.probe.expect("a scene's set-up has a probe");
     let n = cfg.n_hist as usize;
-    let mut d = ProbeData { column_hist: vec![0; n], ball_hist: vec![0; n], ..Default::default() };
+    let mut d = ProbeData { column_hist: vec![0; n], ball_hist: vec![0; n], escaped: lost, ..Default::default() };
     let r2 = cfg.column_radius * cfg.column_radius;
-    for (i, p) in frame.pos.iter().enumerate() {
+    for (j, p) in frame.pos.iter().enumerate() {
+        let i = index.map_or(j, |ix| ix[j]);
         let x = p[0] * spec.length_a + r.shift[0];
         let y = p[1] * spec.length_a + r.shift[1];
         let z = p[2] * spec.length_a + r.shift[2];
@@ -125,21 +136,36 @@ pub fn analyze_frames(
     let first = frames.next().ok_or_else(|| Error::Input(format!("{}: no frames", path.display())))??;
     let r = reference(&first, spec, setup.info.nn, path)?;
     let first_ids = first.ids.clone();
+    let mut first_index: Option<std::collections::HashMap<_, usize>> = None;
     let mut tracker = Tracker::new(scene, &setup)?;
     let mut samples: Vec<DepthSample> = Vec::new();
     let mut reason = StopReason::EndTime;
     let mut settled_at: Option<usize> = None;
     for (k, f) in std::iter::once(Ok(first)).chain(frames).enumerate() {
         let f = f?;
-        if f.ids != first_ids {
-            return Err(Error::Input(format!(
-                "{}: frame {k} (timestep {}) holds other atoms than the first ({} against {}); crater analyzes dumps of every atom",
-                path.display(),
-                f.timestep,
-                f.ids.len(),
-                first_ids.len()
-            )));
-        }
+        // A frame may lack atoms of the first (lost beyond a fixed boundary: escaped), never
+        // hold others.
+        let index: Option<Vec<usize>> = if f.ids == first_ids {
+            None
+        } else {
+            let of_id = first_index.get_or_insert_with(|| {
+                first_ids.iter().enumerate().map(|(i, id)| (*id, i)).collect::<std::collections::HashMap<_, _>>()
+            });
+            let ix: Option<Vec<usize>> = f.ids.iter().map(|id| of_id.get(id).copied()).collect();
+            match ix {
+                Some(ix) if f.ids.len() < first_ids.len() => Some(ix),
+                _ => {
+                    return Err(Error::Input(format!(
+                        "{}: frame {k} (timestep {}) holds atoms the first frame does not ({} against {}); crater analyzes dumps of every atom, from which atoms may only be lost",
+                        path.display(),
+                        f.timestep,
+                        f.ids.len(),
+                        first_ids.len()
+                    )))
+                }
+            }
+        };
+        let lost = first_ids.len().saturating_sub(f.ids.len()) as u32;
         let time = match (f.time, spec.dt) {
             (Some(t), _) => t * spec.time_tau,
             (None, Some(dt)) => f.timestep as f64 * dt * spec.time_tau,
@@ -153,7 +179,7 @@ pub fn analyze_frames(
         let sample = crate::sim::Sample {
             steps: f.timestep,
             time,
-            probe: Some(probe(&setup, &r, &f, spec)),
+            probe: Some(probe(&setup, &r, &f, spec, index.as_deref(), lost)),
             energy: None,
             step_displacement: None,
             effect_reads: Vec::new(),
@@ -196,4 +222,38 @@ pub fn analyze_replicas(scene: &Scene, dumps: &[std::path::PathBuf], spec: &Anal
     }
     let seed = scene.run.seed.unwrap_or(crate::scene::schema::DEFAULT_SEED);
     Ok(crate::statistics::combine(runs, seed, &scene.warnings))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn atoms_lost_at_a_fixed_boundary_count_as_escaped_and_extra_atoms_are_refused() {
+        let text = "[projectile]\nmetal = \"copper\"\nparticles = 60\nspeed_m_s = 1046\n[run]\nstop = \"end_time\"\nend_us = 40\n";
+        let scene = Scene::from_toml_str(text, "<inline>", &[]).unwrap();
+        let st = setup::build(&scene).unwrap();
+        let (types, _) = crate::interop::lammps::atom_types(&st);
+        let n = st.system.pos.len();
+        let frame = |t: f64, keep: usize| Frame {
+            timestep: (t * 100.0) as u64,
+            time: Some(t),
+            ids: (1..=keep as u64).collect(),
+            types: types[..keep].to_vec(),
+            pos: st.system.pos[..keep].iter().map(|p| [p[0] as f64, p[1] as f64, p[2] as f64]).collect(),
+            vel: None,
+        };
+        let path = Path::new("synthetic.lammpstrj");
+        let frames = vec![Ok(frame(0.0, n)), Ok(frame(0.5, n - 3)), Ok(frame(1.0, n - 5))];
+        let out = analyze_frames(&scene, frames, &AnalyzeSpec::default(), path).unwrap();
+        let escaped: Vec<u32> = out.samples.iter().map(|s| s.escaped).collect();
+        assert_eq!(escaped, [0, 3, 5]);
+        // A frame with an atom the first lacks is not a later state of the same run.
+        let mut extra = frame(0.5, n);
+        extra.ids[0] = n as u64 + 7;
+        let e = analyze_frames(&scene, vec![Ok(frame(0.0, n)), Ok(extra)], &AnalyzeSpec::default(), path)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("holds atoms the first frame does not") && e.contains("synthetic.lammpstrj"), "{e}");
+    }
 }

@@ -37,7 +37,7 @@ pub struct Deck {
 }
 
 /// Each particle's type and, for the layer's types, the drag rate (1/tau) of its `fix viscous`.
-fn atom_types(setup: &Setup) -> (Vec<u32>, Vec<(u32, f64, usize)>) {
+pub(crate) fn atom_types(setup: &Setup) -> (Vec<u32>, Vec<(u32, f64, usize)>) {
     let sys = &setup.system;
     let held: std::collections::HashSet<u32> = if sys.has_effect(Effect::FixedBase) {
         fixed_base::held(sys).into_iter().collect()
@@ -81,15 +81,39 @@ fn atom_types(setup: &Setup) -> (Vec<u32>, Vec<(u32, f64, usize)>) {
     (types, layers)
 }
 
+/// Frames per settle window in an adaptive-step deck's dump: `crater analyze` applies the
+/// settled rule (a running median over the frames, flat over a window) to the frames, so a
+/// window needs several; more only costs LAMMPS time in text output.
+pub const DUMP_FRAMES_PER_WINDOW: f64 = 16.0;
+
+/// The dump interval of an adaptive-step deck, τ: the scene's settle window (its
+/// `settle_window_us`, else [`crate::run::DEFAULT_SETTLE_TRANSITS`] ball transits) over
+/// [`DUMP_FRAMES_PER_WINDOW`].
+pub fn default_dump_every_tau(scene: &Scene, setup: &Setup) -> f64 {
+    let transit = setup.info.ball_diameter / setup.info.speed;
+    let window = match scene.run.stop {
+        StopRule::Settled { window_us: Some(w), .. } => setup.units.from_us(w),
+        _ => crate::run::DEFAULT_SETTLE_TRANSITS * transit,
+    };
+    window / DUMP_FRAMES_PER_WINDOW
+}
+
 /// The data file and the deck of one replica of `scene` (its set-up `setup`), to be run in the
-/// folder they are written to.
-pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
+/// folder they are written to. `dump_every_us`: the dump's interval (default: every
+/// `measure.sample_every` steps with a fixed step, so that its frames fall on crater's samples;
+/// [`default_dump_every_tau`] with the adaptive step).
+pub fn deck(scene: &Scene, setup: &Setup, replica: u32, dump_every_us: Option<f64>) -> Deck {
     let sys = &setup.system;
     let u = &setup.units;
     let (types, layers) = atom_types(setup);
     let n_types = TYPE_BASE + LAYER_BINS as u32;
     let g = &sys.grid;
-    let hi = |k: usize| g.origin[k] + g.dims[k] as f64 * g.cell;
+    // The box is crater's grid interior: a particle that reaches the grid's outer shell is
+    // escaped in crater (it flies free and takes part in no force); LAMMPS loses an atom that
+    // leaves a fixed boundary (`boundary f f f`, `thermo_modify lost ignore`), and crater
+    // analyze counts a lost atom as escaped.
+    let lo = |k: usize| g.origin[k] + g.cell;
+    let hi = |k: usize| g.origin[k] + (g.dims[k] as f64 - 1.0) * g.cell;
 
     let mut data = String::new();
     let _ = writeln!(
@@ -98,16 +122,7 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
         scene.name
     );
     let _ = writeln!(data, "{} atoms\n{n_types} atom types\n", sys.n());
-    let _ = writeln!(
-        data,
-        "{} {} xlo xhi\n{} {} ylo yhi\n{} {} zlo zhi\n",
-        g.origin[0],
-        hi(0),
-        g.origin[1],
-        hi(1),
-        g.origin[2],
-        hi(2)
-    );
+    let _ = writeln!(data, "{} {} xlo xhi\n{} {} ylo yhi\n{} {} zlo zhi\n", lo(0), hi(0), lo(1), hi(1), lo(2), hi(2));
     let _ = writeln!(data, "Masses\n");
     for t in 1..=n_types {
         let _ = writeln!(data, "{t} 1.0");
@@ -163,7 +178,8 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
     );
     let _ = writeln!(d, "# Atom types: 1 plate, 2 ball, 3 fixed base, 4-{} the absorbing layer's bins.", n_types);
     let _ = writeln!(d, "#");
-    let _ = writeln!(d, "# Run it in this folder, on one machine or many:");
+    let _ = writeln!(d, "# Run it in this folder, on one machine or many; with LAMMPS's OPENMP package, on 2 cores:");
+    let _ = writeln!(d, "#   lmp -sf omp -pk omp 2 -in {DECK_FILE}");
     let _ = writeln!(d, "#   mpirun -np 4 lmp -in {DECK_FILE}");
     let _ = writeln!(d, "# and read its dump back with crater's depth probe:");
     let _ = writeln!(d, "#   crater analyze {DUMP_FILE} --scene SCENE.toml --out DIR");
@@ -175,10 +191,12 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
     );
     let _ = writeln!(d, "# from the start positions (crater damps by the current position, exp(-rate tau) per step);");
     let _ = writeln!(d, "# `fix dt/reset` sets the next step from this one's motion (crater from the step's start);");
+    let _ = writeln!(d, "# the box is crater's grid interior, and an atom that leaves it is dropped (crater marks it");
+    let _ = writeln!(d, "# escaped: it flies free, takes part in no force and no longer bounds the step);");
     let _ =
         writeln!(d, "# the run ends at end_us (crater's stop = \"settled\" is applied afterwards by crater analyze).");
     let _ = writeln!(d);
-    let _ = writeln!(d, "units        lj\natom_style   atomic\nboundary     s s s\natom_modify  map array");
+    let _ = writeln!(d, "units        lj\natom_style   atomic\nboundary     f f f\natom_modify  map array");
     let _ = writeln!(d, "read_data    {DATA_FILE}");
     let _ = writeln!(d, "pair_style   lj/cut {}", sys.cutoff);
     let _ = writeln!(d, "pair_coeff   * * 1.0 {:.16}", sigma());
@@ -199,8 +217,22 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
     }
     let every = sys.sample_every.max(1);
     let _ = writeln!(d, "thermo_style custom step time dt pe ke etotal\nthermo       {}", every * 10);
-    let _ = writeln!(d, "dump         frames all custom {every} {DUMP_FILE} id type x y z vx vy vz");
+    let _ = writeln!(d, "thermo_modify lost ignore    # an atom leaving crater's grid is escaped: LAMMPS drops it");
+    // Positions only: what crater analyze reads.
+    let _ = writeln!(d, "dump         frames all custom {every} {DUMP_FILE} id type x y z");
     let _ = writeln!(d, "dump_modify  frames sort id time yes format float %.9g");
+    let dump_tau = match (dump_every_us, adaptive) {
+        (Some(us), _) => Some(u.from_us(us)),
+        (None, Some(_)) => Some(default_dump_every_tau(scene, setup)),
+        (None, None) => None,
+    };
+    if let Some(t) = dump_tau {
+        let _ = writeln!(
+            d,
+            "dump_modify  frames every/time {t:.9e}    # {:.4} us: what crater analyze needs of the settle window",
+            u.time_us(t)
+        );
+    }
     if let Some(t) = end_tau {
         let _ = writeln!(d, "variable     t equal time");
         let _ = writeln!(
@@ -221,13 +253,13 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32) -> Deck {
 
 /// Writes the decks of every replica of `scene` under `dir` (the folder itself for one
 /// replica, `replicas/NN/` for several); returns the folders.
-pub fn export(scene: &Scene, dir: &Path) -> Result<Vec<PathBuf>> {
+pub fn export(scene: &Scene, dir: &Path, dump_every_us: Option<f64>) -> Result<Vec<PathBuf>> {
     let n = scene.run.replicas.max(1);
     let mut out = Vec::new();
     for k in 0..n {
         let setup = crate::sim::setup::build_replica(scene, k)?;
         let d = if n > 1 { crate::statistics::replica_dir(dir, k) } else { dir.to_path_buf() };
-        let deck = deck(scene, &setup, k);
+        let deck = deck(scene, &setup, k, dump_every_us);
         crate::files::write_atomic(&d.join(DATA_FILE), deck.data.as_bytes())?;
         crate::files::write_atomic(&d.join(DECK_FILE), deck.input.as_bytes())?;
         out.push(d);
@@ -492,6 +524,35 @@ impl DumpReader {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_deck_drops_escaped_atoms_and_dumps_per_settle_window() {
+        let text = "[projectile]\nmetal = \"copper\"\nparticles = 60\nspeed_m_s = 1046\n[run]\nend_us = 40\n";
+        let scene = Scene::from_toml_str(text, "<inline>", &[]).unwrap();
+        let st = crate::sim::setup::build(&scene).unwrap();
+        let d = deck(&scene, &st, 0, None).input;
+        assert!(d.contains("boundary     f f f") && d.contains("thermo_modify lost ignore"), "{d}");
+        assert!(d.contains("fix          adapt all dt/reset 1 NULL"), "{d}");
+        assert!(d.contains("custom 50 dump.lammpstrj id type x y z\n"), "positions only: {d}");
+        let every = default_dump_every_tau(&scene, &st);
+        let window = crate::run::DEFAULT_SETTLE_TRANSITS * st.info.ball_diameter / st.info.speed;
+        assert!((every * DUMP_FRAMES_PER_WINDOW - window).abs() < 1e-12 * window);
+        assert!(d.contains(&format!("dump_modify  frames every/time {every:.9e}")), "{d}");
+        // The box is the grid's interior: one cell in from the grid on every side.
+        let g = &st.system.grid;
+        let data = deck(&scene, &st, 0, None).data;
+        let x = format!("{} {} xlo xhi", g.origin[0] + g.cell, g.origin[0] + (g.dims[0] as f64 - 1.0) * g.cell);
+        assert!(data.contains(&x), "{x}");
+        // A fixed step dumps every sample_every steps (on crater's samples); an interval given
+        // in µs replaces either.
+        let fixed = Scene::from_toml_str(text, "<inline>", &["integrator.kind=\"fixed\"".into()]).unwrap();
+        let sf = crate::sim::setup::build(&fixed).unwrap();
+        let d = deck(&fixed, &sf, 0, None).input;
+        assert!(!d.contains("every/time") && !d.contains("fix          adapt"), "{d}");
+        assert!(d.contains("fix          integrate mobile nve"), "{d}");
+        let d = deck(&fixed, &sf, 0, Some(2.0)).input;
+        assert!(d.contains(&format!("every/time {:.9e}", sf.units.from_us(2.0))), "{d}");
+    }
 
     #[test]
     fn a_written_frame_parses_back_to_the_same_numbers() {

@@ -357,16 +357,22 @@ pub fn pareto_chart(study: &Study, scene: &str, adapter: &str) -> Chart {
     let mut x_axis = PlotAxis::new("wall time per replica, s", Scale::Log);
     x_axis.range = span(cands.iter().map(|&i| point(i).0).collect(), 2.0, 2.0);
     let mut y_axis = PlotAxis::new("|h/d − h/d(reference)| / h/d(reference)", Scale::Log);
-    y_axis.range = span(cands.iter().map(|&i| point(i).1).chain(hi_err).collect(), 3.0, 8.0);
+    // Down to the floor when a bar reaches it (an error consistent with 0 ends there).
+    let reaches_floor = cands.iter().any(|&i| {
+        let se = study.rows[i].vs_reference.map(|p| p.relative_se).unwrap_or(0.0);
+        point(i).1 - se <= ERROR_FLOOR
+    });
+    y_axis.range = span(cands.iter().map(|&i| point(i).1).chain(hi_err).collect(), 3.0, 8.0)
+        .map(|(lo, hi)| (if reaches_floor { lo.min(ERROR_FLOOR) } else { lo }, hi));
     let mut chart = Chart::new(format!("Accuracy against cost: {scene}, {} replicas", study.replicas), x_axis, y_axis)
         .legend_at(Corner::LowerRight)
         .notes_at(Corner::UpperLeft);
     let shapes = [Marker::Square, Marker::Triangle, Marker::Circle, Marker::Cross];
-    for (k, axis) in Axis::ALL.iter().enumerate() {
+    // Colours and shapes by the axes present, so that no two share both.
+    let present: Vec<Axis> =
+        Axis::ALL.iter().copied().filter(|a| cands.iter().any(|&i| study.rows[i].result.setting.axis == *a)).collect();
+    for (k, axis) in present.iter().enumerate() {
         let mine: Vec<usize> = cands.iter().copied().filter(|&i| study.rows[i].result.setting.axis == *axis).collect();
-        if mine.is_empty() {
-            continue;
-        }
         let color = PALETTE[k % PALETTE.len()];
         for &i in &mine {
             let (x, y) = point(i);
