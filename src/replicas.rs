@@ -28,9 +28,10 @@ pub enum Event<'a> {
     Done { run: &'a ReplicaRun, total: u32 },
 }
 
-/// The inputs replica `k` of `n` is keyed by: the set's inputs, its index and impact point.
-pub fn replica_key(inputs: &str, k: u32, n: u32, st: &setup::Setup) -> String {
-    format!("{inputs}# replica {k} of {n}, impact offset {:?} a\n", st.info.impact_offset)
+/// The inputs replica `k` of `n` is keyed by: the set's inputs, its index and impact point
+/// (`setup::impact_offset`, which needs no lattice).
+pub fn replica_key(inputs: &str, k: u32, n: u32, impact_offset: [f64; 2]) -> String {
+    format!("{inputs}# replica {k} of {n}, impact offset {impact_offset:?} a\n")
 }
 
 /// Runs the scene's `run.replicas` replicas (reusing finished ones from `dir` whose inputs.txt
@@ -123,7 +124,7 @@ pub fn run_replicas_with(
         };
         on_event(Event::Start { index: k, total: n });
         let rdir = dir.map(|d| if n > 1 { replica_dir(d, k) } else { d.to_path_buf() });
-        let key = replica_key(inputs, k, n, &st);
+        let key = replica_key(inputs, k, n, st.info.impact_offset);
         let cached = match (&rdir, n > 1) {
             (Some(d), true) => load_finished(d, &key),
             _ => None,

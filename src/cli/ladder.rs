@@ -214,10 +214,12 @@ fn finished_replicas(
     let dir = j.dir.join("runs").join(campaign::sweep::run_name(&spec.metal, j.speeds[k]));
     let inputs = campaign::sweep::point_inputs(path, &j.overrides, &spec.metal, j.speeds[k], spec.kappa)?;
     let scene = campaign::scene_with(path, &j.overrides, &spec.metal, Some(j.speeds[k]), spec.kappa)?;
+    // The refusal a replica's build would give, once; the key needs only the impact point.
+    crater::sim::setup::estimate(&scene).check_host(&scene).map_err(crater::Error::Scene)?;
     let mut out = Vec::new();
     for r in 0..j.replicas {
-        let st = crater::sim::setup::build_replica(&scene, r)?;
-        let key = crater::replicas::replica_key(&inputs, r, j.replicas, &st);
+        let offset = crater::sim::setup::impact_offset(&scene, r);
+        let key = crater::replicas::replica_key(&inputs, r, j.replicas, offset);
         let rdir = if j.replicas > 1 { crater::replicas::replica_dir(&dir, r) } else { dir.clone() };
         if let Some((s, _)) = crater::replicas::load_finished(&rdir, &key) {
             out.push((s.steps as f64, s.wall_s, s.particle_steps_per_s));

@@ -824,8 +824,8 @@ pub fn measured_in_folder(job: &Job) -> Vec<(u64, f64, f64)> {
     let n = job.scene.run.replicas;
     (0..n)
         .filter_map(|k| {
-            let st = setup::build_replica(&job.scene, k).ok()?;
-            let key = crate::replicas::replica_key(&job.inputs, k, n, &st);
+            let offset = setup::impact_offset(&job.scene, k);
+            let key = crate::replicas::replica_key(&job.inputs, k, n, offset);
             let (s, _) = crate::replicas::load_finished(&crate::replicas::replica_dir(&job.dir, k), &key)?;
             Some((s.steps, s.simulated_us, s.wall_s))
         })
