@@ -7,7 +7,7 @@
 //#include common/absorb.wgsl
 
 @group(0) @binding(0) var<uniform> params: SimParams;
-@group(0) @binding(1) var<uniform> absorb: AbsorbParams;
+@group(0) @binding(1) var<uniform> absorbing_params: AbsorbParams;
 @group(0) @binding(2) var<storage, read> step: StepState;
 @group(0) @binding(3) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> vel: array<vec4<f32>>;
@@ -20,7 +20,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if i >= params.n_particles {
         return;
     }
-    let k = absorb_factor(absorb, pos[i], step.tau);
+    let k = absorb_factor(absorbing_params, pos[i], step.tau);
     if k < 1.0 {
         let b = 6u * i;
         let v = vec3<f64>(state64[b + 3u], state64[b + 4u], state64[b + 5u]) * f64(k);

@@ -3,7 +3,7 @@
 // each ring's floor like the probe does for the axial column.
 //#include common/params.wgsl
 
-// Keep in sync with src/sim/effects/profile.rs (ProfileParams).
+// The host writes it from src/sim/effects/profile.rs (ProfileParams); tests/bindings.rs checks the two layouts.
 struct ProfileParams {
     inv_ring: f32,
     n_rings: u32,
@@ -12,7 +12,7 @@ struct ProfileParams {
 }
 
 @group(0) @binding(0) var<uniform> params: SimParams;
-@group(0) @binding(1) var<uniform> profile: ProfileParams;
+@group(0) @binding(1) var<uniform> profile_params: ProfileParams;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read_write> profile_hist: array<atomic<u32>>;
 
@@ -27,8 +27,8 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     if (flags_of(p) & FLAG_ESCAPED) != 0u {
         return;
     }
-    let ring = u32(sqrt(p.x * p.x + p.y * p.y) * profile.inv_ring);
-    if ring >= profile.n_rings {
+    let ring = u32(sqrt(p.x * p.x + p.y * p.y) * profile_params.inv_ring);
+    if ring >= profile_params.n_rings {
         return;
     }
     let b = u32(clamp(floor((p.z - params.hist_z0) * params.hist_inv_dz), 0.0, f32(params.n_hist - 1u)));

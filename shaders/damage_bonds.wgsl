@@ -3,7 +3,7 @@
 // stretch x their initial length. A broken bond stays broken.
 //#include common/params.wgsl
 
-// Keep in sync with src/sim/effects/damage.rs (DamageParams).
+// The host writes it from src/sim/effects/damage.rs (DamageParams); tests/bindings.rs checks the two layouts.
 struct DamageParams {
     max_len2: f32,
     n_depth: u32,
@@ -16,7 +16,7 @@ struct DamageParams {
 }
 
 @group(0) @binding(0) var<uniform> params: SimParams;
-@group(0) @binding(1) var<uniform> damage: DamageParams;
+@group(0) @binding(1) var<uniform> damage_params: DamageParams;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> damage_bonds: array<u32>;
 @group(0) @binding(4) var<storage, read_write> damage_mask: array<u32>;
@@ -39,7 +39,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             continue;
         }
         let d = pos[j].xyz - p;
-        if dot(d, d) > damage.max_len2 {
+        if dot(d, d) > damage_params.max_len2 {
             mask |= 1u << b;
         }
     }

@@ -4,7 +4,7 @@
 // Integer atomics only, so the result does not depend on the order.
 //#include common/params.wgsl
 
-// Keep in sync with src/sim/effects/damage.rs (DamageParams).
+// The host writes it from src/sim/effects/damage.rs (DamageParams); tests/bindings.rs checks the two layouts.
 struct DamageParams {
     max_len2: f32,
     n_depth: u32,
@@ -17,7 +17,7 @@ struct DamageParams {
 }
 
 @group(0) @binding(0) var<uniform> params: SimParams;
-@group(0) @binding(1) var<uniform> damage: DamageParams;
+@group(0) @binding(1) var<uniform> damage_params: DamageParams;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> damage_mask: array<u32>;
 @group(0) @binding(4) var<storage, read> surface_total: vec2<f32>;
@@ -44,16 +44,16 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
     let surface = surface_total.x / max(surface_total.y, 1.0);
     let depth = surface - p.z;
     let r2 = p.x * p.x + p.y * p.y;
-    if r2 < damage.axis_r2 && depth >= 0.0 {
-        let b = u32(depth * damage.inv_bin);
-        if b < damage.n_depth {
+    if r2 < damage_params.axis_r2 && depth >= 0.0 {
+        let b = u32(depth * damage_params.inv_bin);
+        if b < damage_params.n_depth {
             atomicAdd(&damage_hist[2u + b], 1u);
         }
     }
-    if depth < damage.zone_depth {
-        let b = u32(sqrt(r2) * damage.inv_bin);
-        if b < damage.n_radial {
-            atomicAdd(&damage_hist[2u + damage.n_depth + b], 1u);
+    if depth < damage_params.zone_depth {
+        let b = u32(sqrt(r2) * damage_params.inv_bin);
+        if b < damage_params.n_radial {
+            atomicAdd(&damage_hist[2u + damage_params.n_depth + b], 1u);
         }
     }
 }

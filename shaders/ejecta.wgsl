@@ -3,7 +3,7 @@
 // (escaped ones included: they fly free); fixed-order sums.
 //#include common/params.wgsl
 
-// Keep in sync with src/sim/effects/ejecta.rs (EjectaParams).
+// The host writes it from src/sim/effects/ejecta.rs (EjectaParams); tests/bindings.rs checks the two layouts.
 struct EjectaParams {
     height: f32,
     _pad0: f32,
@@ -12,7 +12,7 @@ struct EjectaParams {
 }
 
 @group(0) @binding(0) var<uniform> params: SimParams;
-@group(0) @binding(1) var<uniform> ejecta: EjectaParams;
+@group(0) @binding(1) var<uniform> ejecta_params: EjectaParams;
 @group(0) @binding(2) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> vel: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read> surface_total: vec2<f32>;
@@ -29,7 +29,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         let p = pos[i];
         let v = vel[i].xyz;
         let surface = surface_total.x / max(surface_total.y, 1.0);
-        if (flags_of(p) & FLAG_NONFINITE) == 0u && p.z > surface + ejecta.height && v.z > 0.0 {
+        if (flags_of(p) & FLAG_NONFINITE) == 0u && p.z > surface + ejecta_params.height && v.z > 0.0 {
             mine = vec4<f32>(1.0, v);
         }
     }

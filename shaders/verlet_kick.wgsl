@@ -24,7 +24,7 @@
 @group(0) @binding(3) var<storage, read> pos: array<vec4<f32>>;
 @group(0) @binding(4) var<storage, read_write> vel: array<vec4<f32>>;
 //#if absorbing_boundary
-@group(0) @binding(5) var<uniform> absorb: AbsorbParams;
+@group(0) @binding(5) var<uniform> absorbing_params: AbsorbParams;
 //#endif
 
 // Particles per thread: with the maxima, each thread keeps its own over CHUNK particles (laid
@@ -56,7 +56,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             v = v + (0.5 * tau) * f;
         }
 //#if absorbing_boundary
-        let damp = absorb_factor(absorb, p, tau);
+        let damp = absorb_factor(absorbing_params, p, tau);
         if damp < 1.0 {
             v = v * damp;
         }

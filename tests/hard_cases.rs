@@ -31,12 +31,34 @@ fn scene(sets: &[&str]) -> Scene {
     Scene::load(&path, &all.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// Runs `scene` for `transits` ball transit times d/v.
-fn run_for(mut scene: Scene, transits: f64) -> (RunOutcome, setup::Setup) {
+/// The particles at the end of a run: how many carry the escaped flag, and how many have a
+/// non-finite position or velocity.
+#[derive(Debug, Default)]
+struct FinalState {
+    particles: usize,
+    escaped: usize,
+    non_finite: usize,
+}
+
+/// Runs `scene` for `transits` ball transit times d/v, and reads the particles back at the end.
+fn run_for(mut scene: Scene, transits: f64) -> (RunOutcome, setup::Setup, FinalState) {
     scene.run.end_us = Some(transits * scene.projectile.diameter_mm * 1e3 / scene.projectile.speed_m_s);
     let st = setup::build(&scene).unwrap_or_else(|e| panic!("{e}"));
-    let out = run::run(gpu(), &scene, &st, |_| {}).unwrap_or_else(|e| panic!("{}: {e}", scene.projectile.metal.name));
-    (out, st)
+    let mut end = FinalState::default();
+    let mut look = |sim: &Simulation, _t: f64, _d: &run::DepthSample, last: bool| -> crater::Result<()> {
+        if last {
+            let (p, v) = (sim.read_positions()?, sim.read_velocities()?);
+            end.particles = p.len();
+            end.escaped = p.iter().filter(|p| (p[3] as u32) & flags::ESCAPED != 0).count();
+            end.non_finite =
+                p.iter().zip(&v).filter(|(p, v)| !p[..3].iter().chain(&v[..3]).all(|x| x.is_finite())).count();
+        }
+        Ok(())
+    };
+    let watcher = run::Watcher { every_steps: u64::MAX, watch: &mut look };
+    let out = run::run_observed(gpu(), &scene, &st, |_| {}, Some(watcher))
+        .unwrap_or_else(|e| panic!("{}: {e}", scene.projectile.metal.name));
+    (out, st, end)
 }
 
 /// The largest B of the paper: 2500 m/s. The adaptive step keeps it stable; the `energy`
@@ -51,7 +73,7 @@ fn violent_impact(metal: &str) {
         "effects=[\"energy\"]".to_string(),
     ];
     let sets: Vec<&str> = sets.iter().map(|s| s.as_str()).collect();
-    let (out, st) = run_for(scene(&sets), 12.0);
+    let (out, st, end) = run_for(scene(&sets), 12.0);
     let s = &out.summary;
     let first = out.samples.first().unwrap();
     let last = out.samples.last().unwrap();
@@ -68,8 +90,11 @@ fn violent_impact(metal: &str) {
     assert!(s.h_over_d.is_finite() && s.front_over_d.is_finite());
     // The ball went into the plate.
     assert!(s.front_over_d > 0.1, "{metal}: front only {} d deep", s.front_over_d);
-    // Every particle is accounted for: the run's count of escaped ones is what the flags say.
-    assert_eq!(s.ball_particles + s.plate_particles, st.system.n());
+    // Every particle is accounted for: none was lost or became non-finite, and the depth
+    // probe's count of escaped ones (a GPU counter) is what the particles' flags say.
+    assert_eq!(end.particles, st.system.n(), "{metal}: particles read back");
+    assert_eq!(end.non_finite, 0, "{metal}: particles with a non-finite position or velocity");
+    assert_eq!(s.escaped as usize, end.escaped, "{metal}: the probe's escaped count against the flags");
     assert!(out.samples.iter().all(|d| d.depth_mm.is_finite() && d.front_mm.is_finite()));
 }
 
@@ -87,10 +112,11 @@ fn aluminium_at_2500_m_s_stays_stable_and_conserves_energy() {
 fn a_ball_starting_inside_the_cutoff_is_fine() {
     let _g = gpu_lock();
     // 1.2 a: well inside the 2.1 a cutoff, but no closer than the lattice's own neighbours.
-    let (out, st) = run_for(scene(&["projectile.gap_a=1.2"]), 4.0);
+    let (out, st, end) = run_for(scene(&["projectile.gap_a=1.2"]), 4.0);
     assert!((st.info.gap - 1.2).abs() < 1e-12);
     assert!(out.summary.front_over_d > 0.0, "the ball never entered");
     assert!(out.samples.iter().all(|d| d.front_mm.is_finite()));
+    assert_eq!(end.non_finite, 0, "particles with a non-finite position or velocity");
 }
 
 #[test]
@@ -132,8 +158,15 @@ fn a_violent_impact_is_bitwise_repeatable() {
     assert_eq!(t1.to_bits(), t2.to_bits(), "clocks differ");
     assert!(bytemuck::cast_slice::<_, u8>(&p1) == bytemuck::cast_slice::<_, u8>(&p2), "positions differ");
     assert!(bytemuck::cast_slice::<_, u8>(&v1) == bytemuck::cast_slice::<_, u8>(&v2), "velocities differ");
-    // And the impact did happen: some particles moved fast or left the grid.
+    // And the impact did happen: the plate, at rest at the start, moves, and nothing is
+    // non-finite.
     let escaped = p1.iter().filter(|p| (p[3] as u32) & flags::ESCAPED != 0).count();
-    assert!(p1.iter().all(|p| p[0].is_finite() && p[1].is_finite() && p[2].is_finite()));
-    eprintln!("steel 2500 m/s after 1500 steps: {escaped} escaped");
+    assert!(p1.iter().chain(&v1).all(|p| p[0].is_finite() && p[1].is_finite() && p[2].is_finite()));
+    let plate_moving = p1
+        .iter()
+        .zip(&v1)
+        .filter(|(p, v)| (p[3] as u32) & flags::BALL == 0 && v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > 0.0)
+        .count();
+    assert!(plate_moving > 0, "no plate particle moves after 1500 steps of a 2500 m/s impact");
+    eprintln!("steel 2500 m/s after 1500 steps: {escaped} escaped, {plate_moving} plate particles moving");
 }

@@ -1,7 +1,7 @@
 // The absorbing layer's parameters and damping factor, shared by absorbing_boundary.wgsl and
 // absorbing_boundary_f64.wgsl. Needs common/params.wgsl (flags).
 
-// Keep in sync with src/sim/effects/absorbing.rs (AbsorbParams).
+// The host writes it from src/sim/effects/absorbing.rs (AbsorbParams); tests/bindings.rs checks the two layouts.
 struct AbsorbParams {
     inner_half_width: f32,
     inner_bottom: f32,

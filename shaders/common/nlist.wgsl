@@ -1,4 +1,5 @@
-// The neighbour list. Keep in sync with src/sim/params.rs (NlState, CLUSTER, NL_*).
+// The neighbour list. The host's side (src/sim/params.rs: NlState, CLUSTER, NL_*) is checked
+// against these declarations by tests/bindings.rs (layout) and tests/shaders.rs (constants).
 //
 // With a list, each row of cells (fixed y, z) starts at a multiple of CLUSTER sorted slots
 // (nlist_pad fills the row's last, never occupied, bin with padding slots: `sorted` INVALID,

@@ -1,4 +1,5 @@
-// Shared declarations for every simulation stage. Keep in sync with src/sim/params.rs.
+// Shared declarations for every simulation stage. The host's SimParams (src/sim/params.rs) is
+// checked against this layout by tests/bindings.rs.
 // Units are reduced: length a, energy E, mass m (all particles have m = 1), time tau.
 
 struct SimParams {

@@ -1,5 +1,5 @@
-// Shared declarations of the sphere impostor stages. Keep in sync with src/render/mod.rs
-// (RenderParams).
+// Shared declarations of the sphere impostor stages. The host's RenderParams (src/render/mod.rs)
+// is checked against this layout by tests/bindings.rs.
 
 struct RenderParams {
     view: mat4x4<f32>,

@@ -1,4 +1,5 @@
-// The time-step state on the GPU. Keep in sync with src/sim/params.rs (StepState).
+// The time-step state on the GPU (the host's StepState in src/sim/params.rs; tests/bindings.rs
+// checks the layout).
 // `vmax2_bits` and `amax2_bits` hold non-negative f32 values as their bit patterns, which
 // order like u32, so atomicMax finds the largest; `count` is the number of steps taken.
 struct StepState {

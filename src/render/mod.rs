@@ -19,7 +19,7 @@ use crate::sim::Simulation;
 pub use camera::{Bounds, Camera, Preset};
 pub use overlay::{Overlay, OverlayContent, OverlayLine};
 
-/// Keep in sync with shaders/common/render.wgsl.
+/// The renderer's uniforms (`RenderParams` in shaders/common/render.wgsl).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct RenderParams {
@@ -38,7 +38,6 @@ pub struct RenderParams {
     pub drift_z: f32,
     pub _pad: [u32; 2],
 }
-const _: () = assert!(std::mem::size_of::<RenderParams>() == 224);
 
 /// How particles are coloured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -96,15 +95,15 @@ const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 pub const MSAA: u32 = 4;
 const BACKGROUND: wgpu::Color = wgpu::Color { r: 0.035, g: 0.04, b: 0.05, a: 1.0 };
 
-/// Keep in sync with shaders/sphere_cull.wgsl.
+/// The culling pass's uniforms (`CullParams` in shaders/sphere_cull.wgsl).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
-struct CullParams {
-    plane: [f32; 4],
-    cut: u32,
-    n_particles: u32,
-    min_count: u32,
-    layer: f32,
+pub struct CullParams {
+    pub plane: [f32; 4],
+    pub cut: u32,
+    pub n_particles: u32,
+    pub min_count: u32,
+    pub layer: f32,
 }
 
 /// Neighbours within 1.5 nearest-neighbour distances of a particle in the bulk of an FCC

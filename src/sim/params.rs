@@ -1,5 +1,6 @@
-//! Structs shared with WGSL. Keep in sync with shaders/common/params.wgsl and
-//! shaders/common/step.wgsl.
+//! Structs shared with WGSL (shaders/common/params.wgsl, step.wgsl and nlist.wgsl); the
+//! sizes and field offsets are checked against the WGSL structs as naga lays them out
+//! (tests/bindings.rs).
 
 use bytemuck::{Pod, Zeroable};
 
@@ -53,13 +54,12 @@ pub struct SimParams {
     pub coord_r2: f32,
     pub _pad: [u32; 3],
 }
-const _: () = assert!(std::mem::size_of::<SimParams>() == 112);
 
 /// The radius, in nearest-neighbour distances, within which a particle's neighbours are
 /// counted for the renderer's culling (between the first shell, 1, and the second, √2).
 pub const COORD_RADIUS_NN: f64 = 1.5;
 
-/// The neighbour list's state on the GPU. Keep in sync with shaders/common/nlist.wgsl.
+/// The neighbour list's state on the GPU (`NlState` in shaders/common/nlist.wgsl).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable, PartialEq)]
 pub struct NlState {
@@ -92,7 +92,6 @@ pub struct StepState {
     /// Adaptive steps taken.
     pub count: u32,
 }
-const _: () = assert!(std::mem::size_of::<StepState>() == 16);
 
 /// Particle flags, stored as a small integer in `pos.w`.
 pub mod flags {
