@@ -350,71 +350,13 @@ impl Win {
         let budget = self.explorer.frame_budget(last_size, self.panel_s);
         self.explorer.tick(budget);
         let t0 = Instant::now();
-        let mut draw_s = 0.0;
-        let mut raw = self.egui_state.take_egui_input(&self.window);
-        // A frame can take a second on a software adapter, so a whole click (press and
-        // release) may arrive in one batch, which egui's widgets do not take as a click. Such
-        // a batch gets one pass up to the press, and the rest in the frame's own pass.
-        let press = raw.events.iter().position(|e| matches!(e, egui::Event::PointerButton { pressed: true, .. }));
-        let early = press
-            .filter(|&k| {
-                raw.events[k + 1..].iter().any(|e| matches!(e, egui::Event::PointerButton { pressed: false, .. }))
-            })
-            .map(|k| {
-                let rest = raw.events.split_off(k + 1);
-
-                egui::RawInput { events: std::mem::replace(&mut raw.events, rest), ..raw.clone() }
-            });
-        let mut textures = egui::TexturesDelta::default();
-        let mut free = egui::Rect::NOTHING;
-        let mut out = None;
-        for input in early.into_iter().chain([raw]) {
-            let explorer = &mut self.explorer;
-            let mut actions = Vec::new();
-            let o = self.egui_ctx.run_ui(input, |ui| {
-                let (a, r) = panel::show(ui, explorer);
-                actions = a;
-                free = r;
-            });
-            for a in actions {
-                self.explorer.apply(a);
-            }
-            let mut o = o;
-            textures.append(std::mem::take(&mut o.textures_delta));
-            self.egui_state.handle_platform_output(&self.window, std::mem::take(&mut o.platform_output));
-            out = Some(o);
-        }
-        let mut out = out.expect("at least the frame's own pass");
-        out.textures_delta = textures;
+        let (out, free) = self.run_panel();
         let ppp = out.pixels_per_point;
         let (sw, sh) = (self.config.width, self.config.height);
         let x0 = ((free.min.x * ppp).round().max(0.0) as u32).min(sw.saturating_sub(16));
         let view = [x0, 0, sw - x0, sh];
         self.view_rect = view;
-        let drawable = view[2] >= 16 && view[3] >= 16;
-        if drawable {
-            self.explorer.set_aspect(view[2] as f32 / view[3] as f32);
-        }
-        let frame_view = if drawable {
-            // The view may be drawn at a lower resolution (a software adapter's frame rate)
-            // and scaled up by the present pass.
-            let scale = self.explorer.render_scale.clamp(0.25, 1.0);
-            let size = [view[2], view[3]].map(|v| ((v as f32 * scale).round() as u32).max(16));
-            let target = if self.explorer.draw_due(size) {
-                let t = Instant::now();
-                let target = self.explorer.draw(size)?;
-                draw_s = t.elapsed().as_secs_f64();
-                target
-            } else {
-                match self.explorer.last_drawing(size) {
-                    Some(t) => t,
-                    None => self.explorer.draw(size)?,
-                }
-            };
-            Some(target.create_view(&Default::default()))
-        } else {
-            None
-        };
+        let (frame_view, draw_s) = self.draw_view(view)?;
         let ctx = self.explorer.context().clone();
         let bind = frame_view.as_ref().map(|v| {
             ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -497,18 +439,7 @@ impl Win {
             self.egui_renderer.free_texture(id);
         }
         let image = match shot_tex {
-            Some(t) => {
-                let mut reader: FrameReader<()> = FrameReader::new(&ctx, [sw, sh]);
-                reader.push(&ctx, &t, ())?;
-                let (mut rgba, _) =
-                    reader.take(&ctx)?.ok_or_else(|| Error::Gpu("the screenshot read-back returned nothing".into()))?;
-                if matches!(self.config.format, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb) {
-                    for px in rgba.chunks_exact_mut(4) {
-                        px.swap(0, 2);
-                    }
-                }
-                Some((rgba, [sw, sh]))
-            }
+            Some(t) => Some((self.read_screenshot(&ctx, &t)?, [sw, sh])),
             None => None,
         };
         ctx.wait()?;
@@ -519,6 +450,87 @@ impl Win {
         let delay = out.viewport_output.get(&egui::ViewportId::ROOT).map(|v| v.repaint_delay).unwrap_or(Duration::MAX);
         self.repaint_at = Instant::now().checked_add(delay);
         Ok(image)
+    }
+
+    /// Runs the panel over the window's input and applies its actions; returns egui's output
+    /// (with the textures of every pass) and the rectangle the panel leaves free.
+    fn run_panel(&mut self) -> (egui::FullOutput, egui::Rect) {
+        let mut raw = self.egui_state.take_egui_input(&self.window);
+        // A frame can take a second on a software adapter, so a whole click (press and
+        // release) may arrive in one batch, which egui's widgets do not take as a click. Such
+        // a batch gets one pass up to the press, and the rest in the frame's own pass.
+        let press = raw.events.iter().position(|e| matches!(e, egui::Event::PointerButton { pressed: true, .. }));
+        let early = press
+            .filter(|&k| {
+                raw.events[k + 1..].iter().any(|e| matches!(e, egui::Event::PointerButton { pressed: false, .. }))
+            })
+            .map(|k| {
+                let rest = raw.events.split_off(k + 1);
+
+                egui::RawInput { events: std::mem::replace(&mut raw.events, rest), ..raw.clone() }
+            });
+        let mut textures = egui::TexturesDelta::default();
+        let mut free = egui::Rect::NOTHING;
+        let mut out = None;
+        for input in early.into_iter().chain([raw]) {
+            let explorer = &mut self.explorer;
+            let mut actions = Vec::new();
+            let o = self.egui_ctx.run_ui(input, |ui| {
+                let (a, r) = panel::show(ui, explorer);
+                actions = a;
+                free = r;
+            });
+            for a in actions {
+                self.explorer.apply(a);
+            }
+            let mut o = o;
+            textures.append(std::mem::take(&mut o.textures_delta));
+            self.egui_state.handle_platform_output(&self.window, std::mem::take(&mut o.platform_output));
+            out = Some(o);
+        }
+        let mut out = out.expect("at least the frame's own pass");
+        out.textures_delta = textures;
+        (out, free)
+    }
+
+    /// The particle view for the window's `view` rectangle (none when it is too small), and
+    /// the seconds spent drawing it (0 when the last drawing was reused).
+    fn draw_view(&mut self, view: [u32; 4]) -> Result<(Option<wgpu::TextureView>, f64)> {
+        if view[2] < 16 || view[3] < 16 {
+            return Ok((None, 0.0));
+        }
+        self.explorer.set_aspect(view[2] as f32 / view[3] as f32);
+        // The view may be drawn at a lower resolution (a software adapter's frame rate) and
+        // scaled up by the present pass.
+        let scale = self.explorer.render_scale.clamp(0.25, 1.0);
+        let size = [view[2], view[3]].map(|v| ((v as f32 * scale).round() as u32).max(16));
+        let mut draw_s = 0.0;
+        let target = if self.explorer.draw_due(size) {
+            let t = Instant::now();
+            let target = self.explorer.draw(size)?;
+            draw_s = t.elapsed().as_secs_f64();
+            target
+        } else {
+            match self.explorer.last_drawing(size) {
+                Some(t) => t,
+                None => self.explorer.draw(size)?,
+            }
+        };
+        Ok((Some(target.create_view(&Default::default())), draw_s))
+    }
+
+    /// The composed window frame `t` as RGBA8.
+    fn read_screenshot(&self, ctx: &GpuContext, t: &wgpu::Texture) -> Result<Vec<u8>> {
+        let mut reader: FrameReader<()> = FrameReader::new(ctx, [self.config.width, self.config.height]);
+        reader.push(ctx, t, ())?;
+        let (mut rgba, _) =
+            reader.take(ctx)?.ok_or_else(|| Error::Gpu("the screenshot read-back returned nothing".into()))?;
+        if matches!(self.config.format, wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb) {
+            for px in rgba.chunks_exact_mut(4) {
+                px.swap(0, 2);
+            }
+        }
+        Ok(rgba)
     }
 }
 

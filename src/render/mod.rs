@@ -157,28 +157,17 @@ fn module_with(ctx: &GpuContext, name: &str, defines: &[&str]) -> Result<wgpu::S
     shaders::module(&ctx.device, name, defines)
 }
 
-impl Renderer {
-    pub fn new(ctx: &GpuContext, size: [u32; 2]) -> Result<Self> {
-        Self::with_samples(ctx, size, MSAA)
-    }
+/// The sphere impostors' pipeline, its uniform buffer and bind group.
+struct Spheres {
+    pipeline: wgpu::RenderPipeline,
+    uniform: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
 
-    /// A renderer with `samples` per pixel: [`MSAA`] (4, what `crater render` and the goldens
-    /// use) or 1 (no multisampling: the explorer's choice on a software adapter, where
-    /// resolving four samples a pixel is most of a frame's fixed cost).
-    pub fn with_samples(ctx: &GpuContext, size: [u32; 2], samples: u32) -> Result<Self> {
-        let samples = if samples > 1 { MSAA } else { 1 };
-        let max = ctx.limits.max_texture_dimension_2d;
-        if size[0] == 0 || size[1] == 0 || size[0] > max || size[1] > max {
-            return Err(Error::Gpu(format!("frame size {}x{} is outside 1..={max} pixels", size[0], size[1])));
-        }
+impl Spheres {
+    fn new(ctx: &GpuContext, samples: u32, sphere_format: wgpu::TextureFormat, own_srgb: bool) -> Result<Self> {
         let d = &ctx.device;
-        let scope = d.push_error_scope(wgpu::ErrorFilter::Validation);
         let vs = module(ctx, "sphere_vertex")?;
-        // With one sample the target's own encoding measured cheaper than the stage's (34.6 ms
-        // a frame of the quick scene on lavapipe against 38.3, separate runs), so it stays.
-        let own_srgb =
-            samples > 1 && ctx.adapter.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::VIEW_FORMATS);
-        let sphere_format = if own_srgb { SPHERE_FORMAT } else { TARGET_FORMAT };
         let fs = module_with(ctx, "sphere_fragment", if own_srgb { &["srgb_out"] } else { &[] })?;
         let uniform = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("render params"),
@@ -209,15 +198,6 @@ impl Renderer {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let instance = |loc| wgpu::VertexBufferLayout {
-            array_stride: 16,
-            step_mode: wgpu::VertexStepMode::Instance,
-            attributes: Box::leak(Box::new([wgpu::VertexAttribute {
-                format: wgpu::VertexFormat::Float32x4,
-                offset: 0,
-                shader_location: loc,
-            }])),
-        };
         let pipeline = d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("spheres"),
             layout: Some(&pl),
@@ -225,21 +205,7 @@ impl Renderer {
                 module: &vs,
                 entry_point: Some("main"),
                 compilation_options: Default::default(),
-                buffers: &[
-                    Some(instance(0)),
-                    Some(instance(1)),
-                    Some(instance(2)),
-                    // The damage effect's bit mask of broken bonds, one u32 per particle.
-                    Some(wgpu::VertexBufferLayout {
-                        array_stride: 4,
-                        step_mode: wgpu::VertexStepMode::Instance,
-                        attributes: &[wgpu::VertexAttribute {
-                            format: wgpu::VertexFormat::Uint32,
-                            offset: 0,
-                            shader_location: 3,
-                        }],
-                    }),
-                ],
+                buffers: &INSTANCE_LAYOUTS,
             },
             primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleStrip, ..Default::default() },
             depth_stencil: Some(wgpu::DepthStencilState {
@@ -263,6 +229,57 @@ impl Renderer {
             multiview_mask: None,
             cache: None,
         });
+        Ok(Self { pipeline, uniform, bind_group })
+    }
+}
+
+/// One vec4<f32> per particle at `location`.
+const fn instance_vec4(location: u32) -> [wgpu::VertexAttribute; 1] {
+    [wgpu::VertexAttribute { format: wgpu::VertexFormat::Float32x4, offset: 0, shader_location: location }]
+}
+const POS_ATTR: [wgpu::VertexAttribute; 1] = instance_vec4(0);
+const VEL_ATTR: [wgpu::VertexAttribute; 1] = instance_vec4(1);
+const POS0_ATTR: [wgpu::VertexAttribute; 1] = instance_vec4(2);
+/// The damage effect's bit mask of broken bonds, one u32 per particle.
+const DAMAGE_ATTR: [wgpu::VertexAttribute; 1] =
+    [wgpu::VertexAttribute { format: wgpu::VertexFormat::Uint32, offset: 0, shader_location: 3 }];
+
+/// The sphere stage's instance buffers: position, velocity, start position, damage mask.
+const INSTANCE_LAYOUTS: [Option<wgpu::VertexBufferLayout<'static>>; 4] = [
+    Some(wgpu::VertexBufferLayout {
+        array_stride: 16,
+        step_mode: wgpu::VertexStepMode::Instance,
+        attributes: &POS_ATTR,
+    }),
+    Some(wgpu::VertexBufferLayout {
+        array_stride: 16,
+        step_mode: wgpu::VertexStepMode::Instance,
+        attributes: &VEL_ATTR,
+    }),
+    Some(wgpu::VertexBufferLayout {
+        array_stride: 16,
+        step_mode: wgpu::VertexStepMode::Instance,
+        attributes: &POS0_ATTR,
+    }),
+    Some(wgpu::VertexBufferLayout {
+        array_stride: 4,
+        step_mode: wgpu::VertexStepMode::Instance,
+        attributes: &DAMAGE_ATTR,
+    }),
+];
+
+/// The frame's textures: the multisampled colour target (none with one sample), depth, the
+/// resolved frame and its two views.
+struct Targets {
+    msaa: Option<wgpu::TextureView>,
+    depth: wgpu::TextureView,
+    target: wgpu::Texture,
+    target_view: wgpu::TextureView,
+    sphere_view: wgpu::TextureView,
+}
+
+impl Targets {
+    fn new(d: &wgpu::Device, size: [u32; 2], samples: u32, sphere_format: wgpu::TextureFormat, own_srgb: bool) -> Self {
         let views = [sphere_format];
         let tex = |label, format, samples, usage, view_formats: &[wgpu::TextureFormat]| {
             d.create_texture(&wgpu::TextureDescriptor {
@@ -294,16 +311,22 @@ impl Renderer {
         let target_view = target.create_view(&Default::default());
         let sphere_view =
             target.create_view(&wgpu::TextureViewDescriptor { format: Some(sphere_format), ..Default::default() });
-        // The clear colour as the spheres' target stores it (encoded by hand when it is not sRGB).
-        let background = if own_srgb {
-            let e = |c: f64| if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
-            wgpu::Color { r: e(BACKGROUND.r), g: e(BACKGROUND.g), b: e(BACKGROUND.b), a: BACKGROUND.a }
-        } else {
-            BACKGROUND
-        };
-        let overlay = Overlay::new(ctx, TARGET_FORMAT);
+        Self { msaa, depth, target, target_view, sphere_view }
+    }
+}
+
+/// The culling pass: its pipeline, uniform buffer and the indirect draw's arguments.
+struct Culler {
+    pipeline: wgpu::ComputePipeline,
+    uniform: wgpu::Buffer,
+    args: wgpu::Buffer,
+}
+
+impl Culler {
+    fn new(ctx: &GpuContext) -> Result<Self> {
+        let d = &ctx.device;
         let cs = module(ctx, "sphere_cull")?;
-        let cull = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+        let pipeline = d.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some("sphere_cull"),
             layout: None,
             module: &cs,
@@ -311,7 +334,7 @@ impl Renderer {
             compilation_options: Default::default(),
             cache: None,
         });
-        let cull_uniform = d.create_buffer(&wgpu::BufferDescriptor {
+        let uniform = d.create_buffer(&wgpu::BufferDescriptor {
             label: Some("cull params"),
             size: std::mem::size_of::<CullParams>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
@@ -326,25 +349,60 @@ impl Renderer {
                 | wgpu::BufferUsages::COPY_SRC,
             mapped_at_creation: false,
         });
+        Ok(Self { pipeline, uniform, args })
+    }
+}
+
+impl Renderer {
+    pub fn new(ctx: &GpuContext, size: [u32; 2]) -> Result<Self> {
+        Self::with_samples(ctx, size, MSAA)
+    }
+
+    /// A renderer with `samples` per pixel: [`MSAA`] (4, what `crater render` and the goldens
+    /// use) or 1 (no multisampling: the explorer's choice on a software adapter, where
+    /// resolving four samples a pixel is most of a frame's fixed cost).
+    pub fn with_samples(ctx: &GpuContext, size: [u32; 2], samples: u32) -> Result<Self> {
+        let samples = if samples > 1 { MSAA } else { 1 };
+        let max = ctx.limits.max_texture_dimension_2d;
+        if size[0] == 0 || size[1] == 0 || size[0] > max || size[1] > max {
+            return Err(Error::Gpu(format!("frame size {}x{} is outside 1..={max} pixels", size[0], size[1])));
+        }
+        let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        // With one sample the target's own encoding measured cheaper than the stage's (34.6 ms
+        // a frame of the quick scene on lavapipe against 38.3, separate runs), so it stays.
+        let own_srgb =
+            samples > 1 && ctx.adapter.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::VIEW_FORMATS);
+        let sphere_format = if own_srgb { SPHERE_FORMAT } else { TARGET_FORMAT };
+        let spheres = Spheres::new(ctx, samples, sphere_format, own_srgb)?;
+        let targets = Targets::new(&ctx.device, size, samples, sphere_format, own_srgb);
+        // The clear colour as the spheres' target stores it (encoded by hand when it is not sRGB).
+        let background = if own_srgb {
+            let e = |c: f64| if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 };
+            wgpu::Color { r: e(BACKGROUND.r), g: e(BACKGROUND.g), b: e(BACKGROUND.b), a: BACKGROUND.a }
+        } else {
+            BACKGROUND
+        };
+        let overlay = Overlay::new(ctx, TARGET_FORMAT);
+        let culler = Culler::new(ctx)?;
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(Error::Gpu(format!("creating the renderer failed validation: {e}")));
         }
         Ok(Self {
-            pipeline,
-            cull,
-            cull_uniform,
-            args,
+            pipeline: spheres.pipeline,
+            cull: culler.pipeline,
+            cull_uniform: culler.uniform,
+            args: culler.args,
             instances: None,
             culling: true,
             last_culled: false,
             drawn: None,
-            uniform,
-            bind_group,
-            msaa,
-            depth,
-            target,
-            target_view,
-            sphere_view,
+            uniform: spheres.uniform,
+            bind_group: spheres.bind_group,
+            msaa: targets.msaa,
+            depth: targets.depth,
+            target: targets.target,
+            target_view: targets.target_view,
+            sphere_view: targets.sphere_view,
             background,
             overlay,
             size,
