@@ -19,12 +19,18 @@ pub fn forget_inputs(dir: &Path) -> Result<()> {
     }
 }
 
+/// `depth.csv`: one row per sample, the probe's columns and then the effects' own
+/// ([`RunOutcome::columns`]).
 pub fn depth_csv(out: &RunOutcome) -> String {
     let mut s =
-        String::from("time_us,depth_mm,h_over_d,depth_raw_mm,front_depth_mm,front_over_d,surface_z_mm,escaped,steps\n");
+        String::from("time_us,depth_mm,h_over_d,depth_raw_mm,front_depth_mm,front_over_d,surface_z_mm,escaped,steps");
+    for c in &out.columns {
+        s += &format!(",{}", c.header());
+    }
+    s.push('\n');
     for d in &out.samples {
         s += &format!(
-            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}\n",
+            "{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6},{},{}",
             d.time_us,
             d.depth_mm,
             d.h_over_d,
@@ -35,6 +41,10 @@ pub fn depth_csv(out: &RunOutcome) -> String {
             d.escaped,
             d.steps
         );
+        for v in &d.columns {
+            s += &format!(",{v:.9e}");
+        }
+        s.push('\n');
     }
     s
 }
@@ -45,47 +55,6 @@ pub fn energy_csv(out: &RunOutcome) -> Option<String> {
     for d in &out.samples {
         let (k, p) = (d.kinetic_j.unwrap_or(f64::NAN), d.potential_j.unwrap_or(f64::NAN));
         s += &format!("{:.6},{:.9e},{:.9e},{:.9e}\n", d.time_us, k, p, k + p);
-    }
-    Some(s)
-}
-
-/// `ejecta.csv` (the `ejecta` effect): one row per sample.
-pub fn ejecta_csv(out: &RunOutcome) -> Option<String> {
-    out.samples.first()?.ejecta?;
-    let mut s = String::from("time_us,count,mass_kg,momentum_z_kg_m_s,momentum_kg_m_s\n");
-    for d in &out.samples {
-        let e = d.ejecta.unwrap_or_default();
-        s += &format!(
-            "{:.6},{},{:.9e},{:.9e},{:.9e}\n",
-            d.time_us, e.count, e.mass_kg, e.momentum_z_kg_m_s, e.momentum_kg_m_s
-        );
-    }
-    Some(s)
-}
-
-/// `temperature.csv` (the `temperature` effect): the plate's thermal kinetic energy per
-/// particle in its own frame, in E and in J, one row per sample.
-pub fn temperature_csv(out: &RunOutcome) -> Option<String> {
-    out.samples.first()?.plate_thermal_e?;
-    let e_j = out.summary.energy_j;
-    let mut s = String::from("time_us,thermal_e_per_particle,thermal_j_per_particle\n");
-    for d in &out.samples {
-        let t = d.plate_thermal_e.unwrap_or(f64::NAN);
-        s += &format!("{:.6},{:.6e},{:.6e}\n", d.time_us, t, t * e_j);
-    }
-    Some(s)
-}
-
-/// `damage.csv` (the `damage` effect): one row per sample.
-pub fn damage_csv(out: &RunOutcome) -> Option<String> {
-    out.samples.first()?.damage?;
-    let mut s = String::from("time_us,damaged_particles,broken_bonds,zone_depth_mm,zone_radius_mm\n");
-    for d in &out.samples {
-        let g = d.damage.unwrap_or_default();
-        s += &format!(
-            "{:.6},{},{},{:.6},{:.6}\n",
-            d.time_us, g.damaged_particles, g.broken_bonds, g.zone_depth_mm, g.zone_radius_mm
-        );
     }
     Some(s)
 }
@@ -131,7 +100,8 @@ pub fn phases_csv(out: &RunOutcome) -> Option<String> {
     Some(s)
 }
 
-/// Writes summary.json, depth.csv (and energy.csv with the energy effect) to `dir`;
+/// Writes summary.json, depth.csv (and energy.csv with the energy effect, and each effect's
+/// own files) to `dir`;
 /// returns the paths written.
 pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
@@ -146,14 +116,8 @@ pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
     if let Some(e) = energy_csv(out) {
         put("energy.csv", e)?;
     }
-    if let Some(e) = ejecta_csv(out) {
-        put("ejecta.csv", e)?;
-    }
-    if let Some(e) = damage_csv(out) {
-        put("damage.csv", e)?;
-    }
-    if let Some(e) = temperature_csv(out) {
-        put("temperature.csv", e)?;
+    for (name, text) in &out.files {
+        put(name, text.clone())?;
     }
     if let Some(e) = profile_csv(out) {
         put("crater_profile.csv", e)?;

@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::scene::{Integrator, Potential, Scene, StopRule};
 use crate::sim::depth::{self, Depths};
-use crate::sim::effects::{damage, ejecta, phases, profile, temperature};
+use crate::sim::effects::{phases, profile, Column, Recorder};
 use crate::sim::setup::Setup;
 use crate::sim::Simulation;
 use crate::units::impact_parameter;
@@ -62,6 +62,9 @@ pub struct DepthSample {
     /// Mean thermal kinetic energy per plate particle in the plate's frame, E (the
     /// `temperature` effect only).
     pub plate_thermal_e: Option<f64>,
+    /// The values of the effects' depth.csv columns ([`RunOutcome::columns`]), in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub columns: Vec<f64>,
 }
 
 /// Particles thrown above the surface, physical units.
@@ -213,8 +216,15 @@ pub struct Summary {
     pub damage: Option<DamageSample>,
     /// The final crater's radius at the surface, mm (the `crater_profile` effect only).
     pub crater_radius_mm: Option<f64>,
+    /// The keys the effects add through their recorders (see `sim::effects::Recorder`), by
+    /// name; none for the built-in effects, whose keys are the fields above.
+    #[serde(flatten)]
+    pub recorded: Recorded,
     pub warnings: Vec<String>,
 }
+
+/// Summary keys added by the effects: name and value, in key order.
+pub type Recorded = std::collections::BTreeMap<String, serde_json::Value>;
 
 /// Statistics over a scene's replicas (see [`Summary::replicas`]).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -265,6 +275,11 @@ pub struct RunOutcome {
     pub phase_rows: Vec<PhaseRow>,
     /// Crater profiles, the last one at the end (the `crater_profile` effect only).
     pub profiles: Vec<ProfileSnapshot>,
+    /// The columns the effects add to depth.csv (each sample's values in
+    /// [`DepthSample::columns`]).
+    pub columns: Vec<Column>,
+    /// The effects' own output files: name and text.
+    pub files: Vec<(&'static str, String)>,
 }
 
 fn describe_step(scene: &Scene) -> String {
@@ -554,36 +569,10 @@ fn run_inner(
     let units = &setup.units;
     let sys = &setup.system;
     let probe = sys.probe.ok_or_else(|| Error::Gpu("a scene run needs the depth probe".into()))?;
-    // The effects' read-outs of a sample, added to the tracker's depth sample.
-    let effect_reads = |s: &crate::sim::Sample, ds: &mut DepthSample| {
-        ds.ejecta = s.effect_read("ejecta_total").map(|b| {
-            let r = ejecta::read(&bytemuck::pod_collect_to_vec::<u8, f32>(b));
-            let p = units.mass_kg * units.speed_m_s(1.0);
-            let [px, py, pz] = r.momentum;
-            EjectaSample {
-                count: r.count,
-                mass_kg: r.count as f64 * units.mass_kg,
-                momentum_z_kg_m_s: pz * p,
-                momentum_kg_m_s: (px * px + py * py + pz * pz).sqrt() * p,
-            }
-        });
-        ds.plate_thermal_e = match (s.effect_read("thermal_total"), s.effect_read("thermal_count_total")) {
-            (Some(t), Some(c)) => temperature::read(
-                &bytemuck::pod_collect_to_vec::<u8, f32>(t),
-                &bytemuck::pod_collect_to_vec::<u8, f32>(c),
-            ),
-            _ => None,
-        };
-        ds.damage = s.effect_read("damage_hist").map(|b| {
-            let r = damage::read(sys, &bytemuck::pod_collect_to_vec::<u8, u32>(b));
-            DamageSample {
-                damaged_particles: r.damaged,
-                broken_bonds: r.broken_bonds,
-                zone_depth_mm: units.length_mm(r.zone_depth),
-                zone_radius_mm: units.length_mm(r.zone_radius),
-            }
-        });
-    };
+    // What the effects record, each through its own recorder.
+    let mut recorders: Vec<Box<dyn Recorder>> =
+        sys.effects.iter().filter_map(|e| e.descriptor().recorder(setup)).collect();
+    let columns: Vec<Column> = recorders.iter().flat_map(|r| r.columns().iter().copied()).collect();
     let raw_profile = |sim: &mut Simulation, surface_z: f64| -> Result<Option<Vec<profile::ProfilePoint>>> {
         let Some(reads) = sim.on_demand(profile::DEMAND)? else { return Ok(None) };
         let hist: Vec<u32> = reads.first().map(|(_, b)| bytemuck::pod_collect_to_vec(b)).unwrap_or_default();
@@ -641,7 +630,9 @@ fn run_inner(
         } else {
             let s = sim.sample()?;
             let mut ds = tracker.observe(&s)?;
-            effect_reads(&s, &mut ds);
+            for r in &mut recorders {
+                r.observe(&s, &mut ds);
+            }
             let data = s.probe.as_ref().ok_or_else(|| Error::Gpu("depth probe returned nothing".into()))?;
             let (dep, floor) = tracker.last_depths().expect("a sample was just observed");
             if with_phases {
@@ -734,8 +725,9 @@ fn run_inner(
         inertial_us: phase_starts.inertial.map(|t| units.time_us(t)),
         oscillation_us: phase_starts.oscillation.map(|t| units.time_us(t)),
     });
-    summary.ejecta = last.ejecta;
-    summary.damage = last.damage;
+    for r in &recorders {
+        r.summarise(&last, &mut summary);
+    }
     summary.crater_radius_mm = profiles.last().and_then(|p| p.crater_radius_mm());
     let obs = phases::observables(&phase_inputs, setup.info.ball_diameter, nn);
     let pressure_pa = units.energy_j / units.a_m.powi(3);
@@ -753,7 +745,9 @@ fn run_inner(
             front_speed_m_s: units.speed_m_s(o.front_speed),
         })
         .collect();
-    Ok(RunOutcome { summary, samples, profiles, phase_rows })
+    let mut out = RunOutcome { summary, samples, profiles, phase_rows, columns, files: Vec::new() };
+    out.files = recorders.iter().flat_map(|r| r.files(&out)).collect();
+    Ok(out)
 }
 
 /// The summary of a run from its tracker and last sample: the scene's facts, the final and
@@ -824,8 +818,8 @@ pub fn summarise(
         max_depth_us: tracker.max_depth().1,
         plateau_from_us: if settled { tracker.plateau_from_us() } else { None },
         impact_offset_a: setup.info.impact_offset,
-        plate_thermal_j: last.plate_thermal_e.map(|e| units.energy_j(e)),
-        plate_thermal_e: last.plate_thermal_e,
+        plate_thermal_j: None,
+        plate_thermal_e: None,
         replicas: None,
         escaped: last.escaped,
         wall_s,
@@ -837,6 +831,7 @@ pub fn summarise(
         ejecta: None,
         damage: None,
         crater_radius_mm: None,
+        recorded: Recorded::new(),
         warnings,
     }
 }

@@ -45,26 +45,25 @@ fn plan_of(s: &Scene) -> Plan {
 
 /// The passes (labels) and buffers each effect owns.
 fn owned(e: Effect) -> (&'static [&'static str], &'static [&'static str]) {
-    match e {
-        Effect::AdaptiveStep => (&["motion_max", "step_size"], &["tau_log"]),
-        Effect::Energy => (&["energy_terms_list", "sum_partials (energy)"], &["energy_partials", "energy_total"]),
-        Effect::FixedBase => {
+    match e.name() {
+        "adaptive_step" => (&["motion_max", "step_size"], &["tau_log"]),
+        "energy" => (&["energy_terms_list", "sum_partials (energy)"], &["energy_partials", "energy_total"]),
+        "fixed_base" => {
             (&["fixed_base (drift)", "fixed_base (kick)"], &["fixed_base_params", "fixed_ids", "fixed_sites"])
         }
-        Effect::AbsorbingBoundary => (&["absorbing_boundary"], &["absorbing_params"]),
-        Effect::Displacement => (&[], &["pos0"]),
-        Effect::Damage => {
+        "absorbing_boundary" => (&["absorbing_boundary"], &["absorbing_params"]),
+        "displacement" => (&[], &["pos0"]),
+        "damage" => {
             (&["damage_bonds", "damage_zone"], &["damage_params", "damage_bonds", "damage_mask", "damage_hist"])
         }
-        Effect::CraterProfile => (&["crater_profile"], &["profile_params", "profile_hist"]),
-        Effect::Ejecta => {
-            (&["ejecta", "sum_partials4 (ejecta)"], &["ejecta_params", "ejecta_partials", "ejecta_total"])
-        }
-        Effect::Phases => (&["ball_momentum", "sum_partials (ball momentum)"], &["phase_partials", "phase_total"]),
-        Effect::Temperature => (
+        "crater_profile" => (&["crater_profile"], &["profile_params", "profile_hist"]),
+        "ejecta" => (&["ejecta", "sum_partials4 (ejecta)"], &["ejecta_params", "ejecta_partials", "ejecta_total"]),
+        "phases" => (&["ball_momentum", "sum_partials (ball momentum)"], &["phase_partials", "phase_total"]),
+        "temperature" => (
             &["plate_thermal", "sum_partials4 (temperature)", "sum_partials4 (temperature count)"],
             &["thermal_partials", "thermal_count_partials", "thermal_total", "thermal_count_total"],
         ),
+        other => panic!("no expectations for effect {other:?}"),
     }
 }
 

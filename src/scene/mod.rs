@@ -20,6 +20,7 @@ mod tree;
 mod validate;
 
 pub use metals::{builtin_metals, KGF_MM2_TO_PA};
+pub use validate::ParamTable;
 
 /// A fully resolved scene: every default filled in, every value range-checked.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -234,63 +235,9 @@ pub struct Measure {
 }
 
 /// Optional physics and diagnostics listed in `effects`; each is built and dispatched only
-/// when named (see `sim::effects`). Their keys live in `[effect_params.NAME]`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub enum Effect {
-    /// `"adaptive_step"`: the variable step tau_k. Named by `integrator.kind = "adaptive"`
-    /// (the default) as well; refused with `kind = "fixed"`.
-    AdaptiveStep,
-    /// `"energy"`: kinetic, potential and total energy on sample steps (`energy.csv`).
-    Energy,
-    /// `"fixed_base"`: the plate's bottom layers held at their sites.
-    FixedBase,
-    /// `"absorbing_boundary"`: a damping layer at the plate's sides and bottom.
-    AbsorbingBoundary,
-    /// `"displacement"`: keep each particle's initial site, so displacement can be rendered.
-    Displacement,
-    /// `"damage"`: broken nearest-neighbour bonds per particle.
-    Damage,
-    /// `"crater_profile"`: the crater's depth against radius (`crater_profile.csv`).
-    CraterProfile,
-    /// `"ejecta"`: particles thrown above the surface, their mass and momentum.
-    Ejecta,
-    /// `"phases"`: start times of the impact's four phases (summary.json).
-    Phases,
-    /// `"temperature"`: the plate's thermal kinetic energy per particle in its own frame.
-    Temperature,
-}
-
-impl Effect {
-    /// Every effect there is.
-    pub const ALL: &'static [Effect] = &[
-        Effect::AdaptiveStep,
-        Effect::Energy,
-        Effect::FixedBase,
-        Effect::AbsorbingBoundary,
-        Effect::Displacement,
-        Effect::Damage,
-        Effect::CraterProfile,
-        Effect::Ejecta,
-        Effect::Phases,
-        Effect::Temperature,
-    ];
-
-    /// The name used in scene files.
-    pub fn name(self) -> &'static str {
-        match self {
-            Effect::AdaptiveStep => "adaptive_step",
-            Effect::Energy => "energy",
-            Effect::FixedBase => "fixed_base",
-            Effect::AbsorbingBoundary => "absorbing_boundary",
-            Effect::Displacement => "displacement",
-            Effect::Damage => "damage",
-            Effect::CraterProfile => "crater_profile",
-            Effect::Ejecta => "ejecta",
-            Effect::Phases => "phases",
-            Effect::Temperature => "temperature",
-        }
-    }
-}
+/// when named. Their keys live in `[effect_params.NAME]`. What each one is and does is its own
+/// business (see `sim::effects`, whose table lists them).
+pub use crate::sim::effects::Effect;
 
 /// The absorbing layer's thickness, in lattice spacings or in ball diameters.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -471,12 +418,12 @@ impl Scene {
     /// m = rho_projectile · V_s / N and E the bond energy (kappa · H_target · V_s / N, or
     /// `energy_j`), V_s = pi d³ / 6.
     /// The effects the run builds: those listed, plus `adaptive_step` when the integrator is
-    /// adaptive (the way existing scenes name it), in the order of [`Effect::ALL`].
+    /// adaptive (the way existing scenes name it), in the order of the effects' table
+    /// ([`crate::sim::effects::known`]).
     pub fn active_effects(&self) -> Vec<Effect> {
         let adaptive = matches!(self.integrator, Integrator::Adaptive { .. });
-        Effect::ALL
-            .iter()
-            .copied()
+        crate::sim::effects::known()
+            .into_iter()
             .filter(|e| self.effects.contains(e) || (*e == Effect::AdaptiveStep && adaptive))
             .collect()
     }

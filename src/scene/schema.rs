@@ -98,26 +98,6 @@ pub(crate) const INTEGRATOR_KINDS: &[&str] = &["fixed", "adaptive"];
 pub(crate) const STOP_RULES: &[&str] = &["settled", "end_time"];
 pub(crate) const POTENTIALS: &[&str] = &["truncated", "shifted"];
 pub(crate) const PRECISIONS: &[&str] = &["f32", "f64"];
-pub(crate) const EFFECTS: &[&str] = &[
-    "adaptive_step",
-    "energy",
-    "fixed_base",
-    "absorbing_boundary",
-    "displacement",
-    "damage",
-    "crater_profile",
-    "ejecta",
-    "phases",
-    "temperature",
-];
-/// Keys of each `[effect_params.NAME]` table (effects not listed take no keys).
-pub(crate) const EFFECT_PARAM_KEYS: &[(&str, &[&str])] = &[
-    ("fixed_base", &["layers"]),
-    ("absorbing_boundary", &["thickness_a", "thickness_diameters", "max_rate", "power"]),
-    ("damage", &["stretch"]),
-    ("crater_profile", &["ring_width_a", "max_radius_diameters", "every_us"]),
-    ("ejecta", &["height_a"]),
-];
 pub(crate) const CAMERAS: &[&str] = &["section", "oblique", "top"];
 pub(crate) const COLOR_MODES: &[&str] = &["body", "speed", "kinetic", "displacement", "damage"];
 

@@ -655,6 +655,7 @@ fn effects(root: &Sec<'_>) -> Result<Vec<Effect>, SceneError> {
     let Some(node) = root.get("effects") else {
         return Ok(Vec::new());
     };
+    let known: Vec<&str> = crate::sim::effects::known().iter().map(|e| e.name()).collect();
     let Val::Array(items) = &node.val else {
         return Err(root.ctx.at(
             node,
@@ -663,7 +664,7 @@ fn effects(root: &Sec<'_>) -> Result<Vec<Effect>, SceneError> {
                 "expected a list of effect names like [\"energy\"], found {} {} (known: {})",
                 node.type_name(),
                 node.show(),
-                list(s::EFFECTS, "\"")
+                list(&known, "\"")
             ),
         ));
     };
@@ -677,19 +678,19 @@ fn effects(root: &Sec<'_>) -> Result<Vec<Effect>, SceneError> {
                     "expected an effect name (a string), found {} {} (known: {})",
                     item.type_name(),
                     item.show(),
-                    list(s::EFFECTS, "\"")
+                    list(&known, "\"")
                 ),
             ));
         };
-        let Some(effect) = Effect::ALL.iter().copied().find(|e| e.name() == name) else {
-            let dym = match closest(name, s::EFFECTS) {
+        let Some(effect) = crate::sim::effects::named(name) else {
+            let dym = match closest(name, &known) {
                 Some(c) => format!("; did you mean \"{c}\"?"),
                 None => String::new(),
             };
             return Err(root.ctx.at(
                 item,
                 "effects",
-                format!("unknown effect {name:?}{dym} (known: {})", list(s::EFFECTS, "\"")),
+                format!("unknown effect {name:?}{dym} (known: {})", list(&known, "\"")),
             ));
         };
         if out.contains(&effect) {
@@ -711,14 +712,15 @@ fn effect_params(root: &Sec<'_>, effects: &[Effect]) -> Result<EffectParams, Sce
     let mut p = EffectParams::default();
     for (name, node) in t.entries {
         let path = t.full(name);
-        let Some(effect) = Effect::ALL.iter().copied().find(|e| e.name() == name) else {
+        let Some(effect) = crate::sim::effects::named(name) else {
+            let known: Vec<&str> = crate::sim::effects::known().iter().map(|e| e.name()).collect();
             return Err(t.ctx.at_key(
                 node,
                 &path,
                 format!(
                     "unknown effect `{name}` in [effect_params]{} (known: {})",
-                    did_you_mean(name, s::EFFECTS, "`"),
-                    list(s::EFFECTS, "`")
+                    did_you_mean(name, &known, "`"),
+                    list(&known, "`")
                 ),
             ));
         };
@@ -730,60 +732,37 @@ fn effect_params(root: &Sec<'_>, effects: &[Effect]) -> Result<EffectParams, Sce
             ));
         }
         let sec = t.sub(name)?;
-        let keys = s::EFFECT_PARAM_KEYS.iter().find(|(n, _)| *n == name).map(|(_, k)| *k).unwrap_or(&[]);
+        let keys = effect.descriptor().param_keys();
         if keys.is_empty() {
             if let Some((key, n)) = sec.entries.first() {
                 return Err(t.ctx.at_key(n, &sec.full(key), format!("effect \"{name}\" takes no parameters")));
             }
         }
         sec.check_keys(keys)?;
-        match effect {
-            Effect::FixedBase => {
-                if let Some(l) = sec.int("layers", &s::FIXED_LAYERS)? {
-                    p.fixed_base_layers = l as u32;
-                }
-            }
-            Effect::AbsorbingBoundary => {
-                if let Some(x) = sec.num("thickness_diameters", &s::ABSORB_THICKNESS)? {
-                    sec.forbid(
-                        "thickness_a",
-                        "give the layer's thickness once: `thickness_a` (lattice spacings) or `thickness_diameters` (ball diameters), not both",
-                    )?;
-                    p.absorbing_thickness = super::AbsorbThickness::Diameters(x);
-                }
-                if let Some(x) = sec.num("thickness_a", &s::ABSORB_THICKNESS_A)? {
-                    p.absorbing_thickness = super::AbsorbThickness::Lattice(x);
-                }
-                if let Some(x) = sec.num("max_rate", &s::ABSORB_RATE)? {
-                    p.absorbing_max_rate = x;
-                }
-                if let Some(x) = sec.num("power", &s::ABSORB_POWER)? {
-                    p.absorbing_power = x;
-                }
-            }
-            Effect::Damage => {
-                if let Some(x) = sec.num("stretch", &s::DAMAGE_STRETCH)? {
-                    p.damage_stretch = x;
-                }
-            }
-            Effect::CraterProfile => {
-                if let Some(x) = sec.num("ring_width_a", &s::RING_WIDTH_A)? {
-                    p.profile_ring_width_a = x;
-                }
-                if let Some(x) = sec.num("max_radius_diameters", &s::PROFILE_RADIUS)? {
-                    p.profile_max_radius_diameters = x;
-                }
-                p.profile_every_us = sec.num("every_us", &s::EVERY_US)?;
-            }
-            Effect::Ejecta => {
-                if let Some(x) = sec.num("height_a", &s::EJECTA_HEIGHT_A)? {
-                    p.ejecta_height_a = x;
-                }
-            }
-            _ => {}
-        }
+        effect.descriptor().read_params(&ParamTable(sec), &mut p)?;
     }
     Ok(p)
+}
+
+/// One effect's `[effect_params.NAME]` table, its keys already checked against the effect's
+/// own list: what [`crate::sim::effects::Descriptor::read_params`] reads its values from.
+pub struct ParamTable<'a>(Sec<'a>);
+
+impl ParamTable<'_> {
+    /// The number at `key` if given, checked against `range`.
+    pub(crate) fn num(&self, key: &str, range: &s::Range) -> Result<Option<f64>, SceneError> {
+        self.0.num(key, range)
+    }
+
+    /// The whole number at `key` if given, checked against `range`.
+    pub(crate) fn int(&self, key: &str, range: &s::Range) -> Result<Option<u64>, SceneError> {
+        self.0.int(key, range)
+    }
+
+    /// Refuses `key` if given, saying `why`.
+    pub(crate) fn forbid(&self, key: &str, why: &str) -> Result<(), SceneError> {
+        self.0.forbid(key, why)
+    }
 }
 
 fn output(root: &Sec<'_>) -> Result<Output, SceneError> {

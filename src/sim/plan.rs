@@ -5,7 +5,6 @@
 //! the plan lists, so the plan is what `crater run --dry-run` prints and what tests inspect.
 
 use crate::scene::{Effect, Precision};
-use crate::sim::effects;
 use crate::sim::params::{NlState, SimParams, StepState, CLUSTER, MOTION_CHUNK, NL_ARGS, SCAN_BLOCK, WG};
 use crate::sim::setup::{StepPolicy, System};
 
@@ -484,7 +483,7 @@ impl Plan {
         }
         for e in order {
             b.owner = Some(e.name());
-            effects::register(e, &mut b, partials);
+            e.descriptor().register(&mut b, partials);
         }
         b.owner = None;
 

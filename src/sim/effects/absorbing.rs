@@ -8,8 +8,10 @@
 
 use bytemuck::{Pod, Zeroable};
 
+use crate::scene::{schema, AbsorbThickness, EffectParams, ParamTable};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::System;
+use crate::SceneError;
 
 /// Keep in sync with shaders/common/absorb.wgsl.
 #[repr(C)]
@@ -76,4 +78,44 @@ pub fn register(b: &mut Builder<'_>) {
 
 pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
     (buffer == "absorbing_params").then(|| bytemuck::bytes_of(&params(sys)).to_vec())
+}
+
+/// The `absorbing_boundary` effect's [`super::Descriptor`]: a damping layer at the plate's sides and bottom.
+pub struct AbsorbingBoundary;
+
+impl super::Descriptor for AbsorbingBoundary {
+    fn name(&self) -> &'static str {
+        "absorbing_boundary"
+    }
+    fn param_keys(&self) -> &'static [&'static str] {
+        &["thickness_a", "thickness_diameters", "max_rate", "power"]
+    }
+
+    fn read_params(&self, t: &ParamTable<'_>, p: &mut EffectParams) -> Result<(), SceneError> {
+        if let Some(x) = t.num("thickness_diameters", &schema::ABSORB_THICKNESS)? {
+            t.forbid(
+                "thickness_a",
+                "give the layer's thickness once: `thickness_a` (lattice spacings) or `thickness_diameters` (ball diameters), not both",
+            )?;
+            p.absorbing_thickness = AbsorbThickness::Diameters(x);
+        }
+        if let Some(x) = t.num("thickness_a", &schema::ABSORB_THICKNESS_A)? {
+            p.absorbing_thickness = AbsorbThickness::Lattice(x);
+        }
+        if let Some(x) = t.num("max_rate", &schema::ABSORB_RATE)? {
+            p.absorbing_max_rate = x;
+        }
+        if let Some(x) = t.num("power", &schema::ABSORB_POWER)? {
+            p.absorbing_power = x;
+        }
+        Ok(())
+    }
+
+    fn register(&self, b: &mut Builder<'_>, _partials: u64) {
+        register(b)
+    }
+
+    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+        init(buffer, sys)
+    }
 }

@@ -21,3 +21,16 @@ pub fn register(b: &mut Builder<'_>) {
     // between (shaders/verlet_kick.wgsl).
     b.after_kick_fusible(motion, &[]);
 }
+
+/// The `adaptive_step` effect's [`super::Descriptor`]: the variable step.
+pub struct AdaptiveStep;
+
+impl super::Descriptor for AdaptiveStep {
+    fn name(&self) -> &'static str {
+        "adaptive_step"
+    }
+
+    fn register(&self, b: &mut Builder<'_>, _partials: u64) {
+        register(b)
+    }
+}

@@ -9,9 +9,15 @@
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 
+use super::Recorder;
+use crate::run::{DamageSample, DepthSample, RunOutcome, Summary};
+use crate::scene::{schema, EffectParams, ParamTable};
 use crate::sim::params::flags;
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Op, Stage};
-use crate::sim::setup::System;
+use crate::sim::setup::{Setup, System};
+use crate::sim::Sample;
+use crate::units::Units;
+use crate::SceneError;
 
 /// Bond slots per particle (the FCC coordination number).
 pub const BONDS: usize = 12;
@@ -163,7 +169,11 @@ fn zone_extent(bins: &[u32]) -> f64 {
 
 /// Decodes `damage_hist` (see shaders/damage_zone.wgsl).
 pub fn read(sys: &System, hist: &[u32]) -> DamageReading {
-    let p = params(sys);
+    decode(&params(sys), hist)
+}
+
+/// [`read`] with the system's [`params`] taken once.
+fn decode(p: &DamageParams, hist: &[u32]) -> DamageReading {
     let (nd, nr) = (p.n_depth as usize, p.n_radial as usize);
     if hist.len() < 2 + nd + nr {
         return DamageReading::default();
@@ -174,4 +184,78 @@ pub fn read(sys: &System, hist: &[u32]) -> DamageReading {
         zone_depth: zone_extent(&hist[2..2 + nd]),
         zone_radius: zone_extent(&hist[2 + nd..2 + nd + nr]),
     }
+}
+
+/// The `damage` effect's [`super::Descriptor`]: broken nearest-neighbour bonds.
+pub struct Damage;
+
+impl super::Descriptor for Damage {
+    fn name(&self) -> &'static str {
+        "damage"
+    }
+    fn param_keys(&self) -> &'static [&'static str] {
+        &["stretch"]
+    }
+
+    fn read_params(&self, t: &ParamTable<'_>, p: &mut EffectParams) -> Result<(), SceneError> {
+        if let Some(x) = t.num("stretch", &schema::DAMAGE_STRETCH)? {
+            p.damage_stretch = x;
+        }
+        Ok(())
+    }
+
+    fn register(&self, b: &mut Builder<'_>, _partials: u64) {
+        register(b)
+    }
+
+    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+        init(buffer, sys)
+    }
+
+    fn recorder(&self, setup: &Setup) -> Option<Box<dyn Recorder>> {
+        Some(Box::new(DamageRecorder { units: setup.units, params: params(&setup.system) }))
+    }
+}
+
+/// Decodes each sample's `damage_hist` into physical units; writes `damage.csv`.
+struct DamageRecorder {
+    units: Units,
+    params: DamageParams,
+}
+
+impl Recorder for DamageRecorder {
+    fn observe(&mut self, s: &Sample, ds: &mut DepthSample) {
+        let units = &self.units;
+        ds.damage = s.effect_read("damage_hist").map(|b| {
+            let r = decode(&self.params, &bytemuck::pod_collect_to_vec::<u8, u32>(b));
+            DamageSample {
+                damaged_particles: r.damaged,
+                broken_bonds: r.broken_bonds,
+                zone_depth_mm: units.length_mm(r.zone_depth),
+                zone_radius_mm: units.length_mm(r.zone_radius),
+            }
+        });
+    }
+
+    fn summarise(&self, last: &DepthSample, summary: &mut Summary) {
+        summary.damage = last.damage;
+    }
+
+    fn files(&self, out: &RunOutcome) -> Vec<(&'static str, String)> {
+        csv(out).map(|t| ("damage.csv", t)).into_iter().collect()
+    }
+}
+
+/// `damage.csv`: one row per sample.
+fn csv(out: &RunOutcome) -> Option<String> {
+    out.samples.first()?.damage?;
+    let mut s = String::from("time_us,damaged_particles,broken_bonds,zone_depth_mm,zone_radius_mm\n");
+    for d in &out.samples {
+        let g = d.damage.unwrap_or_default();
+        s += &format!(
+            "{:.6},{},{},{:.6},{:.6}\n",
+            d.time_us, g.damaged_particles, g.broken_bonds, g.zone_depth_mm, g.zone_radius_mm
+        );
+    }
+    Some(s)
 }

@@ -11,3 +11,20 @@ pub fn register(b: &mut Builder<'_>) {
 pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
     (buffer == "pos0").then(|| bytemuck::cast_slice(&sys.pos).to_vec())
 }
+
+/// The `displacement` effect's [`super::Descriptor`]: each particle's initial site.
+pub struct Displacement;
+
+impl super::Descriptor for Displacement {
+    fn name(&self) -> &'static str {
+        "displacement"
+    }
+
+    fn register(&self, b: &mut Builder<'_>, _partials: u64) {
+        register(b)
+    }
+
+    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+        init(buffer, sys)
+    }
+}

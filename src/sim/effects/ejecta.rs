@@ -5,8 +5,14 @@
 
 use bytemuck::{Pod, Zeroable};
 
+use super::Recorder;
+use crate::run::{DepthSample, EjectaSample, RunOutcome, Summary};
+use crate::scene::{schema, EffectParams, ParamTable};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
-use crate::sim::setup::System;
+use crate::sim::setup::{Setup, System};
+use crate::sim::Sample;
+use crate::units::Units;
+use crate::SceneError;
 
 /// Keep in sync with shaders/ejecta.wgsl.
 #[repr(C)]
@@ -53,4 +59,79 @@ pub fn read(total: &[f32]) -> EjectaReading {
         [c, px, py, pz, ..] => EjectaReading { count: *c as u32, momentum: [*px as f64, *py as f64, *pz as f64] },
         _ => EjectaReading::default(),
     }
+}
+
+/// The `ejecta` effect's [`super::Descriptor`]: particles thrown above the surface, their mass and momentum.
+pub struct Ejecta;
+
+impl super::Descriptor for Ejecta {
+    fn name(&self) -> &'static str {
+        "ejecta"
+    }
+    fn param_keys(&self) -> &'static [&'static str] {
+        &["height_a"]
+    }
+
+    fn read_params(&self, t: &ParamTable<'_>, p: &mut EffectParams) -> Result<(), SceneError> {
+        if let Some(x) = t.num("height_a", &schema::EJECTA_HEIGHT_A)? {
+            p.ejecta_height_a = x;
+        }
+        Ok(())
+    }
+
+    fn register(&self, b: &mut Builder<'_>, partials: u64) {
+        register(b, partials)
+    }
+
+    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+        init(buffer, sys)
+    }
+
+    fn recorder(&self, setup: &Setup) -> Option<Box<dyn Recorder>> {
+        Some(Box::new(EjectaRecorder { units: setup.units }))
+    }
+}
+
+/// Converts each sample's `ejecta_total` to physical units; writes `ejecta.csv`.
+struct EjectaRecorder {
+    units: Units,
+}
+
+impl Recorder for EjectaRecorder {
+    fn observe(&mut self, s: &Sample, ds: &mut DepthSample) {
+        let units = &self.units;
+        ds.ejecta = s.effect_read("ejecta_total").map(|b| {
+            let r = read(&bytemuck::pod_collect_to_vec::<u8, f32>(b));
+            let p = units.mass_kg * units.speed_m_s(1.0);
+            let [px, py, pz] = r.momentum;
+            EjectaSample {
+                count: r.count,
+                mass_kg: r.count as f64 * units.mass_kg,
+                momentum_z_kg_m_s: pz * p,
+                momentum_kg_m_s: (px * px + py * py + pz * pz).sqrt() * p,
+            }
+        });
+    }
+
+    fn summarise(&self, last: &DepthSample, summary: &mut Summary) {
+        summary.ejecta = last.ejecta;
+    }
+
+    fn files(&self, out: &RunOutcome) -> Vec<(&'static str, String)> {
+        csv(out).map(|t| ("ejecta.csv", t)).into_iter().collect()
+    }
+}
+
+/// `ejecta.csv`: one row per sample.
+fn csv(out: &RunOutcome) -> Option<String> {
+    out.samples.first()?.ejecta?;
+    let mut s = String::from("time_us,count,mass_kg,momentum_z_kg_m_s,momentum_kg_m_s\n");
+    for d in &out.samples {
+        let e = d.ejecta.unwrap_or_default();
+        s += &format!(
+            "{:.6},{},{:.9e},{:.9e},{:.9e}\n",
+            d.time_us, e.count, e.mass_kg, e.momentum_z_kg_m_s, e.momentum_kg_m_s
+        );
+    }
+    Some(s)
 }

@@ -40,3 +40,16 @@ pub fn register(b: &mut Builder<'_>, partials: u64) {
     b.at(Stage::Sample, sum);
     b.read_on_sample("energy_total");
 }
+
+/// The `energy` effect's [`super::Descriptor`]: kinetic and potential energy on sample steps.
+pub struct Energy;
+
+impl super::Descriptor for Energy {
+    fn name(&self) -> &'static str {
+        "energy"
+    }
+
+    fn register(&self, b: &mut Builder<'_>, partials: u64) {
+        register(b, partials)
+    }
+}

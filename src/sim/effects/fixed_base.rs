@@ -5,9 +5,11 @@
 
 use bytemuck::{Pod, Zeroable};
 
+use crate::scene::{schema, EffectParams, ParamTable};
 use crate::sim::params::flags;
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::System;
+use crate::SceneError;
 
 /// Keep in sync with shaders/fixed_base.wgsl.
 #[repr(C)]
@@ -54,5 +56,32 @@ pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
             Some(bytemuck::cast_slice(&sites).to_vec())
         }
         _ => None,
+    }
+}
+
+/// The `fixed_base` effect's [`super::Descriptor`]: the plate's bottom layers held at their sites.
+pub struct FixedBase;
+
+impl super::Descriptor for FixedBase {
+    fn name(&self) -> &'static str {
+        "fixed_base"
+    }
+    fn param_keys(&self) -> &'static [&'static str] {
+        &["layers"]
+    }
+
+    fn read_params(&self, t: &ParamTable<'_>, p: &mut EffectParams) -> Result<(), SceneError> {
+        if let Some(l) = t.int("layers", &schema::FIXED_LAYERS)? {
+            p.fixed_base_layers = l as u32;
+        }
+        Ok(())
+    }
+
+    fn register(&self, b: &mut Builder<'_>, _partials: u64) {
+        register(b)
+    }
+
+    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+        init(buffer, sys)
     }
 }

@@ -2,9 +2,12 @@
 //! stages, its buffers, the stage it runs at and how often) that adds itself to the plan only
 //! when the scene names it. An effect nobody named allocates nothing and dispatches nothing.
 //!
-//! Each unit has a `register` (buffers, passes, stages, read-backs, through
-//! [`plan::Builder`]) and, where its buffers start with data, an `init`. Results read back
-//! on sample steps are decoded by the unit itself (`ejecta::read`, `damage::read`, ...).
+//! Each unit is a [`Descriptor`]: its name and `[effect_params.NAME]` keys, a `register`
+//! (buffers, passes, stages, read-backs, through [`plan::Builder`]), where its buffers start
+//! with data an `init`, and where it records results a per-run [`Recorder`] that decodes its
+//! read-backs into the depth samples, writes its own files and adds its summary keys. The one
+//! table of built-in effects is [`Effect::ALL`]; its order is the plan's pass order. An effect
+//! defined outside the crate joins with [`add`] before scenes are read.
 //! This module owns no core buffer; it may read `pos`, `vel` and the probe's `surface_total`
 //! and write only what its passes are documented to correct (`fixed_base`: `pos` and `vel` of
 //! the held layers; `absorbing_boundary`: `vel` in the layer).
@@ -20,9 +23,12 @@ pub mod phases;
 pub mod profile;
 pub mod temperature;
 
-use crate::scene::Effect;
+use std::sync::RwLock;
+
+use crate::run::{DepthSample, RunOutcome, Summary};
 use crate::sim::plan::Builder;
-use crate::sim::setup::System;
+use crate::sim::setup::{Setup, System};
+use crate::sim::Sample;
 
 /// Effect parameters in reduced units (a, tau), resolved at set-up from the scene's
 /// `[effect_params]` and the plate's geometry.
@@ -74,29 +80,170 @@ impl Default for Config {
     }
 }
 
-/// Adds effect `e` to the plan. `partials` is the number of per-workgroup partial sums of a
-/// per-particle reduction.
-pub fn register(e: Effect, b: &mut Builder<'_>, partials: u64) {
-    match e {
-        Effect::AdaptiveStep => adaptive::register(b),
-        Effect::Energy => energy::register(b, partials),
-        Effect::FixedBase => fixed_base::register(b),
-        Effect::AbsorbingBoundary => absorbing::register(b),
-        Effect::Displacement => displacement::register(b),
-        Effect::Damage => damage::register(b),
-        Effect::CraterProfile => profile::register(b),
-        Effect::Ejecta => ejecta::register(b, partials),
-        Effect::Phases => phases::register(b, partials),
-        Effect::Temperature => temperature::register(b, partials),
+/// What an effect is, apart from any run: the scene's name for it, its parameter keys, what it
+/// adds to the plan and how its buffers start, and what it records in a run.
+pub trait Descriptor: Sync {
+    /// The name used in scene files (`effects = ["NAME"]`, `[effect_params.NAME]`).
+    fn name(&self) -> &'static str;
+    /// The keys its `[effect_params.NAME]` table may hold (their ranges and defaults are
+    /// documented on [`crate::scene::EffectParams`]); none by default.
+    fn param_keys(&self) -> &'static [&'static str] {
+        &[]
     }
+    /// Reads its `[effect_params.NAME]` table into the scene's parameters (nothing by default).
+    fn read_params(
+        &self,
+        _table: &crate::scene::ParamTable<'_>,
+        _p: &mut crate::scene::EffectParams,
+    ) -> Result<(), crate::SceneError> {
+        Ok(())
+    }
+    /// Adds its buffers, passes and read-backs to the plan. `partials` is the number of
+    /// per-workgroup partial sums of a per-particle reduction.
+    fn register(&self, b: &mut Builder<'_>, partials: u64);
+    /// The initial contents of one of its buffers, or `None` (not its buffer, or zeroed).
+    fn init(&self, _buffer: &str, _sys: &System) -> Option<Vec<u8>> {
+        None
+    }
+    /// What it records in a run of `setup`, or `None` if it records nothing there.
+    fn recorder(&self, _setup: &Setup) -> Option<Box<dyn Recorder>> {
+        None
+    }
+}
+
+/// One column an effect adds to depth.csv: written as `NAME_UNIT` (`ball_pz_kg_m_s`), one
+/// value per sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Column {
+    pub name: &'static str,
+    /// The unit, in the file names' spelling (`mm`, `us`, `kg_m_s`, `j`).
+    pub unit: &'static str,
+}
+
+impl Column {
+    /// The column's header in depth.csv.
+    pub fn header(&self) -> String {
+        format!("{}_{}", self.name, self.unit)
+    }
+}
+
+/// An effect's part in one run: it decodes the effect's read-backs of each sample, writes the
+/// effect's own files and its summary keys. `run` and `report` call it and never name an
+/// effect.
+pub trait Recorder {
+    /// The columns it adds to depth.csv, in order (none by default).
+    fn columns(&self) -> &'static [Column] {
+        &[]
+    }
+    /// Decodes one sample's read-backs into the depth sample: its typed fields, and one value
+    /// per [`Recorder::columns`] appended to `ds.columns`.
+    fn observe(&mut self, s: &Sample, ds: &mut DepthSample);
+    /// Adds its keys to the run's summary, from the last sample.
+    fn summarise(&self, _last: &DepthSample, _summary: &mut Summary) {}
+    /// Its own output files (name, text), from the finished run.
+    fn files(&self, _out: &RunOutcome) -> Vec<(&'static str, String)> {
+        Vec::new()
+    }
+}
+
+/// An effect as the scene and the plan name it: a handle on its [`Descriptor`]. Two handles
+/// are equal when they name the same effect.
+#[derive(Clone, Copy)]
+pub struct Effect(&'static dyn Descriptor);
+
+impl Effect {
+    /// The handle of an effect.
+    pub const fn of(d: &'static dyn Descriptor) -> Effect {
+        Effect(d)
+    }
+
+    /// The name used in scene files.
+    pub fn name(self) -> &'static str {
+        self.0.name()
+    }
+
+    /// What the effect is and does.
+    pub fn descriptor(self) -> &'static dyn Descriptor {
+        self.0
+    }
+}
+
+impl PartialEq for Effect {
+    fn eq(&self, other: &Effect) -> bool {
+        self.name() == other.name()
+    }
+}
+
+impl Eq for Effect {}
+
+impl std::fmt::Debug for Effect {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl serde::Serialize for Effect {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+/// The built-in effects by name, for the code that asks for one (the renderer's colour modes,
+/// the study's variants, the tests).
+#[allow(non_upper_case_globals)]
+impl Effect {
+    pub const AdaptiveStep: Effect = Effect(&adaptive::AdaptiveStep);
+    pub const Energy: Effect = Effect(&energy::Energy);
+    pub const FixedBase: Effect = Effect(&fixed_base::FixedBase);
+    pub const AbsorbingBoundary: Effect = Effect(&absorbing::AbsorbingBoundary);
+    pub const Displacement: Effect = Effect(&displacement::Displacement);
+    pub const Damage: Effect = Effect(&damage::Damage);
+    pub const CraterProfile: Effect = Effect(&profile::CraterProfile);
+    pub const Ejecta: Effect = Effect(&ejecta::Ejecta);
+    pub const Phases: Effect = Effect(&phases::Phases);
+    pub const Temperature: Effect = Effect(&temperature::Temperature);
+
+    /// The one table of built-in effects. Its order is the order the plan adds them in (the
+    /// adaptive step aside, which always goes last), so it fixes the pass order.
+    pub const ALL: &'static [Effect] = &[
+        Effect::AdaptiveStep,
+        Effect::Energy,
+        Effect::FixedBase,
+        Effect::AbsorbingBoundary,
+        Effect::Displacement,
+        Effect::Damage,
+        Effect::CraterProfile,
+        Effect::Ejecta,
+        Effect::Phases,
+        Effect::Temperature,
+    ];
+}
+
+/// Effects added from outside the crate, after the built-in ones.
+static ADDED: RwLock<Vec<Effect>> = RwLock::new(Vec::new());
+
+/// Makes an effect defined outside the crate known to scene files (its name and its
+/// `[effect_params.NAME]` keys) and to the plan, after the built-in ones. Call it before the
+/// scenes that name it are read; adding a known name again does nothing.
+pub fn add(d: &'static dyn Descriptor) {
+    let mut added = ADDED.write().unwrap_or_else(|e| e.into_inner());
+    if !Effect::ALL.iter().chain(added.iter()).any(|e| e.name() == d.name()) {
+        added.push(Effect(d));
+    }
+}
+
+/// Every effect a scene may name: the built-in ones in table order, then the added ones.
+pub fn known() -> Vec<Effect> {
+    let added = ADDED.read().unwrap_or_else(|e| e.into_inner());
+    Effect::ALL.iter().chain(added.iter()).copied().collect()
+}
+
+/// The effect named `name`, if known.
+pub fn named(name: &str) -> Option<Effect> {
+    known().into_iter().find(|e| e.name() == name)
 }
 
 /// The initial contents of an effect's buffer, or `None` to start zeroed.
 pub fn initial_data(buffer: &str, sys: &System) -> Option<Vec<u8>> {
-    fixed_base::init(buffer, sys)
-        .or_else(|| absorbing::init(buffer, sys))
-        .or_else(|| displacement::init(buffer, sys))
-        .or_else(|| damage::init(buffer, sys))
-        .or_else(|| profile::init(buffer, sys))
-        .or_else(|| ejecta::init(buffer, sys))
+    sys.effects.iter().find_map(|e| e.descriptor().init(buffer, sys))
 }

@@ -197,3 +197,16 @@ pub fn detect(s: &[PhaseInput], ball_diameter: f64, nn: f64, transit: f64) -> Ph
     }
     out
 }
+
+/// The `phases` effect's [`super::Descriptor`]: start times of the impact's four phases.
+pub struct Phases;
+
+impl super::Descriptor for Phases {
+    fn name(&self) -> &'static str {
+        "phases"
+    }
+
+    fn register(&self, b: &mut Builder<'_>, partials: u64) {
+        register(b, partials)
+    }
+}

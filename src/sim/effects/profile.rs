@@ -8,9 +8,11 @@
 
 use bytemuck::{Pod, Zeroable};
 
+use crate::scene::{schema, EffectParams, ParamTable};
 use crate::sim::depth::{count_between, BELOW, WINDOW};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Op, Stage};
 use crate::sim::setup::{ProbeConfig, System};
+use crate::SceneError;
 
 /// The name of the on-demand sequence.
 pub const DEMAND: &str = "crater_profile";
@@ -123,4 +125,35 @@ pub fn read(sys: &System, hist: &[u32], surface_z: f64) -> Vec<ProfilePoint> {
             Some(ProfilePoint { radius: (k as f64 + 0.5) * w, depth })
         })
         .collect()
+}
+
+/// The `crater_profile` effect's [`super::Descriptor`]: the crater's depth against radius.
+pub struct CraterProfile;
+
+impl super::Descriptor for CraterProfile {
+    fn name(&self) -> &'static str {
+        "crater_profile"
+    }
+    fn param_keys(&self) -> &'static [&'static str] {
+        &["ring_width_a", "max_radius_diameters", "every_us"]
+    }
+
+    fn read_params(&self, t: &ParamTable<'_>, p: &mut EffectParams) -> Result<(), SceneError> {
+        if let Some(x) = t.num("ring_width_a", &schema::RING_WIDTH_A)? {
+            p.profile_ring_width_a = x;
+        }
+        if let Some(x) = t.num("max_radius_diameters", &schema::PROFILE_RADIUS)? {
+            p.profile_max_radius_diameters = x;
+        }
+        p.profile_every_us = t.num("every_us", &schema::EVERY_US)?;
+        Ok(())
+    }
+
+    fn register(&self, b: &mut Builder<'_>, _partials: u64) {
+        register(b)
+    }
+
+    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+        init(buffer, sys)
+    }
 }

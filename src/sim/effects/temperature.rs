@@ -5,7 +5,12 @@
 //! (sum v^2 - |sum v|^2 / N) / (2 N), in E per particle (m = 1). Coherent wave motion counts
 //! as well as heat: the figure is the plate's kinetic energy apart from its drift.
 
+use super::Recorder;
+use crate::run::{DepthSample, RunOutcome, Summary};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
+use crate::sim::setup::Setup;
+use crate::sim::Sample;
+use crate::units::Units;
 
 pub fn register(b: &mut Builder<'_>, partials: u64) {
     b.buffer("thermal_partials", 16 * partials, BufferKind::Storage, None);
@@ -47,4 +52,59 @@ pub fn read(total: &[f32], count: &[f32]) -> Option<f64> {
     }
     let p2 = (*vx as f64).powi(2) + (*vy as f64).powi(2) + (*vz as f64).powi(2);
     Some(((*v2 as f64 - p2 / n) / (2.0 * n)).max(0.0))
+}
+
+/// The `temperature` effect's [`super::Descriptor`]: the plate's thermal kinetic energy per particle in its own frame.
+pub struct Temperature;
+
+impl super::Descriptor for Temperature {
+    fn name(&self) -> &'static str {
+        "temperature"
+    }
+
+    fn register(&self, b: &mut Builder<'_>, partials: u64) {
+        register(b, partials)
+    }
+
+    fn recorder(&self, setup: &Setup) -> Option<Box<dyn Recorder>> {
+        Some(Box::new(TemperatureRecorder { units: setup.units }))
+    }
+}
+
+/// Forms each sample's thermal energy from its two totals; writes `temperature.csv`.
+struct TemperatureRecorder {
+    units: Units,
+}
+
+impl Recorder for TemperatureRecorder {
+    fn observe(&mut self, s: &Sample, ds: &mut DepthSample) {
+        ds.plate_thermal_e = match (s.effect_read("thermal_total"), s.effect_read("thermal_count_total")) {
+            (Some(t), Some(c)) => {
+                read(&bytemuck::pod_collect_to_vec::<u8, f32>(t), &bytemuck::pod_collect_to_vec::<u8, f32>(c))
+            }
+            _ => None,
+        };
+    }
+
+    fn summarise(&self, last: &DepthSample, summary: &mut Summary) {
+        summary.plate_thermal_j = last.plate_thermal_e.map(|e| self.units.energy_j(e));
+        summary.plate_thermal_e = last.plate_thermal_e;
+    }
+
+    fn files(&self, out: &RunOutcome) -> Vec<(&'static str, String)> {
+        csv(out).map(|t| ("temperature.csv", t)).into_iter().collect()
+    }
+}
+
+/// `temperature.csv`: the plate's thermal kinetic energy per particle in its own frame, in E
+/// and in J, one row per sample.
+fn csv(out: &RunOutcome) -> Option<String> {
+    out.samples.first()?.plate_thermal_e?;
+    let e_j = out.summary.energy_j;
+    let mut s = String::from("time_us,thermal_e_per_particle,thermal_j_per_particle\n");
+    for d in &out.samples {
+        let t = d.plate_thermal_e.unwrap_or(f64::NAN);
+        s += &format!("{:.6},{:.6e},{:.6e}\n", d.time_us, t, t * e_j);
+    }
+    Some(s)
 }
