@@ -13,7 +13,7 @@ use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::System;
 use crate::SceneError;
 
-/// Keep in sync with shaders/common/absorb.wgsl.
+/// The uniforms of shaders/common/absorb.wgsl (`AbsorbParams`; tests/bindings.rs checks the layout).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct AbsorbParams {
@@ -25,7 +25,6 @@ pub struct AbsorbParams {
     pub power: f32,
     pub _pad: [f32; 2],
 }
-const _: () = assert!(std::mem::size_of::<AbsorbParams>() == 32);
 
 pub fn params(sys: &System) -> AbsorbParams {
     let c = &sys.effect_config;

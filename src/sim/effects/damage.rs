@@ -26,7 +26,7 @@ pub const ZONE_BIN: f64 = 0.5;
 /// Empty bins allowed inside the damaged zone before it is taken to end (1 a).
 pub const ZONE_GAP: usize = 2;
 
-/// Keep in sync with shaders/damage_bonds.wgsl and shaders/damage_zone.wgsl.
+/// The uniforms of shaders/damage_bonds.wgsl and shaders/damage_zone.wgsl (`DamageParams`; tests/bindings.rs checks the layout).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct DamageParams {
@@ -40,7 +40,6 @@ pub struct DamageParams {
     pub zone_depth: f32,
     pub _pad: [u32; 2],
 }
-const _: () = assert!(std::mem::size_of::<DamageParams>() == 32);
 
 pub fn params(sys: &System) -> DamageParams {
     let c = &sys.effect_config;

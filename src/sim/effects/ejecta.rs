@@ -14,14 +14,13 @@ use crate::sim::Sample;
 use crate::units::Units;
 use crate::SceneError;
 
-/// Keep in sync with shaders/ejecta.wgsl.
+/// The uniforms of shaders/ejecta.wgsl (`EjectaParams`; tests/bindings.rs checks the layout).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct EjectaParams {
     pub height: f32,
     pub _pad: [f32; 3],
 }
-const _: () = assert!(std::mem::size_of::<EjectaParams>() == 16);
 
 pub fn register(b: &mut Builder<'_>, partials: u64) {
     if !b.has_buffer("surface_total") {

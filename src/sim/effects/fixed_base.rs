@@ -11,14 +11,13 @@ use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::System;
 use crate::SceneError;
 
-/// Keep in sync with shaders/fixed_base.wgsl.
+/// The uniforms of shaders/fixed_base.wgsl (`FixedParams`; tests/bindings.rs checks the layout).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct FixedParams {
     pub count: u32,
     pub _pad: [u32; 3],
 }
-const _: () = assert!(std::mem::size_of::<FixedParams>() == 16);
 
 /// Indices of the held particles: plate particles in the lowest `layers` distinct heights.
 pub fn held(sys: &System) -> Vec<u32> {

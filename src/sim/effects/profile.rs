@@ -19,7 +19,7 @@ pub const DEMAND: &str = "crater_profile";
 /// How far above the surface the floor search starts, a (above any rim).
 const SEARCH_ABOVE: f64 = 8.0;
 
-/// Keep in sync with shaders/crater_profile.wgsl.
+/// The uniforms of shaders/crater_profile.wgsl (`ProfileParams`; tests/bindings.rs checks the layout).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct ProfileParams {
@@ -27,7 +27,6 @@ pub struct ProfileParams {
     pub n_rings: u32,
     pub _pad: [u32; 2],
 }
-const _: () = assert!(std::mem::size_of::<ProfileParams>() == 16);
 
 pub fn params(sys: &System) -> ProfileParams {
     let c = &sys.effect_config;
