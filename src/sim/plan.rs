@@ -285,6 +285,24 @@ impl<'a> Builder<'a> {
     fn ops(&self, stage: Stage) -> Vec<Op> {
         self.staged.iter().filter(|(s, _)| *s == stage).map(|(_, op)| *op).collect()
     }
+    /// The on-demand sequences staged so far, each with its read-backs, in the order first named.
+    fn on_demand(&self) -> Vec<OnDemand> {
+        let mut on_demand: Vec<OnDemand> = Vec::new();
+        for (stage, op) in &self.staged {
+            if let Stage::OnDemand(name) = stage {
+                match on_demand.iter_mut().find(|d| d.name == *name) {
+                    Some(d) => d.ops.push(*op),
+                    None => on_demand.push(OnDemand { name, ops: vec![*op], reads: Vec::new() }),
+                }
+            }
+        }
+        for (name, buf) in &self.demand_reads {
+            if let Some(d) = on_demand.iter_mut().find(|d| d.name == *name) {
+                d.reads.push(buf);
+            }
+        }
+        on_demand
+    }
 }
 
 /// Workgroups of a 1-D dispatch of `n` items, laid out in 2-D so that no dimension exceeds
@@ -299,16 +317,216 @@ pub fn dispatch_1d(n: u64, per_group: u64, max_dim: u32) -> [u32; 3] {
 /// The default per-dimension workgroup limit of WebGPU, used for sizes in the plan.
 pub const MAX_WORKGROUPS_PER_DIM: u32 = 65535;
 
+/// The core's binning and force passes: binning (with the list, padded rows), the force
+/// kernel, and with the list the passes that rebuild it and the check that decides when.
+struct CorePasses {
+    binning: Vec<Op>,
+    force: Op,
+    rebuild: Vec<Op>,
+    check: Vec<Op>,
+}
+
+/// The core's buffers: state, binning, the f64 state, the fixed step's guard, the neighbour
+/// list and the depth probe's histograms.
+fn core_buffers(b: &mut Builder<'_>, partials: u64) {
+    use BufferKind::*;
+    let sys = b.sys;
+    let n = sys.n() as u64;
+    let cells = sys.grid.n_bins();
+    let blocks = cells.div_ceil(SCAN_BLOCK as u64);
+    b.buffer("params", std::mem::size_of::<SimParams>() as u64, Uniform, None);
+    b.buffer("step", std::mem::size_of::<StepState>() as u64, Storage, None);
+    b.buffer("pos", 16 * n, Storage, Some(16));
+    b.buffer("vel", 16 * n, Storage, Some(16));
+    b.buffer("force", 16 * n, Storage, Some(16));
+    let slots = sorted_slots(sys);
+    let clusters = slots.div_ceil(CLUSTER as u64);
+    // Every cluster's slots, then the far slot (index n_clusters * CLUSTER, nlist.wgsl's
+    // pad_slot()) that pads the neighbour lists' last groups.
+    b.buffer("pos_sorted", 16 * (clusters * CLUSTER as u64 + 4), Storage, Some(16));
+    b.buffer("cell_of", 4 * n, Storage, Some(4));
+    b.buffer("rank", 4 * n, Storage, Some(4));
+    // Whole clusters, so that the list's kernels read it four slots to a load.
+    b.buffer("sorted", 4 * clusters * CLUSTER as u64, Storage, Some(4));
+    b.buffer("cell_count", 4 * cells, Storage, None);
+    b.buffer("cell_start", 4 * (cells + 1), Storage, None);
+    b.buffer("block_sums", 4 * blocks, Storage, None);
+    if sys.precision == Precision::F64 {
+        // The integrator's state in f64: x, y, z, vx, vy, vz per particle.
+        b.buffer("state64", 48 * n, Storage, Some(48));
+    }
+    if !matches!(sys.step, StepPolicy::Adaptive { .. }) {
+        // The fixed step's stability guard: the largest speed and acceleration on sample
+        // steps (same layout as `step`).
+        b.buffer("guard", std::mem::size_of::<StepState>() as u64, Storage, None);
+    }
+    if sys.skin > 0.0 {
+        // Per cluster of 8: a count, a base slot per stencil row and NL_WORDS mask words
+        // per row (0.5 + 4.5 + 18 B per particle).
+        // nl_base, nl_mask and nl_list are blocked by NL_BLOCK clusters (nlist.wgsl).
+        let blocked = clusters.next_multiple_of(NL_BLOCK);
+        b.buffer("pos_ref", 16 * n, Storage, Some(16));
+        b.buffer("nl_count", 4 * clusters, Storage, Some(1));
+        b.buffer("nl_base", 4 * NL_ROWS * blocked, Storage, Some(5));
+        b.buffer("nl_mask", 4 * NL_ROWS * NL_WORDS * blocked, Storage, Some(18));
+        let cap = list_cap(sys) as u64;
+        b.buffer("nl_list", 4 * cap * blocked, Storage, Some(cap / 2));
+        b.buffer("nl_state", std::mem::size_of::<NlState>() as u64, Storage, None);
+        b.buffer("nl_args", 8 * NL_ARGS as u64, Storage, None);
+    }
+    if let Some(p) = &sys.probe {
+        b.buffer("column_hist", 4 * p.n_hist as u64, Storage, None);
+        b.buffer("ball_hist", 4 * p.n_hist as u64, Storage, None);
+        b.buffer("counters", 16, Storage, None);
+        b.buffer("surface_partials", 8 * partials, Storage, None);
+        b.buffer("surface_total", 8, Storage, None);
+    }
+}
+
+/// Binning and forces, with the neighbour list's passes where the system has a skin.
+fn core_passes(b: &mut Builder<'_>) -> CorePasses {
+    use Dispatch::*;
+    let list = b.sys.skin > 0.0;
+    // No pass clears the counts: they are zero from the buffer's creation, and scan_blocks
+    // zeroes each after its last read. With the list (and pass fusion), bin_count also
+    // saves the positions the list is built from (pos_ref; the `nlist_ref` section of its
+    // stage) instead of a pass of their own.
+    let fold_ref = list && b.sys.fuse_passes;
+    let mut count_bind = vec!["params", "pos", "cell_count", "cell_of", "rank"];
+    let mut count_parts = Vec::new();
+    if fold_ref {
+        count_bind.push("pos_ref");
+        count_parts.push(FusedPart { label: "nlist_ref", effect: None, define: "nlist_ref" });
+    }
+    let mut binning = vec![b.fused_pass("bin_count", "bin_count", &count_bind, Particles, count_parts)];
+    if list {
+        binning.push(b.pass("nlist_pad", "nlist_pad", &["params", "cell_count"], Rows));
+    }
+    binning.extend([
+        b.pass("scan_blocks", "scan_blocks", &["params", "cell_count", "cell_start", "block_sums"], ScanBlocks),
+        b.pass("scan_block_sums", "scan_block_sums", &["params", "block_sums", "cell_start"], Single),
+        b.pass("scan_add", "scan_add", &["params", "block_sums", "cell_start"], Cells),
+        b.pass("bin_scatter", "bin_scatter", &["params", "cell_of", "rank", "cell_start", "sorted"], Particles),
+        b.pass("bin_order", "bin_order", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Cells),
+    ]);
+    if !list {
+        let force =
+            b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
+        return CorePasses { binning, force, rebuild: Vec::new(), check: Vec::new() };
+    }
+    let force = b.pass(
+        "lj_force_list",
+        "lj_force_list",
+        &["params", "cell_start", "sorted", "pos_sorted", "pos_ref", "nl_count", "nl_list", "force"],
+        Clusters,
+    );
+    let build = b.pass(
+        "nlist_build",
+        "nlist_build",
+        &["params", "cell_start", "pos_sorted", "nl_count", "nl_base", "nl_mask", "nl_state"],
+        Clusters,
+    );
+    let expand = b.pass(
+        "nlist_expand",
+        "nlist_expand",
+        &["params", "cell_start", "nl_count", "nl_base", "nl_mask", "nl_list", "nl_state"],
+        Clusters,
+    );
+    let check = vec![
+        b.pass(
+            "nlist_check",
+            "nlist_check",
+            &["params", "cell_start", "sorted", "pos", "pos_ref", "pos_sorted", "nl_state"],
+            Items(sorted_slots(b.sys).div_ceil(MOTION_CHUNK as u64)),
+        ),
+        b.pass("nlist_decide", "nlist_decide", &["params", "nl_state", "nl_args"], Single),
+    ];
+    let mut rebuild = Vec::new();
+    if !fold_ref {
+        rebuild.push(b.pass("nlist_ref", "nlist_ref", &["params", "pos", "pos_ref"], Particles));
+    }
+    rebuild.extend([build, expand]);
+    CorePasses { binning, force, rebuild, check }
+}
+
+/// The core's passes on sample steps (the fixed step's guard, the depth probe) and the
+/// buffers read back after them.
+fn core_sample(b: &mut Builder<'_>) -> (Vec<Op>, Vec<&'static str>) {
+    use Dispatch::*;
+    let mut sample = Vec::new();
+    let mut sample_reads = Vec::new();
+    if !matches!(b.sys.step, StepPolicy::Adaptive { .. }) {
+        sample.push(Op::Clear("guard"));
+        sample.push(b.pass(
+            "motion_max (guard)",
+            "motion_max",
+            &["params", "pos", "vel", "force", "guard"],
+            MotionChunks,
+        ));
+        sample_reads.push("guard");
+    }
+    if b.sys.probe.is_some() {
+        sample.push(Op::Clear("column_hist"));
+        sample.push(Op::Clear("ball_hist"));
+        sample.push(Op::Clear("counters"));
+        sample.push(b.pass(
+            "depth_histogram",
+            "depth_histogram",
+            &["params", "pos", "column_hist", "ball_hist", "counters", "surface_partials"],
+            Particles,
+        ));
+        sample.push(b.pass("sum_partials (surface)", "sum_partials", &["surface_partials", "surface_total"], Single));
+        sample_reads.extend(["column_hist", "ball_hist", "counters", "surface_total"]);
+    }
+    (sample, sample_reads)
+}
+
+/// Each effect the system names adds itself; the rest add nothing. The adaptive step goes
+/// last, so its maxima follow every other effect's corrections. The step policy names the
+/// adaptive step too (a system may set it directly).
+fn register_effects(b: &mut Builder<'_>, partials: u64) {
+    let sys = b.sys;
+    let mut order: Vec<Effect> = sys.effects.iter().copied().filter(|e| *e != Effect::AdaptiveStep).collect();
+    if matches!(sys.step, StepPolicy::Adaptive { .. }) {
+        order.push(Effect::AdaptiveStep);
+    }
+    for e in order {
+        b.owner = Some(e.name());
+        e.descriptor().register(b, partials);
+    }
+    b.owner = None;
+}
+
+/// The second kick, with the velocity corrections staged after it that follow it directly
+/// fused in (`after_kick`, in order); returns it and how many of them it took over.
+fn second_kick(b: &mut Builder<'_>, after_kick: &[Op], kick_bind: &[&'static str]) -> (Op, usize) {
+    use Dispatch::*;
+    if b.sys.precision == Precision::F64 {
+        let bind = ["params", "step", "force", "pos", "vel", "state64"];
+        return (b.pass("verlet_kick_f64", "verlet_kick_f64", &bind, Particles), 0);
+    }
+    let mut bindings = kick_bind.to_vec();
+    let mut parts = Vec::new();
+    if b.fuses_kick() {
+        for op in after_kick {
+            let Some((_, extra)) = b.fusible.iter().find(|(f, _)| f == op) else { break };
+            let Op::Pass(i) = op else { break };
+            let spec = &b.passes[*i];
+            parts.push(FusedPart { label: spec.label, effect: spec.effect, define: spec.effect.unwrap_or(spec.label) });
+            bindings.extend_from_slice(extra);
+        }
+    }
+    let fused = parts.len();
+    let chunks = parts.iter().any(|p| p.effect == Some(Effect::AdaptiveStep.name()));
+    (b.fused_pass("verlet_kick", "verlet_kick", &bindings, if chunks { MotionChunks } else { Particles }, parts), fused)
+}
+
 impl Plan {
     pub fn new(sys: &System) -> Self {
-        let n = sys.n() as u64;
-        let cells = sys.grid.n_bins();
-        let blocks = cells.div_ceil(SCAN_BLOCK as u64);
-        let groups = dispatch_1d(n, WG as u64, MAX_WORKGROUPS_PER_DIM);
+        let groups = dispatch_1d(sys.n() as u64, WG as u64, MAX_WORKGROUPS_PER_DIM);
         let partials = groups[0] as u64 * groups[1] as u64;
         let adaptive = matches!(sys.step, StepPolicy::Adaptive { .. });
-        let f64_state = sys.precision == Precision::F64;
-
+        let list = sys.skin > 0.0;
         let mut b = Builder {
             sys,
             buffers: Vec::new(),
@@ -319,244 +537,45 @@ impl Plan {
             demand_reads: Vec::new(),
             owner: None,
         };
-        use BufferKind::*;
-        use Dispatch::*;
-        b.buffer("params", std::mem::size_of::<SimParams>() as u64, Uniform, None);
-        b.buffer("step", std::mem::size_of::<StepState>() as u64, Storage, None);
-        b.buffer("pos", 16 * n, Storage, Some(16));
-        b.buffer("vel", 16 * n, Storage, Some(16));
-        b.buffer("force", 16 * n, Storage, Some(16));
-        let slots = sorted_slots(sys);
-        let clusters = slots.div_ceil(CLUSTER as u64);
-        // Every cluster's slots, then the far slot (index n_clusters * CLUSTER, nlist.wgsl's
-        // pad_slot()) that pads the neighbour lists' last groups.
-        b.buffer("pos_sorted", 16 * (clusters * CLUSTER as u64 + 4), Storage, Some(16));
-        b.buffer("cell_of", 4 * n, Storage, Some(4));
-        b.buffer("rank", 4 * n, Storage, Some(4));
-        // Whole clusters, so that the list's kernels read it four slots to a load.
-        b.buffer("sorted", 4 * clusters * CLUSTER as u64, Storage, Some(4));
-        b.buffer("cell_count", 4 * cells, Storage, None);
-        b.buffer("cell_start", 4 * (cells + 1), Storage, None);
-        b.buffer("block_sums", 4 * blocks, Storage, None);
-        if f64_state {
-            // The integrator's state in f64: x, y, z, vx, vy, vz per particle.
-            b.buffer("state64", 48 * n, Storage, Some(48));
-        }
-        if !adaptive {
-            // The fixed step's stability guard: the largest speed and acceleration on sample
-            // steps (same layout as `step`).
-            b.buffer("guard", std::mem::size_of::<StepState>() as u64, Storage, None);
-        }
-        let list = sys.skin > 0.0;
-        if list {
-            // Per cluster of 8: a count, a base slot per stencil row and NL_WORDS mask words
-            // per row (0.5 + 4.5 + 18 B per particle).
-            // nl_base, nl_mask and nl_list are blocked by NL_BLOCK clusters (nlist.wgsl).
-            let blocked = clusters.next_multiple_of(NL_BLOCK);
-            b.buffer("pos_ref", 16 * n, Storage, Some(16));
-            b.buffer("nl_count", 4 * clusters, Storage, Some(1));
-            b.buffer("nl_base", 4 * NL_ROWS * blocked, Storage, Some(5));
-            b.buffer("nl_mask", 4 * NL_ROWS * NL_WORDS * blocked, Storage, Some(18));
-            let cap = list_cap(sys) as u64;
-            b.buffer("nl_list", 4 * cap * blocked, Storage, Some(cap / 2));
-            b.buffer("nl_state", std::mem::size_of::<NlState>() as u64, Storage, None);
-            b.buffer("nl_args", 8 * NL_ARGS as u64, Storage, None);
-        }
-        if let Some(p) = &sys.probe {
-            b.buffer("column_hist", 4 * p.n_hist as u64, Storage, None);
-            b.buffer("ball_hist", 4 * p.n_hist as u64, Storage, None);
-            b.buffer("counters", 16, Storage, None);
-            b.buffer("surface_partials", 8 * partials, Storage, None);
-            b.buffer("surface_total", 8, Storage, None);
-        }
-
-        // No pass clears the counts: they are zero from the buffer's creation, and scan_blocks
-        // zeroes each after its last read. With the list (and pass fusion), bin_count also
-        // saves the positions the list is built from (pos_ref; the `nlist_ref` section of its
-        // stage) instead of a pass of their own.
-        let fold_ref = list && sys.fuse_passes;
-        let mut count_bind = vec!["params", "pos", "cell_count", "cell_of", "rank"];
-        let mut count_parts = Vec::new();
-        if fold_ref {
-            count_bind.push("pos_ref");
-            count_parts.push(FusedPart { label: "nlist_ref", effect: None, define: "nlist_ref" });
-        }
-        let mut binning = vec![b.fused_pass("bin_count", "bin_count", &count_bind, Particles, count_parts)];
-        if list {
-            binning.push(b.pass("nlist_pad", "nlist_pad", &["params", "cell_count"], Rows));
-        }
-        binning.extend([
-            b.pass("scan_blocks", "scan_blocks", &["params", "cell_count", "cell_start", "block_sums"], ScanBlocks),
-            b.pass("scan_block_sums", "scan_block_sums", &["params", "block_sums", "cell_start"], Single),
-            b.pass("scan_add", "scan_add", &["params", "block_sums", "cell_start"], Cells),
-            b.pass("bin_scatter", "bin_scatter", &["params", "cell_of", "rank", "cell_start", "sorted"], Particles),
-            b.pass("bin_order", "bin_order", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Cells),
-        ]);
-        let (force, rebuild, check) = if list {
-            let force = b.pass(
-                "lj_force_list",
-                "lj_force_list",
-                &["params", "cell_start", "sorted", "pos_sorted", "pos_ref", "nl_count", "nl_list", "force"],
-                Clusters,
-            );
-            let build = b.pass(
-                "nlist_build",
-                "nlist_build",
-                &["params", "cell_start", "pos_sorted", "nl_count", "nl_base", "nl_mask", "nl_state"],
-                Clusters,
-            );
-            let expand = b.pass(
-                "nlist_expand",
-                "nlist_expand",
-                &["params", "cell_start", "nl_count", "nl_base", "nl_mask", "nl_list", "nl_state"],
-                Clusters,
-            );
-            let check = vec![
-                b.pass(
-                    "nlist_check",
-                    "nlist_check",
-                    &["params", "cell_start", "sorted", "pos", "pos_ref", "pos_sorted", "nl_state"],
-                    Items(slots.div_ceil(MOTION_CHUNK as u64)),
-                ),
-                b.pass("nlist_decide", "nlist_decide", &["params", "nl_state", "nl_args"], Single),
-            ];
-            let mut rebuild = Vec::new();
-            if !fold_ref {
-                rebuild.push(b.pass("nlist_ref", "nlist_ref", &["params", "pos", "pos_ref"], Particles));
-            }
-            rebuild.extend([build, expand]);
-            (force, rebuild, check)
-        } else {
-            let force =
-                b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
-            (force, Vec::new(), Vec::new())
-        };
+        core_buffers(&mut b, partials);
+        let core = core_passes(&mut b);
         let kick_bind: &[&'static str] = &["params", "step", "force", "pos", "vel"];
-        let kick_drift = if f64_state {
-            b.pass(
-                "verlet_kick_drift_f64",
-                "verlet_kick_drift_f64",
-                &["params", "step", "force", "pos", "vel", "state64"],
-                Particles,
-            )
+        let kick_drift = if sys.precision == Precision::F64 {
+            let bind = ["params", "step", "force", "pos", "vel", "state64"];
+            b.pass("verlet_kick_drift_f64", "verlet_kick_drift_f64", &bind, Dispatch::Particles)
         } else {
-            b.pass("verlet_kick_drift", "verlet_kick_drift", kick_bind, Particles)
+            b.pass("verlet_kick_drift", "verlet_kick_drift", kick_bind, Dispatch::Particles)
         };
-
-        let mut sample = Vec::new();
-        let mut sample_reads = Vec::new();
-        if !adaptive {
-            sample.push(Op::Clear("guard"));
-            sample.push(b.pass(
-                "motion_max (guard)",
-                "motion_max",
-                &["params", "pos", "vel", "force", "guard"],
-                MotionChunks,
-            ));
-            sample_reads.push("guard");
-        }
-        if sys.probe.is_some() {
-            sample.push(Op::Clear("column_hist"));
-            sample.push(Op::Clear("ball_hist"));
-            sample.push(Op::Clear("counters"));
-            sample.push(b.pass(
-                "depth_histogram",
-                "depth_histogram",
-                &["params", "pos", "column_hist", "ball_hist", "counters", "surface_partials"],
-                Particles,
-            ));
-            sample.push(b.pass(
-                "sum_partials (surface)",
-                "sum_partials",
-                &["surface_partials", "surface_total"],
-                Single,
-            ));
-            sample_reads.extend(["column_hist", "ball_hist", "counters", "surface_total"]);
-        }
-
-        // Each effect the system names adds itself; the rest add nothing. The adaptive step
-        // goes last, so its maxima follow every other effect's corrections.
-        // The step policy names the adaptive step too (a system may set it directly).
-        let mut order: Vec<Effect> = sys.effects.iter().copied().filter(|e| *e != Effect::AdaptiveStep).collect();
-        if adaptive {
-            order.push(Effect::AdaptiveStep);
-        }
-        for e in order {
-            b.owner = Some(e.name());
-            e.descriptor().register(&mut b, partials);
-        }
-        b.owner = None;
-
-        // The second kick, with the velocity corrections that follow it directly fused in.
+        let (mut sample, mut sample_reads) = core_sample(&mut b);
+        register_effects(&mut b, partials);
         let after_kick = b.ops(Stage::AfterKick);
-        let mut fused = 0;
-        let kick = if f64_state {
-            b.pass(
-                "verlet_kick_f64",
-                "verlet_kick_f64",
-                &["params", "step", "force", "pos", "vel", "state64"],
-                Particles,
-            )
-        } else {
-            let mut bindings = kick_bind.to_vec();
-            let mut parts = Vec::new();
-            if b.fuses_kick() {
-                for op in &after_kick {
-                    let Some((_, extra)) = b.fusible.iter().find(|(f, _)| f == op) else { break };
-                    let Op::Pass(i) = op else { break };
-                    let spec = &b.passes[*i];
-                    parts.push(FusedPart {
-                        label: spec.label,
-                        effect: spec.effect,
-                        define: spec.effect.unwrap_or(spec.label),
-                    });
-                    bindings.extend_from_slice(extra);
-                    fused += 1;
-                }
-            }
-            let chunks = parts.iter().any(|p| p.effect == Some(Effect::AdaptiveStep.name()));
-            b.fused_pass("verlet_kick", "verlet_kick", &bindings, if chunks { MotionChunks } else { Particles }, parts)
-        };
+        let (kick, fused) = second_kick(&mut b, &after_kick, kick_bind);
 
-        let mut setup = binning.clone();
-        setup.extend(rebuild.iter().copied());
-        setup.push(force);
+        let mut setup = core.binning.clone();
+        setup.extend(core.rebuild.iter().copied());
+        setup.push(core.force);
         setup.extend(b.ops(Stage::Setup));
 
         let mut step = b.ops(Stage::StepStart);
         step.push(kick_drift);
         step.extend(b.ops(Stage::AfterDrift));
         if list {
-            step.extend(check);
+            step.extend(core.check);
             let conditional = |op: &Op| match op {
                 Op::Pass(i) => Op::IfRebuild(*i),
                 other => *other,
             };
-            step.extend(binning.iter().chain(&rebuild).map(conditional));
+            step.extend(core.binning.iter().chain(&core.rebuild).map(conditional));
         } else {
-            step.extend(binning.iter().copied());
+            step.extend(core.binning.iter().copied());
         }
-        step.push(force);
+        step.push(core.force);
         step.push(kick);
         step.extend(after_kick[fused..].iter().copied());
 
         sample.extend(b.ops(Stage::Sample));
         sample_reads.extend(b.sample_reads.iter().copied());
-
-        let mut on_demand: Vec<OnDemand> = Vec::new();
-        for (stage, op) in &b.staged {
-            if let Stage::OnDemand(name) = stage {
-                match on_demand.iter_mut().find(|d| d.name == *name) {
-                    Some(d) => d.ops.push(*op),
-                    None => on_demand.push(OnDemand { name, ops: vec![*op], reads: Vec::new() }),
-                }
-            }
-        }
-        for (name, buf) in &b.demand_reads {
-            if let Some(d) = on_demand.iter_mut().find(|d| d.name == *name) {
-                d.reads.push(buf);
-            }
-        }
+        let on_demand = b.on_demand();
         let clock_reads = if adaptive { vec!["step", "tau_log"] } else { Vec::new() };
 
         let mut plan =
