@@ -1,5 +1,5 @@
 //! The scene file's schema in one place: the keys each table allows, every default and every
-//! allowed range. `validate.rs` reads these; the docs on the public types in `mod.rs` repeat
+//! allowed range. `validate/` reads these; the docs on the public types in `mod.rs` repeat
 //! them for readers.
 
 use std::fmt;
