@@ -460,11 +460,27 @@ pub fn settings(base: &Scene, axes: &Axes, has_f64: bool) -> Vec<Setting> {
         value: None,
         overrides: vec![],
     }];
+    step_settings(&mut out, base, axes, has_f64);
+    model_settings(&mut out, base, axes);
+    geometry_settings(&mut out, base, axes);
+    run_settings(&mut out, base, axes);
+    reference_setting(&mut out, base, axes, has_f64);
+    out
+}
+
+/// The adaptive integrator with bound `d` and the base's step cap (the default cap for a
+/// fixed-step base).
+fn adaptive_like(base: &Scene, d: f64) -> Integrator {
     let cap = match base.integrator {
         Integrator::Adaptive { max_step_fraction, .. } => max_step_fraction,
         Integrator::Fixed { .. } => crate::scene::schema::DEFAULT_MAX_STEP_FRACTION,
     };
-    let adaptive = |d: f64| Integrator::Adaptive { max_displacement: d, max_step_fraction: cap };
+    Integrator::Adaptive { max_displacement: d, max_step_fraction: cap }
+}
+
+/// The settings of the step and precision axes that differ from the base.
+fn step_settings(out: &mut Vec<Setting>, base: &Scene, axes: &Axes, has_f64: bool) {
+    let adaptive = |d: f64| adaptive_like(base, d);
     for &d in &axes.adaptive_bounds {
         if adaptive(d) != base.integrator {
             out.push(Setting {
@@ -496,6 +512,11 @@ pub fn settings(base: &Scene, axes: &Axes, has_f64: bool) -> Vec<Setting> {
             });
         }
     }
+}
+
+/// The settings of the potential and skin axes that differ from the base.
+fn model_settings(out: &mut Vec<Setting>, base: &Scene, axes: &Axes) {
+    let pot = PotentialVariant { potential: base.model.potential, cutoff: base.model.cutoff };
     for p in &axes.potentials {
         if *p != pot {
             out.push(Setting {
@@ -520,6 +541,10 @@ pub fn settings(base: &Scene, axes: &Axes, has_f64: bool) -> Vec<Setting> {
             });
         }
     }
+}
+
+/// The settings of the plate and absorbing-layer axes that differ from the base.
+fn geometry_settings(out: &mut Vec<Setting>, base: &Scene, axes: &Axes) {
     let bp = base_plate(base);
     for p in &axes.plates {
         let same = (p.width_d - bp.width_d).abs() < 1e-9 && (p.thickness_d - bp.thickness_d).abs() < 1e-9;
@@ -563,6 +588,10 @@ pub fn settings(base: &Scene, axes: &Axes, has_f64: bool) -> Vec<Setting> {
         };
         out.push(Setting { label: a.label(), axis: Axis::Absorber, value, overrides });
     }
+}
+
+/// The settings of the stop-rule and resolution axes that differ from the base.
+fn run_settings(out: &mut Vec<Setting>, base: &Scene, axes: &Axes) {
     let bs = base_stop(base);
     for s in &axes.stops {
         if *s != bs {
@@ -583,6 +612,11 @@ pub fn settings(base: &Scene, axes: &Axes, has_f64: bool) -> Vec<Setting> {
             });
         }
     }
+}
+
+/// The reference, added to `out` (or marked on the setting that is it already).
+fn reference_setting(out: &mut Vec<Setting>, base: &Scene, axes: &Axes, has_f64: bool) {
+    let adaptive = |d: f64| adaptive_like(base, d);
     // The reference: the finest step and the f64 state, at the base's resolution.
     let integrator = match axes.adaptive_bounds.iter().copied().reduce(f64::min) {
         Some(d) => match base.integrator {
@@ -625,7 +659,6 @@ pub fn settings(base: &Scene, axes: &Axes, has_f64: bool) -> Vec<Setting> {
     } else {
         out.push(Setting { label, axis: Axis::Reference, value: None, overrides });
     }
-    out
 }
 
 /// Whether the base scene takes the f64 state (some effects correct the f32 state and refuse it).

@@ -114,6 +114,21 @@ fn hd(r: &Row) -> String {
 /// The Markdown report.
 pub fn markdown(study: &Study, scene: &str, adapter: &str, wall_s: Option<f64>) -> String {
     let mut s = String::new();
+    md_settings(&mut s, study, scene, adapter);
+    md_significance(&mut s, study);
+    md_pairing(&mut s, study);
+    md_convergence(&mut s, study);
+    md_cost(&mut s, study);
+    md_recommendations(&mut s, study);
+    md_resolution(&mut s, study);
+    if let Some(w) = wall_s {
+        let _ = writeln!(s, "\nStudy wall time: {w:.0} s (replicas run now; reused ones cost nothing).");
+    }
+    s
+}
+
+/// The settings' table, with its legend.
+fn md_settings(s: &mut String, study: &Study, scene: &str, adapter: &str) {
     let _ = writeln!(
         s,
         "Accuracy–cost study of `{scene}` on {adapter}: {} replicas per setting, replica k of every setting hitting the same impact point.\n",
@@ -148,7 +163,10 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str, wall_s: Option<f64>) 
         "Energy error: max |E(t) − E(0)| / KE(0) (– with the absorbing layer, which removes energy by design). ",
     );
     s.push_str("The resolution settings are compared with the ladder below, not with the reference.\n");
+}
 
+/// Which settings differ from the reference at 2 SE.
+fn md_significance(s: &mut String, study: &Study) {
     // Which settings differ significantly.
     let (mut sig, mut not) = (Vec::new(), Vec::new());
     for (i, r) in study.rows.iter().enumerate() {
@@ -168,7 +186,10 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str, wall_s: Option<f64>) 
     s.push_str("\nAgainst the reference at 2 SE:\n\n");
     let _ = writeln!(s, "- different: {}", if sig.is_empty() { "none".into() } else { sig.join("; ") });
     let _ = writeln!(s, "- not distinguishable: {}", if not.is_empty() { "none".into() } else { not.join("; ") });
+}
 
+/// What pairing the replicas gains: unpaired over paired SE, per setting.
+fn md_pairing(s: &mut String, study: &Study) {
     match study.pairing {
         Some(g) => {
             let verdict = if g.median >= 1.5 {
@@ -198,7 +219,10 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str, wall_s: Option<f64>) 
         }
         None => s.push_str("\nPairing: no setting could be paired with the reference.\n"),
     }
+}
 
+/// Convergence along the step axes: h/d per step and the observed order.
+fn md_convergence(s: &mut String, study: &Study) {
     // Convergence along the step axes.
     for axis in [Axis::AdaptiveStep, Axis::FixedStep] {
         let mut pts: Vec<(f64, &Row)> = study
@@ -244,7 +268,10 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str, wall_s: Option<f64>) 
             );
         }
     }
+}
 
+/// The cost model: wall time against steps × particles.
+fn md_cost(s: &mut String, study: &Study) {
     // The cost model.
     s.push_str("\nCost model: a replica's wall time against steps × particles at the base's particle-steps/s.\n\n");
     s.push_str("| setting | steps/replica | particles | s/replica | model s/replica | measured / model |\n|---|---:|---:|---:|---:|---:|\n");
@@ -260,7 +287,10 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str, wall_s: Option<f64>) 
         );
     }
     s.push_str("\nA ratio above 1: the setting runs fewer particle-steps per second than the base (f64 state, a longer cutoff, the cell gather).\n");
+}
 
+/// The cheapest setting below each error target with 2-SE confidence.
+fn md_recommendations(s: &mut String, study: &Study) {
     s.push_str("\nCheapest setting whose error against the reference is below each target with 2-SE confidence (|difference| + 2 SE < target; the reference excluded):\n\n");
     for rec in &study.recommendations {
         let t = 100.0 * rec.target;
@@ -286,7 +316,10 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str, wall_s: Option<f64>) 
             }
         }
     }
+}
 
+/// The resolution error against the ladder's largest rung.
+fn md_resolution(s: &mut String, study: &Study) {
     s.push_str("\nResolution error (the discretisation, apart from the numerics): ");
     match study.ladder {
         Some(l) => {
@@ -323,10 +356,6 @@ pub fn markdown(study: &Study, scene: &str, adapter: &str, wall_s: Option<f64>) 
             );
         }
     }
-    if let Some(w) = wall_s {
-        let _ = writeln!(s, "\nStudy wall time: {w:.0} s (replicas run now; reused ones cost nothing).");
-    }
-    s
 }
 
 fn base_value(study: &Study, axis: Axis) -> Option<f64> {
