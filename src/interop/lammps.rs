@@ -103,9 +103,17 @@ pub fn default_dump_every_tau(scene: &Scene, setup: &Setup) -> f64 {
 /// `measure.sample_every` steps with a fixed step, so that its frames fall on crater's samples;
 /// [`default_dump_every_tau`] with the adaptive step).
 pub fn deck(scene: &Scene, setup: &Setup, replica: u32, dump_every_us: Option<f64>) -> Deck {
-    let sys = &setup.system;
-    let u = &setup.units;
     let (types, layers) = atom_types(setup);
+    let data = data_file(scene, setup, replica, &types);
+    let mut d = String::new();
+    deck_header(&mut d, scene, setup, replica, layers.len());
+    deck_commands(&mut d, scene, setup, &layers, dump_every_us);
+    Deck { data, input: d }
+}
+
+/// The data file: the box, the masses, each atom's type, start position and velocity.
+fn data_file(scene: &Scene, setup: &Setup, replica: u32, types: &[u32]) -> String {
+    let sys = &setup.system;
     let n_types = TYPE_BASE + LAYER_BINS as u32;
     let g = &sys.grid;
     // The box is crater's grid interior: a particle that reaches the grid's outer shell is
@@ -114,7 +122,6 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32, dump_every_us: Option<f6
     // analyze counts a lost atom as escaped.
     let lo = |k: usize| g.origin[k] + g.cell;
     let hi = |k: usize| g.origin[k] + (g.dims[k] as f64 - 1.0) * g.cell;
-
     let mut data = String::new();
     let _ = writeln!(
         data,
@@ -136,13 +143,13 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32, dump_every_us: Option<f6
     for (i, v) in sys.vel.iter().enumerate() {
         let _ = writeln!(data, "{} {} {} {}", i + 1, v[0] as f64, v[1] as f64, v[2] as f64);
     }
+    data
+}
 
-    let (tau, adaptive) = match sys.step {
-        StepPolicy::Fixed { tau } => (tau, None),
-        StepPolicy::Adaptive { max_displacement, tau_cap } => (tau_cap, Some(max_displacement)),
-    };
-    let end_tau = scene.run.end_us.map(|us| u.from_us(us));
-    let mut d = String::new();
+/// The deck's comment header: units, the scene, how to run it, what differs from crater.
+fn deck_header(d: &mut String, scene: &Scene, setup: &Setup, replica: u32, n_layers: usize) {
+    let u = &setup.units;
+    let n_types = TYPE_BASE + LAYER_BINS as u32;
     let _ = writeln!(
         d,
         "# crater scene `{}` ({}), replica {replica}, exported for LAMMPS by crater {}.",
@@ -187,7 +194,7 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32, dump_every_us: Option<f6
     let _ = writeln!(
         d,
         "# Differences from crater's own run: the absorbing layer is {} `fix viscous` groups assigned",
-        layers.len()
+        n_layers
     );
     let _ = writeln!(d, "# from the start positions (crater damps by the current position, exp(-rate tau) per step);");
     let _ = writeln!(d, "# `fix dt/reset` sets the next step from this one's motion (crater from the step's start);");
@@ -196,6 +203,23 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32, dump_every_us: Option<f6
     let _ =
         writeln!(d, "# the run ends at end_us (crater's stop = \"settled\" is applied afterwards by crater analyze).");
     let _ = writeln!(d);
+}
+
+/// The deck's commands: the model, the groups and fixes, the step, thermo, the dump, the end.
+fn deck_commands(
+    d: &mut String,
+    scene: &Scene,
+    setup: &Setup,
+    layers: &[(u32, f64, usize)],
+    dump_every_us: Option<f64>,
+) {
+    let sys = &setup.system;
+    let u = &setup.units;
+    let (tau, adaptive) = match sys.step {
+        StepPolicy::Fixed { tau } => (tau, None),
+        StepPolicy::Adaptive { max_displacement, tau_cap } => (tau_cap, Some(max_displacement)),
+    };
+    let end_tau = scene.run.end_us.map(|us| u.from_us(us));
     let _ = writeln!(d, "units        lj\natom_style   atomic\nboundary     f f f\natom_modify  map array");
     let _ = writeln!(d, "read_data    {DATA_FILE}");
     let _ = writeln!(d, "pair_style   lj/cut {}", sys.cutoff);
@@ -207,7 +231,7 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32, dump_every_us: Option<f6
     let _ = writeln!(d, "group        base type {TYPE_BASE}");
     let _ = writeln!(d, "group        mobile subtract all base");
     let _ = writeln!(d, "fix          integrate mobile nve");
-    for (t, rate, n) in &layers {
+    for (t, rate, n) in layers {
         let _ = writeln!(d, "group        layer{t} type {t}");
         let _ = writeln!(d, "fix          drag{t} layer{t} viscous {rate:.9e}    # {n} particles, mean rate of crater's profile over the bin");
     }
@@ -248,7 +272,6 @@ pub fn deck(scene: &Scene, setup: &Setup, replica: u32, dump_every_us: Option<f6
         );
     }
     let _ = writeln!(d, "run          {}", scene.run.max_steps);
-    Deck { data, input: d }
 }
 
 /// Writes the decks of every replica of `scene` under `dir` (the folder itself for one
