@@ -157,6 +157,34 @@ fn module_with(ctx: &GpuContext, name: &str, defines: &[&str]) -> Result<wgpu::S
     shaders::module(&ctx.device, name, defines)
 }
 
+/// The buffers the spheres are drawn from: position, velocity, start position and damage
+/// mask (the last two from their effects, where the colour mode needs them; otherwise any
+/// buffer of at least 4 bytes per particle stands in).
+fn instance_sources<'a>(sim: &'a Simulation, view: &View) -> Result<[&'a wgpu::Buffer; 4]> {
+    let (pos, vel) = match (sim.buffer("pos"), sim.buffer("vel")) {
+        (Some(p), Some(v)) => (p, v),
+        _ => return Err(Error::Gpu("the simulation has no pos/vel buffers".into())),
+    };
+    let pos0 = match (view.color, sim.buffer("pos0")) {
+        (_, Some(b)) => b,
+        (ColorMode::Displacement, None) => {
+            return Err(Error::Gpu(
+                "colour mode `displacement` needs the scene's `displacement` effect (initial sites)".into(),
+            ))
+        }
+        (_, None) => pos,
+    };
+    let damage = match (view.color, sim.buffer("damage_mask")) {
+        (_, Some(b)) => b,
+        (ColorMode::Damage, None) => {
+            return Err(Error::Gpu("colour mode `damage` needs the scene's `damage` effect (bond masks)".into()))
+        }
+        // Unused outside the damage mode; any buffer of at least 4 bytes per particle.
+        (_, None) => pos,
+    };
+    Ok([pos, vel, pos0, damage])
+}
+
 /// The sphere impostors' pipeline, its uniform buffer and bind group.
 struct Spheres {
     pipeline: wgpu::RenderPipeline,
@@ -415,27 +443,29 @@ impl Renderer {
 
     /// Draws the particles of `sim` and the overlay into the target.
     pub fn draw(&mut self, ctx: &GpuContext, sim: &Simulation, view: &View, overlay: &OverlayContent) -> Result<()> {
-        let (pos, vel) = match (sim.buffer("pos"), sim.buffer("vel")) {
-            (Some(p), Some(v)) => (p, v),
-            _ => return Err(Error::Gpu("the simulation has no pos/vel buffers".into())),
-        };
-        let pos0 = match (view.color, sim.buffer("pos0")) {
-            (_, Some(b)) => b,
-            (ColorMode::Displacement, None) => {
-                return Err(Error::Gpu(
-                    "colour mode `displacement` needs the scene's `displacement` effect (initial sites)".into(),
-                ))
+        let [pos, vel, pos0, damage] = instance_sources(sim, view)?;
+        let params = self.params(view);
+        ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&params));
+        let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
+        let n = sim.n_particles();
+        // The culled instances need the force kernels' neighbour counts (`force`).
+        let culled = match (self.culling, sim.buffer("force")) {
+            (true, Some(force)) => {
+                self.cull_into(ctx, &mut enc, [pos, vel, pos0, damage, force], n, params.plane, params.cut);
+                true
             }
-            (_, None) => pos,
+            _ => false,
         };
-        let damage = match (view.color, sim.buffer("damage_mask")) {
-            (_, Some(b)) => b,
-            (ColorMode::Damage, None) => {
-                return Err(Error::Gpu("colour mode `damage` needs the scene's `damage` effect (bond masks)".into()))
-            }
-            // Unused outside the damage mode; any buffer of at least 4 bytes per particle.
-            (_, None) => pos,
-        };
+        self.spheres(&mut enc, culled, [pos, vel, pos0, damage], n);
+        self.overlay.paint(ctx, &mut enc, &self.target_view, self.size, overlay);
+        ctx.queue.submit([enc.finish()]);
+        self.last_culled = culled;
+        self.drawn = None;
+        Ok(())
+    }
+
+    /// The uniforms of a frame of `view`.
+    fn params(&self, view: &View) -> RenderParams {
         let aspect = self.size[0] as f32 / self.size[1] as f32;
         let v: Mat4 = view.camera.view();
         let light_world = Vec3::new(-0.4, -0.8, 0.9).normalize();
@@ -444,7 +474,7 @@ impl Renderer {
             Some((n, d)) => ([n.x, n.y, n.z, d], 1),
             None => ([0.0; 4], 0),
         };
-        let params = RenderParams {
+        RenderParams {
             view: v.to_cols_array_2d(),
             proj: view.camera.proj(aspect).to_cols_array_2d(),
             plane,
@@ -464,74 +494,56 @@ impl Renderer {
             cut,
             drift_z: view.drift_z,
             _pad: [0; 2],
-        };
-        ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&params));
-        let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        let n = sim.n_particles();
-        // The culled instances need the force kernels' neighbour counts (`force`).
-        let culled = match (self.culling, sim.buffer("force")) {
-            (true, Some(force)) => {
-                self.cull_into(ctx, &mut enc, [pos, vel, pos0, damage, force], n, plane, cut);
-                true
+        }
+    }
+
+    /// Records the spheres' pass: the culled instances (`culled`) or all `n` particles of
+    /// `instances` (position, velocity, start position, damage mask).
+    fn spheres(&self, enc: &mut wgpu::CommandEncoder, culled: bool, instances: [&wgpu::Buffer; 4], n: usize) {
+        let [pos, vel, pos0, damage] = instances;
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("spheres"),
+            color_attachments: &[Some(match &self.msaa {
+                Some(msaa) => wgpu::RenderPassColorAttachment {
+                    view: msaa,
+                    depth_slice: None,
+                    resolve_target: Some(&self.sphere_view),
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(self.background), store: wgpu::StoreOp::Discard },
+                },
+                None => wgpu::RenderPassColorAttachment {
+                    view: &self.sphere_view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(self.background), store: wgpu::StoreOp::Store },
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth,
+                depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        match (culled, &self.instances) {
+            (true, Some(inst)) => {
+                pass.set_vertex_buffer(0, inst.pos.slice(..));
+                pass.set_vertex_buffer(1, inst.vel.slice(..));
+                pass.set_vertex_buffer(2, inst.pos0.slice(..));
+                pass.set_vertex_buffer(3, inst.damage.slice(..));
+                pass.draw_indirect(&self.args, 0);
             }
-            _ => false,
-        };
-        {
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("spheres"),
-                color_attachments: &[Some(match &self.msaa {
-                    Some(msaa) => wgpu::RenderPassColorAttachment {
-                        view: msaa,
-                        depth_slice: None,
-                        resolve_target: Some(&self.sphere_view),
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(self.background),
-                            store: wgpu::StoreOp::Discard,
-                        },
-                    },
-                    None => wgpu::RenderPassColorAttachment {
-                        view: &self.sphere_view,
-                        depth_slice: None,
-                        resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(self.background),
-                            store: wgpu::StoreOp::Store,
-                        },
-                    },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &self.depth,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, &self.bind_group, &[]);
-            match (culled, &self.instances) {
-                (true, Some(inst)) => {
-                    pass.set_vertex_buffer(0, inst.pos.slice(..));
-                    pass.set_vertex_buffer(1, inst.vel.slice(..));
-                    pass.set_vertex_buffer(2, inst.pos0.slice(..));
-                    pass.set_vertex_buffer(3, inst.damage.slice(..));
-                    pass.draw_indirect(&self.args, 0);
-                }
-                _ => {
-                    pass.set_vertex_buffer(0, pos.slice(..));
-                    pass.set_vertex_buffer(1, vel.slice(..));
-                    pass.set_vertex_buffer(2, pos0.slice(..));
-                    pass.set_vertex_buffer(3, damage.slice(..));
-                    pass.draw(0..4, 0..n as u32);
-                }
+            _ => {
+                pass.set_vertex_buffer(0, pos.slice(..));
+                pass.set_vertex_buffer(1, vel.slice(..));
+                pass.set_vertex_buffer(2, pos0.slice(..));
+                pass.set_vertex_buffer(3, damage.slice(..));
+                pass.draw(0..4, 0..n as u32);
             }
         }
-        self.overlay.paint(ctx, &mut enc, &self.target_view, self.size, overlay);
-        ctx.queue.submit([enc.finish()]);
-        self.last_culled = culled;
-        self.drawn = None;
-        Ok(())
     }
 
     /// Records the cull pass: the particles that can show, copied into the compact instance
