@@ -329,7 +329,16 @@ impl Chart {
         }
 
         // Legend and notes are drawn in pixels on the plotting area.
-        let area = chart.plotting_area().strip_coord_spec();
+        self.legend_and_notes(&chart.plotting_area().strip_coord_spec(), &entries)
+    }
+
+    /// The legend (one entry per named series) and the notes, in opposite corners of `area`.
+    fn legend_and_notes(
+        &self,
+        area: &DrawingArea<BitMapBackend<'_>, Shift>,
+        entries: &[(&str, Style, RGBColor)],
+    ) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<_>| e.to_string();
         let (pw, ph) = area.dim_in_pixel();
         let (pw, ph) = (pw as i32, ph as i32);
         let text = TextStyle::from((FONT, 16).into_font()).color(&BLACK);
