@@ -200,54 +200,8 @@ impl Overlay {
                 painter.text(*pos + egui::vec2(1.0, 1.0), egui::Align2::LEFT_TOP, line, font.clone(), shadow);
                 painter.text(*pos, egui::Align2::LEFT_TOP, line, font.clone(), text);
             }
-            if let (Some((label, lo, hi)), Some(bar)) = (&content.legend, lay.legend_bar) {
-                let n = 64;
-                for k in 0..n {
-                    let x0 = bar.left() + bar.width() * k as f32 / n as f32;
-                    let x1 = bar.left() + bar.width() * (k + 1) as f32 / n as f32;
-                    let r = egui::Rect::from_min_max(egui::pos2(x0, bar.top()), egui::pos2(x1 + 0.5, bar.bottom()));
-                    painter.rect_filled(r, 0.0, viridis((k as f32 + 0.5) / n as f32));
-                }
-                let small = egui::FontId::monospace(lay.small_pt);
-                let (a, b) = legend_values(*lo, *hi);
-                painter.text(bar.left_bottom() + egui::vec2(0.0, 3.0), egui::Align2::LEFT_TOP, a, small.clone(), text);
-                painter.text(
-                    bar.right_bottom() + egui::vec2(0.0, 3.0),
-                    egui::Align2::RIGHT_TOP,
-                    b,
-                    small.clone(),
-                    text,
-                );
-                painter.text(bar.center_top() - egui::vec2(0.0, 2.0), egui::Align2::CENTER_BOTTOM, label, small, text);
-            }
-            if let (Some(ppmm), Some((at, max_len))) = (content.px_per_mm, lay.scale_at) {
-                // A round length near 120 px, no longer than the room left for it.
-                let target_mm = (120.0f32).min(max_len) * ppp / ppmm;
-                let nice = [0.1f32, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0];
-                let mm = nice
-                    .iter()
-                    .copied()
-                    .filter(|m| m * ppmm / ppp <= max_len)
-                    .min_by(|a, b| (a - target_mm).abs().total_cmp(&(b - target_mm).abs()));
-                if let Some(mm) = mm {
-                    let len = mm * ppmm / ppp;
-                    let (x, y) = (at.x, at.y);
-                    painter.line_segment([egui::pos2(x, y), egui::pos2(x + len, y)], egui::Stroke::new(3.0, text));
-                    for xe in [x, x + len] {
-                        painter.line_segment(
-                            [egui::pos2(xe, y - 5.0), egui::pos2(xe, y + 5.0)],
-                            egui::Stroke::new(2.0, text),
-                        );
-                    }
-                    painter.text(
-                        egui::pos2(x + len + 8.0, y),
-                        egui::Align2::LEFT_CENTER,
-                        format!("{mm} mm"),
-                        egui::FontId::monospace(lay.small_pt.max(14.0)),
-                        text,
-                    );
-                }
-            }
+            paint_legend(&painter, &lay, content, text);
+            paint_scale_bar(&painter, &lay, content, ppp, text);
         });
         let prims = self.egui.tessellate(out.shapes, ppp);
         for (id, deltas) in &out.textures_delta.set {
@@ -280,6 +234,53 @@ impl Overlay {
         }
         for id in &out.textures_delta.free {
             self.renderer.free_texture(id);
+        }
+    }
+}
+
+/// The colour legend: a viridis bar with its range and label.
+fn paint_legend(painter: &egui::Painter, lay: &Layout, content: &OverlayContent, text: egui::Color32) {
+    if let (Some((label, lo, hi)), Some(bar)) = (&content.legend, lay.legend_bar) {
+        let n = 64;
+        for k in 0..n {
+            let x0 = bar.left() + bar.width() * k as f32 / n as f32;
+            let x1 = bar.left() + bar.width() * (k + 1) as f32 / n as f32;
+            let r = egui::Rect::from_min_max(egui::pos2(x0, bar.top()), egui::pos2(x1 + 0.5, bar.bottom()));
+            painter.rect_filled(r, 0.0, viridis((k as f32 + 0.5) / n as f32));
+        }
+        let small = egui::FontId::monospace(lay.small_pt);
+        let (a, b) = legend_values(*lo, *hi);
+        painter.text(bar.left_bottom() + egui::vec2(0.0, 3.0), egui::Align2::LEFT_TOP, a, small.clone(), text);
+        painter.text(bar.right_bottom() + egui::vec2(0.0, 3.0), egui::Align2::RIGHT_TOP, b, small.clone(), text);
+        painter.text(bar.center_top() - egui::vec2(0.0, 2.0), egui::Align2::CENTER_BOTTOM, label, small, text);
+    }
+}
+
+/// The scale bar: a round length near 120 px, no longer than the room the layout left.
+fn paint_scale_bar(painter: &egui::Painter, lay: &Layout, content: &OverlayContent, ppp: f32, text: egui::Color32) {
+    if let (Some(ppmm), Some((at, max_len))) = (content.px_per_mm, lay.scale_at) {
+        // A round length near 120 px, no longer than the room left for it.
+        let target_mm = (120.0f32).min(max_len) * ppp / ppmm;
+        let nice = [0.1f32, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0, 20.0, 50.0, 100.0];
+        let mm = nice
+            .iter()
+            .copied()
+            .filter(|m| m * ppmm / ppp <= max_len)
+            .min_by(|a, b| (a - target_mm).abs().total_cmp(&(b - target_mm).abs()));
+        if let Some(mm) = mm {
+            let len = mm * ppmm / ppp;
+            let (x, y) = (at.x, at.y);
+            painter.line_segment([egui::pos2(x, y), egui::pos2(x + len, y)], egui::Stroke::new(3.0, text));
+            for xe in [x, x + len] {
+                painter.line_segment([egui::pos2(xe, y - 5.0), egui::pos2(xe, y + 5.0)], egui::Stroke::new(2.0, text));
+            }
+            painter.text(
+                egui::pos2(x + len + 8.0, y),
+                egui::Align2::LEFT_CENTER,
+                format!("{mm} mm"),
+                egui::FontId::monospace(lay.small_pt.max(14.0)),
+                text,
+            );
         }
     }
 }
