@@ -98,7 +98,7 @@ pub fn write(path: &Path, key: &str, source: &Source, every_us: f64, run: &RunSt
         buffers: sim.buffers.iter().map(|(n, b)| (n.clone(), b.len() as u64)).collect(),
     };
     let json = serde_json::to_vec(&header).map_err(|e| Error::Gpu(format!("encoding the checkpoint: {e}")))?;
-    if serde_json::from_slice::<Header>(&json).is_err() {
+    if run.uncarried || serde_json::from_slice::<Header>(&json).is_err() {
         return Ok(false);
     }
     let state_len = sim.buffers.iter().map(|b| b.1.len()).sum::<usize>();

@@ -103,6 +103,7 @@ pub mod files;
 pub mod gpu;
 pub mod interop;
 pub mod plot;
+pub mod record;
 pub mod render;
 pub mod replicas;
 pub mod report;

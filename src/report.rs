@@ -59,47 +59,6 @@ pub fn energy_csv(out: &RunOutcome) -> Option<String> {
     Some(s)
 }
 
-/// `crater_profile.csv` (the `crater_profile` effect): one row per ring and profile time,
-/// depth positive below the surface; `h_over_d` and `r_over_d` in ball diameters.
-pub fn profile_csv(out: &RunOutcome) -> Option<String> {
-    if out.profiles.is_empty() {
-        return None;
-    }
-    let d = out.summary.ball_diameter_mm;
-    let mut s = String::from("time_us,radius_mm,depth_mm,r_over_d,h_over_d\n");
-    for p in &out.profiles {
-        for &(r, h) in &p.points {
-            s += &format!("{:.6},{:.6},{:.6},{:.6},{:.6}\n", p.time_us, r, h, r / d, h / d);
-        }
-    }
-    Some(s)
-}
-
-/// `phases.csv` (the `phases` effect): the detector's inputs and observables per sample, with
-/// the phase as finally found.
-pub fn phases_csv(out: &RunOutcome) -> Option<String> {
-    if out.phase_rows.is_empty() {
-        return None;
-    }
-    let mut s = String::from(
-        "time_us,phase,front_mm,rear_mm,ball_momentum_kg_m_s,contact_pressure_pa,rear_speed_m_s,front_speed_m_s\n",
-    );
-    for r in &out.phase_rows {
-        s += &format!(
-            "{:.6},{},{:.6},{:.6},{:.9e},{:.6e},{:.3},{:.3}\n",
-            r.time_us,
-            r.phase,
-            r.front_mm,
-            r.rear_mm,
-            r.ball_momentum_kg_m_s,
-            r.contact_pressure_pa,
-            r.rear_speed_m_s,
-            r.front_speed_m_s
-        );
-    }
-    Some(s)
-}
-
 /// Writes summary.json, depth.csv (and energy.csv with the energy effect, and each effect's
 /// own files) to `dir`;
 /// returns the paths written.
@@ -118,12 +77,6 @@ pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
     }
     for (name, text) in &out.files {
         put(name, text.clone())?;
-    }
-    if let Some(e) = profile_csv(out) {
-        put("crater_profile.csv", e)?;
-    }
-    if let Some(e) = phases_csv(out) {
-        put("phases.csv", e)?;
     }
     put("summary.json", json + "\n")?;
     Ok(written)
@@ -462,39 +415,8 @@ pub fn summary_table(s: &Summary) -> String {
         ("adapter", s.adapter.clone()),
         ("effects", if s.effects.is_empty() { "none".into() } else { s.effects.join(", ") }),
     ];
-    let us = |t: Option<f64>| t.map(|t| format!("{t:.2} µs")).unwrap_or_else(|| "not found".into());
-    if let Some(p) = &s.phases {
-        rows.push(("phase I (contact)", us(p.contact_us)));
-        rows.push(("phase II (quasi-steady)", us(p.quasi_steady_us)));
-        rows.push(("phase III (inertial)", us(p.inertial_us)));
-        rows.push(("phase IV (oscillation)", us(p.oscillation_us)));
-    }
-    if let Some(e) = &s.ejecta {
-        rows.push((
-            "ejecta",
-            format!("{} particles, {:.4e} kg, p_z {:.4e} kg m/s", e.count, e.mass_kg, e.momentum_z_kg_m_s),
-        ));
-    }
-    if let Some(d) = &s.damage {
-        rows.push((
-            "damage",
-            format!(
-                "{} particles, {} broken bonds; zone {:.3} mm deep, {:.3} mm radius",
-                d.damaged_particles, d.broken_bonds, d.zone_depth_mm, d.zone_radius_mm
-            ),
-        ));
-    }
-    if let Some(t) = s.plate_thermal_e {
-        rows.push((
-            "plate thermal KE",
-            format!("{t:.4} E per particle ({:.4e} J), plate frame, at the end", t * s.energy_j),
-        ));
-    }
-    if s.effects.iter().any(|e| e == "crater_profile") {
-        rows.push((
-            "crater radius",
-            s.crater_radius_mm.map(|r| format!("{r:.3} mm")).unwrap_or_else(|| "not found".into()),
-        ));
+    for e in s.effects.iter().filter_map(|name| crate::sim::effects::named(name)) {
+        rows.extend(e.descriptor().summary_rows(s));
     }
     let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
     let mut t = String::new();

@@ -7,9 +7,12 @@ use std::time::Instant;
 
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
+pub use crate::record::{
+    DamageSample, DepthSample, EjectaSample, PhaseTimes, Recorded, ReplicaStats, RunOutcome, StopReason, Summary,
+};
 use crate::scene::{Integrator, Potential, Scene, StopRule};
 use crate::sim::depth::{self, Depths};
-use crate::sim::effects::{phases, profile, Column, Recorder};
+use crate::sim::effects::{self, Column, Effect, Observed, Recorder, States};
 use crate::sim::setup::Setup;
 use crate::sim::Simulation;
 use crate::units::impact_parameter;
@@ -31,255 +34,12 @@ pub const DEFAULT_SETTLE_TRANSITS: f64 = 8.0;
 /// its period is several windows long.
 pub const SETTLE_HOLD_WINDOWS: f64 = 1.0;
 
-/// One depth sample, in physical units (and h/d). `Default` is the state before any sample: an
-/// intact plate at rest.
-#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
-pub struct DepthSample {
-    pub steps: u64,
-    pub time_us: f64,
-    /// Crater floor depth below the plate's surface, mm, and over the ball diameter: the
-    /// running median of the last MEDIAN_SAMPLES raw values.
-    pub depth_mm: f64,
-    pub h_over_d: f64,
-    /// The raw crater floor depth of this sample alone, mm.
-    pub depth_raw_mm: f64,
-    /// Projectile-front depth below the surface, mm (negative before contact), and over d.
-    pub front_mm: f64,
-    pub front_over_d: f64,
-    /// Height of the plate's undisturbed surface (it recoils), mm.
-    pub surface_z_mm: f64,
-    pub escaped: u32,
-    /// Kinetic and potential energy, J (the `energy` effect only).
-    pub kinetic_j: Option<f64>,
-    pub potential_j: Option<f64>,
-    /// The impact's phase at this sample, 0 (before contact) to 4, as far as it is known
-    /// yet (the `phases` effect only).
-    pub phase: Option<u8>,
-    /// Ejecta (the `ejecta` effect only).
-    pub ejecta: Option<EjectaSample>,
-    /// Broken bonds and the damaged zone (the `damage` effect only).
-    pub damage: Option<DamageSample>,
-    /// Mean thermal kinetic energy per plate particle in the plate's frame, E (the
-    /// `temperature` effect only).
-    pub plate_thermal_e: Option<f64>,
-    /// The values of the effects' depth.csv columns ([`RunOutcome::columns`]), in order.
-    #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub columns: Vec<f64>,
-}
-
-/// Particles thrown above the surface, physical units.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct EjectaSample {
-    pub count: u32,
-    pub mass_kg: f64,
-    /// Summed momentum, kg m/s: its upward component and its magnitude.
-    pub momentum_z_kg_m_s: f64,
-    pub momentum_kg_m_s: f64,
-}
-
-/// Damage, physical units.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct DamageSample {
-    /// Particles with at least one broken nearest-neighbour bond.
-    pub damaged_particles: u32,
-    pub broken_bonds: u32,
-    /// The damaged zone's depth below the surface near the axis and radius near the surface.
-    pub zone_depth_mm: f64,
-    pub zone_radius_mm: f64,
-}
-
-/// Start times of the impact's phases, µs (`None`: not found in the run).
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct PhaseTimes {
-    pub contact_us: Option<f64>,
-    pub quasi_steady_us: Option<f64>,
-    pub inertial_us: Option<f64>,
-    pub oscillation_us: Option<f64>,
-}
-
-/// One crater profile (the `crater_profile` effect): depth against radius at one time.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ProfileSnapshot {
-    pub time_us: f64,
-    /// (ring centre radius, depth below the surface), mm; depth negative above the surface,
-    /// NaN where the ring holds no filled material.
-    pub points: Vec<(f64, f64)>,
-}
-
-impl ProfileSnapshot {
-    /// The crater's radius: where the profile first comes up to the surface (depth 0),
-    /// interpolated between rings, mm; `None` if it never does within the profile.
-    pub fn crater_radius_mm(&self) -> Option<f64> {
-        let p = &self.points;
-        let first = p.iter().position(|q| q.1.is_finite())?;
-        if p[first].1 <= 0.0 {
-            return None; // no crater at the axis
-        }
-        for w in p[first..].windows(2) {
-            let ((r0, h0), (r1, h1)) = (w[0], w[1]);
-            if h0.is_finite() && h1.is_finite() && h0 > 0.0 && h1 <= 0.0 {
-                return Some(r0 + (r1 - r0) * h0 / (h0 - h1));
-            }
-        }
-        None
-    }
-}
-
 /// What the run's loop reports after each sample.
 #[derive(Debug, Clone)]
 pub struct Progress {
     pub sample: DepthSample,
     pub end_us: Option<f64>,
     pub steps_per_s: f64,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum StopReason {
-    Settled,
-    EndTime,
-    MaxSteps,
-}
-
-/// The run's summary (also written as summary.json).
-#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
-pub struct Summary {
-    pub scene: String,
-    pub metal: String,
-    pub speed_m_s: f64,
-    /// B = rho v^2 / H.
-    pub b: f64,
-    pub ball_particles_requested: u32,
-    pub ball_particles: usize,
-    pub plate_particles: usize,
-    pub ball_diameter_mm: f64,
-    pub a_mm: f64,
-    pub energy_j: f64,
-    pub mass_kg: f64,
-    pub tau_us: f64,
-    pub kappa: Option<f64>,
-    pub cutoff_a: f64,
-    pub potential: String,
-    pub time_step: String,
-    /// Precision of the integrator state, "f32" or "f64" (summaries written before it existed
-    /// read as "f32").
-    #[serde(default = "default_precision")]
-    pub precision: String,
-    pub steps: u64,
-    pub simulated_us: f64,
-    pub stop_reason: StopReason,
-    pub settled: bool,
-    /// Final crater floor depth, mm, and h/d.
-    pub depth_mm: f64,
-    pub h_over_d: f64,
-    /// Final projectile-front depth, mm, and over d.
-    pub front_mm: f64,
-    pub front_over_d: f64,
-    /// The transient maximum of the crater floor depth (running median), mm, over d, and when
-    /// it was reached, µs.
-    #[serde(default)]
-    pub max_depth_mm: f64,
-    #[serde(default)]
-    pub max_h_over_d: f64,
-    #[serde(default)]
-    pub max_depth_us: f64,
-    /// When the settled depth's plateau began, µs (settled runs only).
-    #[serde(default)]
-    pub plateau_from_us: Option<f64>,
-    /// The lateral impact point in the plate's lattice, a (see `sim::setup::impact_offset`).
-    #[serde(default)]
-    pub impact_offset_a: [f64; 2],
-    /// The mean thermal kinetic energy per plate particle in the plate's frame at the end, J
-    /// and in E (the `temperature` effect only).
-    #[serde(default)]
-    pub plate_thermal_j: Option<f64>,
-    #[serde(default)]
-    pub plate_thermal_e: Option<f64>,
-    /// Over the replicas of a scene run with `run.replicas > 1` (absent for one run): their
-    /// number, the mean, standard deviation and standard error of the final h/d and front/d,
-    /// and each replica's value. The single-run fields above then hold the replica means
-    /// (depth, front, h/d, escaped, steps, simulated time), and `settled` is true only if every
-    /// replica settled.
-    #[serde(default, skip_serializing_if = "Option::is_none", flatten)]
-    pub replicas: Option<ReplicaStats>,
-    pub escaped: u32,
-    pub wall_s: f64,
-    pub particle_steps_per_s: f64,
-    pub adapter: String,
-    pub gpu_bytes: u64,
-    /// The effects the run built (`adaptive_step` included with the adaptive step).
-    #[serde(default)]
-    pub effects: Vec<String>,
-    /// Phase start times (the `phases` effect only).
-    pub phases: Option<PhaseTimes>,
-    /// Final ejecta and damage (their effects only).
-    pub ejecta: Option<EjectaSample>,
-    pub damage: Option<DamageSample>,
-    /// The final crater's radius at the surface, mm (the `crater_profile` effect only).
-    pub crater_radius_mm: Option<f64>,
-    /// The keys the effects add through their recorders (see `sim::effects::Recorder`), by
-    /// name; none for the built-in effects, whose keys are the fields above.
-    #[serde(flatten)]
-    pub recorded: Recorded,
-    pub warnings: Vec<String>,
-}
-
-/// Summary keys added by the effects: name and value, in key order.
-pub type Recorded = std::collections::BTreeMap<String, serde_json::Value>;
-
-/// Statistics over a scene's replicas (see [`Summary::replicas`]).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct ReplicaStats {
-    pub replicas: u32,
-    pub seed: u64,
-    /// Replicas that settled (the means and errors cover every replica, settled or not; the
-    /// sweep and the calibration use a set only when all settled).
-    pub replicas_settled: u32,
-    pub h_over_d_mean: f64,
-    /// Sample standard deviation (n - 1); None for one replica.
-    pub h_over_d_std: Option<f64>,
-    pub h_over_d_stderr: Option<f64>,
-    pub replica_h_over_d: Vec<f64>,
-    pub front_over_d_mean: f64,
-    pub front_over_d_std: Option<f64>,
-    pub front_over_d_stderr: Option<f64>,
-    pub replica_front_over_d: Vec<f64>,
-    pub max_h_over_d_mean: f64,
-    pub max_h_over_d_stderr: Option<f64>,
-    pub replica_settled: Vec<bool>,
-    pub replica_offsets_a: Vec<[f64; 2]>,
-    pub replica_wall_s: Vec<f64>,
-}
-
-/// One sample's phase observables (the `phases` effect), physical units.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct PhaseRow {
-    pub time_us: f64,
-    pub phase: u8,
-    pub front_mm: f64,
-    pub rear_mm: f64,
-    pub ball_momentum_kg_m_s: f64,
-    pub contact_pressure_pa: f64,
-    pub rear_speed_m_s: f64,
-    pub front_speed_m_s: f64,
-}
-
-fn default_precision() -> String {
-    "f32".into()
-}
-
-#[derive(Debug, Clone)]
-pub struct RunOutcome {
-    pub summary: Summary,
-    pub samples: Vec<DepthSample>,
-    /// The phase detector's inputs and observables per sample (the `phases` effect only).
-    pub phase_rows: Vec<PhaseRow>,
-    /// Crater profiles, the last one at the end (the `crater_profile` effect only).
-    pub profiles: Vec<ProfileSnapshot>,
-    /// The columns the effects add to depth.csv (each sample's values in
-    /// [`DepthSample::columns`]).
-    pub columns: Vec<Column>,
-    /// The effects' own output files: name and text.
-    pub files: Vec<(&'static str, String)>,
 }
 
 fn describe_step(scene: &Scene) -> String {
@@ -329,14 +89,16 @@ pub struct TrackerState {
 pub struct RunState {
     pub tracker: TrackerState,
     pub samples: Vec<DepthSample>,
-    pub profiles: Vec<ProfileSnapshot>,
-    pub profile_base: Vec<profile::ProfilePoint>,
-    /// The next profile's time, tau (None: no more profiles).
-    pub next_profile: Option<f64>,
-    pub phase_inputs: Vec<phases::PhaseInput>,
-    pub phase_starts: phases::PhaseStarts,
+    /// The effects' host states: every known effect's keys, in table order (see
+    /// [`Recorder::state`] and [`effects::Descriptor::idle_state`]).
+    #[serde(flatten)]
+    pub effects: States,
     /// Wall time spent so far, s.
     pub wall_s: f64,
+    /// An effect's state could not be carried at this sample (see [`effects::carry`]), so no
+    /// checkpoint is written of it. Never set in a checkpoint read back.
+    #[serde(skip)]
+    pub uncarried: bool,
 }
 
 /// Checkpoints of a run: `save` is called with the host's and the device's state at the
@@ -568,35 +330,11 @@ fn run_inner(
 ) -> Result<RunOutcome> {
     let units = &setup.units;
     let sys = &setup.system;
-    let probe = sys.probe.ok_or_else(|| Error::Gpu("a scene run needs the depth probe".into()))?;
+    sys.probe.ok_or_else(|| Error::Gpu("a scene run needs the depth probe".into()))?;
     // What the effects record, each through its own recorder.
-    let mut recorders: Vec<Box<dyn Recorder>> =
-        sys.effects.iter().filter_map(|e| e.descriptor().recorder(setup)).collect();
-    let columns: Vec<Column> = recorders.iter().flat_map(|r| r.columns().iter().copied()).collect();
-    let raw_profile = |sim: &mut Simulation, surface_z: f64| -> Result<Option<Vec<profile::ProfilePoint>>> {
-        let Some(reads) = sim.on_demand(profile::DEMAND)? else { return Ok(None) };
-        let hist: Vec<u32> = reads.first().map(|(_, b)| bytemuck::pod_collect_to_vec(b)).unwrap_or_default();
-        Ok(Some(profile::read(sys, &hist, surface_z)))
-    };
-    let mut profile_base: Vec<profile::ProfilePoint> = Vec::new();
-    let take_profile =
-        |sim: &mut Simulation, surface_z: f64, base: &[profile::ProfilePoint]| -> Result<Option<ProfileSnapshot>> {
-            let Some(raw) = raw_profile(sim, surface_z)? else { return Ok(None) };
-            let points = profile::relative(&raw, base)
-                .iter()
-                .map(|q| (units.length_mm(q.radius), units.length_mm(q.depth)))
-                .collect();
-            Ok(Some(ProfileSnapshot { time_us: units.time_us(sim.time()), points }))
-        };
-    let profile_every = scene.effect_params.profile_every_us.map(|us| units.from_us(us));
-    let mut next_profile = profile_every.unwrap_or(f64::INFINITY);
-    let mut profiles = Vec::new();
-    let with_phases = sys.has_effect(crate::scene::Effect::Phases);
-    let mut phase_inputs: Vec<phases::PhaseInput> = Vec::new();
-    let mut phase_starts = phases::PhaseStarts::default();
-    let nn = setup.info.nn;
-
-    let transit = setup.info.ball_diameter / setup.info.speed;
+    let mut recorders: Vec<(Effect, Box<dyn Recorder>)> =
+        sys.effects.iter().filter_map(|e| Some((*e, e.descriptor().recorder(scene, setup)?))).collect();
+    let columns: Vec<Column> = recorders.iter().flat_map(|r| r.1.columns().iter().copied()).collect();
     let mut tracker = Tracker::new(scene, setup)?;
     let start = Instant::now();
     let mut sim = Simulation::new(ctx.clone(), sys)?;
@@ -609,11 +347,9 @@ fn run_inner(
         sim.restore(&device)?;
         tracker.set_state(host.tracker);
         samples = host.samples;
-        profiles = host.profiles;
-        profile_base = host.profile_base;
-        next_profile = host.next_profile.unwrap_or(f64::INFINITY);
-        phase_inputs = host.phase_inputs;
-        phase_starts = host.phase_starts;
+        for (_, r) in &mut recorders {
+            r.set_state(&host.effects)?;
+        }
         wall_before = host.wall_s;
         resumed = true;
     }
@@ -630,34 +366,10 @@ fn run_inner(
         } else {
             let s = sim.sample()?;
             let mut ds = tracker.observe(&s)?;
-            for r in &mut recorders {
-                r.observe(&s, &mut ds);
-            }
-            let data = s.probe.as_ref().ok_or_else(|| Error::Gpu("depth probe returned nothing".into()))?;
-            let (dep, floor) = tracker.last_depths().expect("a sample was just observed");
-            if with_phases {
-                if let Some(b) = s.effect_read("phase_total") {
-                    let m: Vec<f32> = bytemuck::pod_collect_to_vec(b);
-                    phase_inputs.push(phases::PhaseInput {
-                        time: s.time,
-                        front: dep.front,
-                        rear: phases::rear_height(&probe, &data.ball_hist) - dep.surface_z,
-                        momentum_z: m.first().copied().unwrap_or(0.0) as f64,
-                        depth: floor,
-                    });
-                    phase_starts = phases::detect(&phase_inputs, setup.info.ball_diameter, nn, transit);
-                    ds.phase = Some(phase_starts.at(s.time));
-                }
-            }
-            if samples.is_empty() {
-                // The intact plate's profile, the zero of every later one.
-                profile_base = raw_profile(&mut sim, dep.surface_z)?.unwrap_or_default();
-            }
-            if s.time >= next_profile {
-                if let Some(p) = take_profile(&mut sim, dep.surface_z, &profile_base)? {
-                    profiles.push(p);
-                }
-                next_profile += profile_every.unwrap_or(f64::INFINITY);
+            let (depths, floor) = tracker.last_depths().expect("a sample was just observed");
+            let mut at = Observed { sample: &s, depths, floor, first: samples.is_empty(), sim: &mut sim };
+            for (_, r) in &mut recorders {
+                r.observe(&mut at, &mut ds)?;
             }
             let elapsed = start.elapsed().as_secs_f64();
             on_progress(&Progress {
@@ -673,15 +385,13 @@ fn run_inner(
             }
             if let (Some(t), Some(e), Some(c)) = (next_ck, every_ck, checkpointing.as_mut()) {
                 if s.time >= t {
+                    let (effects, uncarried) = effect_states(&recorders);
                     let host = RunState {
                         tracker: tracker.state(),
                         samples: samples.clone(),
-                        profiles: profiles.clone(),
-                        profile_base: profile_base.clone(),
-                        next_profile: next_profile.is_finite().then_some(next_profile),
-                        phase_inputs: phase_inputs.clone(),
-                        phase_starts,
+                        effects,
                         wall_s: wall_before + start.elapsed().as_secs_f64(),
+                        uncarried,
                     };
                     let device = sim.snapshot()?;
                     (c.save)(&host, &device)?;
@@ -705,11 +415,8 @@ fn run_inner(
         }
     }
     let last = samples.last().cloned().expect("at least one sample");
-    // The final profile, at the last sample's state (unless one was just taken there).
-    if profiles.last().is_none_or(|p: &ProfileSnapshot| (p.time_us - last.time_us).abs() > 1e-9) {
-        if let Some(p) = take_profile(&mut sim, units.from_mm(last.surface_z_mm), &profile_base)? {
-            profiles.push(p);
-        }
+    for (_, r) in &mut recorders {
+        r.finish(&mut sim, &last)?;
     }
     if let Some(w) = watcher.as_mut() {
         (w.watch)(&sim, units.time_us(sim.time()), &last, true)?;
@@ -719,35 +426,31 @@ fn run_inner(
     summary.particle_steps_per_s = last.steps as f64 * sys.n() as f64 / wall_s;
     summary.adapter = ctx.adapter_name();
     summary.gpu_bytes = sim.plan().total_bytes();
-    summary.phases = with_phases.then(|| PhaseTimes {
-        contact_us: phase_starts.contact.map(|t| units.time_us(t)),
-        quasi_steady_us: phase_starts.quasi_steady.map(|t| units.time_us(t)),
-        inertial_us: phase_starts.inertial.map(|t| units.time_us(t)),
-        oscillation_us: phase_starts.oscillation.map(|t| units.time_us(t)),
-    });
-    for r in &recorders {
+    for (_, r) in &recorders {
         r.summarise(&last, &mut summary);
     }
-    summary.crater_radius_mm = profiles.last().and_then(|p| p.crater_radius_mm());
-    let obs = phases::observables(&phase_inputs, setup.info.ball_diameter, nn);
-    let pressure_pa = units.energy_j / units.a_m.powi(3);
-    let phase_rows = phase_inputs
-        .iter()
-        .zip(&obs)
-        .map(|(x, o)| PhaseRow {
-            time_us: units.time_us(x.time),
-            phase: phase_starts.at(x.time),
-            front_mm: units.length_mm(x.front),
-            rear_mm: units.length_mm(x.rear),
-            ball_momentum_kg_m_s: x.momentum_z * units.mass_kg * units.speed_m_s(1.0),
-            contact_pressure_pa: o.pressure * pressure_pa,
-            rear_speed_m_s: units.speed_m_s(o.rear_speed),
-            front_speed_m_s: units.speed_m_s(o.front_speed),
-        })
-        .collect();
-    let mut out = RunOutcome { summary, samples, profiles, phase_rows, columns, files: Vec::new() };
-    out.files = recorders.iter().flat_map(|r| r.files(&out)).collect();
+    let mut out = RunOutcome { summary, samples, columns, files: Vec::new() };
+    out.files = recorders.iter().flat_map(|r| r.1.files(&out)).collect();
     Ok(out)
+}
+
+/// The effects' host states for a checkpoint: every known effect's keys in table order, from
+/// its recorder when the run has one and its idle state when not; and whether a recorder's
+/// state could not be carried.
+fn effect_states(recorders: &[(Effect, Box<dyn Recorder>)]) -> (States, bool) {
+    let mut states = Vec::new();
+    let mut uncarried = false;
+    for e in effects::known() {
+        let state = match recorders.iter().find(|(r, _)| *r == e) {
+            Some((_, r)) => r.state().unwrap_or_else(|| {
+                uncarried = true;
+                Vec::new()
+            }),
+            None => e.descriptor().idle_state(),
+        };
+        states.extend(state.into_iter().map(|(k, v)| (k.to_string(), v)));
+    }
+    (States(states), uncarried)
 }
 
 /// The summary of a run from its tracker and last sample: the scene's facts, the final and

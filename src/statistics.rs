@@ -138,10 +138,10 @@ pub fn combine(runs: Vec<ReplicaRun>, seed: u64, scene_warnings: &[String]) -> R
             .unwrap_or(StopReason::Settled);
         summary.plateau_from_us =
             if summary.settled { runs.iter().filter_map(|r| r.summary.plateau_from_us).reduce(f64::max) } else { None };
-        summary.plate_thermal_e =
-            runs.iter().map(|r| r.summary.plate_thermal_e).sum::<Option<f64>>().map(|t| t / n as f64);
-        summary.plate_thermal_j =
-            runs.iter().map(|r| r.summary.plate_thermal_j).sum::<Option<f64>>().map(|t| t / n as f64);
+        let all: Vec<&Summary> = runs.iter().map(|r| &r.summary).collect();
+        for e in first.effects.iter().filter_map(|name| crate::sim::effects::named(name)) {
+            e.descriptor().over_replicas(&all, &mut summary);
+        }
         summary.impact_offset_a = [0.0, 0.0];
         let mut warnings: Vec<String> = scene_warnings.to_vec();
         for r in &runs {

@@ -11,10 +11,9 @@ use std::path::Path;
 use common::{gpu, gpu_lock};
 use crater::run::{DepthSample, Summary};
 use crater::scene::Scene;
-use crater::sim::effects::{self, Column, Descriptor, Recorder};
+use crater::sim::effects::{self, Column, Descriptor, Observed, Recorder};
 use crater::sim::plan::{BufferKind, Builder, Dispatch, Plan, Stage};
 use crater::sim::setup::{self, Setup};
-use crater::sim::Sample;
 use crater::units::Units;
 
 /// The toy effect: the ball's z momentum on every sample.
@@ -40,7 +39,7 @@ impl Descriptor for Toy {
         b.read_on_sample("toy_total");
     }
 
-    fn recorder(&self, setup: &Setup) -> Option<Box<dyn Recorder>> {
+    fn recorder(&self, _scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
         Some(Box::new(ToyRecorder { units: setup.units }))
     }
 }
@@ -56,10 +55,11 @@ impl Recorder for ToyRecorder {
         COLUMNS
     }
 
-    fn observe(&mut self, s: &Sample, ds: &mut DepthSample) {
-        let m: Vec<f32> = s.effect_read("toy_total").map(bytemuck::pod_collect_to_vec).unwrap_or_default();
+    fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> crater::Result<()> {
+        let m: Vec<f32> = at.sample.effect_read("toy_total").map(bytemuck::pod_collect_to_vec).unwrap_or_default();
         let pz = m.first().copied().unwrap_or(0.0) as f64;
         ds.columns.push(pz * self.units.mass_kg * self.units.speed_m_s(1.0));
+        Ok(())
     }
 
     fn summarise(&self, last: &DepthSample, summary: &mut Summary) {

@@ -203,14 +203,7 @@ pub fn analyze_frames(
     let mut summary = run::summarise(scene, &setup, &tracker, &last, reason, started.elapsed().as_secs_f64());
     summary.adapter = format!("LAMMPS dump {} (crater analyze, CPU f64)", path.display());
     summary.effects = Vec::new();
-    Ok(RunOutcome {
-        summary,
-        samples,
-        phase_rows: Vec::new(),
-        profiles: Vec::new(),
-        columns: Vec::new(),
-        files: Vec::new(),
-    })
+    Ok(RunOutcome { summary, samples, columns: Vec::new(), files: Vec::new() })
 }
 
 /// Several dumps of one scene's replicas (in replica order), analyzed and combined as

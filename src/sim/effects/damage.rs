@@ -9,13 +9,13 @@
 use bytemuck::{Pod, Zeroable};
 use glam::DVec3;
 
-use super::Recorder;
-use crate::run::{DamageSample, DepthSample, RunOutcome, Summary};
-use crate::scene::{schema, EffectParams, ParamTable};
+use super::{Observed, Recorder};
+use crate::error::Result;
+use crate::record::{DamageSample, DepthSample, RunOutcome, Summary};
+use crate::scene::{schema, EffectParams, ParamTable, Scene};
 use crate::sim::params::flags;
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Op, Stage};
 use crate::sim::setup::{Setup, System};
-use crate::sim::Sample;
 use crate::units::Units;
 use crate::SceneError;
 
@@ -211,7 +211,18 @@ impl super::Descriptor for Damage {
         init(buffer, sys)
     }
 
-    fn recorder(&self, setup: &Setup) -> Option<Box<dyn Recorder>> {
+    fn summary_rows(&self, s: &Summary) -> Vec<(&'static str, String)> {
+        let Some(d) = &s.damage else { return Vec::new() };
+        vec![(
+            "damage",
+            format!(
+                "{} particles, {} broken bonds; zone {:.3} mm deep, {:.3} mm radius",
+                d.damaged_particles, d.broken_bonds, d.zone_depth_mm, d.zone_radius_mm
+            ),
+        )]
+    }
+
+    fn recorder(&self, _scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
         Some(Box::new(DamageRecorder { units: setup.units, params: params(&setup.system) }))
     }
 }
@@ -223,7 +234,8 @@ struct DamageRecorder {
 }
 
 impl Recorder for DamageRecorder {
-    fn observe(&mut self, s: &Sample, ds: &mut DepthSample) {
+    fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()> {
+        let s = at.sample;
         let units = &self.units;
         ds.damage = s.effect_read("damage_hist").map(|b| {
             let r = decode(&self.params, &bytemuck::pod_collect_to_vec::<u8, u32>(b));
@@ -234,6 +246,7 @@ impl Recorder for DamageRecorder {
                 zone_radius_mm: units.length_mm(r.zone_radius),
             }
         });
+        Ok(())
     }
 
     fn summarise(&self, last: &DepthSample, summary: &mut Summary) {

@@ -5,12 +5,12 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use super::Recorder;
-use crate::run::{DepthSample, EjectaSample, RunOutcome, Summary};
-use crate::scene::{schema, EffectParams, ParamTable};
+use super::{Observed, Recorder};
+use crate::error::Result;
+use crate::record::{DepthSample, EjectaSample, RunOutcome, Summary};
+use crate::scene::{schema, EffectParams, ParamTable, Scene};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::{Setup, System};
-use crate::sim::Sample;
 use crate::units::Units;
 use crate::SceneError;
 
@@ -86,7 +86,12 @@ impl super::Descriptor for Ejecta {
         init(buffer, sys)
     }
 
-    fn recorder(&self, setup: &Setup) -> Option<Box<dyn Recorder>> {
+    fn summary_rows(&self, s: &Summary) -> Vec<(&'static str, String)> {
+        let Some(e) = &s.ejecta else { return Vec::new() };
+        vec![("ejecta", format!("{} particles, {:.4e} kg, p_z {:.4e} kg m/s", e.count, e.mass_kg, e.momentum_z_kg_m_s))]
+    }
+
+    fn recorder(&self, _scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
         Some(Box::new(EjectaRecorder { units: setup.units }))
     }
 }
@@ -97,7 +102,8 @@ struct EjectaRecorder {
 }
 
 impl Recorder for EjectaRecorder {
-    fn observe(&mut self, s: &Sample, ds: &mut DepthSample) {
+    fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()> {
+        let s = at.sample;
         let units = &self.units;
         ds.ejecta = s.effect_read("ejecta_total").map(|b| {
             let r = read(&bytemuck::pod_collect_to_vec::<u8, f32>(b));
@@ -110,6 +116,7 @@ impl Recorder for EjectaRecorder {
                 momentum_kg_m_s: (px * px + py * py + pz * pz).sqrt() * p,
             }
         });
+        Ok(())
     }
 
     fn summarise(&self, last: &DepthSample, summary: &mut Summary) {

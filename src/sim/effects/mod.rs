@@ -25,10 +25,16 @@ pub mod temperature;
 
 use std::sync::RwLock;
 
-use crate::run::{DepthSample, RunOutcome, Summary};
+use serde_json::value::RawValue;
+
+use crate::error::{Error, Result};
+pub use crate::record::Column;
+use crate::record::{DepthSample, RunOutcome, Summary};
+use crate::scene::Scene;
+use crate::sim::depth::Depths;
 use crate::sim::plan::Builder;
 use crate::sim::setup::{Setup, System};
-use crate::sim::Sample;
+use crate::sim::{Sample, Simulation};
 
 /// Effect parameters in reduced units (a, tau), resolved at set-up from the scene's
 /// `[effect_params]` and the plate's geometry.
@@ -95,7 +101,7 @@ pub trait Descriptor: Sync {
         &self,
         _table: &crate::scene::ParamTable<'_>,
         _p: &mut crate::scene::EffectParams,
-    ) -> Result<(), crate::SceneError> {
+    ) -> std::result::Result<(), crate::SceneError> {
         Ok(())
     }
     /// Adds its buffers, passes and read-backs to the plan. `partials` is the number of
@@ -105,39 +111,124 @@ pub trait Descriptor: Sync {
     fn init(&self, _buffer: &str, _sys: &System) -> Option<Vec<u8>> {
         None
     }
-    /// What it records in a run of `setup`, or `None` if it records nothing there.
-    fn recorder(&self, _setup: &Setup) -> Option<Box<dyn Recorder>> {
+    /// What it records in a run of `scene` from `setup`, or `None` if it records nothing there.
+    fn recorder(&self, _scene: &Scene, _setup: &Setup) -> Option<Box<dyn Recorder>> {
         None
     }
+    /// The host state a checkpoint holds for it when it is not in the run: its recorder's
+    /// keys with their values before any sample (none by default). A checkpoint's header holds
+    /// every effect's keys, in table order, whichever effects the run has, so that the format
+    /// stays one.
+    fn idle_state(&self) -> State {
+        Vec::new()
+    }
+    /// Its lines in the summary table printed after a run (label, value), from the summary
+    /// of a run it was in (none by default).
+    fn summary_rows(&self, _s: &Summary) -> Vec<(&'static str, String)> {
+        Vec::new()
+    }
+    /// Its summary keys over replicas: `into` holds the first replica's summary, to be
+    /// given the mean (or other rule) over `replicas`, every replica in order (the first
+    /// replica's values are kept by default).
+    fn over_replicas(&self, _replicas: &[&Summary], _into: &mut Summary) {}
 }
 
-/// One column an effect adds to depth.csv: written as `NAME_UNIT` (`ball_pz_kg_m_s`), one
-/// value per sample.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Column {
-    pub name: &'static str,
-    /// The unit, in the file names' spelling (`mm`, `us`, `kg_m_s`, `j`).
-    pub unit: &'static str,
+/// An effect's host state in a checkpoint: its keys in the header's run state, in order,
+/// each with its value as JSON text.
+pub type State = Vec<(&'static str, Box<RawValue>)>;
+
+/// One key of a [`State`]: `value` as JSON, or `None` when the JSON does not read back as a
+/// `T` (a non-finite number, which JSON cannot carry; that checkpoint is skipped).
+pub fn carry<T: serde::de::DeserializeOwned>(
+    key: &'static str,
+    value: &(impl serde::Serialize + ?Sized),
+) -> Option<(&'static str, Box<RawValue>)> {
+    let raw = serde_json::value::to_raw_value(value).ok()?;
+    serde_json::from_str::<T>(raw.get()).is_ok().then_some((key, raw))
 }
 
-impl Column {
-    /// The column's header in depth.csv.
-    pub fn header(&self) -> String {
-        format!("{}_{}", self.name, self.unit)
+/// The effects' host states in a checkpoint's run state: key and JSON value, in the header's
+/// order (a JSON object, written as its entries are listed).
+#[derive(Debug, Clone, Default)]
+pub struct States(pub Vec<(String, Box<RawValue>)>);
+
+impl States {
+    /// The value of `key`, read as `T`; an error names the key when it is missing or does not
+    /// read.
+    pub fn get<T: serde::de::DeserializeOwned>(&self, key: &str) -> Result<T> {
+        let bad = |why: String| Error::Input(format!("checkpoint: the run state's `{key}`: {why}"));
+        let (_, raw) = self.0.iter().find(|(k, _)| k == key).ok_or_else(|| bad("missing".into()))?;
+        serde_json::from_str(raw.get()).map_err(|e| bad(e.to_string()))
     }
 }
 
-/// An effect's part in one run: it decodes the effect's read-backs of each sample, writes the
-/// effect's own files and its summary keys. `run` and `report` call it and never name an
-/// effect.
+impl serde::Serialize for States {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(self.0.len()))?;
+        for (k, v) in &self.0 {
+            m.serialize_entry(k, v)?;
+        }
+        m.end()
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for States {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        struct Entries;
+        impl<'de> serde::de::Visitor<'de> for Entries {
+            type Value = States;
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("the effects' states, key by key")
+            }
+            fn visit_map<A: serde::de::MapAccess<'de>>(self, mut m: A) -> std::result::Result<States, A::Error> {
+                let mut out = Vec::new();
+                while let Some((k, v)) = m.next_entry::<String, serde_json::Value>()? {
+                    out.push((k, serde_json::value::to_raw_value(&v).map_err(serde::de::Error::custom)?));
+                }
+                Ok(States(out))
+            }
+        }
+        d.deserialize_map(Entries)
+    }
+}
+
+/// What a recorder is shown of one sample: the sample's read-backs, the depth probe's reading
+/// of it, and the simulation at that sample (for on-demand sequences).
+pub struct Observed<'a> {
+    pub sample: &'a Sample,
+    /// The probe's depths (reduced units) and the running-median crater floor, a.
+    pub depths: Depths,
+    pub floor: f64,
+    /// Whether this is the run's first sample.
+    pub first: bool,
+    pub sim: &'a mut Simulation,
+}
+
+/// An effect's part in one run: it decodes the effect's read-backs of each sample, keeps the
+/// effect's host state (and carries it through checkpoints), writes the effect's own files
+/// and its summary keys. `run` and `report` call it and never name an effect.
 pub trait Recorder {
     /// The columns it adds to depth.csv, in order (none by default).
     fn columns(&self) -> &'static [Column] {
         &[]
     }
-    /// Decodes one sample's read-backs into the depth sample: its typed fields, and one value
-    /// per [`Recorder::columns`] appended to `ds.columns`.
-    fn observe(&mut self, s: &Sample, ds: &mut DepthSample);
+    /// Decodes one sample into the depth sample: its typed fields, and one value per
+    /// [`Recorder::columns`] appended to `ds.columns`.
+    fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()>;
+    /// After the last sample, with the simulation at its state (nothing by default).
+    fn finish(&mut self, _sim: &mut Simulation, _last: &DepthSample) -> Result<()> {
+        Ok(())
+    }
+    /// Its host state for a checkpoint (its [`Descriptor::idle_state`]'s keys), or `None` when
+    /// it cannot be carried now (see [`carry`]).
+    fn state(&self) -> Option<State> {
+        Some(Vec::new())
+    }
+    /// Takes up the host state of a checkpoint.
+    fn set_state(&mut self, _states: &States) -> Result<()> {
+        Ok(())
+    }
     /// Adds its keys to the run's summary, from the last sample.
     fn summarise(&self, _last: &DepthSample, _summary: &mut Summary) {}
     /// Its own output files (name, text), from the finished run.

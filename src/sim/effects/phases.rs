@@ -21,8 +21,13 @@
 //! Speeds and forces are central differences over neighbouring samples, smoothed over
 //! three, so a phase is known one to two samples (and for IV a window) after it starts.
 
+use super::{carry, Observed, Recorder, State, States};
+use crate::error::Result;
+use crate::record::{DepthSample, PhaseTimes, RunOutcome, Summary};
+use crate::scene::Scene;
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
-use crate::sim::setup::ProbeConfig;
+use crate::sim::setup::{ProbeConfig, Setup};
+use crate::units::Units;
 
 pub const STEADY: f64 = 0.1;
 pub const USED_UP_RATIO: f64 = 1.2;
@@ -208,5 +213,123 @@ impl super::Descriptor for Phases {
 
     fn register(&self, b: &mut Builder<'_>, partials: u64) {
         register(b, partials)
+    }
+
+    fn recorder(&self, _scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
+        let info = &setup.info;
+        Some(Box::new(PhasesRecorder {
+            units: setup.units,
+            probe: setup.system.probe?,
+            ball_diameter: info.ball_diameter,
+            nn: info.nn,
+            transit: info.ball_diameter / info.speed,
+            inputs: Vec::new(),
+            starts: PhaseStarts::default(),
+        }))
+    }
+
+    fn idle_state(&self) -> State {
+        state(&[], &PhaseStarts::default()).unwrap_or_default()
+    }
+
+    fn summary_rows(&self, s: &Summary) -> Vec<(&'static str, String)> {
+        let Some(p) = &s.phases else { return Vec::new() };
+        let us = |t: Option<f64>| t.map(|t| format!("{t:.2} µs")).unwrap_or_else(|| "not found".into());
+        vec![
+            ("phase I (contact)", us(p.contact_us)),
+            ("phase II (quasi-steady)", us(p.quasi_steady_us)),
+            ("phase III (inertial)", us(p.inertial_us)),
+            ("phase IV (oscillation)", us(p.oscillation_us)),
+        ]
+    }
+}
+
+/// The recorder's host state: the detector's inputs so far and the starts found in them.
+fn state(inputs: &[PhaseInput], starts: &PhaseStarts) -> Option<State> {
+    Some(vec![carry::<Vec<PhaseInput>>("phase_inputs", inputs)?, carry::<PhaseStarts>("phase_starts", starts)?])
+}
+
+/// Gathers the detector's inputs sample by sample and finds the phase starts in them; writes
+/// `phases.csv` and the summary's `phases`.
+struct PhasesRecorder {
+    units: Units,
+    probe: ProbeConfig,
+    /// Ball diameter and nearest-neighbour distance, a; the ball's transit time d/v, tau.
+    ball_diameter: f64,
+    nn: f64,
+    transit: f64,
+    inputs: Vec<PhaseInput>,
+    starts: PhaseStarts,
+}
+
+impl Recorder for PhasesRecorder {
+    fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()> {
+        let s = at.sample;
+        let (Some(b), Some(data)) = (s.effect_read("phase_total"), s.probe.as_ref()) else { return Ok(()) };
+        let m: Vec<f32> = bytemuck::pod_collect_to_vec(b);
+        self.inputs.push(PhaseInput {
+            time: s.time,
+            front: at.depths.front,
+            rear: rear_height(&self.probe, &data.ball_hist) - at.depths.surface_z,
+            momentum_z: m.first().copied().unwrap_or(0.0) as f64,
+            depth: at.floor,
+        });
+        self.starts = detect(&self.inputs, self.ball_diameter, self.nn, self.transit);
+        ds.phase = Some(self.starts.at(s.time));
+        Ok(())
+    }
+
+    fn state(&self) -> Option<State> {
+        state(&self.inputs, &self.starts)
+    }
+
+    fn set_state(&mut self, states: &States) -> Result<()> {
+        self.inputs = states.get("phase_inputs")?;
+        self.starts = states.get("phase_starts")?;
+        Ok(())
+    }
+
+    fn summarise(&self, _last: &DepthSample, summary: &mut Summary) {
+        let us = |t: Option<f64>| t.map(|t| self.units.time_us(t));
+        summary.phases = Some(PhaseTimes {
+            contact_us: us(self.starts.contact),
+            quasi_steady_us: us(self.starts.quasi_steady),
+            inertial_us: us(self.starts.inertial),
+            oscillation_us: us(self.starts.oscillation),
+        });
+    }
+
+    fn files(&self, _out: &RunOutcome) -> Vec<(&'static str, String)> {
+        self.csv().map(|t| ("phases.csv", t)).into_iter().collect()
+    }
+}
+
+impl PhasesRecorder {
+    /// `phases.csv`: the detector's inputs and observables per sample, physical units, with
+    /// the phase as finally found.
+    fn csv(&self) -> Option<String> {
+        if self.inputs.is_empty() {
+            return None;
+        }
+        let units = &self.units;
+        let pressure_pa = units.energy_j / units.a_m.powi(3);
+        let obs = observables(&self.inputs, self.ball_diameter, self.nn);
+        let mut s = String::from(
+            "time_us,phase,front_mm,rear_mm,ball_momentum_kg_m_s,contact_pressure_pa,rear_speed_m_s,front_speed_m_s\n",
+        );
+        for (x, o) in self.inputs.iter().zip(&obs) {
+            s += &format!(
+                "{:.6},{},{:.6},{:.6},{:.9e},{:.6e},{:.3},{:.3}\n",
+                units.time_us(x.time),
+                self.starts.at(x.time),
+                units.length_mm(x.front),
+                units.length_mm(x.rear),
+                x.momentum_z * units.mass_kg * units.speed_m_s(1.0),
+                o.pressure * pressure_pa,
+                units.speed_m_s(o.rear_speed),
+                units.speed_m_s(o.front_speed)
+            );
+        }
+        Some(s)
     }
 }

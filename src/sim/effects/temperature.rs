@@ -5,11 +5,12 @@
 //! (sum v^2 - |sum v|^2 / N) / (2 N), in E per particle (m = 1). Coherent wave motion counts
 //! as well as heat: the figure is the plate's kinetic energy apart from its drift.
 
-use super::Recorder;
-use crate::run::{DepthSample, RunOutcome, Summary};
+use super::{Observed, Recorder};
+use crate::error::Result;
+use crate::record::{DepthSample, RunOutcome, Summary};
+use crate::scene::Scene;
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::Setup;
-use crate::sim::Sample;
 use crate::units::Units;
 
 pub fn register(b: &mut Builder<'_>, partials: u64) {
@@ -66,7 +67,19 @@ impl super::Descriptor for Temperature {
         register(b, partials)
     }
 
-    fn recorder(&self, setup: &Setup) -> Option<Box<dyn Recorder>> {
+    fn summary_rows(&self, s: &Summary) -> Vec<(&'static str, String)> {
+        let Some(t) = s.plate_thermal_e else { return Vec::new() };
+        vec![("plate thermal KE", format!("{t:.4} E per particle ({:.4e} J), plate frame, at the end", t * s.energy_j))]
+    }
+
+    /// The mean over the replicas, when each has one.
+    fn over_replicas(&self, replicas: &[&Summary], into: &mut Summary) {
+        let n = replicas.len() as f64;
+        into.plate_thermal_e = replicas.iter().map(|s| s.plate_thermal_e).sum::<Option<f64>>().map(|t| t / n);
+        into.plate_thermal_j = replicas.iter().map(|s| s.plate_thermal_j).sum::<Option<f64>>().map(|t| t / n);
+    }
+
+    fn recorder(&self, _scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
         Some(Box::new(TemperatureRecorder { units: setup.units }))
     }
 }
@@ -77,13 +90,15 @@ struct TemperatureRecorder {
 }
 
 impl Recorder for TemperatureRecorder {
-    fn observe(&mut self, s: &Sample, ds: &mut DepthSample) {
+    fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()> {
+        let s = at.sample;
         ds.plate_thermal_e = match (s.effect_read("thermal_total"), s.effect_read("thermal_count_total")) {
             (Some(t), Some(c)) => {
                 read(&bytemuck::pod_collect_to_vec::<u8, f32>(t), &bytemuck::pod_collect_to_vec::<u8, f32>(c))
             }
             _ => None,
         };
+        Ok(())
     }
 
     fn summarise(&self, last: &DepthSample, summary: &mut Summary) {

@@ -1,0 +1,217 @@
+//! What a run records, as plain data: the depth samples, the summary (summary.json), the
+//! effects' depth.csv columns and files. It sits below both the run loop and the effects,
+//! which fill it (`run` re-exports it), and imports neither.
+
+/// One column an effect adds to depth.csv: written as `NAME_UNIT` (`ball_pz_kg_m_s`), one
+/// value per sample.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Column {
+    pub name: &'static str,
+    /// The unit, in the file names' spelling (`mm`, `us`, `kg_m_s`, `j`).
+    pub unit: &'static str,
+}
+
+impl Column {
+    /// The column's header in depth.csv.
+    pub fn header(&self) -> String {
+        format!("{}_{}", self.name, self.unit)
+    }
+}
+
+/// One depth sample, in physical units (and h/d). `Default` is the state before any sample: an
+/// intact plate at rest.
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
+pub struct DepthSample {
+    pub steps: u64,
+    pub time_us: f64,
+    /// Crater floor depth below the plate's surface, mm, and over the ball diameter: the
+    /// running median of the last MEDIAN_SAMPLES raw values.
+    pub depth_mm: f64,
+    pub h_over_d: f64,
+    /// The raw crater floor depth of this sample alone, mm.
+    pub depth_raw_mm: f64,
+    /// Projectile-front depth below the surface, mm (negative before contact), and over d.
+    pub front_mm: f64,
+    pub front_over_d: f64,
+    /// Height of the plate's undisturbed surface (it recoils), mm.
+    pub surface_z_mm: f64,
+    pub escaped: u32,
+    /// Kinetic and potential energy, J (the `energy` effect only).
+    pub kinetic_j: Option<f64>,
+    pub potential_j: Option<f64>,
+    /// The impact's phase at this sample, 0 (before contact) to 4, as far as it is known
+    /// yet (the `phases` effect only).
+    pub phase: Option<u8>,
+    /// Ejecta (the `ejecta` effect only).
+    pub ejecta: Option<EjectaSample>,
+    /// Broken bonds and the damaged zone (the `damage` effect only).
+    pub damage: Option<DamageSample>,
+    /// Mean thermal kinetic energy per plate particle in the plate's frame, E (the
+    /// `temperature` effect only).
+    pub plate_thermal_e: Option<f64>,
+    /// The values of the effects' depth.csv columns ([`RunOutcome::columns`]), in order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub columns: Vec<f64>,
+}
+
+/// Particles thrown above the surface, physical units.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EjectaSample {
+    pub count: u32,
+    pub mass_kg: f64,
+    /// Summed momentum, kg m/s: its upward component and its magnitude.
+    pub momentum_z_kg_m_s: f64,
+    pub momentum_kg_m_s: f64,
+}
+
+/// Damage, physical units.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct DamageSample {
+    /// Particles with at least one broken nearest-neighbour bond.
+    pub damaged_particles: u32,
+    pub broken_bonds: u32,
+    /// The damaged zone's depth below the surface near the axis and radius near the surface.
+    pub zone_depth_mm: f64,
+    pub zone_radius_mm: f64,
+}
+
+/// Start times of the impact's phases, µs (`None`: not found in the run).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseTimes {
+    pub contact_us: Option<f64>,
+    pub quasi_steady_us: Option<f64>,
+    pub inertial_us: Option<f64>,
+    pub oscillation_us: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub enum StopReason {
+    Settled,
+    EndTime,
+    MaxSteps,
+}
+
+/// The run's summary (also written as summary.json).
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct Summary {
+    pub scene: String,
+    pub metal: String,
+    pub speed_m_s: f64,
+    /// B = rho v^2 / H.
+    pub b: f64,
+    pub ball_particles_requested: u32,
+    pub ball_particles: usize,
+    pub plate_particles: usize,
+    pub ball_diameter_mm: f64,
+    pub a_mm: f64,
+    pub energy_j: f64,
+    pub mass_kg: f64,
+    pub tau_us: f64,
+    pub kappa: Option<f64>,
+    pub cutoff_a: f64,
+    pub potential: String,
+    pub time_step: String,
+    /// Precision of the integrator state, "f32" or "f64" (summaries written before it existed
+    /// read as "f32").
+    #[serde(default = "default_precision")]
+    pub precision: String,
+    pub steps: u64,
+    pub simulated_us: f64,
+    pub stop_reason: StopReason,
+    pub settled: bool,
+    /// Final crater floor depth, mm, and h/d.
+    pub depth_mm: f64,
+    pub h_over_d: f64,
+    /// Final projectile-front depth, mm, and over d.
+    pub front_mm: f64,
+    pub front_over_d: f64,
+    /// The transient maximum of the crater floor depth (running median), mm, over d, and when
+    /// it was reached, µs.
+    #[serde(default)]
+    pub max_depth_mm: f64,
+    #[serde(default)]
+    pub max_h_over_d: f64,
+    #[serde(default)]
+    pub max_depth_us: f64,
+    /// When the settled depth's plateau began, µs (settled runs only).
+    #[serde(default)]
+    pub plateau_from_us: Option<f64>,
+    /// The lateral impact point in the plate's lattice, a (see `sim::setup::impact_offset`).
+    #[serde(default)]
+    pub impact_offset_a: [f64; 2],
+    /// The mean thermal kinetic energy per plate particle in the plate's frame at the end, J
+    /// and in E (the `temperature` effect only).
+    #[serde(default)]
+    pub plate_thermal_j: Option<f64>,
+    #[serde(default)]
+    pub plate_thermal_e: Option<f64>,
+    /// Over the replicas of a scene run with `run.replicas > 1` (absent for one run): their
+    /// number, the mean, standard deviation and standard error of the final h/d and front/d,
+    /// and each replica's value. The single-run fields above then hold the replica means
+    /// (depth, front, h/d, escaped, steps, simulated time), and `settled` is true only if every
+    /// replica settled.
+    #[serde(default, skip_serializing_if = "Option::is_none", flatten)]
+    pub replicas: Option<ReplicaStats>,
+    pub escaped: u32,
+    pub wall_s: f64,
+    pub particle_steps_per_s: f64,
+    pub adapter: String,
+    pub gpu_bytes: u64,
+    /// The effects the run built (`adaptive_step` included with the adaptive step).
+    #[serde(default)]
+    pub effects: Vec<String>,
+    /// Phase start times (the `phases` effect only).
+    pub phases: Option<PhaseTimes>,
+    /// Final ejecta and damage (their effects only).
+    pub ejecta: Option<EjectaSample>,
+    pub damage: Option<DamageSample>,
+    /// The final crater's radius at the surface, mm (the `crater_profile` effect only).
+    pub crater_radius_mm: Option<f64>,
+    /// The keys the effects add through their recorders (see `sim::effects::Recorder`), by
+    /// name; none for the built-in effects, whose keys are the fields above.
+    #[serde(flatten)]
+    pub recorded: Recorded,
+    pub warnings: Vec<String>,
+}
+
+/// Summary keys added by the effects: name and value, in key order.
+pub type Recorded = std::collections::BTreeMap<String, serde_json::Value>;
+
+/// Statistics over a scene's replicas (see [`Summary::replicas`]).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ReplicaStats {
+    pub replicas: u32,
+    pub seed: u64,
+    /// Replicas that settled (the means and errors cover every replica, settled or not; the
+    /// sweep and the calibration use a set only when all settled).
+    pub replicas_settled: u32,
+    pub h_over_d_mean: f64,
+    /// Sample standard deviation (n - 1); None for one replica.
+    pub h_over_d_std: Option<f64>,
+    pub h_over_d_stderr: Option<f64>,
+    pub replica_h_over_d: Vec<f64>,
+    pub front_over_d_mean: f64,
+    pub front_over_d_std: Option<f64>,
+    pub front_over_d_stderr: Option<f64>,
+    pub replica_front_over_d: Vec<f64>,
+    pub max_h_over_d_mean: f64,
+    pub max_h_over_d_stderr: Option<f64>,
+    pub replica_settled: Vec<bool>,
+    pub replica_offsets_a: Vec<[f64; 2]>,
+    pub replica_wall_s: Vec<f64>,
+}
+
+fn default_precision() -> String {
+    "f32".into()
+}
+
+#[derive(Debug, Clone)]
+pub struct RunOutcome {
+    pub summary: Summary,
+    pub samples: Vec<DepthSample>,
+    /// The columns the effects add to depth.csv (each sample's values in
+    /// [`DepthSample::columns`]).
+    pub columns: Vec<Column>,
+    /// The effects' own output files: name and text.
+    pub files: Vec<(&'static str, String)>,
+}
