@@ -92,26 +92,26 @@
 // form clippy prefers hides exactly that.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-pub mod absorber;
 #[cfg(feature = "gui")]
 pub mod app;
-pub mod bench;
 pub mod campaign;
-pub mod checkpoint;
 pub mod error;
 pub mod files;
 pub mod gpu;
 pub mod interop;
-pub mod plot;
+pub mod output;
 pub mod record;
 pub mod render;
-pub mod replicas;
-pub mod report;
-pub mod run;
+pub mod running;
 pub mod scene;
 pub mod sim;
-pub mod statistics;
-pub mod study;
+pub mod tools;
 pub mod units;
+
+// The modules of the three layers above the simulation, at the crate's root as well, where
+// the command modules and the tests name them.
+pub use output::{checkpoint, plot, report};
+pub use running::{replicas, run, statistics};
+pub use tools::{absorber, bench, study};
 
 pub use error::{Error, Result, SceneError};

@@ -1,7 +1,7 @@
 //! `absorbing_boundary`: a damping layer `thickness` deep at the plate's four sides and its
 //! bottom. A plate particle at depth s (0 at the layer's inner edge, 1 at the plate's face)
 //! feels a drag -rate s^power m v with rate = `max_rate` / T0 at the faces; the gradual ramp
-//! keeps the layer's own reflection small (`crate::absorber` measures it), and outgoing waves are absorbed instead of coming
+//! keeps the layer's own reflection small (`crater absorber` measures it), and outgoing waves are absorbed instead of coming
 //! back from the free faces, so a small plate behaves more like a massive one. Runs every
 //! step after the second kick; ball particles and anything above the plate's top are never
 //! damped.
