@@ -139,6 +139,165 @@ pub fn check_fits(ctx: &GpuContext, plan: &Plan, n: usize) -> Result<()> {
     Ok(())
 }
 
+/// The plan's buffers on the device, by name, each with the usages its passes and readers need.
+fn create_buffers(device: &wgpu::Device, plan: &Plan) -> HashMap<&'static str, wgpu::Buffer> {
+    let mut buffers = HashMap::new();
+    for spec in &plan.buffers {
+        let usage = match spec.kind {
+            BufferKind::Uniform => wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            BufferKind::Storage => {
+                wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC
+            }
+        };
+        // Positions, velocities and initial sites are also the renderer's instance inputs.
+        let usage = if matches!(spec.name, "pos" | "vel" | "pos0" | "damage_mask") {
+            usage | wgpu::BufferUsages::VERTEX
+        } else {
+            usage
+        };
+        // The neighbour list's rebuild passes take their sizes from it.
+        let usage = if spec.name == "nl_args" { usage | wgpu::BufferUsages::INDIRECT } else { usage };
+        let buf = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(spec.name),
+            size: spec.size,
+            usage,
+            mapped_at_creation: false,
+        });
+        buffers.insert(spec.name, buf);
+    }
+    buffers
+}
+
+/// The uniforms every stage reads, from the system.
+fn sim_params(sys: &System) -> SimParams {
+    let n = sys.n();
+    let n_cells = sys.grid.n_bins();
+    let n_blocks = n_cells.div_ceil(SCAN_BLOCK as u64);
+    let (max_disp, tau_cap) = match sys.step {
+        StepPolicy::Fixed { tau } => (0.0, tau),
+        StepPolicy::Adaptive { max_displacement, tau_cap } => (max_displacement, tau_cap),
+    };
+    let probe = sys.probe;
+    SimParams {
+        n_particles: n as u32,
+        n_cells: n_cells as u32,
+        dim_x: sys.grid.dims[0],
+        dim_y: sys.grid.dims[1],
+        dim_z: sys.grid.dims[2],
+        n_blocks: n_blocks as u32,
+        n_hist: probe.map(|p| p.n_hist).unwrap_or(0),
+        n_log: sys.sample_every.max(1),
+        origin_x: sys.grid.origin[0] as f32,
+        origin_y: sys.grid.origin[1] as f32,
+        origin_z: sys.grid.origin[2] as f32,
+        inv_cell: (1.0 / sys.grid.cell) as f32,
+        rc2: (sys.cutoff * sys.cutoff) as f32,
+        energy_shift: sys.energy_shift() as f32,
+        max_displacement: max_disp as f32,
+        tau_cap: tau_cap as f32,
+        column_r2: probe.map(|p| p.column_radius * p.column_radius).unwrap_or(0.0) as f32,
+        hist_z0: probe.map(|p| p.hist_z0).unwrap_or(0.0) as f32,
+        hist_inv_dz: probe.map(|p| 1.0 / p.hist_dz).unwrap_or(0.0) as f32,
+        rl2: ((sys.cutoff + sys.skin) * (sys.cutoff + sys.skin)) as f32,
+        half_skin2: (0.25 * sys.skin * sys.skin) as f32,
+        list_cap: plan::list_cap(sys),
+        n_clusters: plan::sorted_slots(sys).div_ceil(CLUSTER as u64) as u32,
+        sub_bins: sys.grid.sub_bins,
+        coord_r2: (params::COORD_RADIUS_NN * sys.effect_config.nn).powi(2) as f32,
+        _pad: [0; 3],
+    }
+}
+
+/// The buffers' starting contents: the uniforms, positions and velocities (and their f64
+/// copy), the effects' initial data, the neighbour list's dispatch sizes and state, the step.
+fn write_initial(
+    q: &wgpu::Queue,
+    buffers: &HashMap<&'static str, wgpu::Buffer>,
+    plan: &Plan,
+    sys: &System,
+    params: &SimParams,
+    sizes: Sizes,
+    max_dim: u32,
+) {
+    q.write_buffer(&buffers["params"], 0, bytemuck::bytes_of(params));
+    q.write_buffer(&buffers["pos"], 0, bytemuck::cast_slice(&sys.pos));
+    q.write_buffer(&buffers["vel"], 0, bytemuck::cast_slice(&sys.vel));
+    if let Some(b) = buffers.get("state64") {
+        let state: Vec<f64> = sys
+            .pos
+            .iter()
+            .zip(&sys.vel)
+            .flat_map(|(p, v)| [p[0], p[1], p[2], v[0], v[1], v[2]].map(f64::from))
+            .collect();
+        q.write_buffer(b, 0, bytemuck::cast_slice(&state));
+    }
+    for spec in plan.buffers.iter().filter(|b| b.effect.is_some()) {
+        if let Some(bytes) = crate::sim::effects::initial_data(spec.name, sys) {
+            if !bytes.is_empty() {
+                q.write_buffer(&buffers[spec.name], 0, &bytes);
+            }
+        }
+    }
+    if let Some(b) = buffers.get("nl_args") {
+        // The full sizes of each kind a rebuild dispatches; the second half (this step's)
+        // starts at zero groups.
+        let mut args = vec![0u32; 2 * NL_ARGS as usize];
+        for kind in Dispatch::INDIRECT {
+            if let Some(at) = kind.arg_slot() {
+                let at = at as usize;
+                args[at..at + 3].copy_from_slice(&groups_of(kind, sizes, max_dim));
+            }
+        }
+        q.write_buffer(b, 0, bytemuck::cast_slice(&args));
+    }
+    if let Some(b) = buffers.get("nl_state") {
+        q.write_buffer(b, 0, bytemuck::bytes_of(&NlState { builds: 1, ..Default::default() }));
+    }
+    let tau0 = match sys.step {
+        StepPolicy::Fixed { tau } => tau,
+        StepPolicy::Adaptive { .. } => 0.0,
+    };
+    let step0 = StepState { tau: tau0 as f32, ..Default::default() };
+    q.write_buffer(&buffers["step"], 0, bytemuck::bytes_of(&step0));
+}
+
+/// One compute pipeline and bind group per pass of the plan, with its dispatch size.
+fn build_kernels(
+    device: &wgpu::Device,
+    plan: &Plan,
+    buffers: &HashMap<&'static str, wgpu::Buffer>,
+    sizes: Sizes,
+    max_dim: u32,
+) -> Result<Vec<Kernel>> {
+    let mut kernels = Vec::with_capacity(plan.passes.len());
+    for spec in &plan.passes {
+        let module = shaders::module(device, spec.shader, &spec.defines())?;
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(spec.label),
+            layout: None,
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        let entries: Vec<_> = spec
+            .bindings
+            .iter()
+            .enumerate()
+            .map(|(i, name)| wgpu::BindGroupEntry { binding: i as u32, resource: buffers[name].as_entire_binding() })
+            .collect();
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(spec.label),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        let groups = groups_of(spec.dispatch, sizes, max_dim);
+        let indirect = spec.dispatch.arg_slot().map(|slot| 4 * (NL_ARGS + slot) as u64);
+        kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups, indirect });
+    }
+    Ok(kernels)
+}
+
 impl Simulation {
     pub fn new(ctx: Arc<GpuContext>, sys: &System) -> Result<Self> {
         let plan = Plan::new(sys);
@@ -156,141 +315,18 @@ impl Simulation {
         let oom_scope = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
         let validation_scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
 
-        let mut buffers = HashMap::new();
-        for spec in &plan.buffers {
-            let usage = match spec.kind {
-                BufferKind::Uniform => wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                BufferKind::Storage => {
-                    wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC
-                }
-            };
-            // Positions, velocities and initial sites are also the renderer's instance inputs.
-            let usage = if matches!(spec.name, "pos" | "vel" | "pos0" | "damage_mask") {
-                usage | wgpu::BufferUsages::VERTEX
-            } else {
-                usage
-            };
-            // The neighbour list's rebuild passes take their sizes from it.
-            let usage = if spec.name == "nl_args" { usage | wgpu::BufferUsages::INDIRECT } else { usage };
-            let buf = device.create_buffer(&wgpu::BufferDescriptor {
-                label: Some(spec.name),
-                size: spec.size,
-                usage,
-                mapped_at_creation: false,
-            });
-            buffers.insert(spec.name, buf);
-        }
-
-        let n_cells = sys.grid.n_bins();
-        let n_blocks = n_cells.div_ceil(SCAN_BLOCK as u64);
-        let (max_disp, tau_cap, tau0) = match sys.step {
-            StepPolicy::Fixed { tau } => (0.0, tau, tau),
-            StepPolicy::Adaptive { max_displacement, tau_cap } => (max_displacement, tau_cap, 0.0),
-        };
-        let probe = sys.probe;
-        let params = SimParams {
-            n_particles: n as u32,
-            n_cells: n_cells as u32,
-            dim_x: sys.grid.dims[0],
-            dim_y: sys.grid.dims[1],
-            dim_z: sys.grid.dims[2],
-            n_blocks: n_blocks as u32,
-            n_hist: probe.map(|p| p.n_hist).unwrap_or(0),
-            n_log: sys.sample_every.max(1),
-            origin_x: sys.grid.origin[0] as f32,
-            origin_y: sys.grid.origin[1] as f32,
-            origin_z: sys.grid.origin[2] as f32,
-            inv_cell: (1.0 / sys.grid.cell) as f32,
-            rc2: (sys.cutoff * sys.cutoff) as f32,
-            energy_shift: sys.energy_shift() as f32,
-            max_displacement: max_disp as f32,
-            tau_cap: tau_cap as f32,
-            column_r2: probe.map(|p| p.column_radius * p.column_radius).unwrap_or(0.0) as f32,
-            hist_z0: probe.map(|p| p.hist_z0).unwrap_or(0.0) as f32,
-            hist_inv_dz: probe.map(|p| 1.0 / p.hist_dz).unwrap_or(0.0) as f32,
-            rl2: ((sys.cutoff + sys.skin) * (sys.cutoff + sys.skin)) as f32,
-            half_skin2: (0.25 * sys.skin * sys.skin) as f32,
-            list_cap: plan::list_cap(sys),
-            n_clusters: plan::sorted_slots(sys).div_ceil(CLUSTER as u64) as u32,
-            sub_bins: sys.grid.sub_bins,
-            coord_r2: (params::COORD_RADIUS_NN * sys.effect_config.nn).powi(2) as f32,
-            _pad: [0; 3],
-        };
-        let q = &ctx.queue;
-        q.write_buffer(&buffers["params"], 0, bytemuck::bytes_of(&params));
-        q.write_buffer(&buffers["pos"], 0, bytemuck::cast_slice(&sys.pos));
-        q.write_buffer(&buffers["vel"], 0, bytemuck::cast_slice(&sys.vel));
-        if let Some(b) = buffers.get("state64") {
-            let state: Vec<f64> = sys
-                .pos
-                .iter()
-                .zip(&sys.vel)
-                .flat_map(|(p, v)| [p[0], p[1], p[2], v[0], v[1], v[2]].map(f64::from))
-                .collect();
-            q.write_buffer(b, 0, bytemuck::cast_slice(&state));
-        }
-        for spec in plan.buffers.iter().filter(|b| b.effect.is_some()) {
-            if let Some(bytes) = crate::sim::effects::initial_data(spec.name, sys) {
-                if !bytes.is_empty() {
-                    q.write_buffer(&buffers[spec.name], 0, &bytes);
-                }
-            }
-        }
+        let buffers = create_buffers(device, &plan);
+        let params = sim_params(sys);
         let max_dim = ctx.limits.max_compute_workgroups_per_dimension;
         let sizes = Sizes {
             particles: n as u64,
-            bins: n_cells,
-            blocks: n_blocks,
+            bins: params.n_cells as u64,
+            blocks: params.n_blocks as u64,
             clusters: params.n_clusters as u64,
             rows: sys.grid.dims[1] as u64 * sys.grid.dims[2] as u64,
         };
-        if let Some(b) = buffers.get("nl_args") {
-            // The full sizes of each kind a rebuild dispatches; the second half (this step's)
-            // starts at zero groups.
-            let mut args = vec![0u32; 2 * NL_ARGS as usize];
-            for kind in Dispatch::INDIRECT {
-                if let Some(at) = kind.arg_slot() {
-                    let at = at as usize;
-                    args[at..at + 3].copy_from_slice(&groups_of(kind, sizes, max_dim));
-                }
-            }
-            q.write_buffer(b, 0, bytemuck::cast_slice(&args));
-        }
-        if let Some(b) = buffers.get("nl_state") {
-            q.write_buffer(b, 0, bytemuck::bytes_of(&NlState { builds: 1, ..Default::default() }));
-        }
-        let step0 = StepState { tau: tau0 as f32, ..Default::default() };
-        q.write_buffer(&buffers["step"], 0, bytemuck::bytes_of(&step0));
-
-        let mut kernels = Vec::with_capacity(plan.passes.len());
-        for spec in &plan.passes {
-            let module = shaders::module(device, spec.shader, &spec.defines())?;
-            let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(spec.label),
-                layout: None,
-                module: &module,
-                entry_point: Some("main"),
-                compilation_options: Default::default(),
-                cache: None,
-            });
-            let entries: Vec<_> = spec
-                .bindings
-                .iter()
-                .enumerate()
-                .map(|(i, name)| wgpu::BindGroupEntry {
-                    binding: i as u32,
-                    resource: buffers[name].as_entire_binding(),
-                })
-                .collect();
-            let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(spec.label),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            });
-            let groups = groups_of(spec.dispatch, sizes, max_dim);
-            let indirect = spec.dispatch.arg_slot().map(|slot| 4 * (NL_ARGS + slot) as u64);
-            kernels.push(Kernel { label: spec.label, pipeline, bind_group, groups, indirect });
-        }
+        write_initial(&ctx.queue, &buffers, &plan, sys, &params, sizes, max_dim);
+        let kernels = build_kernels(device, &plan, &buffers, sizes, max_dim)?;
 
         let mut sim = Self {
             ctx,
