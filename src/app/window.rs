@@ -375,14 +375,7 @@ impl Win {
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("window") });
         let extra = self.egui_renderer.update_buffers(&ctx.device, &ctx.queue, &mut enc, &prims, &screen);
 
-        let surface_tex = match self.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => Some(t),
-            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
-                self.surface.configure(&ctx.device, &self.config);
-                None
-            }
-            _ => None,
-        };
+        let surface_tex = self.surface_texture(&ctx);
         let compose = |enc: &mut wgpu::CommandEncoder, target: &wgpu::TextureView| {
             let mut pass = enc
                 .begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -415,18 +408,7 @@ impl Win {
         if let Some(v) = &surface_view {
             compose(&mut enc, v);
         }
-        let shot_tex = shot.then(|| {
-            ctx.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("screenshot"),
-                size: wgpu::Extent3d { width: sw, height: sh, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: self.config.format,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-                view_formats: &[],
-            })
-        });
+        let shot_tex = shot.then(|| self.screenshot_texture(&ctx));
         if let Some(t) = &shot_tex {
             compose(&mut enc, &t.create_view(&Default::default()));
         }
@@ -517,6 +499,33 @@ impl Win {
             }
         };
         Ok((Some(target.create_view(&Default::default())), draw_s))
+    }
+
+    /// The window's next texture, or none this frame (a lost or outdated surface is
+    /// configured again for the next one).
+    fn surface_texture(&self, ctx: &GpuContext) -> Option<wgpu::SurfaceTexture> {
+        match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t) | wgpu::CurrentSurfaceTexture::Suboptimal(t) => Some(t),
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                self.surface.configure(&ctx.device, &self.config);
+                None
+            }
+            _ => None,
+        }
+    }
+
+    /// An off-screen texture the size and format of the window, for a screenshot.
+    fn screenshot_texture(&self, ctx: &GpuContext) -> wgpu::Texture {
+        ctx.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("screenshot"),
+            size: wgpu::Extent3d { width: self.config.width, height: self.config.height, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: self.config.format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        })
     }
 
     /// The composed window frame `t` as RGBA8.
