@@ -21,7 +21,7 @@ const ROOT_ALIASES: &[(&str, &str)] = &[
 ];
 
 /// The one cycle docs/architecture.md describes (an effect's file owns its scene keys).
-const KNOWN_CYCLE: &[&str] = &["scene", "sim::depth", "sim::effects", "sim::plan", "sim::setup"];
+const KNOWN_CYCLE: &[&str] = &["scene", "sim::effects", "sim::plan", "sim::setup"];
 
 fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {

@@ -15,7 +15,24 @@
 //!   remaining particles lie (at least one particle is always ignored when the quantile is
 //!   positive), measured down from the surface; negative before contact.
 
-use crate::sim::setup::ProbeConfig;
+/// Geometry of the depth probe (set up by `sim::setup`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ProbeConfig {
+    /// Radius of the axial column, a.
+    pub column_radius: f64,
+    /// Lower edge and bin height of the z histograms, a.
+    pub hist_z0: f64,
+    pub hist_dz: f64,
+    pub n_hist: u32,
+    /// Share of the intact density that counts as filled.
+    pub fill_fraction: f64,
+    /// Share of ball particles ignored below the projectile front.
+    pub front_quantile: f64,
+    /// Number density of the intact lattice, 1/a^3.
+    pub lattice_density: f64,
+    /// Ball diameter, a (for h/d).
+    pub ball_diameter: f64,
+}
 
 /// Height of the sliding window, a: tall enough to always hold two lattice layers (0.69 a
 /// apart), short enough to resolve the floor.
