@@ -2,10 +2,9 @@
 //! declarations as naga reads them, and every struct that Rust shares with WGSL against the
 //! WGSL struct's layout as naga computes it. No GPU.
 
-use std::path::Path;
+mod common;
 
 use crater::gpu::shaders;
-use crater::scene::{Effect, Scene};
 use crater::sim::plan::{BufferKind, Plan};
 
 /// A stage parsed and laid out.
@@ -57,16 +56,10 @@ struct Declared {
 /// ones), in binding order.
 fn declared(st: &Stage) -> Vec<Declared> {
     let m = &st.module;
-    let referenced = |h: naga::Handle<naga::GlobalVariable>| {
-        let uses = |f: &naga::Function| {
-            f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::GlobalVariable(g) if *g == h))
-        };
-        m.entry_points.iter().any(|ep| uses(&ep.function)) || m.functions.iter().any(|(_, f)| uses(f))
-    };
     let mut out: Vec<Declared> = m
         .global_variables
         .iter()
-        .filter(|(h, _)| referenced(*h))
+        .filter(|(h, _)| common::uses_global(m, *h))
         .filter_map(|(_, g)| {
             let rb = g.binding.as_ref()?;
             let (kind, writes) = match g.space {
@@ -92,31 +85,9 @@ fn declared(st: &Stage) -> Vec<Declared> {
     out
 }
 
-/// Plans that between them hold every pass a scene can schedule: every effect with the
-/// adaptive step, every effect with a fixed step, the fused and unfused kicks, f64 and the
-/// cell gather without a neighbour list.
+/// The plans that between them hold every pass (`common::plans_with_every_pass`).
 fn plans() -> Vec<(String, Plan)> {
-    let all: Vec<String> = Effect::ALL.iter().map(|e| format!("\"{}\"", e.name())).collect();
-    let others: Vec<String> =
-        Effect::ALL.iter().filter(|e| **e != Effect::AdaptiveStep).map(|e| format!("\"{}\"", e.name())).collect();
-    let variants: Vec<Vec<String>> = vec![
-        vec![format!("effects=[{}]", all.join(","))],
-        vec![format!("effects=[{}]", others.join(",")), "integrator.kind=fixed".into()],
-        vec!["effects=[\"absorbing_boundary\"]".into()],
-        vec!["effects=[\"absorbing_boundary\"]".into(), "integrator.kind=fixed".into()],
-        vec!["integrator.precision=\"f64\"".into()],
-        vec!["integrator.skin=0".into()],
-    ];
-    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.toml");
-    variants
-        .into_iter()
-        .map(|mut sets| {
-            sets.push("projectile.particles=100".into());
-            let scene = Scene::load(&path, &sets).unwrap_or_else(|e| panic!("{sets:?}: {e}"));
-            let st = crater::sim::setup::build(&scene).expect("build");
-            (sets.join(" "), Plan::new(&st.system))
-        })
-        .collect()
+    common::plans_with_every_pass().into_iter().map(|(what, _, plan)| (what, plan)).collect()
 }
 
 /// How a binding's buffer is named after the stage's variable: the same name, or the role

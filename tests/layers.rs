@@ -6,19 +6,19 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// The modules re-exported at the crate's root (`pub use output::{checkpoint, ...}` in
-/// lib.rs), as the code names them.
-const ROOT_ALIASES: &[(&str, &str)] = &[
-    ("checkpoint", "output::checkpoint"),
-    ("plot", "output::plot"),
-    ("report", "output::report"),
-    ("replicas", "running::replicas"),
-    ("run", "running::run"),
-    ("statistics", "running::statistics"),
-    ("absorber", "tools::absorber"),
-    ("bench", "tools::bench"),
-    ("study", "tools::study"),
-];
+/// The modules lib.rs re-exports at the crate's root (`pub use output::{checkpoint, ...};`),
+/// as (name at the root, module path), read from lib.rs itself.
+fn root_aliases(lib: &str) -> Vec<(String, String)> {
+    let mut out = Vec::new();
+    for line in lib.lines() {
+        let Some(rest) = line.strip_prefix("pub use ").and_then(|r| r.strip_suffix("};")) else { continue };
+        let Some((parent, names)) = rest.split_once("::{") else { continue };
+        for name in names.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            out.push((name.to_string(), format!("{parent}::{name}")));
+        }
+    }
+    out
+}
 
 /// The one cycle docs/architecture.md describes (an effect's file owns its scene keys).
 const KNOWN_CYCLE: &[&str] = &["scene", "sim::effects", "sim::plan", "sim::setup"];
@@ -57,10 +57,11 @@ fn graph() -> BTreeMap<String, BTreeSet<String>> {
     rust_files(&src, &mut files);
     files.retain(|f| f.file_name().is_some_and(|n| n != "main.rs"));
     let modules: BTreeSet<String> = files.iter().map(|f| module_of(&src, f)).collect();
+    let aliases = root_aliases(&std::fs::read_to_string(src.join("lib.rs")).unwrap());
     // The deepest known module a path names, after the root's re-exports.
     let resolve = |parts: &[&str]| -> Option<String> {
         let mut parts: Vec<String> = parts.iter().map(|s| s.to_string()).collect();
-        if let Some((_, to)) = ROOT_ALIASES.iter().find(|(from, _)| parts.first().is_some_and(|p| p == from)) {
+        if let Some((_, to)) = aliases.iter().find(|(from, _)| parts.first() == Some(from)) {
             parts.splice(0..1, to.split("::").map(String::from));
         }
         (1..=parts.len()).rev().map(|k| parts[..k].join("::")).find(|m| modules.contains(m))
@@ -155,8 +156,10 @@ fn cycles(edges: &BTreeMap<String, BTreeSet<String>>) -> Vec<BTreeSet<String>> {
 #[test]
 fn the_module_graph_has_only_the_documented_cycle() {
     let edges = graph();
-    // The graph sees the imports at all: the run loop uses the simulation.
+    // The graph sees the imports at all: the run loop uses the simulation, and the report,
+    // named at the root as `crate::run`, the run loop.
     assert!(edges["running::run"].contains("sim"), "{:?}", edges["running::run"]);
+    assert!(edges["output::report"].contains("running::run"), "{:?}", edges["output::report"]);
     let known: BTreeSet<String> = KNOWN_CYCLE.iter().map(|s| s.to_string()).collect();
     let found = cycles(&edges);
     let others: Vec<_> = found.iter().filter(|c| **c != known).collect();

@@ -3,6 +3,8 @@
 //! vertex or fragment for the renderer's `sphere_*` and the explorer's `present_*` stages, as their names say), and every
 //! stage file in shaders/ is registered. No GPU.
 
+mod common;
+
 use std::collections::BTreeSet;
 use std::path::Path;
 
@@ -72,31 +74,10 @@ fn every_shader_file_is_a_registered_stage() {
 
 #[test]
 fn every_pass_of_every_plan_names_a_stage() {
-    // The passes a plan can contain: the adaptive step, the probe and every effect (the fixed
-    // step's guard is checked by the second plan).
-    use crater::scene::{Effect, Scene};
-    let all: Vec<String> = Effect::ALL.iter().map(|e| format!("\"{}\"", e.name())).collect();
-    let others: Vec<String> =
-        Effect::ALL.iter().filter(|e| **e != Effect::AdaptiveStep).map(|e| format!("\"{}\"", e.name())).collect();
-    for sets in [
-        vec!["projectile.particles=100".to_string(), format!("effects=[{}]", all.join(","))],
-        vec![
-            "projectile.particles=100".to_string(),
-            format!("effects=[{}]", others.join(",")),
-            "integrator.kind=fixed".into(),
-        ],
-        // The damping layer and the adaptive step fused into the second kick.
-        vec!["projectile.particles=100".to_string(), "effects=[\"absorbing_boundary\"]".into()],
-        vec![
-            "projectile.particles=100".to_string(),
-            "effects=[\"absorbing_boundary\"]".into(),
-            "integrator.kind=fixed".into(),
-        ],
-    ] {
-        let scene = Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.toml"), &sets)
-            .expect("minimal.toml loads");
-        let st = crater::sim::setup::build(&scene).expect("build");
-        let plan = crater::sim::plan::Plan::new(&st.system);
+    // The passes a plan can contain: the adaptive step, the probe, every effect, the fixed
+    // step's guard, the fused kicks, the f64 state and the cell gather.
+    use crater::scene::Effect;
+    for (_, scene, plan) in common::plans_with_every_pass() {
         for p in &plan.passes {
             let src = shaders::source_with(p.shader, &p.defines())
                 .unwrap_or_else(|| panic!("pass `{}` uses unknown stage `{}`", p.label, p.shader));
@@ -108,16 +89,10 @@ fn every_pass_of_every_plan_names_a_stage() {
                 panic!("{}: validation error:\n{}", p.full_label(), e.emit_to_string(&src));
             }
             // Bindings the stage uses (wgpu's automatic layout drops declared but unused ones).
-            let referenced = |h: naga::Handle<naga::GlobalVariable>| {
-                let uses = |f: &naga::Function| {
-                    f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::GlobalVariable(g) if *g == h))
-                };
-                module.entry_points.iter().any(|ep| uses(&ep.function)) || module.functions.iter().any(|(_, f)| uses(f))
-            };
             let mut used: Vec<u32> = module
                 .global_variables
                 .iter()
-                .filter(|(h, _)| referenced(*h))
+                .filter(|(h, _)| common::uses_global(&module, *h))
                 .filter_map(|(_, g)| g.binding.as_ref().map(|b| b.binding))
                 .collect();
             used.sort_unstable();

@@ -101,3 +101,42 @@ pub fn cpu_energy(sim: &crater::sim::Simulation, rc: f64, shift: f64) -> (f64, f
 pub fn to_f64(v: &[[f32; 4]]) -> Vec<DVec3> {
     v.iter().map(|p| DVec3::new(p[0] as f64, p[1] as f64, p[2] as f64)).collect()
 }
+
+/// Plans that between them hold every pass a scene can schedule, each with its overrides and
+/// scene: every effect with the adaptive step, every effect with a fixed step (the guard), the
+/// absorbing layer fused into the kick and unfused, the f64 state, and the cell gather
+/// without a neighbour list; a 100-particle ball on `tests/scenes/good/minimal.toml`.
+pub fn plans_with_every_pass() -> Vec<(String, crater::scene::Scene, crater::sim::plan::Plan)> {
+    use crater::scene::{Effect, Scene};
+    let all: Vec<String> = Effect::ALL.iter().map(|e| format!("\"{}\"", e.name())).collect();
+    let others: Vec<String> =
+        Effect::ALL.iter().filter(|e| **e != Effect::AdaptiveStep).map(|e| format!("\"{}\"", e.name())).collect();
+    let variants: Vec<Vec<String>> = vec![
+        vec![format!("effects=[{}]", all.join(","))],
+        vec![format!("effects=[{}]", others.join(",")), "integrator.kind=fixed".into()],
+        vec!["effects=[\"absorbing_boundary\"]".into()],
+        vec!["effects=[\"absorbing_boundary\"]".into(), "integrator.kind=fixed".into()],
+        vec!["integrator.precision=\"f64\"".into()],
+        vec!["integrator.skin=0".into()],
+    ];
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.toml");
+    variants
+        .into_iter()
+        .map(|mut sets| {
+            sets.push("projectile.particles=100".into());
+            let scene = Scene::load(&path, &sets).unwrap_or_else(|e| panic!("{sets:?}: {e}"));
+            let st = crater::sim::setup::build(&scene).expect("build");
+            let plan = crater::sim::plan::Plan::new(&st.system);
+            (sets.join(" "), scene, plan)
+        })
+        .collect()
+}
+
+/// Whether a function or entry point of `module` uses the global `h` (wgpu's automatic layout
+/// drops bindings that are declared but unused).
+pub fn uses_global(module: &naga::Module, h: naga::Handle<naga::GlobalVariable>) -> bool {
+    let uses = |f: &naga::Function| {
+        f.expressions.iter().any(|(_, e)| matches!(e, naga::Expression::GlobalVariable(g) if *g == h))
+    };
+    module.entry_points.iter().any(|ep| uses(&ep.function)) || module.functions.iter().any(|(_, f)| uses(f))
+}
