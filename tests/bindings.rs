@@ -4,7 +4,8 @@
 
 mod common;
 
-use crater::gpu::shaders;
+use crater::sim::buffers::{self as buf, Buf};
+use crater::sim::effects::{self, ejecta};
 use crater::sim::plan::{BufferKind, Plan};
 
 /// A stage parsed and laid out.
@@ -14,7 +15,7 @@ struct Stage {
 }
 
 fn stage(name: &str, defines: &[&str]) -> Stage {
-    let src = shaders::source_with(name, defines).unwrap_or_else(|| panic!("no stage `{name}`"));
+    let src = effects::stage_source(name, defines).unwrap_or_else(|| panic!("no stage `{name}`"));
     let module = naga::front::wgsl::parse_str(&src).unwrap_or_else(|e| panic!("{name}: {}", e.emit_to_string(&src)));
     let mut layouter = naga::proc::Layouter::default();
     layouter.update(module.to_ctx()).unwrap_or_else(|e| panic!("{name}: layout: {e}"));
@@ -105,8 +106,12 @@ fn named_alike(stage: &str, var: &str, buffer: &str) -> bool {
 /// The core buffers an effect's pass may write, as `src/sim/effects/mod.rs` documents:
 /// `fixed_base` resets positions and velocities of the held layers, `absorbing_boundary`
 /// damps velocities, and `adaptive_step` owns the step's state.
-const EFFECT_WRITES_TO_CORE: &[(&str, &str)] =
-    &[("fixed_base", "pos"), ("fixed_base", "vel"), ("absorbing_boundary", "vel"), ("adaptive_step", "step")];
+const EFFECT_WRITES_TO_CORE: &[(&str, Buf)] = &[
+    ("fixed_base", buf::POS),
+    ("fixed_base", buf::VEL),
+    ("absorbing_boundary", buf::VEL),
+    ("adaptive_step", buf::STEP),
+];
 
 /// Every binding of every pass of every plan against its stage's declaration (group 0, the
 /// binding's index, uniform or storage, the buffer large enough for the WGSL type and a whole
@@ -130,7 +135,7 @@ fn binding_errors(plans: &[(String, Plan)]) -> Vec<String> {
                 continue;
             }
             for (i, (name, d)) in p.bindings.iter().zip(&decl).enumerate() {
-                let Some(b) = plan.buffer(name) else {
+                let Some(b) = plan.buffer(*name) else {
                     errors.push(format!("{}: `{name}` is not a buffer of the plan", at(i)));
                     continue;
                 };
@@ -163,7 +168,7 @@ fn binding_errors(plans: &[(String, Plan)]) -> Vec<String> {
                         if d.stride > 0 { format!(" and whole elements of {} B", d.stride) } else { String::new() }
                     ));
                 }
-                if !named_alike(p.shader, &d.name, name) {
+                if !named_alike(p.shader, &d.name, name.name()) {
                     errors.push(format!("{}: `{name}` is bound to the stage's `{}`", at(i), d.name));
                 }
                 if let Some(effect) = p.effect {
@@ -192,8 +197,8 @@ fn a_swapped_binding_is_caught() {
     let (_, plan) = &mut plans[0];
     let kick = plan.passes.iter_mut().find(|p| p.shader == "verlet_kick").expect("a kick");
     let (i, j) = (
-        kick.bindings.iter().position(|b| *b == "pos").unwrap(),
-        kick.bindings.iter().position(|b| *b == "vel").unwrap(),
+        kick.bindings.iter().position(|b| *b == buf::POS).unwrap(),
+        kick.bindings.iter().position(|b| *b == buf::VEL).unwrap(),
     );
     kick.bindings.swap(i, j);
     let errors = binding_errors(&plans);
@@ -210,7 +215,7 @@ fn a_swapped_binding_is_caught() {
     );
     let mut plans = self::plans();
     let (_, plan) = &mut plans[0];
-    plan.buffers.iter_mut().find(|b| b.name == "ejecta_params").unwrap().size = 32;
+    plan.buffers.iter_mut().find(|b| b.name == ejecta::EJECTA_PARAMS).unwrap().size = 32;
     let errors = binding_errors(&plans);
     assert!(errors.iter().any(|e| e.contains("`ejecta_params` holds 32 B")), "{errors:?}");
 }

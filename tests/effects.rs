@@ -8,9 +8,9 @@ use std::path::Path;
 
 use common::{gpu, gpu_lock};
 use crater::scene::{Effect, Scene};
-use crater::sim::effects::{damage, ejecta, fixed_base, phases, profile, temperature};
+use crater::sim::effects::{damage, displacement, ejecta, fixed_base, phases, profile, temperature};
 use crater::sim::params::flags;
-use crater::sim::plan::{Op, Plan};
+use crater::sim::plan::{BufferSpec, Op, Plan};
 use crater::sim::setup::{self, Setup};
 use crater::sim::Simulation;
 
@@ -67,6 +67,12 @@ fn owned(e: Effect) -> (&'static [&'static str], &'static [&'static str]) {
     }
 }
 
+/// The plan's buffer of this name (the expectations above list names as the dry run prints
+/// them).
+fn named_buffer<'a>(plan: &'a Plan, name: &str) -> Option<&'a BufferSpec> {
+    plan.buffers.iter().find(|b| b.name.name() == name)
+}
+
 #[test]
 fn each_effect_builds_its_passes_and_buffers_only_when_named() {
     for &e in Effect::ALL {
@@ -81,7 +87,7 @@ fn each_effect_builds_its_passes_and_buffers_only_when_named() {
             assert!(!without.has_pass(p), "{}: pass {p} built without the effect", e.name());
         }
         for b in buffers {
-            assert!(without.buffer(b).is_none(), "{}: buffer {b} allocated without the effect", e.name());
+            assert!(named_buffer(&without, b).is_none(), "{}: buffer {b} allocated without the effect", e.name());
         }
         let named = if e == Effect::AdaptiveStep {
             with_effects(&[e.name()], &[])
@@ -94,7 +100,7 @@ fn each_effect_builds_its_passes_and_buffers_only_when_named() {
             assert!(with.has_pass(p), "{}: pass {p} missing", e.name());
         }
         for b in buffers {
-            let spec = with.buffer(b).unwrap_or_else(|| panic!("{}: buffer {b} missing", e.name()));
+            let spec = named_buffer(&with, b).unwrap_or_else(|| panic!("{}: buffer {b} missing", e.name()));
             assert_eq!(spec.effect, Some(e.name()), "{b} is tagged with its effect");
         }
         // A pass the plan compiles is always scheduled somewhere.
@@ -137,7 +143,9 @@ fn effects_run_at_their_stages() {
     }
     assert!(sample.iter().position(|l| *l == "sum_partials (surface)") < sample.iter().position(|l| *l == "ejecta"));
     let d = plan.demand(profile::DEMAND).expect("profile on request");
-    assert!(!sample.contains(&"crater_profile") && !step.contains(&"crater_profile") && d.reads == ["profile_hist"]);
+    assert!(
+        !sample.contains(&"crater_profile") && !step.contains(&"crater_profile") && d.reads == [profile::PROFILE_HIST]
+    );
 }
 
 #[test]
@@ -252,7 +260,7 @@ fn damage_is_zero_before_contact_and_grows_after() {
     let _g = gpu_lock();
     let (st, mut sim) = build(&with_effects(&["damage"], &[]));
     let read = |s: &crater::sim::Sample| {
-        damage::read(&st.system, &bytemuck::pod_collect_to_vec(s.effect_read("damage_hist").unwrap()))
+        damage::read(&st.system, &bytemuck::pod_collect_to_vec(s.effect_read(damage::DAMAGE_HIST).unwrap()))
     };
     // Every interior particle starts with its 12 bonds.
     let bonds = damage::bonds(&st.system);
@@ -309,8 +317,9 @@ fn ejecta_appear_only_after_the_impact_and_move_up() {
     let _g = gpu_lock();
     let (_, mut sim) =
         build(&with_effects(&["ejecta"], &["projectile.speed_m_s=2500", "effect_params.ejecta.height_a=1"]));
-    let read =
-        |s: &crater::sim::Sample| ejecta::read(&bytemuck::pod_collect_to_vec(s.effect_read("ejecta_total").unwrap()));
+    let read = |s: &crater::sim::Sample| {
+        ejecta::read(&bytemuck::pod_collect_to_vec(s.effect_read(ejecta::EJECTA_TOTAL).unwrap()))
+    };
     let before = read(&sim.sample().unwrap());
     assert_eq!(before.count, 0, "the incoming ball is not ejecta");
     sim.advance(1200).unwrap();
@@ -328,8 +337,8 @@ fn the_plate_temperature_is_its_thermal_energy_in_its_own_frame() {
     let (st, mut sim) = build(&with_effects(&["temperature"], &[]));
     let read = |s: &crater::sim::Sample| {
         temperature::read(
-            &bytemuck::pod_collect_to_vec(s.effect_read("thermal_total").unwrap()),
-            &bytemuck::pod_collect_to_vec(s.effect_read("thermal_count_total").unwrap()),
+            &bytemuck::pod_collect_to_vec(s.effect_read(temperature::THERMAL_TOTAL).unwrap()),
+            &bytemuck::pod_collect_to_vec(s.effect_read(temperature::THERMAL_COUNT_TOTAL).unwrap()),
         )
         .unwrap()
     };
@@ -363,7 +372,7 @@ fn the_displacement_effect_keeps_the_initial_sites() {
     let (st, mut sim) = build(&with_effects(&["displacement"], &[]));
     sim.advance(300).unwrap();
     let pos0: Vec<[f32; 4]> =
-        crater::gpu::readback::read_vec(sim.context(), sim.buffer("pos0").unwrap(), st.system.n()).unwrap();
+        crater::gpu::readback::read_vec(sim.context(), sim.buffer(displacement::POS0).unwrap(), st.system.n()).unwrap();
     assert_eq!(pos0, st.system.pos, "pos0 holds the initial sites");
     let pos = sim.read_positions().unwrap();
     let max = pos.iter().zip(&pos0).map(|(a, b)| (a[2] - b[2]).abs()).fold(0.0, f32::max);

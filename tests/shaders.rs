@@ -1,7 +1,8 @@
 //! Every WGSL stage, with its includes expanded, parses and validates with naga (the same
 //! front end wgpu uses), has exactly one entry point `main` (compute for simulation stages;
 //! vertex or fragment for the renderer's `sphere_*` and the explorer's `present_*` stages, as their names say), and every
-//! stage file in shaders/ is registered. No GPU.
+//! stage file in shaders/ is registered: with the core (`gpu::shaders::STAGES`) or with the
+//! effect that brings it (`Descriptor::stages`). No GPU.
 
 mod common;
 
@@ -9,18 +10,19 @@ use std::collections::BTreeSet;
 use std::path::Path;
 
 use crater::gpu::shaders::{self, STAGES};
+use crater::sim::effects::{all_stages, stage, stage_source};
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 
 #[test]
 fn every_stage_parses_and_validates() {
-    assert!(!STAGES.is_empty());
+    let stages = all_stages();
+    assert!(stages.len() > STAGES.len(), "the effects bring stages of their own");
     let mut failures = Vec::new();
     // Each stage alone, and the renderer's variants that are built with a define (the plan's
     // fused variants are checked below).
-    let variants = STAGES.iter().map(|(name, _)| (*name, &[][..])).chain([("sphere_fragment", &["srgb_out"][..])]);
+    let variants = stages.iter().map(|(name, _)| (*name, &[][..])).chain([("sphere_fragment", &["srgb_out"][..])]);
     for (name, defines) in variants {
-        let src =
-            shaders::source_with(name, defines).unwrap_or_else(|| panic!("stage `{name}` has an unresolvable include"));
+        let src = stage_source(name, defines).unwrap_or_else(|| panic!("stage `{name}` has an unresolvable include"));
         assert!(!src.contains("//#include"), "`{name}`: an include was left unexpanded");
         let module = match naga::front::wgsl::parse_str(&src) {
             Ok(m) => m,
@@ -50,9 +52,12 @@ fn every_stage_parses_and_validates() {
 
 #[test]
 fn stage_names_are_unique_and_unknown_names_are_none() {
-    let names: BTreeSet<_> = STAGES.iter().map(|s| s.0).collect();
-    assert_eq!(names.len(), STAGES.len(), "a stage is registered twice");
-    assert!(shaders::source("no_such_stage").is_none());
+    let stages = all_stages();
+    let names: BTreeSet<_> = stages.iter().map(|s| s.0).collect();
+    assert_eq!(names.len(), stages.len(), "a stage is registered twice");
+    assert!(shaders::source("no_such_stage").is_none() && stage("no_such_stage").is_none());
+    // An effect's stage is found through its descriptor, not the core's registry.
+    assert!(shaders::source("damage_zone").is_none() && stage_source("damage_zone", &[]).is_some());
 }
 
 #[test]
@@ -65,11 +70,11 @@ fn every_shader_file_is_a_registered_stage() {
             on_disk.insert(path.file_stem().unwrap().to_string_lossy().into_owned());
         }
     }
-    let registered: BTreeSet<String> = STAGES.iter().map(|s| s.0.to_string()).collect();
+    let registered: BTreeSet<String> = all_stages().iter().map(|s| s.0.to_string()).collect();
     let missing: Vec<_> = on_disk.difference(&registered).collect();
     let stale: Vec<_> = registered.difference(&on_disk).collect();
-    assert!(missing.is_empty(), "shader files not in STAGES: {missing:?}");
-    assert!(stale.is_empty(), "STAGES without a file in shaders/: {stale:?}");
+    assert!(missing.is_empty(), "shader files no registry or effect brings: {missing:?}");
+    assert!(stale.is_empty(), "stages without a file in shaders/: {stale:?}");
 }
 
 #[test]
@@ -79,7 +84,7 @@ fn every_pass_of_every_plan_names_a_stage() {
     use crater::scene::Effect;
     for (_, scene, plan) in common::plans_with_every_pass() {
         for p in &plan.passes {
-            let src = shaders::source_with(p.shader, &p.defines())
+            let src = stage_source(p.shader, &p.defines())
                 .unwrap_or_else(|| panic!("pass `{}` uses unknown stage `{}`", p.label, p.shader));
             // The pass binds exactly the stage's resources, in binding order, each a buffer
             // of the plan (a binding the shader does not use would fail at set-up).
@@ -99,10 +104,10 @@ fn every_pass_of_every_plan_names_a_stage() {
             let want: Vec<u32> = (0..p.bindings.len() as u32).collect();
             assert_eq!(used, want, "pass `{}`: the stage's bindings vs the plan's {:?}", p.label, p.bindings);
             for b in &p.bindings {
-                assert!(plan.buffer(b).is_some(), "pass `{}` binds `{b}`, which the plan lacks", p.label);
+                assert!(plan.buffer(*b).is_some(), "pass `{}` binds `{b}`, which the plan lacks", p.label);
             }
             // A pass fused in must have its section in the stage, or its work would vanish.
-            let raw = STAGES.iter().find(|(n, _)| *n == p.shader).map(|s| s.1).unwrap_or_default();
+            let raw = stage(p.shader).unwrap_or_default();
             for part in &p.parts {
                 assert!(
                     raw.contains(&format!("//#if {}", part.define)),

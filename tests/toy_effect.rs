@@ -1,8 +1,8 @@
 //! A new effect needs one file and one table line: this file defines a toy effect (the ball's
-//! z momentum, from the `ball_momentum` and `sum_partials` stages, into its own buffers),
-//! adds it with `effects::add`, and checks that a scene may name it, that the plan builds its
-//! passes, and that a run writes its column to depth.csv and its key to summary.json, without
-//! any other file naming it.
+//! z momentum: the core's `ball_momentum` stage into its own buffers, added up by a WGSL stage
+//! of its own), adds it with `effects::add`, and checks that a scene may name it, that the plan
+//! builds its passes and compiles its stage, and that a run writes its column to depth.csv and
+//! its key to summary.json, without any other file naming it.
 
 mod common;
 
@@ -10,7 +10,9 @@ use std::path::Path;
 
 use common::{gpu, gpu_lock};
 use crater::run::{DepthSample, Summary};
-use crater::scene::Scene;
+use crater::scene::schema::{Bound, Range};
+use crater::scene::{EffectParams, ParamTable, Scene};
+use crater::sim::buffers::{self as buf, Buf};
 use crater::sim::effects::{self, Column, Descriptor, Observed, Recorder};
 use crater::sim::plan::{BufferKind, Builder, Dispatch, Plan, Stage};
 use crater::sim::setup::{self, Setup};
@@ -19,33 +21,72 @@ use crater::units::Units;
 /// The toy effect: the ball's z momentum on every sample.
 struct Toy;
 
+/// Its own stage: one thread adds up the partial sums (z momentum, count) in order.
+const TOY_SUM: &str = "
+@group(0) @binding(0) var<storage, read> toy_partials: array<vec2<f32>>;
+@group(0) @binding(1) var<storage, read_write> toy_total: vec2<f32>;
+
+@compute @workgroup_size(1)
+fn main() {
+    var s = vec2<f32>(0.0);
+    for (var k = 0u; k < arrayLength(&toy_partials); k += 1u) {
+        s += toy_partials[k];
+    }
+    toy_total = s;
+}
+";
+
+/// Its buffers: the per-workgroup partial sums and their total.
+const TOY_PARTIALS: Buf = Buf::named("toy_partials");
+const TOY_TOTAL: Buf = Buf::named("toy_total");
+
 impl Descriptor for Toy {
     fn name(&self) -> &'static str {
         "toy_momentum"
     }
 
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        &[("toy_sum", TOY_SUM)]
+    }
+
+    fn param_keys(&self) -> &'static [&'static str] {
+        &["scale"]
+    }
+
+    fn read_params(&self, t: &ParamTable<'_>, p: &mut EffectParams) -> Result<(), crater::SceneError> {
+        if let Some(v) = t.num("scale", &SCALE)? {
+            p.set(self.name(), "scale", v);
+        }
+        Ok(())
+    }
+
     fn register(&self, b: &mut Builder<'_>, partials: u64) {
-        b.buffer("toy_partials", 8 * partials, BufferKind::Storage, None);
-        b.buffer("toy_total", 8, BufferKind::Storage, None);
+        b.buffer(TOY_PARTIALS, 8 * partials, BufferKind::Storage, None);
+        b.buffer(TOY_TOTAL, 8, BufferKind::Storage, None);
         let pass = b.pass(
             "toy (ball momentum)",
             "ball_momentum",
-            &["params", "pos", "vel", "toy_partials"],
+            &[buf::PARAMS, buf::POS, buf::VEL, TOY_PARTIALS],
             Dispatch::Particles,
         );
-        let sum = b.pass("toy (sum)", "sum_partials", &["toy_partials", "toy_total"], Dispatch::Single);
+        let sum = b.pass("toy (sum)", "toy_sum", &[TOY_PARTIALS, TOY_TOTAL], Dispatch::Single);
         b.at(Stage::Sample, pass);
         b.at(Stage::Sample, sum);
-        b.read_on_sample("toy_total");
+        b.read_on_sample(TOY_TOTAL);
     }
 
-    fn recorder(&self, _scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
-        Some(Box::new(ToyRecorder { units: setup.units }))
+    fn recorder(&self, scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
+        let scale = scene.effect_params.get(self.name(), "scale").unwrap_or(1.0);
+        Some(Box::new(ToyRecorder { units: setup.units, scale }))
     }
 }
 
+/// Its one parameter, `[effect_params.toy_momentum] scale`: a factor on its column.
+const SCALE: Range = Range::new(Bound::Closed(0.5), Bound::Closed(2.0), "(a factor)");
+
 struct ToyRecorder {
     units: Units,
+    scale: f64,
 }
 
 const COLUMNS: &[Column] = &[Column { name: "toy_ball_pz", unit: "kg_m_s" }];
@@ -56,9 +97,9 @@ impl Recorder for ToyRecorder {
     }
 
     fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> crater::Result<()> {
-        let m: Vec<f32> = at.sample.effect_read("toy_total").map(bytemuck::pod_collect_to_vec).unwrap_or_default();
+        let m: Vec<f32> = at.sample.effect_read(TOY_TOTAL).map(bytemuck::pod_collect_to_vec).unwrap_or_default();
         let pz = m.first().copied().unwrap_or(0.0) as f64;
-        ds.columns.push(pz * self.units.mass_kg * self.units.speed_m_s(1.0));
+        ds.columns.push(self.scale * pz * self.units.mass_kg * self.units.speed_m_s(1.0));
         Ok(())
     }
 
@@ -91,15 +132,23 @@ fn scene(sets: &[&str]) -> Result<Scene, crater::SceneError> {
 fn a_toy_effect_is_named_planned_and_recorded() {
     let before = scene(&[r#"effects=["toy_momentum"]"#]).expect_err("unknown before it is added");
     assert!(before.to_string().contains("unknown effect \"toy_momentum\""), "{before}");
+    assert!(effects::stage("toy_sum").is_none(), "its stage is unknown before it is added");
     effects::add(&TOY);
+    assert!(effects::stage_source("toy_sum", &[]).is_some_and(|s| s.contains("toy_total = s;")));
 
-    let refused = scene(&[r#"effects=["toy_momentum"]"#, "effect_params.toy_momentum.gain=2"]).expect_err("no keys");
-    assert!(refused.to_string().contains("takes no parameters"), "{refused}");
+    // Its parameter: an unknown key and a value out of its range are refused, naming them.
+    let toy = r#"effects=["toy_momentum"]"#;
+    let refused = scene(&[toy, "effect_params.toy_momentum.gain=2"]).expect_err("an unknown key");
+    assert!(refused.to_string().contains("gain") && refused.to_string().contains("scale"), "{refused}");
+    let refused = scene(&[toy, "effect_params.toy_momentum.scale=9"]).expect_err("out of range");
+    assert!(refused.to_string().contains("scale") && refused.to_string().contains("[0.5, 2]"), "{refused}");
 
-    let s = scene(&[r#"effects=["energy","toy_momentum"]"#]).unwrap_or_else(|e| panic!("{e}"));
+    let s = scene(&[r#"effects=["energy","toy_momentum"]"#, "effect_params.toy_momentum.scale=2"])
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.effect_params.get("toy_momentum", "scale"), Some(2.0));
     let st = setup::build(&s).unwrap();
     let plan = Plan::new(&st.system);
-    assert!(plan.has_effect("toy_momentum") && plan.buffer("toy_total").is_some());
+    assert!(plan.has_effect("toy_momentum") && plan.buffer(TOY_TOTAL).is_some());
     assert!(plan.has_pass("toy (ball momentum)") && plan.has_pass("toy (sum)"));
 
     let _guard = gpu_lock();
@@ -114,8 +163,14 @@ fn a_toy_effect_is_named_planned_and_recorded() {
     assert_eq!(header.last(), Some(&"toy_ball_pz_kg_m_s"), "{header:?}");
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|x| x.parse().unwrap()).collect()).collect();
     assert!(rows.len() >= 2 && rows.iter().all(|r| r.len() == header.len()));
-    // The ball moves down at the impact speed: its momentum is negative from the start.
+    // The ball moves down at the impact speed: its momentum is negative from the start, and
+    // before contact it is the set-up's, times the scene's scale.
     assert!(rows.iter().all(|r| r[header.len() - 1] < 0.0), "{depth}");
+    let ball = |p: &[f32; 4]| (p[3] as u32 & crater::sim::params::flags::BALL) != 0;
+    let pz0: f64 = st.system.pos.iter().zip(&st.system.vel).filter(|(p, _)| ball(p)).map(|(_, v)| v[2] as f64).sum();
+    let want = 2.0 * pz0 * st.units.mass_kg * st.units.speed_m_s(1.0);
+    let first = rows[0][header.len() - 1];
+    assert!((first - want).abs() <= 1e-3 * want.abs(), "first sample {first}, the set-up's momentum x 2 {want}");
 
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap();

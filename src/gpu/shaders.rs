@@ -1,4 +1,6 @@
-//! The shader registry: every WGSL stage, embedded at build time. A stage file pulls shared
+//! The shader registry: the core's and the renderer's WGSL stages, embedded at build time
+//! (an effect's stages come with it, `sim::effects::Descriptor::stages`; `sim::stage_source`
+//! finds a stage in either), and the expansion every stage goes through. A stage file pulls shared
 //! declarations from `shaders/common/` with `//#include common/NAME.wgsl` lines, resolved
 //! here (WGSL has no include of its own). A stage that a plan builds in variants keeps the
 //! optional parts between `//#if NAME`, `//#else` and `//#endif` lines (they nest); NAME is
@@ -14,7 +16,8 @@ const COMMON: &[(&str, &str)] = &[
     ("common/nlist.wgsl", include_str!("../../shaders/common/nlist.wgsl")),
 ];
 
-/// Every stage: (label = file stem, source). One entry point (`main`) per file.
+/// The core's and the renderer's stages: (label = file stem, source). One entry point
+/// (`main`) per file.
 pub const STAGES: &[(&str, &str)] = &[
     ("bin_count", include_str!("../../shaders/bin_count.wgsl")),
     ("scan_blocks", include_str!("../../shaders/scan_blocks.wgsl")),
@@ -35,21 +38,9 @@ pub const STAGES: &[(&str, &str)] = &[
     ("verlet_kick_drift_f64", include_str!("../../shaders/verlet_kick_drift_f64.wgsl")),
     ("verlet_kick_f64", include_str!("../../shaders/verlet_kick_f64.wgsl")),
     ("motion_max", include_str!("../../shaders/motion_max.wgsl")),
-    ("step_size", include_str!("../../shaders/step_size.wgsl")),
     ("depth_histogram", include_str!("../../shaders/depth_histogram.wgsl")),
     ("sum_partials", include_str!("../../shaders/sum_partials.wgsl")),
-    ("energy_terms", include_str!("../../shaders/energy_terms.wgsl")),
-    ("energy_terms_list", include_str!("../../shaders/energy_terms_list.wgsl")),
-    ("fixed_base", include_str!("../../shaders/fixed_base.wgsl")),
-    ("absorbing_boundary", include_str!("../../shaders/absorbing_boundary.wgsl")),
-    ("absorbing_boundary_f64", include_str!("../../shaders/absorbing_boundary_f64.wgsl")),
-    ("damage_bonds", include_str!("../../shaders/damage_bonds.wgsl")),
-    ("damage_zone", include_str!("../../shaders/damage_zone.wgsl")),
-    ("crater_profile", include_str!("../../shaders/crater_profile.wgsl")),
-    ("ejecta", include_str!("../../shaders/ejecta.wgsl")),
     ("sum_partials4", include_str!("../../shaders/sum_partials4.wgsl")),
-    ("ball_momentum", include_str!("../../shaders/ball_momentum.wgsl")),
-    ("plate_thermal", include_str!("../../shaders/plate_thermal.wgsl")),
     ("sphere_cull", include_str!("../../shaders/sphere_cull.wgsl")),
     ("sphere_vertex", include_str!("../../shaders/sphere_vertex.wgsl")),
     ("sphere_fragment", include_str!("../../shaders/sphere_fragment.wgsl")),
@@ -57,27 +48,38 @@ pub const STAGES: &[(&str, &str)] = &[
     ("present_fragment", include_str!("../../shaders/present_fragment.wgsl")),
 ];
 
-/// The shader module of the stage `name` with `defines` set ([`source_with`]), labelled with
-/// its name: the one place a module is created from the registry.
+/// The shader module of the registry's stage `name` with `defines` set ([`source_with`]).
 pub fn module(device: &wgpu::Device, name: &str, defines: &[&str]) -> crate::error::Result<wgpu::ShaderModule> {
     let src = source_with(name, defines)
         .ok_or_else(|| crate::error::Error::Gpu(format!("no shader named `{name}` (or an unbalanced //#if in it)")))?;
-    Ok(device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some(name),
-        source: wgpu::ShaderSource::Wgsl(src.into()),
-    }))
+    Ok(compile(device, name, src))
 }
 
-/// The complete WGSL of a stage with its includes expanded, or `None` for an unknown name.
+/// The shader module of a stage's expanded source ([`expand`]), labelled with its name: the
+/// one place a module is created.
+pub fn compile(device: &wgpu::Device, name: &str, src: String) -> wgpu::ShaderModule {
+    device.create_shader_module(wgpu::ShaderModuleDescriptor {
+        label: Some(name),
+        source: wgpu::ShaderSource::Wgsl(src.into()),
+    })
+}
+
+/// The complete WGSL of a registry's stage with its includes expanded, or `None` for an
+/// unknown name.
 pub fn source(name: &str) -> Option<String> {
     source_with(name, &[])
 }
 
-/// The WGSL of a stage with `defines` set: its includes expanded, and of each `//#if NAME`
-/// section the part that applies. `None` for an unknown name, an unknown include or an
-/// unbalanced `//#if`.
+/// The WGSL of a registry's stage with `defines` set ([`expand`]); `None` for a name not in
+/// [`STAGES`].
 pub fn source_with(name: &str, defines: &[&str]) -> Option<String> {
     let (_, text) = STAGES.iter().find(|(n, _)| *n == name)?;
+    expand(text, defines)
+}
+
+/// A stage's WGSL with `defines` set: its includes expanded, and of each `//#if NAME` section
+/// the part that applies. `None` for an unknown include or an unbalanced `//#if`.
+pub fn expand(text: &str, defines: &[&str]) -> Option<String> {
     let mut out = String::with_capacity(text.len() + 4096);
     // One entry per open `//#if`: whether its current branch is kept, and whether the
     // enclosing ones are.

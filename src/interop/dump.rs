@@ -3,9 +3,10 @@
 //! vz`, types as in an exported deck: 1 plate, 2 ball; `ITEM: UNITS` is `lj` for crater's
 //! reduced units, `crater_mm` for mm, m/s and µs) or `dump_NNNNN.xyz` (extended XYZ:
 //! `Properties=species:S:1:pos:R:3:velo:R:3`, species Plate/Ball, the units in the comment
-//! line). With the `displacement` effect a frame adds each particle's displacement since the
-//! start (`dx dy dz`; `displacement:R:3`), with `damage` its count of broken bonds
-//! (`broken_bonds`; `broken_bonds:I:1`).
+//! line). An effect may add per-particle columns after these (`sim::effects::DumpColumns`):
+//! `displacement` each particle's displacement since the start (`dx dy dz`;
+//! `displacement:R:3`), `damage` its count of broken bonds (`broken_bonds`;
+//! `broken_bonds:I:1`), in the effects' table order.
 //!
 //! Positions and velocities are copied on the GPU, in stream order, into a staging buffer at
 //! the frame's sample and mapped asynchronously; the run only waits for a frame's copy when
@@ -19,6 +20,8 @@ use std::sync::{mpsc, Arc};
 
 use crate::error::{Error, Result};
 use crate::interop::lammps::{TYPE_BALL, TYPE_PLATE};
+use crate::sim::buffers as buf;
+use crate::sim::effects::{self, DumpColumns};
 use crate::sim::params::flags;
 use crate::sim::setup::Setup;
 use crate::sim::Simulation;
@@ -68,14 +71,10 @@ struct Job {
     extra: Extra,
 }
 
-/// What the effects add to a frame: each particle's start position (`displacement`, dumped as
-/// the displacement since the start) and its broken-bond mask (`damage`, dumped as the count
-/// of broken bonds).
+/// What the effects add to a frame: for each effect with dump columns, in table order, its
+/// columns and its buffer's bytes (`stride` per particle).
 #[derive(Debug, Clone, Default)]
-pub struct Extra {
-    pub pos0: Option<Vec<[f32; 4]>>,
-    pub damage: Option<Vec<u32>>,
-}
+pub struct Extra(pub Vec<(DumpColumns, Vec<u8>)>);
 
 /// Writes dump frames every `every_us` of simulated time (and the run's last state).
 pub struct Dumper {
@@ -93,8 +92,9 @@ pub struct Dumper {
     pending: Option<(PathBuf, u64, f64)>,
     ctx: Option<Arc<crate::gpu::GpuContext>>,
     particles: u64,
-    with_pos0: bool,
-    with_damage: bool,
+    /// The effects' columns of the frame in flight, in the staging buffer's order after the
+    /// positions and velocities.
+    columns: Vec<DumpColumns>,
 }
 
 /// One frame's text (lengths as `units` says; `time_tau` in tau).
@@ -119,26 +119,14 @@ pub fn format_frame(
     // The effects' columns of particle i, after x y z vx vy vz.
     let extra_cols = |i: usize| -> String {
         let mut t = String::new();
-        if let Some(p0) = &extra.pos0 {
-            for k in 0..3 {
-                let _ = write!(t, " {}", (pos[i][k] as f64 - p0[i][k] as f64) * l);
-            }
-        }
-        if let Some(d) = &extra.damage {
-            let _ = write!(t, " {}", d[i].count_ones());
+        for (c, bytes) in &extra.0 {
+            let k = c.stride as usize;
+            (c.write)(&pos[i], &bytes[i * k..(i + 1) * k], l, &mut t);
         }
         t
     };
-    let lammps_names = format!(
-        "{}{}",
-        if extra.pos0.is_some() { " dx dy dz" } else { "" },
-        if extra.damage.is_some() { " broken_bonds" } else { "" }
-    );
-    let xyz_props = format!(
-        "{}{}",
-        if extra.pos0.is_some() { ":displacement:R:3" } else { "" },
-        if extra.damage.is_some() { ":broken_bonds:I:1" } else { "" }
-    );
+    let lammps_names: String = extra.0.iter().map(|(c, _)| c.lammps).collect();
+    let xyz_props: String = extra.0.iter().map(|(c, _)| c.xyz).collect();
     let mut s = String::with_capacity(pos.len() * 96);
     match format {
         DumpFormat::Lammps => {
@@ -255,9 +243,8 @@ pub fn estimate(
     let one = format_frame(format, units, &u, 1_000_000, span_tau, &pos, &vel, &extra).len() as f64;
     let none = format_frame(format, units, &u, 1_000_000, span_tau, &pos[..0], &vel[..0], &extra).len() as f64;
     let per_line = (one - none) / k.max(1) as f64;
-    // Displacement and damage columns add up to four more numbers a line.
-    let extra_cols = if scene.effects.contains(&crate::scene::Effect::Displacement) { 3.0 * 20.0 } else { 0.0 }
-        + if scene.effects.contains(&crate::scene::Effect::Damage) { 3.0 } else { 0.0 };
+    // The effects' columns (displacement and damage: up to four more numbers a line).
+    let extra_cols: f64 = scene.effects.iter().filter_map(|e| e.descriptor().dump_columns()).map(|c| c.chars).sum();
     let bytes_per_frame = 1.1 * (none + (per_line + extra_cols) * sys.pos.len() as f64);
     DumpEstimate { frames: frames as u64, bytes_per_frame: bytes_per_frame.ceil() as u64, steps_limit }
 }
@@ -288,8 +275,7 @@ impl Dumper {
             pending: None,
             ctx: None,
             particles: 0,
-            with_pos0: false,
-            with_damage: false,
+            columns: Vec::new(),
         }
     }
 
@@ -309,10 +295,14 @@ impl Dumper {
         let (pos, vel, extra) = {
             let data = buf.slice(..).get_mapped_range().map_err(|e| Error::Gpu(format!("dump map failed: {e:?}")))?;
             let v4 = |a: usize| bytemuck::pod_collect_to_vec::<u8, [f32; 4]>(&data[a..a + 16 * n]);
-            let pos0 = self.with_pos0.then(|| v4(32 * n));
-            let d0 = if self.with_pos0 { 48 * n } else { 32 * n };
-            let damage = self.with_damage.then(|| bytemuck::pod_collect_to_vec::<u8, u32>(&data[d0..d0 + 4 * n]));
-            (v4(0), v4(16 * n), Extra { pos0, damage })
+            let mut at = 32 * n;
+            let mut extra = Extra::default();
+            for c in &self.columns {
+                let len = c.stride as usize * n;
+                extra.0.push((*c, data[at..at + len].to_vec()));
+                at += len;
+            }
+            (v4(0), v4(16 * n), extra)
         };
         buf.unmap();
         let job = Job { path, steps, time, pos, vel, extra };
@@ -334,16 +324,19 @@ impl Dumper {
         self.collect()?;
         let ctx = sim.context().clone();
         let n = sim.n_particles() as u64;
-        let (Some(pos), Some(vel)) = (sim.buffer("pos"), sim.buffer("vel")) else {
+        let (Some(pos), Some(vel)) = (sim.buffer(buf::POS), sim.buffer(buf::VEL)) else {
             return Err(Error::Gpu("the run has no position or velocity buffer to dump".into()));
         };
-        let pos0 = sim.buffer("pos0");
-        let damage = sim.buffer("damage_mask");
+        // The columns of the run's effects that have them, in table order.
+        let columns: Vec<(DumpColumns, &wgpu::Buffer)> = effects::known()
+            .iter()
+            .filter_map(|e| e.descriptor().dump_columns())
+            .filter_map(|c| Some((c, sim.buffer(c.buffer)?)))
+            .collect();
         self.particles = n;
-        self.with_pos0 = pos0.is_some();
-        self.with_damage = damage.is_some();
+        self.columns = columns.iter().map(|(c, _)| *c).collect();
         if self.staging.is_none() {
-            let size = 32 * n + if pos0.is_some() { 16 * n } else { 0 } + if damage.is_some() { 4 * n } else { 0 };
+            let size = 32 * n + columns.iter().map(|(c, _)| c.stride * n).sum::<u64>();
             let buf = ctx.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("dump staging"),
                 size: size.max(16),
@@ -356,11 +349,10 @@ impl Dumper {
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("dump copy") });
         enc.copy_buffer_to_buffer(pos, 0, buf, 0, 16 * n);
         enc.copy_buffer_to_buffer(vel, 0, buf, 16 * n, 16 * n);
-        if let Some(p0) = pos0 {
-            enc.copy_buffer_to_buffer(p0, 0, buf, 32 * n, 16 * n);
-        }
-        if let Some(d) = damage {
-            enc.copy_buffer_to_buffer(d, 0, buf, if pos0.is_some() { 48 * n } else { 32 * n }, 4 * n);
+        let mut at = 32 * n;
+        for (c, src) in &columns {
+            enc.copy_buffer_to_buffer(src, 0, buf, at, c.stride * n);
+            at += c.stride * n;
         }
         ctx.queue.submit([enc.finish()]);
         ready.store(false, Ordering::SeqCst);

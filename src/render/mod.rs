@@ -15,6 +15,8 @@ use glam::{Mat4, Vec3};
 
 use crate::error::{Error, Result};
 use crate::gpu::{shaders, GpuContext};
+use crate::sim::buffers as buf;
+use crate::sim::effects::{damage, displacement};
 use crate::sim::Simulation;
 pub use camera::{Bounds, Camera, Preset};
 pub use overlay::{Overlay, OverlayContent, OverlayLine};
@@ -161,11 +163,11 @@ fn module_with(ctx: &GpuContext, name: &str, defines: &[&str]) -> Result<wgpu::S
 /// mask (the last two from their effects, where the colour mode needs them; otherwise any
 /// buffer of at least 4 bytes per particle stands in).
 fn instance_sources<'a>(sim: &'a Simulation, view: &View) -> Result<[&'a wgpu::Buffer; 4]> {
-    let (pos, vel) = match (sim.buffer("pos"), sim.buffer("vel")) {
+    let (pos, vel) = match (sim.buffer(buf::POS), sim.buffer(buf::VEL)) {
         (Some(p), Some(v)) => (p, v),
         _ => return Err(Error::Gpu("the simulation has no pos/vel buffers".into())),
     };
-    let pos0 = match (view.color, sim.buffer("pos0")) {
+    let pos0 = match (view.color, sim.buffer(displacement::POS0)) {
         (_, Some(b)) => b,
         (ColorMode::Displacement, None) => {
             return Err(Error::Gpu(
@@ -174,7 +176,7 @@ fn instance_sources<'a>(sim: &'a Simulation, view: &View) -> Result<[&'a wgpu::B
         }
         (_, None) => pos,
     };
-    let damage = match (view.color, sim.buffer("damage_mask")) {
+    let damage = match (view.color, sim.buffer(damage::DAMAGE_MASK)) {
         (_, Some(b)) => b,
         (ColorMode::Damage, None) => {
             return Err(Error::Gpu("colour mode `damage` needs the scene's `damage` effect (bond masks)".into()))
@@ -449,7 +451,7 @@ impl Renderer {
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
         let n = sim.n_particles();
         // The culled instances need the force kernels' neighbour counts (`force`).
-        let culled = match (self.culling, sim.buffer("force")) {
+        let culled = match (self.culling, sim.buffer(buf::FORCE)) {
             (true, Some(force)) => {
                 self.cull_into(ctx, &mut enc, [pos, vel, pos0, damage, force], n, params.plane, params.cut);
                 true

@@ -287,6 +287,22 @@ pub struct EffectParams {
     /// `ejecta.height_a`: a particle is ejecta when it is more than this above the plate's
     /// surface and moving away from it, a, [0, 100], default 3.
     pub ejecta_height_a: f64,
+    /// The values of effects added from outside the crate (`sim::effects::add`), by
+    /// `NAME.key`, as their `Descriptor::read_params` stores them (see [`EffectParams::set`]).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub added: std::collections::BTreeMap<String, f64>,
+}
+
+impl EffectParams {
+    /// Stores the value of an added effect's key (`NAME.key`).
+    pub fn set(&mut self, effect: &str, key: &str, value: f64) {
+        self.added.insert(format!("{effect}.{key}"), value);
+    }
+
+    /// The value an added effect stored for `key`, if the scene gave one.
+    pub fn get(&self, effect: &str, key: &str) -> Option<f64> {
+        self.added.get(&format!("{effect}.{key}")).copied()
+    }
 }
 
 impl Default for EffectParams {
@@ -301,6 +317,7 @@ impl Default for EffectParams {
             profile_max_radius_diameters: 1.5,
             profile_every_us: None,
             ejecta_height_a: 3.0,
+            added: std::collections::BTreeMap::new(),
         }
     }
 }

@@ -105,7 +105,7 @@ pub(crate) const COLOR_MODES: &[&str] = &["body", "speed", "kinetic", "displacem
 
 /// One end of an allowed interval.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) enum Bound {
+pub enum Bound {
     /// The end value itself is excluded.
     Open(f64),
     /// The end value itself is allowed.
@@ -116,14 +116,15 @@ pub(crate) enum Bound {
 
 /// An allowed interval of numbers, with its unit for messages.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct Range {
+pub struct Range {
     pub lo: Bound,
     pub hi: Bound,
     pub unit: &'static str,
 }
 
 impl Range {
-    const fn new(lo: Bound, hi: Bound, unit: &'static str) -> Range {
+    /// The interval from `lo` to `hi`, its values in `unit` (for messages).
+    pub const fn new(lo: Bound, hi: Bound, unit: &'static str) -> Range {
         Range { lo, hi, unit }
     }
 

@@ -2,6 +2,7 @@
 //! Owns its buffers; the renderer (later) borrows `pos` as its instance buffer. Knows
 //! nothing of scene files or output formats.
 
+pub mod buffers;
 pub mod depth;
 pub mod effects;
 pub mod lattice;
@@ -15,7 +16,9 @@ use std::sync::Arc;
 
 use crate::error::{Error, Result};
 use crate::gpu::{readback, shaders, GpuContext};
+use buffers::{self as buf, Buf};
 use depth::ProbeData;
+use effects::energy;
 use params::{NlState, SimParams, StepState, CLUSTER, FORCE_SLOTS, MOTION_CHUNK, NL_ARGS, SCAN_BLOCK, WG};
 use plan::{dispatch_1d, human_bytes, BufferKind, Dispatch, Op, Plan};
 use setup::{StepPolicy, System};
@@ -83,12 +86,12 @@ pub struct Sample {
     /// state, v tau + a tau^2 / 2, a (the stability guard).
     pub step_displacement: Option<f64>,
     /// The effects' read-backs (buffer name, bytes), decoded by their units in `effects`.
-    pub effect_reads: Vec<(&'static str, Vec<u8>)>,
+    pub effect_reads: Vec<(Buf, Vec<u8>)>,
 }
 
 impl Sample {
     /// The read-back of an effect's buffer on this sample.
-    pub fn effect_read(&self, buffer: &str) -> Option<&[u8]> {
+    pub fn effect_read(&self, buffer: Buf) -> Option<&[u8]> {
         self.effect_reads.iter().find(|(n, _)| *n == buffer).map(|(_, b)| b.as_slice())
     }
 }
@@ -96,7 +99,7 @@ impl Sample {
 pub struct Simulation {
     ctx: Arc<GpuContext>,
     plan: Plan,
-    buffers: HashMap<&'static str, wgpu::Buffer>,
+    buffers: HashMap<Buf, wgpu::Buffer>,
     kernels: Vec<Kernel>,
     n: usize,
     step: StepPolicy,
@@ -140,7 +143,7 @@ pub fn check_fits(ctx: &GpuContext, plan: &Plan, n: usize) -> Result<()> {
 }
 
 /// The plan's buffers on the device, by name, each with the usages its passes and readers need.
-fn create_buffers(device: &wgpu::Device, plan: &Plan) -> HashMap<&'static str, wgpu::Buffer> {
+fn create_buffers(device: &wgpu::Device, plan: &Plan) -> HashMap<Buf, wgpu::Buffer> {
     let mut buffers = HashMap::new();
     for spec in &plan.buffers {
         let usage = match spec.kind {
@@ -149,16 +152,12 @@ fn create_buffers(device: &wgpu::Device, plan: &Plan) -> HashMap<&'static str, w
                 wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::COPY_SRC
             }
         };
-        // Positions, velocities and initial sites are also the renderer's instance inputs.
-        let usage = if matches!(spec.name, "pos" | "vel" | "pos0" | "damage_mask") {
-            usage | wgpu::BufferUsages::VERTEX
-        } else {
-            usage
-        };
+        // The renderer's instance inputs (positions, velocities, the effects' colours).
+        let usage = if spec.render_input { usage | wgpu::BufferUsages::VERTEX } else { usage };
         // The neighbour list's rebuild passes take their sizes from it.
-        let usage = if spec.name == "nl_args" { usage | wgpu::BufferUsages::INDIRECT } else { usage };
+        let usage = if spec.name == buf::NL_ARGS { usage | wgpu::BufferUsages::INDIRECT } else { usage };
         let buf = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some(spec.name),
+            label: Some(spec.name.name()),
             size: spec.size,
             usage,
             mapped_at_creation: false,
@@ -212,17 +211,17 @@ fn sim_params(sys: &System) -> SimParams {
 /// copy), the effects' initial data, the neighbour list's dispatch sizes and state, the step.
 fn write_initial(
     q: &wgpu::Queue,
-    buffers: &HashMap<&'static str, wgpu::Buffer>,
+    buffers: &HashMap<Buf, wgpu::Buffer>,
     plan: &Plan,
     sys: &System,
     params: &SimParams,
     sizes: Sizes,
     max_dim: u32,
 ) {
-    q.write_buffer(&buffers["params"], 0, bytemuck::bytes_of(params));
-    q.write_buffer(&buffers["pos"], 0, bytemuck::cast_slice(&sys.pos));
-    q.write_buffer(&buffers["vel"], 0, bytemuck::cast_slice(&sys.vel));
-    if let Some(b) = buffers.get("state64") {
+    q.write_buffer(&buffers[&buf::PARAMS], 0, bytemuck::bytes_of(params));
+    q.write_buffer(&buffers[&buf::POS], 0, bytemuck::cast_slice(&sys.pos));
+    q.write_buffer(&buffers[&buf::VEL], 0, bytemuck::cast_slice(&sys.vel));
+    if let Some(b) = buffers.get(&buf::STATE64) {
         let state: Vec<f64> = sys
             .pos
             .iter()
@@ -234,11 +233,11 @@ fn write_initial(
     for spec in plan.buffers.iter().filter(|b| b.effect.is_some()) {
         if let Some(bytes) = crate::sim::effects::initial_data(spec.name, sys) {
             if !bytes.is_empty() {
-                q.write_buffer(&buffers[spec.name], 0, &bytes);
+                q.write_buffer(&buffers[&spec.name], 0, &bytes);
             }
         }
     }
-    if let Some(b) = buffers.get("nl_args") {
+    if let Some(b) = buffers.get(&buf::NL_ARGS) {
         // The full sizes of each kind a rebuild dispatches; the second half (this step's)
         // starts at zero groups.
         let mut args = vec![0u32; 2 * NL_ARGS as usize];
@@ -250,7 +249,7 @@ fn write_initial(
         }
         q.write_buffer(b, 0, bytemuck::cast_slice(&args));
     }
-    if let Some(b) = buffers.get("nl_state") {
+    if let Some(b) = buffers.get(&buf::NL_STATE) {
         q.write_buffer(b, 0, bytemuck::bytes_of(&NlState { builds: 1, ..Default::default() }));
     }
     let tau0 = match sys.step {
@@ -258,20 +257,22 @@ fn write_initial(
         StepPolicy::Adaptive { .. } => 0.0,
     };
     let step0 = StepState { tau: tau0 as f32, ..Default::default() };
-    q.write_buffer(&buffers["step"], 0, bytemuck::bytes_of(&step0));
+    q.write_buffer(&buffers[&buf::STEP], 0, bytemuck::bytes_of(&step0));
 }
 
 /// One compute pipeline and bind group per pass of the plan, with its dispatch size.
 fn build_kernels(
     device: &wgpu::Device,
     plan: &Plan,
-    buffers: &HashMap<&'static str, wgpu::Buffer>,
+    buffers: &HashMap<Buf, wgpu::Buffer>,
     sizes: Sizes,
     max_dim: u32,
 ) -> Result<Vec<Kernel>> {
     let mut kernels = Vec::with_capacity(plan.passes.len());
     for spec in &plan.passes {
-        let module = shaders::module(device, spec.shader, &spec.defines())?;
+        let src = effects::stage_source(spec.shader, &spec.defines())
+            .ok_or_else(|| Error::Gpu(format!("no stage named `{}` (or an unbalanced //#if in it)", spec.shader)))?;
+        let module = shaders::compile(device, spec.shader, src);
         let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(spec.label),
             layout: None,
@@ -303,7 +304,7 @@ impl Simulation {
         let plan = Plan::new(sys);
         let n = sys.n();
         check_fits(&ctx, &plan, n)?;
-        if plan.buffer("state64").is_some() && !ctx.has_f64() {
+        if plan.buffer(buf::STATE64).is_some() && !ctx.has_f64() {
             return Err(Error::Unsupported(format!(
                 "integrator.precision = \"f64\" needs 64-bit floats in shaders (SHADER_F64), which adapter `{}` lacks; use precision = \"f32\" or an adapter that has them (e.g. Vulkan lavapipe)",
                 ctx.adapter_name()
@@ -368,8 +369,8 @@ impl Simulation {
         self.time
     }
     /// A buffer of the plan, e.g. `pos` for the renderer.
-    pub fn buffer(&self, name: &str) -> Option<&wgpu::Buffer> {
-        self.buffers.get(name)
+    pub fn buffer(&self, name: Buf) -> Option<&wgpu::Buffer> {
+        self.buffers.get(&name)
     }
 
     /// Records kernel `i` into `pass`: directly, or (`conditional`, an `Op::IfRebuild`) with
@@ -379,7 +380,7 @@ impl Simulation {
         pass.set_pipeline(&k.pipeline);
         pass.set_bind_group(0, &k.bind_group, &[]);
         if conditional {
-            pass.dispatch_workgroups_indirect(&self.buffers["nl_args"], k.indirect.unwrap_or(0));
+            pass.dispatch_workgroups_indirect(&self.buffers[&buf::NL_ARGS], k.indirect.unwrap_or(0));
         } else {
             pass.dispatch_workgroups(k.groups[0], k.groups[1], k.groups[2]);
         }
@@ -451,12 +452,19 @@ impl Simulation {
         if self.unclocked == 0 {
             return Ok(());
         }
-        let parts = readback::read_buffers(
-            &self.ctx,
-            &[(&self.buffers["step"], 16), (&self.buffers["tau_log"], 4 * self.n_log as u64)],
-        )?;
-        let st: StepState = bytemuck::pod_read_unaligned(&parts[0]);
-        let log: Vec<f32> = bytemuck::pod_collect_to_vec(&parts[1]);
+        // The plan's clock reads: the step state, then the log of steps (`adaptive_step`).
+        let sources: Vec<(&wgpu::Buffer, u64)> = self
+            .plan
+            .clock_reads
+            .iter()
+            .map(|name| (&self.buffers[name], self.plan.buffer(*name).map(|b| b.size).unwrap_or(0)))
+            .collect();
+        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        let [step, log] = &parts[..] else {
+            return Err(Error::Gpu("the plan reads no clock: the step is not adaptive".into()));
+        };
+        let st: StepState = bytemuck::pod_read_unaligned(step);
+        let log: Vec<f32> = bytemuck::pod_collect_to_vec(log);
         let end = st.count as u64; // steps logged so far; the last is at (end - 1) % n_log
         for k in 0..self.unclocked as u64 {
             let idx = ((end - 1 - k) % self.n_log as u64) as usize;
@@ -472,16 +480,16 @@ impl Simulation {
     /// system and are not part of it.
     pub fn snapshot(&mut self) -> Result<SimState> {
         self.read_clock()?;
-        let mut names: Vec<&'static str> =
+        let mut names: Vec<Buf> =
             self.plan.buffers.iter().filter(|b| b.kind == BufferKind::Storage).map(|b| b.name).collect();
         names.sort_unstable();
         let sources: Vec<(&wgpu::Buffer, u64)> =
-            names.iter().map(|n| (&self.buffers[n], self.plan.buffer(n).map(|b| b.size).unwrap_or(0))).collect();
+            names.iter().map(|n| (&self.buffers[n], self.plan.buffer(*n).map(|b| b.size).unwrap_or(0))).collect();
         let parts = readback::read_buffers(&self.ctx, &sources)?;
         Ok(SimState {
             steps: self.steps,
             time: self.time,
-            buffers: names.iter().map(|n| n.to_string()).zip(parts).collect(),
+            buffers: names.iter().map(|n| n.name().to_string()).zip(parts).collect(),
         })
     }
 
@@ -491,7 +499,7 @@ impl Simulation {
             .plan
             .buffers
             .iter()
-            .find(|b| b.kind == BufferKind::Storage && !state.buffers.iter().any(|(n, _)| n == b.name))
+            .find(|b| b.kind == BufferKind::Storage && !state.buffers.iter().any(|(n, _)| n == b.name.name()))
         {
             return Err(Error::Input(format!(
                 "the checkpoint lacks the buffer `{}` this run has: it belongs to another scene",
@@ -503,7 +511,7 @@ impl Simulation {
                 .plan
                 .buffers
                 .iter()
-                .find(|b| b.name == name && b.kind == BufferKind::Storage)
+                .find(|b| b.name.name() == name && b.kind == BufferKind::Storage)
                 .ok_or_else(|| Error::Input(format!("the checkpoint has a buffer `{name}` this run does not")))?;
             if spec.size != bytes.len() as u64 {
                 return Err(Error::Input(format!(
@@ -512,7 +520,7 @@ impl Simulation {
                     spec.size
                 )));
             }
-            self.ctx.queue.write_buffer(&self.buffers[spec.name], 0, bytes);
+            self.ctx.queue.write_buffer(&self.buffers[&spec.name], 0, bytes);
         }
         self.ctx.queue.submit([]);
         self.steps = state.steps;
@@ -523,14 +531,14 @@ impl Simulation {
 
     /// The neighbour list's counters (builds, largest list, overflows); `None` without a list.
     pub fn list_state(&self) -> Result<Option<NlState>> {
-        let Some(b) = self.buffers.get("nl_state") else { return Ok(None) };
+        let Some(b) = self.buffers.get(&buf::NL_STATE) else { return Ok(None) };
         let parts = readback::read_buffers(&self.ctx, &[(b, std::mem::size_of::<NlState>() as u64)])?;
         Ok(Some(bytemuck::pod_read_unaligned(&parts[0])))
     }
 
     /// The current step state (tau and the step counter).
     pub fn step_state(&self) -> Result<StepState> {
-        let parts = readback::read_buffers(&self.ctx, &[(&self.buffers["step"], 16)])?;
+        let parts = readback::read_buffers(&self.ctx, &[(&self.buffers[&buf::STEP], 16)])?;
         Ok(bytemuck::pod_read_unaligned(&parts[0]))
     }
 
@@ -552,7 +560,7 @@ impl Simulation {
             .plan
             .sample_reads
             .iter()
-            .map(|name| (&self.buffers[name], self.plan.buffer(name).map(|b| b.size).unwrap_or(0)))
+            .map(|name| (&self.buffers[name], self.plan.buffer(*name).map(|b| b.size).unwrap_or(0)))
             .collect();
         let parts = readback::read_buffers(&self.ctx, &sources)?;
         let mut probe = None;
@@ -561,30 +569,30 @@ impl Simulation {
         let mut effect_reads = Vec::new();
         for (name, bytes) in self.plan.sample_reads.iter().zip(parts) {
             match *name {
-                "column_hist" => {
+                buf::COLUMN_HIST => {
                     probe.get_or_insert_with(ProbeData::default).column_hist = bytemuck::pod_collect_to_vec(&bytes)
                 }
-                "ball_hist" => {
+                buf::BALL_HIST => {
                     probe.get_or_insert_with(ProbeData::default).ball_hist = bytemuck::pod_collect_to_vec(&bytes)
                 }
-                "counters" => {
+                buf::COUNTERS => {
                     let c: Vec<u32> = bytemuck::pod_collect_to_vec(&bytes);
                     let p = probe.get_or_insert_with(ProbeData::default);
                     p.escaped = c[0];
                     p.nonfinite = c[1];
                     p.ball_active = c[2];
                 }
-                "surface_total" => {
+                buf::SURFACE_TOTAL => {
                     let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
                     let p = probe.get_or_insert_with(ProbeData::default);
                     p.surface_sum = v[0] as f64;
                     p.surface_count = v[1] as f64;
                 }
-                "energy_total" => {
+                energy::ENERGY_TOTAL => {
                     let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
                     energy = Some((v[0] as f64, v[1] as f64));
                 }
-                "guard" => {
+                buf::GUARD => {
                     let g: StepState = bytemuck::pod_read_unaligned(&bytes);
                     if let StepPolicy::Fixed { tau } = self.step {
                         let v = (f32::from_bits(g.vmax2_bits) as f64).sqrt();
@@ -601,13 +609,13 @@ impl Simulation {
     /// Runs an effect's on-demand sequence (e.g. `crater_profile`) and reads its buffers back;
     /// `None` when the plan has no such sequence.
     #[allow(clippy::type_complexity)]
-    pub fn on_demand(&mut self, name: &str) -> Result<Option<Vec<(&'static str, Vec<u8>)>>> {
+    pub fn on_demand(&mut self, name: &str) -> Result<Option<Vec<(Buf, Vec<u8>)>>> {
         let Some(d) = self.plan.demand(name).cloned() else { return Ok(None) };
         self.submit(|s, enc| s.encode(enc, &d.ops))?;
         let sources: Vec<(&wgpu::Buffer, u64)> = d
             .reads
             .iter()
-            .map(|name| (&self.buffers[name], self.plan.buffer(name).map(|b| b.size).unwrap_or(0)))
+            .map(|name| (&self.buffers[name], self.plan.buffer(*name).map(|b| b.size).unwrap_or(0)))
             .collect();
         let parts = readback::read_buffers(&self.ctx, &sources)?;
         Ok(Some(d.reads.iter().copied().zip(parts).collect()))
@@ -615,13 +623,13 @@ impl Simulation {
 
     /// Full read-backs of particle state: for tests and small checks, never in a run's loop.
     pub fn read_positions(&self) -> Result<Vec<[f32; 4]>> {
-        readback::read_vec(&self.ctx, &self.buffers["pos"], self.n)
+        readback::read_vec(&self.ctx, &self.buffers[&buf::POS], self.n)
     }
     pub fn read_velocities(&self) -> Result<Vec<[f32; 4]>> {
-        readback::read_vec(&self.ctx, &self.buffers["vel"], self.n)
+        readback::read_vec(&self.ctx, &self.buffers[&buf::VEL], self.n)
     }
     pub fn read_forces(&self) -> Result<Vec<[f32; 4]>> {
-        readback::read_vec(&self.ctx, &self.buffers["force"], self.n)
+        readback::read_vec(&self.ctx, &self.buffers[&buf::FORCE], self.n)
     }
 
     /// GPU time of each pass of the step sequence, ms per step averaged over `steps` real

@@ -5,6 +5,7 @@
 //! the plan lists, so the plan is what `crater run --dry-run` prints and what tests inspect.
 
 use crate::scene::{Effect, Precision};
+use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::params::{NlState, SimParams, StepState, CLUSTER, MOTION_CHUNK, NL_ARGS, SCAN_BLOCK, WG};
 use crate::sim::setup::{StepPolicy, System};
 
@@ -106,12 +107,12 @@ pub struct PassSpec {
     /// The WGSL stage (file stem in shaders/).
     pub shader: &'static str,
     /// The buffers bound at bindings 0, 1, ... in order.
-    pub bindings: Vec<&'static str>,
+    pub bindings: Vec<Buf>,
     pub dispatch: Dispatch,
     /// The effect that owns the pass (`None` for the core).
     pub effect: Option<&'static str>,
     /// Other passes fused into this one, in order (their work runs inside it; the shader is
-    /// built with each one's define set, see `gpu::shaders::source_with`).
+    /// built with each one's define set, see `sim::effects::stage_source`).
     pub parts: Vec<FusedPart>,
 }
 
@@ -148,13 +149,17 @@ pub enum BufferKind {
 
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize)]
 pub struct BufferSpec {
-    pub name: &'static str,
+    pub name: Buf,
     pub size: u64,
     pub kind: BufferKind,
     /// Bytes per particle, where the buffer scales with the particle count.
     pub per_particle: Option<u64>,
     /// The effect that owns the buffer (`None` for the core).
     pub effect: Option<&'static str>,
+    /// Whether the renderer draws from it (its instance inputs: positions, velocities, and
+    /// the effects' per-particle colours), so it is also created as a vertex buffer.
+    #[serde(skip)]
+    pub render_input: bool,
 }
 
 /// One step of a sequence.
@@ -166,7 +171,7 @@ pub enum Op {
     /// `nlist_decide` wrote to `nl_args`).
     IfRebuild(usize),
     /// Zero a buffer.
-    Clear(&'static str),
+    Clear(Buf),
 }
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
@@ -180,9 +185,9 @@ pub struct Plan {
     /// On sample steps only, after the step.
     pub sample: Vec<Op>,
     /// Buffers read back after the sample sequence.
-    pub sample_reads: Vec<&'static str>,
+    pub sample_reads: Vec<Buf>,
     /// Buffers read back for the host's clock (adaptive step only).
-    pub clock_reads: Vec<&'static str>,
+    pub clock_reads: Vec<Buf>,
     /// Sequences an effect runs when the host asks (e.g. the crater profile), with the buffers
     /// read back after each.
     pub on_demand: Vec<OnDemand>,
@@ -192,7 +197,7 @@ pub struct Plan {
 pub struct OnDemand {
     pub name: &'static str,
     pub ops: Vec<Op>,
-    pub reads: Vec<&'static str>,
+    pub reads: Vec<Buf>,
 }
 
 /// Where in the schedule an effect's operation runs.
@@ -221,25 +226,33 @@ pub struct Builder<'a> {
     staged: Vec<(Stage, Op)>,
     /// Passes staged after the second kick that it may take over, with the buffers they add to
     /// its bindings.
-    fusible: Vec<(Op, &'static [&'static str])>,
-    sample_reads: Vec<&'static str>,
-    demand_reads: Vec<(&'static str, &'static str)>,
+    fusible: Vec<(Op, &'static [Buf])>,
+    sample_reads: Vec<Buf>,
+    clock_reads: Vec<Buf>,
+    demand_reads: Vec<(&'static str, Buf)>,
     owner: Option<&'static str>,
 }
 
 impl<'a> Builder<'a> {
     /// Adds a buffer (at least 16 bytes); `per_particle` for those that scale with N.
-    pub fn buffer(&mut self, name: &'static str, size: u64, kind: BufferKind, per_particle: Option<u64>) {
-        self.buffers.push(BufferSpec { name, size: size.max(16), kind, per_particle, effect: self.owner });
+    pub fn buffer(&mut self, name: Buf, size: u64, kind: BufferKind, per_particle: Option<u64>) {
+        self.buffers.push(BufferSpec {
+            name,
+            size: size.max(16),
+            kind,
+            per_particle,
+            effect: self.owner,
+            render_input: false,
+        });
+    }
+    /// Marks a buffer added before as one the renderer draws from (`BufferSpec::render_input`).
+    pub fn render_input(&mut self, name: Buf) {
+        if let Some(spec) = self.buffers.iter_mut().find(|b| b.name == name) {
+            spec.render_input = true;
+        }
     }
     /// Adds a pass; it runs wherever its `Op` is staged.
-    pub fn pass(
-        &mut self,
-        label: &'static str,
-        shader: &'static str,
-        bindings: &[&'static str],
-        dispatch: Dispatch,
-    ) -> Op {
+    pub fn pass(&mut self, label: &'static str, shader: &'static str, bindings: &[Buf], dispatch: Dispatch) -> Op {
         self.fused_pass(label, shader, bindings, dispatch, Vec::new())
     }
     /// Adds a pass that also does the work of `parts` (its stage's `//#if` sections).
@@ -247,7 +260,7 @@ impl<'a> Builder<'a> {
         &mut self,
         label: &'static str,
         shader: &'static str,
-        bindings: &[&'static str],
+        bindings: &[Buf],
         dispatch: Dispatch,
         parts: Vec<FusedPart>,
     ) -> Op {
@@ -263,7 +276,7 @@ impl<'a> Builder<'a> {
     /// shader runs its `//#if <effect>` section instead, with `bindings` bound after its own
     /// (shaders/verlet_kick.wgsl), and `op` is not dispatched there. Otherwise `op` runs
     /// where it was staged.
-    pub fn after_kick_fusible(&mut self, op: Op, bindings: &'static [&'static str]) {
+    pub fn after_kick_fusible(&mut self, op: Op, bindings: &'static [Buf]) {
         self.staged.push((Stage::AfterKick, op));
         self.fusible.push((op, bindings));
     }
@@ -272,14 +285,19 @@ impl<'a> Builder<'a> {
         self.sys.fuse_passes && self.sys.precision == Precision::F32
     }
     /// Reads `buffer` back after every sample sequence.
-    pub fn read_on_sample(&mut self, buffer: &'static str) {
+    pub fn read_on_sample(&mut self, buffer: Buf) {
         self.sample_reads.push(buffer);
     }
+    /// Reads `buffer` back for the host's clock (the adaptive step's state and its log of
+    /// steps, in that order: `Simulation` adds up the logged steps).
+    pub fn read_on_clock(&mut self, buffer: Buf) {
+        self.clock_reads.push(buffer);
+    }
     /// Reads `buffer` back after the on-demand sequence `name`.
-    pub fn read_on_demand(&mut self, name: &'static str, buffer: &'static str) {
+    pub fn read_on_demand(&mut self, name: &'static str, buffer: Buf) {
         self.demand_reads.push((name, buffer));
     }
-    pub fn has_buffer(&self, name: &str) -> bool {
+    pub fn has_buffer(&self, name: Buf) -> bool {
         self.buffers.iter().any(|b| b.name == name)
     }
     fn ops(&self, stage: Stage) -> Vec<Op> {
@@ -296,9 +314,9 @@ impl<'a> Builder<'a> {
                 }
             }
         }
-        for (name, buf) in &self.demand_reads {
+        for (name, read) in &self.demand_reads {
             if let Some(d) = on_demand.iter_mut().find(|d| d.name == *name) {
-                d.reads.push(buf);
+                d.reads.push(*read);
             }
         }
         on_demand
@@ -334,52 +352,54 @@ fn core_buffers(b: &mut Builder<'_>, partials: u64) {
     let n = sys.n() as u64;
     let cells = sys.grid.n_bins();
     let blocks = cells.div_ceil(SCAN_BLOCK as u64);
-    b.buffer("params", std::mem::size_of::<SimParams>() as u64, Uniform, None);
-    b.buffer("step", std::mem::size_of::<StepState>() as u64, Storage, None);
-    b.buffer("pos", 16 * n, Storage, Some(16));
-    b.buffer("vel", 16 * n, Storage, Some(16));
-    b.buffer("force", 16 * n, Storage, Some(16));
+    b.buffer(buf::PARAMS, std::mem::size_of::<SimParams>() as u64, Uniform, None);
+    b.buffer(buf::STEP, std::mem::size_of::<StepState>() as u64, Storage, None);
+    b.buffer(buf::POS, 16 * n, Storage, Some(16));
+    b.buffer(buf::VEL, 16 * n, Storage, Some(16));
+    b.buffer(buf::FORCE, 16 * n, Storage, Some(16));
+    b.render_input(buf::POS);
+    b.render_input(buf::VEL);
     let slots = sorted_slots(sys);
     let clusters = slots.div_ceil(CLUSTER as u64);
     // Every cluster's slots, then the far slot (index n_clusters * CLUSTER, nlist.wgsl's
     // pad_slot()) that pads the neighbour lists' last groups.
-    b.buffer("pos_sorted", 16 * (clusters * CLUSTER as u64 + 4), Storage, Some(16));
-    b.buffer("cell_of", 4 * n, Storage, Some(4));
-    b.buffer("rank", 4 * n, Storage, Some(4));
+    b.buffer(buf::POS_SORTED, 16 * (clusters * CLUSTER as u64 + 4), Storage, Some(16));
+    b.buffer(buf::CELL_OF, 4 * n, Storage, Some(4));
+    b.buffer(buf::RANK, 4 * n, Storage, Some(4));
     // Whole clusters, so that the list's kernels read it four slots to a load.
-    b.buffer("sorted", 4 * clusters * CLUSTER as u64, Storage, Some(4));
-    b.buffer("cell_count", 4 * cells, Storage, None);
-    b.buffer("cell_start", 4 * (cells + 1), Storage, None);
-    b.buffer("block_sums", 4 * blocks, Storage, None);
+    b.buffer(buf::SORTED, 4 * clusters * CLUSTER as u64, Storage, Some(4));
+    b.buffer(buf::CELL_COUNT, 4 * cells, Storage, None);
+    b.buffer(buf::CELL_START, 4 * (cells + 1), Storage, None);
+    b.buffer(buf::BLOCK_SUMS, 4 * blocks, Storage, None);
     if sys.precision == Precision::F64 {
         // The integrator's state in f64: x, y, z, vx, vy, vz per particle.
-        b.buffer("state64", 48 * n, Storage, Some(48));
+        b.buffer(buf::STATE64, 48 * n, Storage, Some(48));
     }
     if !matches!(sys.step, StepPolicy::Adaptive { .. }) {
         // The fixed step's stability guard: the largest speed and acceleration on sample
         // steps (same layout as `step`).
-        b.buffer("guard", std::mem::size_of::<StepState>() as u64, Storage, None);
+        b.buffer(buf::GUARD, std::mem::size_of::<StepState>() as u64, Storage, None);
     }
     if sys.skin > 0.0 {
         // Per cluster of 8: a count, a base slot per stencil row and NL_WORDS mask words
         // per row (0.5 + 4.5 + 18 B per particle).
         // nl_base, nl_mask and nl_list are blocked by NL_BLOCK clusters (nlist.wgsl).
         let blocked = clusters.next_multiple_of(NL_BLOCK);
-        b.buffer("pos_ref", 16 * n, Storage, Some(16));
-        b.buffer("nl_count", 4 * clusters, Storage, Some(1));
-        b.buffer("nl_base", 4 * NL_ROWS * blocked, Storage, Some(5));
-        b.buffer("nl_mask", 4 * NL_ROWS * NL_WORDS * blocked, Storage, Some(18));
+        b.buffer(buf::POS_REF, 16 * n, Storage, Some(16));
+        b.buffer(buf::NL_COUNT, 4 * clusters, Storage, Some(1));
+        b.buffer(buf::NL_BASE, 4 * NL_ROWS * blocked, Storage, Some(5));
+        b.buffer(buf::NL_MASK, 4 * NL_ROWS * NL_WORDS * blocked, Storage, Some(18));
         let cap = list_cap(sys) as u64;
-        b.buffer("nl_list", 4 * cap * blocked, Storage, Some(cap / 2));
-        b.buffer("nl_state", std::mem::size_of::<NlState>() as u64, Storage, None);
-        b.buffer("nl_args", 8 * NL_ARGS as u64, Storage, None);
+        b.buffer(buf::NL_LIST, 4 * cap * blocked, Storage, Some(cap / 2));
+        b.buffer(buf::NL_STATE, std::mem::size_of::<NlState>() as u64, Storage, None);
+        b.buffer(buf::NL_ARGS, 8 * NL_ARGS as u64, Storage, None);
     }
     if let Some(p) = &sys.probe {
-        b.buffer("column_hist", 4 * p.n_hist as u64, Storage, None);
-        b.buffer("ball_hist", 4 * p.n_hist as u64, Storage, None);
-        b.buffer("counters", 16, Storage, None);
-        b.buffer("surface_partials", 8 * partials, Storage, None);
-        b.buffer("surface_total", 8, Storage, None);
+        b.buffer(buf::COLUMN_HIST, 4 * p.n_hist as u64, Storage, None);
+        b.buffer(buf::BALL_HIST, 4 * p.n_hist as u64, Storage, None);
+        b.buffer(buf::COUNTERS, 16, Storage, None);
+        b.buffer(buf::SURFACE_PARTIALS, 8 * partials, Storage, None);
+        b.buffer(buf::SURFACE_TOTAL, 8, Storage, None);
     }
 }
 
@@ -392,58 +412,86 @@ fn core_passes(b: &mut Builder<'_>) -> CorePasses {
     // saves the positions the list is built from (pos_ref; the `nlist_ref` section of its
     // stage) instead of a pass of their own.
     let fold_ref = list && b.sys.fuse_passes;
-    let mut count_bind = vec!["params", "pos", "cell_count", "cell_of", "rank"];
+    let mut count_bind = vec![buf::PARAMS, buf::POS, buf::CELL_COUNT, buf::CELL_OF, buf::RANK];
     let mut count_parts = Vec::new();
     if fold_ref {
-        count_bind.push("pos_ref");
+        count_bind.push(buf::POS_REF);
         count_parts.push(FusedPart { label: "nlist_ref", effect: None, define: "nlist_ref" });
     }
     let mut binning = vec![b.fused_pass("bin_count", "bin_count", &count_bind, Particles, count_parts)];
     if list {
-        binning.push(b.pass("nlist_pad", "nlist_pad", &["params", "cell_count"], Rows));
+        binning.push(b.pass("nlist_pad", "nlist_pad", &[buf::PARAMS, buf::CELL_COUNT], Rows));
     }
     binning.extend([
-        b.pass("scan_blocks", "scan_blocks", &["params", "cell_count", "cell_start", "block_sums"], ScanBlocks),
-        b.pass("scan_block_sums", "scan_block_sums", &["params", "block_sums", "cell_start"], Single),
-        b.pass("scan_add", "scan_add", &["params", "block_sums", "cell_start"], Cells),
-        b.pass("bin_scatter", "bin_scatter", &["params", "cell_of", "rank", "cell_start", "sorted"], Particles),
-        b.pass("bin_order", "bin_order", &["params", "cell_start", "sorted", "pos", "pos_sorted"], Cells),
+        b.pass(
+            "scan_blocks",
+            "scan_blocks",
+            &[buf::PARAMS, buf::CELL_COUNT, buf::CELL_START, buf::BLOCK_SUMS],
+            ScanBlocks,
+        ),
+        b.pass("scan_block_sums", "scan_block_sums", &[buf::PARAMS, buf::BLOCK_SUMS, buf::CELL_START], Single),
+        b.pass("scan_add", "scan_add", &[buf::PARAMS, buf::BLOCK_SUMS, buf::CELL_START], Cells),
+        b.pass(
+            "bin_scatter",
+            "bin_scatter",
+            &[buf::PARAMS, buf::CELL_OF, buf::RANK, buf::CELL_START, buf::SORTED],
+            Particles,
+        ),
+        b.pass(
+            "bin_order",
+            "bin_order",
+            &[buf::PARAMS, buf::CELL_START, buf::SORTED, buf::POS, buf::POS_SORTED],
+            Cells,
+        ),
     ]);
     if !list {
-        let force =
-            b.pass("lj_force", "lj_force", &["params", "cell_start", "sorted", "pos_sorted", "force"], ForceSlots);
+        let force = b.pass(
+            "lj_force",
+            "lj_force",
+            &[buf::PARAMS, buf::CELL_START, buf::SORTED, buf::POS_SORTED, buf::FORCE],
+            ForceSlots,
+        );
         return CorePasses { binning, force, rebuild: Vec::new(), check: Vec::new() };
     }
     let force = b.pass(
         "lj_force_list",
         "lj_force_list",
-        &["params", "cell_start", "sorted", "pos_sorted", "pos_ref", "nl_count", "nl_list", "force"],
+        &[
+            buf::PARAMS,
+            buf::CELL_START,
+            buf::SORTED,
+            buf::POS_SORTED,
+            buf::POS_REF,
+            buf::NL_COUNT,
+            buf::NL_LIST,
+            buf::FORCE,
+        ],
         Clusters,
     );
     let build = b.pass(
         "nlist_build",
         "nlist_build",
-        &["params", "cell_start", "pos_sorted", "nl_count", "nl_base", "nl_mask", "nl_state"],
+        &[buf::PARAMS, buf::CELL_START, buf::POS_SORTED, buf::NL_COUNT, buf::NL_BASE, buf::NL_MASK, buf::NL_STATE],
         Clusters,
     );
     let expand = b.pass(
         "nlist_expand",
         "nlist_expand",
-        &["params", "cell_start", "nl_count", "nl_base", "nl_mask", "nl_list", "nl_state"],
+        &[buf::PARAMS, buf::CELL_START, buf::NL_COUNT, buf::NL_BASE, buf::NL_MASK, buf::NL_LIST, buf::NL_STATE],
         Clusters,
     );
     let check = vec![
         b.pass(
             "nlist_check",
             "nlist_check",
-            &["params", "cell_start", "sorted", "pos", "pos_ref", "pos_sorted", "nl_state"],
+            &[buf::PARAMS, buf::CELL_START, buf::SORTED, buf::POS, buf::POS_REF, buf::POS_SORTED, buf::NL_STATE],
             Items(sorted_slots(b.sys).div_ceil(MOTION_CHUNK as u64)),
         ),
-        b.pass("nlist_decide", "nlist_decide", &["params", "nl_state", "nl_args"], Single),
+        b.pass("nlist_decide", "nlist_decide", &[buf::PARAMS, buf::NL_STATE, buf::NL_ARGS], Single),
     ];
     let mut rebuild = Vec::new();
     if !fold_ref {
-        rebuild.push(b.pass("nlist_ref", "nlist_ref", &["params", "pos", "pos_ref"], Particles));
+        rebuild.push(b.pass("nlist_ref", "nlist_ref", &[buf::PARAMS, buf::POS, buf::POS_REF], Particles));
     }
     rebuild.extend([build, expand]);
     CorePasses { binning, force, rebuild, check }
@@ -451,32 +499,37 @@ fn core_passes(b: &mut Builder<'_>) -> CorePasses {
 
 /// The core's passes on sample steps (the fixed step's guard, the depth probe) and the
 /// buffers read back after them.
-fn core_sample(b: &mut Builder<'_>) -> (Vec<Op>, Vec<&'static str>) {
+fn core_sample(b: &mut Builder<'_>) -> (Vec<Op>, Vec<Buf>) {
     use Dispatch::*;
     let mut sample = Vec::new();
     let mut sample_reads = Vec::new();
     if !matches!(b.sys.step, StepPolicy::Adaptive { .. }) {
-        sample.push(Op::Clear("guard"));
+        sample.push(Op::Clear(buf::GUARD));
         sample.push(b.pass(
             "motion_max (guard)",
             "motion_max",
-            &["params", "pos", "vel", "force", "guard"],
+            &[buf::PARAMS, buf::POS, buf::VEL, buf::FORCE, buf::GUARD],
             MotionChunks,
         ));
-        sample_reads.push("guard");
+        sample_reads.push(buf::GUARD);
     }
     if b.sys.probe.is_some() {
-        sample.push(Op::Clear("column_hist"));
-        sample.push(Op::Clear("ball_hist"));
-        sample.push(Op::Clear("counters"));
+        sample.push(Op::Clear(buf::COLUMN_HIST));
+        sample.push(Op::Clear(buf::BALL_HIST));
+        sample.push(Op::Clear(buf::COUNTERS));
         sample.push(b.pass(
             "depth_histogram",
             "depth_histogram",
-            &["params", "pos", "column_hist", "ball_hist", "counters", "surface_partials"],
+            &[buf::PARAMS, buf::POS, buf::COLUMN_HIST, buf::BALL_HIST, buf::COUNTERS, buf::SURFACE_PARTIALS],
             Particles,
         ));
-        sample.push(b.pass("sum_partials (surface)", "sum_partials", &["surface_partials", "surface_total"], Single));
-        sample_reads.extend(["column_hist", "ball_hist", "counters", "surface_total"]);
+        sample.push(b.pass(
+            "sum_partials (surface)",
+            "sum_partials",
+            &[buf::SURFACE_PARTIALS, buf::SURFACE_TOTAL],
+            Single,
+        ));
+        sample_reads.extend([buf::COLUMN_HIST, buf::BALL_HIST, buf::COUNTERS, buf::SURFACE_TOTAL]);
     }
     (sample, sample_reads)
 }
@@ -499,10 +552,10 @@ fn register_effects(b: &mut Builder<'_>, partials: u64) {
 
 /// The second kick, with the velocity corrections staged after it that follow it directly
 /// fused in (`after_kick`, in order); returns it and how many of them it took over.
-fn second_kick(b: &mut Builder<'_>, after_kick: &[Op], kick_bind: &[&'static str]) -> (Op, usize) {
+fn second_kick(b: &mut Builder<'_>, after_kick: &[Op], kick_bind: &[Buf]) -> (Op, usize) {
     use Dispatch::*;
     if b.sys.precision == Precision::F64 {
-        let bind = ["params", "step", "force", "pos", "vel", "state64"];
+        let bind = [buf::PARAMS, buf::STEP, buf::FORCE, buf::POS, buf::VEL, buf::STATE64];
         return (b.pass("verlet_kick_f64", "verlet_kick_f64", &bind, Particles), 0);
     }
     let mut bindings = kick_bind.to_vec();
@@ -525,7 +578,6 @@ impl Plan {
     pub fn new(sys: &System) -> Self {
         let groups = dispatch_1d(sys.n() as u64, WG as u64, MAX_WORKGROUPS_PER_DIM);
         let partials = groups[0] as u64 * groups[1] as u64;
-        let adaptive = matches!(sys.step, StepPolicy::Adaptive { .. });
         let list = sys.skin > 0.0;
         let mut b = Builder {
             sys,
@@ -534,14 +586,15 @@ impl Plan {
             staged: Vec::new(),
             fusible: Vec::new(),
             sample_reads: Vec::new(),
+            clock_reads: Vec::new(),
             demand_reads: Vec::new(),
             owner: None,
         };
         core_buffers(&mut b, partials);
         let core = core_passes(&mut b);
-        let kick_bind: &[&'static str] = &["params", "step", "force", "pos", "vel"];
+        let kick_bind: &[Buf] = &[buf::PARAMS, buf::STEP, buf::FORCE, buf::POS, buf::VEL];
         let kick_drift = if sys.precision == Precision::F64 {
-            let bind = ["params", "step", "force", "pos", "vel", "state64"];
+            let bind = [buf::PARAMS, buf::STEP, buf::FORCE, buf::POS, buf::VEL, buf::STATE64];
             b.pass("verlet_kick_drift_f64", "verlet_kick_drift_f64", &bind, Dispatch::Particles)
         } else {
             b.pass("verlet_kick_drift", "verlet_kick_drift", kick_bind, Dispatch::Particles)
@@ -576,7 +629,7 @@ impl Plan {
         sample.extend(b.ops(Stage::Sample));
         sample_reads.extend(b.sample_reads.iter().copied());
         let on_demand = b.on_demand();
-        let clock_reads = if adaptive { vec!["step", "tau_log"] } else { Vec::new() };
+        let clock_reads = std::mem::take(&mut b.clock_reads);
 
         let mut plan =
             Plan { passes: b.passes, buffers: b.buffers, setup, step, sample, sample_reads, clock_reads, on_demand };
@@ -636,7 +689,7 @@ impl Plan {
         self.on_demand.iter().find(|d| d.name == name)
     }
 
-    pub fn buffer(&self, name: &str) -> Option<&BufferSpec> {
+    pub fn buffer(&self, name: Buf) -> Option<&BufferSpec> {
         self.buffers.iter().find(|b| b.name == name)
     }
 

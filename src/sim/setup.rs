@@ -437,6 +437,7 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
             ring_width: ep.profile_ring_width_a,
             profile_radius: ep.profile_max_radius_diameters * d,
             ejecta_height: ep.ejecta_height_a,
+            added: ep.added.clone(),
         },
         fuse_passes: true,
     }
@@ -470,7 +471,7 @@ pub struct Estimate {
     /// GPU memory, all buffers, bytes.
     pub gpu_bytes: u64,
     /// The largest storage buffer: its name and bytes.
-    pub largest: (&'static str, u64),
+    pub largest: (crate::sim::buffers::Buf, u64),
     /// Host memory the run may hold, bytes ([`HOST_BYTES_PER_PARTICLE`] per particle).
     pub host_bytes: u64,
 }
@@ -508,7 +509,7 @@ impl Estimate {
         if big > allowed {
             // The neighbour list is the largest buffer (160 B per particle); without it the
             // largest is 16 B per particle.
-            let hint = if name == "nl_list" {
+            let hint = if name == crate::sim::buffers::NL_LIST {
                 ", or set integrator.skin = 0 (no neighbour list: the cells are walked every step, about 80 B per particle)"
             } else {
                 ""
@@ -573,7 +574,7 @@ pub fn estimate(scene: &Scene) -> Estimate {
     let skeleton = assemble(scene, &units, &ext, Vec::new(), Vec::new());
     let plan = crate::sim::plan::Plan::new(&skeleton);
     let mut gpu_bytes = 0u64;
-    let mut largest = ("", 0u64);
+    let mut largest = (crate::sim::buffers::Buf::named(""), 0u64);
     for b in &plan.buffers {
         // A per-particle buffer of the skeleton (no particles) holds only what does not scale
         // with them (the neighbour list's padding slots per row of cells).

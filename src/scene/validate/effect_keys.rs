@@ -101,17 +101,17 @@ pub struct ParamTable<'a>(Sec<'a>);
 
 impl ParamTable<'_> {
     /// The number at `key` if given, checked against `range`.
-    pub(crate) fn num(&self, key: &str, range: &s::Range) -> Result<Option<f64>, SceneError> {
+    pub fn num(&self, key: &str, range: &s::Range) -> Result<Option<f64>, SceneError> {
         self.0.num(key, range)
     }
 
     /// The whole number at `key` if given, checked against `range`.
-    pub(crate) fn int(&self, key: &str, range: &s::Range) -> Result<Option<u64>, SceneError> {
+    pub fn int(&self, key: &str, range: &s::Range) -> Result<Option<u64>, SceneError> {
         self.0.int(key, range)
     }
 
     /// Refuses `key` if given, saying `why`.
-    pub(crate) fn forbid(&self, key: &str, why: &str) -> Result<(), SceneError> {
+    pub fn forbid(&self, key: &str, why: &str) -> Result<(), SceneError> {
         self.0.forbid(key, why)
     }
 }

@@ -9,9 +9,19 @@
 use bytemuck::{Pod, Zeroable};
 
 use crate::scene::{schema, AbsorbThickness, EffectParams, ParamTable};
+use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::System;
 use crate::SceneError;
+
+/// Its buffer.
+pub const ABSORBING_PARAMS: Buf = Buf::named("absorbing_params");
+
+/// Its WGSL stages (name = file stem in shaders/, source).
+pub const STAGES: &[(&str, &str)] = &[
+    ("absorbing_boundary", include_str!("../../../shaders/absorbing_boundary.wgsl")),
+    ("absorbing_boundary_f64", include_str!("../../../shaders/absorbing_boundary_f64.wgsl")),
+];
 
 /// The uniforms of shaders/common/absorb.wgsl (`AbsorbParams`; tests/bindings.rs checks the layout).
 #[repr(C)]
@@ -52,14 +62,14 @@ pub fn rate_at(p: &AbsorbParams, x: f64, y: f64, z: f64) -> f64 {
 }
 
 pub fn register(b: &mut Builder<'_>) {
-    b.buffer("absorbing_params", 32, BufferKind::Uniform, None);
+    b.buffer(ABSORBING_PARAMS, 32, BufferKind::Uniform, None);
     // With the integrator state in f64 the damping acts on that state (and its f32 copy), so
     // the next Verlet half does not undo it.
-    if b.has_buffer("state64") {
+    if b.has_buffer(buf::STATE64) {
         let pass = b.pass(
             "absorbing_boundary",
             "absorbing_boundary_f64",
-            &["params", "absorbing_params", "step", "pos", "vel", "state64"],
+            &[buf::PARAMS, ABSORBING_PARAMS, buf::STEP, buf::POS, buf::VEL, buf::STATE64],
             Dispatch::Particles,
         );
         b.at(Stage::AfterKick, pass);
@@ -68,15 +78,15 @@ pub fn register(b: &mut Builder<'_>) {
         let pass = b.pass(
             "absorbing_boundary",
             "absorbing_boundary",
-            &["params", "absorbing_params", "step", "pos", "vel"],
+            &[buf::PARAMS, ABSORBING_PARAMS, buf::STEP, buf::POS, buf::VEL],
             Dispatch::Particles,
         );
-        b.after_kick_fusible(pass, &["absorbing_params"]);
+        b.after_kick_fusible(pass, &[ABSORBING_PARAMS]);
     }
 }
 
-pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
-    (buffer == "absorbing_params").then(|| bytemuck::bytes_of(&params(sys)).to_vec())
+pub fn init(buffer: Buf, sys: &System) -> Option<Vec<u8>> {
+    (buffer == ABSORBING_PARAMS).then(|| bytemuck::bytes_of(&params(sys)).to_vec())
 }
 
 /// The `absorbing_boundary` effect's [`super::Descriptor`]: a damping layer at the plate's sides and bottom.
@@ -86,6 +96,11 @@ impl super::Descriptor for AbsorbingBoundary {
     fn name(&self) -> &'static str {
         "absorbing_boundary"
     }
+
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        STAGES
+    }
+
     fn param_keys(&self) -> &'static [&'static str] {
         &["thickness_a", "thickness_diameters", "max_rate", "power"]
     }
@@ -114,7 +129,7 @@ impl super::Descriptor for AbsorbingBoundary {
         register(b)
     }
 
-    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+    fn init(&self, buffer: Buf, sys: &System) -> Option<Vec<u8>> {
         init(buffer, sys)
     }
 }

@@ -13,11 +13,24 @@ use super::{Observed, Recorder};
 use crate::error::Result;
 use crate::record::{DamageSample, DepthSample, RunOutcome, Summary};
 use crate::scene::{schema, EffectParams, ParamTable, Scene};
+use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::params::flags;
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Op, Stage};
 use crate::sim::setup::{Setup, System};
 use crate::units::Units;
 use crate::SceneError;
+
+/// Its buffers.
+pub const DAMAGE_PARAMS: Buf = Buf::named("damage_params");
+pub const DAMAGE_BONDS: Buf = Buf::named("damage_bonds");
+pub const DAMAGE_MASK: Buf = Buf::named("damage_mask");
+pub const DAMAGE_HIST: Buf = Buf::named("damage_hist");
+
+/// Its WGSL stages (name = file stem in shaders/, source).
+pub const STAGES: &[(&str, &str)] = &[
+    ("damage_bonds", include_str!("../../../shaders/damage_bonds.wgsl")),
+    ("damage_zone", include_str!("../../../shaders/damage_zone.wgsl")),
+];
 
 /// Bond slots per particle (the FCC coordination number).
 pub const BONDS: usize = 12;
@@ -100,35 +113,36 @@ pub fn bonds(sys: &System) -> Vec<u32> {
 pub fn register(b: &mut Builder<'_>) {
     let n = b.sys.n() as u64;
     let p = params(b.sys);
-    b.buffer("damage_params", 32, BufferKind::Uniform, None);
-    b.buffer("damage_bonds", 4 * BONDS as u64 * n, BufferKind::Storage, Some(4 * BONDS as u64));
-    b.buffer("damage_mask", 4 * n, BufferKind::Storage, Some(4));
-    let has_probe = b.has_buffer("surface_total");
+    b.buffer(DAMAGE_PARAMS, 32, BufferKind::Uniform, None);
+    b.buffer(DAMAGE_BONDS, 4 * BONDS as u64 * n, BufferKind::Storage, Some(4 * BONDS as u64));
+    b.buffer(DAMAGE_MASK, 4 * n, BufferKind::Storage, Some(4));
+    b.render_input(DAMAGE_MASK);
+    let has_probe = b.has_buffer(buf::SURFACE_TOTAL);
     let bonds = b.pass(
         "damage_bonds",
         "damage_bonds",
-        &["params", "damage_params", "pos", "damage_bonds", "damage_mask"],
+        &[buf::PARAMS, DAMAGE_PARAMS, buf::POS, DAMAGE_BONDS, DAMAGE_MASK],
         Dispatch::Particles,
     );
     b.at(Stage::AfterKick, bonds);
     if has_probe {
-        b.buffer("damage_hist", 4 * (2 + p.n_depth + p.n_radial) as u64, BufferKind::Storage, None);
+        b.buffer(DAMAGE_HIST, 4 * (2 + p.n_depth + p.n_radial) as u64, BufferKind::Storage, None);
         let zone = b.pass(
             "damage_zone",
             "damage_zone",
-            &["params", "damage_params", "pos", "damage_mask", "surface_total", "damage_hist"],
+            &[buf::PARAMS, DAMAGE_PARAMS, buf::POS, DAMAGE_MASK, buf::SURFACE_TOTAL, DAMAGE_HIST],
             Dispatch::Particles,
         );
-        b.at(Stage::Sample, Op::Clear("damage_hist"));
+        b.at(Stage::Sample, Op::Clear(DAMAGE_HIST));
         b.at(Stage::Sample, zone);
-        b.read_on_sample("damage_hist");
+        b.read_on_sample(DAMAGE_HIST);
     }
 }
 
-pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
+pub fn init(buffer: Buf, sys: &System) -> Option<Vec<u8>> {
     match buffer {
-        "damage_params" => Some(bytemuck::bytes_of(&params(sys)).to_vec()),
-        "damage_bonds" => Some(bytemuck::cast_slice(&bonds(sys)).to_vec()),
+        DAMAGE_PARAMS => Some(bytemuck::bytes_of(&params(sys)).to_vec()),
+        DAMAGE_BONDS => Some(bytemuck::cast_slice(&bonds(sys)).to_vec()),
         _ => None,
     }
 }
@@ -192,6 +206,11 @@ impl super::Descriptor for Damage {
     fn name(&self) -> &'static str {
         "damage"
     }
+
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        STAGES
+    }
+
     fn param_keys(&self) -> &'static [&'static str] {
         &["stretch"]
     }
@@ -207,8 +226,19 @@ impl super::Descriptor for Damage {
         register(b)
     }
 
-    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+    fn init(&self, buffer: Buf, sys: &System) -> Option<Vec<u8>> {
         init(buffer, sys)
+    }
+
+    fn dump_columns(&self) -> Option<super::DumpColumns> {
+        Some(super::DumpColumns {
+            buffer: DAMAGE_MASK,
+            stride: 4,
+            lammps: " broken_bonds",
+            xyz: ":broken_bonds:I:1",
+            chars: 3.0,
+            write: dump_broken_bonds,
+        })
     }
 
     fn summary_rows(&self, s: &Summary) -> Vec<(&'static str, String)> {
@@ -237,7 +267,7 @@ impl Recorder for DamageRecorder {
     fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()> {
         let s = at.sample;
         let units = &self.units;
-        ds.damage = s.effect_read("damage_hist").map(|b| {
+        ds.damage = s.effect_read(DAMAGE_HIST).map(|b| {
             let r = decode(&self.params, &bytemuck::pod_collect_to_vec::<u8, u32>(b));
             DamageSample {
                 damaged_particles: r.damaged,
@@ -270,4 +300,11 @@ fn csv(out: &RunOutcome) -> Option<String> {
         );
     }
     Some(s)
+}
+
+/// A particle's count of broken bonds in a dump frame: the bits set in its mask.
+fn dump_broken_bonds(_pos: &[f32; 4], bytes: &[u8], _length: f64, out: &mut String) {
+    use std::fmt::Write as _;
+    let mask: u32 = bytemuck::pod_read_unaligned(&bytes[..4]);
+    let _ = write!(out, " {}", mask.count_ones());
 }

@@ -9,10 +9,19 @@ use super::{Observed, Recorder};
 use crate::error::Result;
 use crate::record::{DepthSample, EjectaSample, RunOutcome, Summary};
 use crate::scene::{schema, EffectParams, ParamTable, Scene};
+use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::{Setup, System};
 use crate::units::Units;
 use crate::SceneError;
+
+/// Its buffers.
+pub const EJECTA_PARAMS: Buf = Buf::named("ejecta_params");
+pub const EJECTA_PARTIALS: Buf = Buf::named("ejecta_partials");
+pub const EJECTA_TOTAL: Buf = Buf::named("ejecta_total");
+
+/// Its WGSL stage (name = file stem in shaders/, source).
+pub const STAGES: &[(&str, &str)] = &[("ejecta", include_str!("../../../shaders/ejecta.wgsl"))];
 
 /// The uniforms of shaders/ejecta.wgsl (`EjectaParams`; tests/bindings.rs checks the layout).
 #[repr(C)]
@@ -23,27 +32,27 @@ pub struct EjectaParams {
 }
 
 pub fn register(b: &mut Builder<'_>, partials: u64) {
-    if !b.has_buffer("surface_total") {
+    if !b.has_buffer(buf::SURFACE_TOTAL) {
         return; // measured against the probe's surface: needs a scene set-up
     }
-    b.buffer("ejecta_params", 16, BufferKind::Uniform, None);
-    b.buffer("ejecta_partials", 16 * partials, BufferKind::Storage, None);
-    b.buffer("ejecta_total", 16, BufferKind::Storage, None);
+    b.buffer(EJECTA_PARAMS, 16, BufferKind::Uniform, None);
+    b.buffer(EJECTA_PARTIALS, 16 * partials, BufferKind::Storage, None);
+    b.buffer(EJECTA_TOTAL, 16, BufferKind::Storage, None);
     let pass = b.pass(
         "ejecta",
         "ejecta",
-        &["params", "ejecta_params", "pos", "vel", "surface_total", "ejecta_partials"],
+        &[buf::PARAMS, EJECTA_PARAMS, buf::POS, buf::VEL, buf::SURFACE_TOTAL, EJECTA_PARTIALS],
         Dispatch::Particles,
     );
-    let sum = b.pass("sum_partials4 (ejecta)", "sum_partials4", &["ejecta_partials", "ejecta_total"], Dispatch::Single);
+    let sum = b.pass("sum_partials4 (ejecta)", "sum_partials4", &[EJECTA_PARTIALS, EJECTA_TOTAL], Dispatch::Single);
     b.at(Stage::Sample, pass);
     b.at(Stage::Sample, sum);
-    b.read_on_sample("ejecta_total");
+    b.read_on_sample(EJECTA_TOTAL);
 }
 
-pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
+pub fn init(buffer: Buf, sys: &System) -> Option<Vec<u8>> {
     let p = EjectaParams { height: sys.effect_config.ejecta_height as f32, _pad: [0.0; 3] };
-    (buffer == "ejecta_params").then(|| bytemuck::bytes_of(&p).to_vec())
+    (buffer == EJECTA_PARAMS).then(|| bytemuck::bytes_of(&p).to_vec())
 }
 
 /// One sample's ejecta, reduced units (m = 1: momentum in a/tau per particle mass).
@@ -67,6 +76,11 @@ impl super::Descriptor for Ejecta {
     fn name(&self) -> &'static str {
         "ejecta"
     }
+
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        STAGES
+    }
+
     fn param_keys(&self) -> &'static [&'static str] {
         &["height_a"]
     }
@@ -82,7 +96,7 @@ impl super::Descriptor for Ejecta {
         register(b, partials)
     }
 
-    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+    fn init(&self, buffer: Buf, sys: &System) -> Option<Vec<u8>> {
         init(buffer, sys)
     }
 
@@ -105,7 +119,7 @@ impl Recorder for EjectaRecorder {
     fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()> {
         let s = at.sample;
         let units = &self.units;
-        ds.ejecta = s.effect_read("ejecta_total").map(|b| {
+        ds.ejecta = s.effect_read(EJECTA_TOTAL).map(|b| {
             let r = read(&bytemuck::pod_collect_to_vec::<u8, f32>(b));
             let p = units.mass_kg * units.speed_m_s(1.0);
             let [px, py, pz] = r.momentum;

@@ -6,10 +6,19 @@
 use bytemuck::{Pod, Zeroable};
 
 use crate::scene::{schema, EffectParams, ParamTable};
+use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::params::flags;
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::System;
 use crate::SceneError;
+
+/// Its buffers.
+pub const FIXED_BASE_PARAMS: Buf = Buf::named("fixed_base_params");
+pub const FIXED_IDS: Buf = Buf::named("fixed_ids");
+pub const FIXED_SITES: Buf = Buf::named("fixed_sites");
+
+/// Its WGSL stage (name = file stem in shaders/, source).
+pub const STAGES: &[(&str, &str)] = &[("fixed_base", include_str!("../../../shaders/fixed_base.wgsl"))];
 
 /// The uniforms of shaders/fixed_base.wgsl (`FixedParams`; tests/bindings.rs checks the layout).
 #[repr(C)]
@@ -33,24 +42,24 @@ pub fn held(sys: &System) -> Vec<u32> {
 
 pub fn register(b: &mut Builder<'_>) {
     let count = held(b.sys).len() as u64;
-    b.buffer("fixed_base_params", 16, BufferKind::Uniform, None);
-    b.buffer("fixed_ids", 4 * count, BufferKind::Storage, None);
-    b.buffer("fixed_sites", 16 * count, BufferKind::Storage, None);
-    let bindings = ["fixed_base_params", "fixed_ids", "fixed_sites", "pos", "vel"];
+    b.buffer(FIXED_BASE_PARAMS, 16, BufferKind::Uniform, None);
+    b.buffer(FIXED_IDS, 4 * count, BufferKind::Storage, None);
+    b.buffer(FIXED_SITES, 16 * count, BufferKind::Storage, None);
+    let bindings = [FIXED_BASE_PARAMS, FIXED_IDS, FIXED_SITES, buf::POS, buf::VEL];
     let drift = b.pass("fixed_base (drift)", "fixed_base", &bindings, Dispatch::Items(count));
     let kick = b.pass("fixed_base (kick)", "fixed_base", &bindings, Dispatch::Items(count));
     b.at(Stage::AfterDrift, drift);
     b.at(Stage::AfterKick, kick);
 }
 
-pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
+pub fn init(buffer: Buf, sys: &System) -> Option<Vec<u8>> {
     match buffer {
-        "fixed_base_params" => {
+        FIXED_BASE_PARAMS => {
             let p = FixedParams { count: held(sys).len() as u32, _pad: [0; 3] };
             Some(bytemuck::bytes_of(&p).to_vec())
         }
-        "fixed_ids" => Some(bytemuck::cast_slice(&held(sys)).to_vec()),
-        "fixed_sites" => {
+        FIXED_IDS => Some(bytemuck::cast_slice(&held(sys)).to_vec()),
+        FIXED_SITES => {
             let sites: Vec<[f32; 4]> = held(sys).iter().map(|&i| sys.pos[i as usize]).collect();
             Some(bytemuck::cast_slice(&sites).to_vec())
         }
@@ -65,6 +74,11 @@ impl super::Descriptor for FixedBase {
     fn name(&self) -> &'static str {
         "fixed_base"
     }
+
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        STAGES
+    }
+
     fn param_keys(&self) -> &'static [&'static str] {
         &["layers"]
     }
@@ -80,7 +94,7 @@ impl super::Descriptor for FixedBase {
         register(b)
     }
 
-    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+    fn init(&self, buffer: Buf, sys: &System) -> Option<Vec<u8>> {
         init(buffer, sys)
     }
 }

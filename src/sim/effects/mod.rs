@@ -31,6 +31,7 @@ use crate::error::{Error, Result};
 pub use crate::record::Column;
 use crate::record::{DepthSample, RunOutcome, Summary};
 use crate::scene::Scene;
+use crate::sim::buffers::Buf;
 use crate::sim::depth::Depths;
 use crate::sim::plan::Builder;
 use crate::sim::setup::{Setup, System};
@@ -62,6 +63,10 @@ pub struct Config {
     pub profile_radius: f64,
     /// Ejecta: height above the surface, a.
     pub ejecta_height: f64,
+    /// The parameters of effects added from outside the crate, by `NAME.key`, as the scene
+    /// gave them (`scene::EffectParams::added`; their units are the effect's own).
+    #[serde(skip_serializing_if = "std::collections::BTreeMap::is_empty")]
+    pub added: std::collections::BTreeMap<String, f64>,
 }
 
 impl Default for Config {
@@ -82,6 +87,7 @@ impl Default for Config {
             ring_width: p.profile_ring_width_a,
             profile_radius: 0.0,
             ejecta_height: p.ejecta_height_a,
+            added: p.added,
         }
     }
 }
@@ -91,6 +97,13 @@ impl Default for Config {
 pub trait Descriptor: Sync {
     /// The name used in scene files (`effects = ["NAME"]`, `[effect_params.NAME]`).
     fn name(&self) -> &'static str;
+    /// The WGSL stages it brings: (name, source), each one stage with one entry point `main`
+    /// (`include_str!` of its file in shaders/; the shared declarations of `shaders/common/`
+    /// may be included). Its passes name them as their shader. None by default: an effect may
+    /// also run the core's stages with its own buffers.
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        &[]
+    }
     /// The keys its `[effect_params.NAME]` table may hold (their ranges and defaults are
     /// documented on [`crate::scene::EffectParams`]); none by default.
     fn param_keys(&self) -> &'static [&'static str] {
@@ -108,7 +121,7 @@ pub trait Descriptor: Sync {
     /// per-workgroup partial sums of a per-particle reduction.
     fn register(&self, b: &mut Builder<'_>, partials: u64);
     /// The initial contents of one of its buffers, or `None` (not its buffer, or zeroed).
-    fn init(&self, _buffer: &str, _sys: &System) -> Option<Vec<u8>> {
+    fn init(&self, _buffer: Buf, _sys: &System) -> Option<Vec<u8>> {
         None
     }
     /// What it records in a run of `scene` from `setup`, or `None` if it records nothing there.
@@ -127,10 +140,34 @@ pub trait Descriptor: Sync {
     fn summary_rows(&self, _s: &Summary) -> Vec<(&'static str, String)> {
         Vec::new()
     }
+    /// The per-particle columns it adds to dump frames, or `None` (the default).
+    fn dump_columns(&self) -> Option<DumpColumns> {
+        None
+    }
     /// Its summary keys over replicas: `into` holds the first replica's summary, to be
     /// given the mean (or other rule) over `replicas`, every replica in order (the first
     /// replica's values are kept by default).
     fn over_replicas(&self, _replicas: &[&Summary], _into: &mut Summary) {}
+}
+
+/// Per-particle columns an effect adds to each dump frame (`interop::dump`): one of its
+/// per-particle buffers, copied on the GPU with the frame's positions, and how a particle's
+/// bytes of it print, after `x y z vx vy vz`.
+#[derive(Debug, Clone, Copy)]
+pub struct DumpColumns {
+    /// The buffer copied with each frame, and its bytes per particle.
+    pub buffer: Buf,
+    pub stride: u64,
+    /// The columns' names in a LAMMPS dump's `ITEM: ATOMS` line (` dx dy dz`) and in an
+    /// extended XYZ's `Properties` (`:displacement:R:3`), each with its leading separator.
+    pub lammps: &'static str,
+    pub xyz: &'static str,
+    /// About how many characters they add to a line (the dumps' size estimate).
+    pub chars: f64,
+    /// Appends one particle's columns to `out`, each after a space: from its position and
+    /// flags (reduced units), its `stride` bytes of the buffer, and the dump's length unit in
+    /// a (lengths print as `x * length`).
+    pub write: fn(pos: &[f32; 4], bytes: &[u8], length: f64, out: &mut String),
 }
 
 /// An effect's host state in a checkpoint: its keys in the header's run state, in order,
@@ -334,7 +371,32 @@ pub fn named(name: &str) -> Option<Effect> {
     known().into_iter().find(|e| e.name() == name)
 }
 
+/// The source of a WGSL stage, by name: the core's and the renderer's (`gpu::shaders::STAGES`),
+/// then every known effect's ([`Descriptor::stages`]).
+pub fn stage(name: &str) -> Option<&'static str> {
+    let core = crate::gpu::shaders::STAGES.iter();
+    let effects = known();
+    let found = core.chain(effects.iter().flat_map(|e| e.descriptor().stages())).find(|(n, _)| *n == name);
+    found.map(|(_, text)| *text)
+}
+
+/// Every stage a plan may name: the core's and the renderer's, then each known effect's, in
+/// table order.
+pub fn all_stages() -> Vec<(&'static str, &'static str)> {
+    let mut all = crate::gpu::shaders::STAGES.to_vec();
+    for e in known() {
+        all.extend_from_slice(e.descriptor().stages());
+    }
+    all
+}
+
+/// The WGSL of the stage `name` with `defines` set (`gpu::shaders::expand`); `None` for an
+/// unknown stage, an unknown include or an unbalanced `//#if`.
+pub fn stage_source(name: &str, defines: &[&str]) -> Option<String> {
+    crate::gpu::shaders::expand(stage(name)?, defines)
+}
+
 /// The initial contents of an effect's buffer, or `None` to start zeroed.
-pub fn initial_data(buffer: &str, sys: &System) -> Option<Vec<u8>> {
+pub fn initial_data(buffer: Buf, sys: &System) -> Option<Vec<u8>> {
     sys.effects.iter().find_map(|e| e.descriptor().init(buffer, sys))
 }

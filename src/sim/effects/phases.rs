@@ -25,9 +25,17 @@ use super::{carry, Observed, Recorder, State, States};
 use crate::error::Result;
 use crate::record::{DepthSample, PhaseTimes, RunOutcome, Summary};
 use crate::scene::Scene;
+use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::{ProbeConfig, Setup};
 use crate::units::Units;
+
+/// Its buffers.
+pub const PHASE_PARTIALS: Buf = Buf::named("phase_partials");
+pub const PHASE_TOTAL: Buf = Buf::named("phase_total");
+
+/// Its WGSL stage (name = file stem in shaders/, source).
+pub const STAGES: &[(&str, &str)] = &[("ball_momentum", include_str!("../../../shaders/ball_momentum.wgsl"))];
 
 pub const STEADY: f64 = 0.1;
 pub const USED_UP_RATIO: f64 = 1.2;
@@ -35,18 +43,21 @@ pub const GROWTH_WINDOW: f64 = 4.0;
 pub const GROWTH_TOLERANCE: f64 = 0.01;
 
 pub fn register(b: &mut Builder<'_>, partials: u64) {
-    if !b.has_buffer("ball_hist") {
+    if !b.has_buffer(buf::BALL_HIST) {
         return; // uses the probe's front and ball histogram: needs a scene set-up
     }
-    b.buffer("phase_partials", 8 * partials, BufferKind::Storage, None);
-    b.buffer("phase_total", 8, BufferKind::Storage, None);
-    let pass =
-        b.pass("ball_momentum", "ball_momentum", &["params", "pos", "vel", "phase_partials"], Dispatch::Particles);
-    let sum =
-        b.pass("sum_partials (ball momentum)", "sum_partials", &["phase_partials", "phase_total"], Dispatch::Single);
+    b.buffer(PHASE_PARTIALS, 8 * partials, BufferKind::Storage, None);
+    b.buffer(PHASE_TOTAL, 8, BufferKind::Storage, None);
+    let pass = b.pass(
+        "ball_momentum",
+        "ball_momentum",
+        &[buf::PARAMS, buf::POS, buf::VEL, PHASE_PARTIALS],
+        Dispatch::Particles,
+    );
+    let sum = b.pass("sum_partials (ball momentum)", "sum_partials", &[PHASE_PARTIALS, PHASE_TOTAL], Dispatch::Single);
     b.at(Stage::Sample, pass);
     b.at(Stage::Sample, sum);
-    b.read_on_sample("phase_total");
+    b.read_on_sample(PHASE_TOTAL);
 }
 
 /// Height of the ball's rear, a: the height above which only `front_quantile` of its
@@ -211,6 +222,10 @@ impl super::Descriptor for Phases {
         "phases"
     }
 
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        STAGES
+    }
+
     fn register(&self, b: &mut Builder<'_>, partials: u64) {
         register(b, partials)
     }
@@ -265,7 +280,7 @@ struct PhasesRecorder {
 impl Recorder for PhasesRecorder {
     fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()> {
         let s = at.sample;
-        let (Some(b), Some(data)) = (s.effect_read("phase_total"), s.probe.as_ref()) else { return Ok(()) };
+        let (Some(b), Some(data)) = (s.effect_read(PHASE_TOTAL), s.probe.as_ref()) else { return Ok(()) };
         let m: Vec<f32> = bytemuck::pod_collect_to_vec(b);
         self.inputs.push(PhaseInput {
             time: s.time,

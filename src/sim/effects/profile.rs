@@ -12,12 +12,20 @@ use super::{carry, Observed, Recorder, State, States};
 use crate::error::Result;
 use crate::record::{DepthSample, RunOutcome, Summary};
 use crate::scene::{schema, EffectParams, ParamTable, Scene};
+use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::depth::{count_between, BELOW, WINDOW};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Op, Stage};
 use crate::sim::setup::{ProbeConfig, Setup, System};
 use crate::sim::Simulation;
 use crate::units::Units;
 use crate::SceneError;
+
+/// Its buffers.
+pub const PROFILE_HIST: Buf = Buf::named("profile_hist");
+pub const PROFILE_PARAMS: Buf = Buf::named("profile_params");
+
+/// Its WGSL stage (name = file stem in shaders/, source).
+pub const STAGES: &[(&str, &str)] = &[("crater_profile", include_str!("../../../shaders/crater_profile.wgsl"))];
 
 /// The name of the on-demand sequence.
 pub const DEMAND: &str = "crater_profile";
@@ -46,21 +54,21 @@ pub fn params(sys: &System) -> ProfileParams {
 pub fn register(b: &mut Builder<'_>) {
     let Some(probe) = b.sys.probe else { return };
     let p = params(b.sys);
-    b.buffer("profile_params", 16, BufferKind::Uniform, None);
-    b.buffer("profile_hist", 4 * p.n_rings as u64 * probe.n_hist as u64, BufferKind::Storage, None);
+    b.buffer(PROFILE_PARAMS, 16, BufferKind::Uniform, None);
+    b.buffer(PROFILE_HIST, 4 * p.n_rings as u64 * probe.n_hist as u64, BufferKind::Storage, None);
     let pass = b.pass(
         "crater_profile",
         "crater_profile",
-        &["params", "profile_params", "pos", "profile_hist"],
+        &[buf::PARAMS, PROFILE_PARAMS, buf::POS, PROFILE_HIST],
         Dispatch::Particles,
     );
-    b.at(Stage::OnDemand(DEMAND), Op::Clear("profile_hist"));
+    b.at(Stage::OnDemand(DEMAND), Op::Clear(PROFILE_HIST));
     b.at(Stage::OnDemand(DEMAND), pass);
-    b.read_on_demand(DEMAND, "profile_hist");
+    b.read_on_demand(DEMAND, PROFILE_HIST);
 }
 
-pub fn init(buffer: &str, sys: &System) -> Option<Vec<u8>> {
-    (buffer == "profile_params").then(|| bytemuck::bytes_of(&params(sys)).to_vec())
+pub fn init(buffer: Buf, sys: &System) -> Option<Vec<u8>> {
+    (buffer == PROFILE_PARAMS).then(|| bytemuck::bytes_of(&params(sys)).to_vec())
 }
 
 /// One ring of the profile, a.
@@ -143,6 +151,11 @@ impl super::Descriptor for CraterProfile {
     fn name(&self) -> &'static str {
         "crater_profile"
     }
+
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        STAGES
+    }
+
     fn param_keys(&self) -> &'static [&'static str] {
         &["ring_width_a", "max_radius_diameters", "every_us"]
     }
@@ -162,7 +175,7 @@ impl super::Descriptor for CraterProfile {
         register(b)
     }
 
-    fn init(&self, buffer: &str, sys: &System) -> Option<Vec<u8>> {
+    fn init(&self, buffer: Buf, sys: &System) -> Option<Vec<u8>> {
         init(buffer, sys)
     }
 

@@ -9,38 +9,44 @@ use super::{Observed, Recorder};
 use crate::error::Result;
 use crate::record::{DepthSample, RunOutcome, Summary};
 use crate::scene::Scene;
+use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::plan::{BufferKind, Builder, Dispatch, Stage};
 use crate::sim::setup::Setup;
 use crate::units::Units;
 
+/// Its buffers.
+pub const THERMAL_COUNT_PARTIALS: Buf = Buf::named("thermal_count_partials");
+pub const THERMAL_COUNT_TOTAL: Buf = Buf::named("thermal_count_total");
+pub const THERMAL_PARTIALS: Buf = Buf::named("thermal_partials");
+pub const THERMAL_TOTAL: Buf = Buf::named("thermal_total");
+
+/// Its WGSL stage (name = file stem in shaders/, source).
+pub const STAGES: &[(&str, &str)] = &[("plate_thermal", include_str!("../../../shaders/plate_thermal.wgsl"))];
+
 pub fn register(b: &mut Builder<'_>, partials: u64) {
-    b.buffer("thermal_partials", 16 * partials, BufferKind::Storage, None);
-    b.buffer("thermal_count_partials", 16 * partials, BufferKind::Storage, None);
-    b.buffer("thermal_total", 16, BufferKind::Storage, None);
-    b.buffer("thermal_count_total", 16, BufferKind::Storage, None);
+    b.buffer(THERMAL_PARTIALS, 16 * partials, BufferKind::Storage, None);
+    b.buffer(THERMAL_COUNT_PARTIALS, 16 * partials, BufferKind::Storage, None);
+    b.buffer(THERMAL_TOTAL, 16, BufferKind::Storage, None);
+    b.buffer(THERMAL_COUNT_TOTAL, 16, BufferKind::Storage, None);
     let pass = b.pass(
         "plate_thermal",
         "plate_thermal",
-        &["params", "pos", "vel", "thermal_partials", "thermal_count_partials"],
+        &[buf::PARAMS, buf::POS, buf::VEL, THERMAL_PARTIALS, THERMAL_COUNT_PARTIALS],
         Dispatch::Particles,
     );
-    let sum = b.pass(
-        "sum_partials4 (temperature)",
-        "sum_partials4",
-        &["thermal_partials", "thermal_total"],
-        Dispatch::Single,
-    );
+    let sum =
+        b.pass("sum_partials4 (temperature)", "sum_partials4", &[THERMAL_PARTIALS, THERMAL_TOTAL], Dispatch::Single);
     let count = b.pass(
         "sum_partials4 (temperature count)",
         "sum_partials4",
-        &["thermal_count_partials", "thermal_count_total"],
+        &[THERMAL_COUNT_PARTIALS, THERMAL_COUNT_TOTAL],
         Dispatch::Single,
     );
     b.at(Stage::Sample, pass);
     b.at(Stage::Sample, sum);
     b.at(Stage::Sample, count);
-    b.read_on_sample("thermal_total");
-    b.read_on_sample("thermal_count_total");
+    b.read_on_sample(THERMAL_TOTAL);
+    b.read_on_sample(THERMAL_COUNT_TOTAL);
 }
 
 /// Thermal kinetic energy per plate particle in the plate's frame, E, from the two totals
@@ -61,6 +67,10 @@ pub struct Temperature;
 impl super::Descriptor for Temperature {
     fn name(&self) -> &'static str {
         "temperature"
+    }
+
+    fn stages(&self) -> &'static [(&'static str, &'static str)] {
+        STAGES
     }
 
     fn register(&self, b: &mut Builder<'_>, partials: u64) {
@@ -92,7 +102,7 @@ struct TemperatureRecorder {
 impl Recorder for TemperatureRecorder {
     fn observe(&mut self, at: &mut Observed<'_>, ds: &mut DepthSample) -> Result<()> {
         let s = at.sample;
-        ds.plate_thermal_e = match (s.effect_read("thermal_total"), s.effect_read("thermal_count_total")) {
+        ds.plate_thermal_e = match (s.effect_read(THERMAL_TOTAL), s.effect_read(THERMAL_COUNT_TOTAL)) {
             (Some(t), Some(c)) => {
                 read(&bytemuck::pod_collect_to_vec::<u8, f32>(t), &bytemuck::pod_collect_to_vec::<u8, f32>(c))
             }
