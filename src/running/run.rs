@@ -385,34 +385,14 @@ fn run_inner(
             }
             if let (Some(t), Some(e), Some(c)) = (next_ck, every_ck, checkpointing.as_mut()) {
                 if s.time >= t {
-                    let (effects, uncarried) = effect_states(&recorders);
-                    let host = RunState {
-                        tracker: tracker.state(),
-                        samples: samples.clone(),
-                        effects,
-                        wall_s: wall_before + start.elapsed().as_secs_f64(),
-                        uncarried,
-                    };
-                    let device = sim.snapshot()?;
-                    (c.save)(&host, &device)?;
+                    let wall_s = wall_before + start.elapsed().as_secs_f64();
+                    save_checkpoint(c, &mut sim, &tracker, &samples, &recorders, wall_s)?;
                     next_ck = Some((s.time / e).floor() * e + e);
                 }
             }
         }
         let n = (sys.sample_every as u64).min(scene.run.max_steps - sim.steps());
-        match watcher.as_mut() {
-            None => sim.advance(n)?,
-            Some(w) => {
-                let sample = samples.last().cloned().expect("a sample was just pushed");
-                let mut left = n;
-                while left > 0 {
-                    let k = w.every_steps.max(1).min(left);
-                    sim.advance(k)?;
-                    left -= k;
-                    (w.watch)(&sim, units.time_us(sim.time()), &sample, false)?;
-                }
-            }
-        }
+        advance_watched(&mut sim, n, watcher.as_mut(), samples.last(), units)?;
     }
     let last = samples.last().cloned().expect("at least one sample");
     for (_, r) in &mut recorders {
@@ -432,6 +412,43 @@ fn run_inner(
     let mut out = RunOutcome { summary, samples, columns, files: Vec::new() };
     out.files = recorders.iter().flat_map(|r| r.1.files(&out)).collect();
     Ok(out)
+}
+
+/// Writes a checkpoint of the run as it stands after a sample: the host's state (tracker,
+/// samples, the effects' states, wall time so far) and the device's.
+fn save_checkpoint(
+    c: &mut Checkpointing<'_>,
+    sim: &mut Simulation,
+    tracker: &Tracker,
+    samples: &[DepthSample],
+    recorders: &[(Effect, Box<dyn Recorder>)],
+    wall_s: f64,
+) -> Result<()> {
+    let (effects, uncarried) = effect_states(recorders);
+    let host = RunState { tracker: tracker.state(), samples: samples.to_vec(), effects, wall_s, uncarried };
+    let device = sim.snapshot()?;
+    (c.save)(&host, &device)
+}
+
+/// Advances `n` steps; with a watcher, in its strides, showing it the state after each with
+/// the latest sample.
+fn advance_watched(
+    sim: &mut Simulation,
+    n: u64,
+    watcher: Option<&mut Watcher<'_>>,
+    latest: Option<&DepthSample>,
+    units: &crate::units::Units,
+) -> Result<()> {
+    let Some(w) = watcher else { return sim.advance(n) };
+    let sample = latest.cloned().expect("a sample was just pushed");
+    let mut left = n;
+    while left > 0 {
+        let k = w.every_steps.max(1).min(left);
+        sim.advance(k)?;
+        left -= k;
+        (w.watch)(sim, units.time_us(sim.time()), &sample, false)?;
+    }
+    Ok(())
 }
 
 /// The effects' host states for a checkpoint: every known effect's keys in table order, from

@@ -447,19 +447,20 @@ impl Simulation {
         Ok(())
     }
 
+    /// Reads the plan's buffers `names` back whole, in order.
+    fn read_whole(&self, names: &[Buf]) -> Result<Vec<Vec<u8>>> {
+        let sources: Vec<(&wgpu::Buffer, u64)> =
+            names.iter().map(|n| (&self.buffers[n], self.plan.buffer(*n).map(|b| b.size).unwrap_or(0))).collect();
+        readback::read_buffers(&self.ctx, &sources)
+    }
+
     /// Adds the logged adaptive steps to the host's clock (in f64).
     fn read_clock(&mut self) -> Result<()> {
         if self.unclocked == 0 {
             return Ok(());
         }
         // The plan's clock reads: the step state, then the log of steps (`adaptive_step`).
-        let sources: Vec<(&wgpu::Buffer, u64)> = self
-            .plan
-            .clock_reads
-            .iter()
-            .map(|name| (&self.buffers[name], self.plan.buffer(*name).map(|b| b.size).unwrap_or(0)))
-            .collect();
-        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        let parts = self.read_whole(&self.plan.clock_reads)?;
         let [step, log] = &parts[..] else {
             return Err(Error::Gpu("the plan reads no clock: the step is not adaptive".into()));
         };
@@ -483,9 +484,7 @@ impl Simulation {
         let mut names: Vec<Buf> =
             self.plan.buffers.iter().filter(|b| b.kind == BufferKind::Storage).map(|b| b.name).collect();
         names.sort_unstable();
-        let sources: Vec<(&wgpu::Buffer, u64)> =
-            names.iter().map(|n| (&self.buffers[n], self.plan.buffer(*n).map(|b| b.size).unwrap_or(0))).collect();
-        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        let parts = self.read_whole(&names)?;
         Ok(SimState {
             steps: self.steps,
             time: self.time,
@@ -556,13 +555,7 @@ impl Simulation {
         }
         let ops = self.plan.sample.clone();
         self.submit(|s, enc| s.encode(enc, &ops))?;
-        let sources: Vec<(&wgpu::Buffer, u64)> = self
-            .plan
-            .sample_reads
-            .iter()
-            .map(|name| (&self.buffers[name], self.plan.buffer(*name).map(|b| b.size).unwrap_or(0)))
-            .collect();
-        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        let parts = self.read_whole(&self.plan.sample_reads)?;
         let mut probe = None;
         let mut energy = None;
         let mut step_displacement = None;
@@ -612,12 +605,7 @@ impl Simulation {
     pub fn on_demand(&mut self, name: &str) -> Result<Option<Vec<(Buf, Vec<u8>)>>> {
         let Some(d) = self.plan.demand(name).cloned() else { return Ok(None) };
         self.submit(|s, enc| s.encode(enc, &d.ops))?;
-        let sources: Vec<(&wgpu::Buffer, u64)> = d
-            .reads
-            .iter()
-            .map(|name| (&self.buffers[name], self.plan.buffer(*name).map(|b| b.size).unwrap_or(0)))
-            .collect();
-        let parts = readback::read_buffers(&self.ctx, &sources)?;
+        let parts = self.read_whole(&d.reads)?;
         Ok(Some(d.reads.iter().copied().zip(parts).collect()))
     }
 
