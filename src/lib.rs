@@ -102,6 +102,7 @@ pub mod interop;
 pub mod output;
 pub mod record;
 pub mod render;
+pub mod replay;
 pub mod running;
 pub mod scene;
 pub mod sim;

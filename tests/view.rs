@@ -78,7 +78,7 @@ fn rebuild_applies_a_new_speed_and_restarts_and_bad_values_are_refused() {
     let ratio = ex.b() / b0;
     assert!((ratio - (1500.0f64 / 1046.0).powi(2)).abs() < 1e-9, "B scales with v^2: {ratio}");
     // The new speed is in the particles: the ball moves at 1500 m/s.
-    let vel = ex.simulation().read_velocities().expect("velocities");
+    let vel = ex.simulation().expect("a live run").read_velocities().expect("velocities");
     let vmax = vel.iter().map(|v| (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() as f64).fold(0.0, f64::max);
     let vmax_m_s = ex.setup.units.speed_m_s(vmax);
     assert!((vmax_m_s / 1500.0 - 1.0).abs() < 1e-3, "fastest particle {vmax_m_s} m/s");

@@ -2,7 +2,7 @@
 //! view settings, captures and the live plots. It edits the [`Explorer`]'s settings in place
 //! and returns the [`Action`]s its buttons ask for; it draws nothing else.
 
-use egui_plot::{Corner, HLine, Legend, Line, Plot, PlotPoints};
+use egui_plot::{Corner, HLine, Legend, Line, Plot, PlotPoints, VLine};
 
 use super::state::{Action, Explorer, StepsMode, MAX_STEPS_PER_FRAME};
 use crate::render::{ColorMode, Preset};
@@ -27,7 +27,11 @@ pub fn show(root: &mut egui::Ui, ex: &mut Explorer) -> (Vec<Action>, egui::Rect)
     egui::Panel::left("controls").resizable(false).exact_size(PANEL_WIDTH).show(root, |ui| {
         egui::ScrollArea::vertical().show(ui, |ui| {
             ui.heading(format!("crater · {}", ex.scene.name));
-            run_controls(ui, ex, &mut actions);
+            if ex.is_replay() {
+                replay_controls(ui, ex, &mut actions);
+            } else {
+                run_controls(ui, ex, &mut actions);
+            }
             ui.separator();
             readout(ui, ex);
             if let Some(e) = &ex.error {
@@ -44,7 +48,11 @@ pub fn show(root: &mut egui::Ui, ex: &mut Explorer) -> (Vec<Action>, egui::Rect)
             egui::CollapsingHeader::new("Scene").default_open(true).show(ui, |ui| scene_params(ui, ex, &mut actions));
             egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| view_settings(ui, ex, &mut actions));
             egui::CollapsingHeader::new("Capture").default_open(true).show(ui, |ui| capture(ui, ex, &mut actions));
-            ui.small("keys: space play/pause · . step · r reset · 1 2 3 presets · f refit · p save view · v record");
+            ui.small(if ex.is_replay() {
+                "keys: space play/pause · . next frame · , previous frame · r first frame · 1 2 3 presets · f refit · p save view · v record"
+            } else {
+                "keys: space play/pause · . step · r reset · 1 2 3 presets · f refit · p save view · v record"
+            });
         });
     });
     (actions, root.available_rect_before_wrap())
@@ -84,7 +92,45 @@ fn run_controls(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>)
     ui.checkbox(&mut ex.pause_at_stop, "pause when the scene's stop rule is met");
 }
 
+/// A replay's timeline: play / pause, frame steps, the slider over the recorded frames and the
+/// playback rate.
+fn replay_controls(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>) {
+    let playing = ex.playing;
+    let Some(p) = ex.player_mut() else { return };
+    let last = p.frames() - 1;
+    ui.horizontal(|ui| {
+        if ui.button(if playing { "Pause" } else { "Play" }).clicked() {
+            actions.push(Action::TogglePlay);
+        }
+        if ui.button("|<").on_hover_text("the first frame").clicked() {
+            actions.push(Action::Reset);
+        }
+        if ui.button("<").on_hover_text("one recorded frame back").clicked() {
+            actions.push(Action::StepBack);
+        }
+        if ui.button(">").on_hover_text("one recorded frame on").clicked() {
+            actions.push(Action::Step);
+        }
+        if ui.button(">|").on_hover_text("the last frame").clicked() {
+            p.seek(last);
+        }
+    });
+    let mut k = p.wanted;
+    let slider = egui::Slider::new(&mut k, 0..=last).text("frame").clamping(egui::SliderClamping::Always);
+    if ui.add(slider).changed() {
+        p.seek(k);
+    }
+    ui.horizontal(|ui| {
+        ui.label("rate");
+        ui.add(egui::DragValue::new(&mut p.rate).range(crate::replay::player::RATES).speed(0.2).suffix(" frames/s"));
+    });
+    ui.small(format!("recorded frames, read in the background; {} of {} cached", p.cached(), p.cache_capacity()));
+}
+
 fn readout(ui: &mut egui::Ui, ex: &Explorer) {
+    if ex.is_replay() {
+        return replay_readout(ui, ex);
+    }
     let d = ex.latest();
     let reference = match ex.reference_h_over_d() {
         Some(r) => format!("{r:.3} (stand-in)"),
@@ -117,6 +163,46 @@ fn readout(ui: &mut egui::Ui, ex: &Explorer) {
     ui.label(format!("adapter: {}", ex.context().adapter_name()));
 }
 
+fn replay_readout(ui: &mut egui::Ui, ex: &Explorer) {
+    let Some(p) = ex.player() else { return };
+    let d = ex.latest();
+    let (n, lost) = p.particles_shown();
+    let analysing = ex.depth_source.is_none();
+    egui::Grid::new("readout").num_columns(2).striped(true).show(ui, |ui| {
+        let mut row = |k: &str, v: String| {
+            ui.label(k);
+            ui.monospace(v);
+            ui.end_row();
+        };
+        row("time", format!("{:.3} µs", ex.time_us()));
+        row("step", format!("{}", ex.steps()));
+        row("frame", format!("{} (0 to {})", p.shown().unwrap_or(0), p.frames() - 1));
+        if analysing {
+            row("h/d", "analysing the frames…".into());
+        } else {
+            row("depth", format!("{:.2} mm", d.depth_mm));
+            row("h/d", format!("{:.3}", d.h_over_d));
+            row("front", format!("{:.2} mm ({:.3} d)", d.front_mm, d.front_over_d));
+            row("escaped", format!("{}", d.escaped));
+        }
+        row("B", format!("{:.2}", ex.b()));
+        row(
+            "N",
+            if lost > 0 {
+                format!("{n} ({lost} lost)")
+            } else {
+                format!("{n} ({} ball)", ex.setup.info.ball_particles)
+            },
+        );
+        row("last seek", p.last_seek_s.map_or("-".into(), |s| format!("{:.0} ms", s * 1e3)));
+        row("fps", format!("{:.1}", ex.stats.fps));
+        row("view fps", format!("{:.1}", ex.stats.view_fps));
+    });
+    ui.label(format!("recording: {}", p.recording.source.display()));
+    ui.label(format!("depth from {}", ex.depth_source.as_deref().unwrap_or("the frames (analysing…)")));
+    ui.label(format!("adapter: {}", ex.context().adapter_name()));
+}
+
 fn plots(ui: &mut egui::Ui, ex: &Explorer) {
     let depth: Vec<[f64; 2]> = ex.samples.iter().map(|s| [s.time_us, s.h_over_d]).collect();
     let front: Vec<[f64; 2]> = ex.samples.iter().map(|s| [s.time_us, s.front_over_d.max(0.0)]).collect();
@@ -135,7 +221,20 @@ fn plots(ui: &mut egui::Ui, ex: &Explorer) {
                 // The plot is narrow: a short label (the readout above says "stand-in" too).
                 p.hline(HLine::new(format!("stand-in h/d, B = {:.1}", ex.b()), r));
             }
+            // Unnamed, so the legend stays short; the marks are listed under the plot.
+            for m in &ex.marks {
+                let mark = VLine::new("", m.time_us).color(egui::Color32::from_gray(150));
+                p.vline(mark.style(egui_plot::LineStyle::dashed_loose()));
+            }
+            if ex.is_replay() {
+                p.vline(VLine::new("", ex.time_us()).color(egui::Color32::from_rgb(240, 200, 90)).width(2.0));
+            }
         });
+    if !ex.marks.is_empty() {
+        let names: Vec<String> = ex.marks.iter().map(|m| format!("{} {:.1} µs", m.name, m.time_us)).collect();
+        let cursor = if ex.is_replay() { " · yellow: the frame shown" } else { "" };
+        ui.small(format!("dashed: {}{cursor}", names.join(" · ")));
+    }
     if ex.samples.iter().any(|s| s.kinetic_j.is_some()) {
         let pick = |f: fn(&crate::run::DepthSample) -> Option<f64>| -> Vec<[f64; 2]> {
             ex.samples.iter().filter_map(|s| f(s).map(|v| [s.time_us, v])).collect()
@@ -154,6 +253,19 @@ fn plots(ui: &mut egui::Ui, ex: &Explorer) {
 }
 
 fn scene_params(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>) {
+    if ex.is_replay() {
+        let p = &ex.scene.projectile;
+        ui.label(format!(
+            "{} ball of {:.2} mm at {} m/s into {}, {} particles",
+            p.metal.name,
+            p.diameter_mm,
+            p.speed_m_s,
+            ex.scene.target.metal.name,
+            ex.setup.system.pos.len()
+        ));
+        ui.small("a recording's scene is fixed: its values cannot be edited here; run the scene again with others");
+        return;
+    }
     let d_mm = ex.scene.projectile.diameter_mm;
     let p = &mut ex.params;
     egui::Grid::new("params").num_columns(2).show(ui, |ui| {
@@ -257,6 +369,11 @@ fn capture(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>) {
             actions.push(Action::ToggleRecord);
         }
     });
+    if ex.is_replay() {
+        ui.small("recording takes each recorded frame as it is shown: play to take them all");
+        ui.small(format!("to {}", ex.out_dir.display()));
+        return;
+    }
     ui.horizontal(|ui| {
         ui.label("every");
         ui.add_enabled(

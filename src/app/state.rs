@@ -19,7 +19,8 @@ use crate::files::write_atomic;
 use crate::gpu::GpuContext;
 use crate::render::job::{overlay_for, scene_bounds, view_for, FrameOptions};
 use crate::render::output::{encode_png, write_apng, FrameReader, PngWriter};
-use crate::render::{ColorMode, Preset, Renderer, View};
+use crate::render::{ColorMode, Particles, Preset, Renderer, View};
+use crate::replay::{Mark, Player};
 use crate::run::{DepthSample, StopReason, Tracker};
 use crate::scene::{Effect, Scene};
 use crate::sim::setup::{self, Setup};
@@ -66,6 +67,8 @@ pub enum Action {
     Preset(Preset),
     /// Fit the scene again, keeping the viewing direction.
     Refit,
+    /// One recorded frame back (a replay; pauses first).
+    StepBack,
 }
 
 /// Colour, range, cut-away and preset of the view, in physical units.
@@ -87,6 +90,8 @@ struct DrawnKey {
     size: [u32; 2],
     generation: u64,
     steps: u64,
+    /// The recorded frame shown (a replay).
+    frame: Option<usize>,
     samples: usize,
     camera: OrbitCamera,
     view: ViewSettings,
@@ -136,9 +141,13 @@ pub struct Explorer {
     base_set: Vec<String>,
     pub scene: Scene,
     pub setup: Setup,
-    sim: Simulation,
-    tracker: Tracker,
+    pub(super) run: Run,
     pub samples: Vec<DepthSample>,
+    /// The run's marks (contact, deepest, settled, phases) where a recording has them.
+    pub marks: Vec<Mark>,
+    /// Where a replay's depth curve comes from; None while the frames are being analysed.
+    pub depth_source: Option<String>,
+    pub(super) depth_pending: Option<std::sync::mpsc::Receiver<Result<crate::replay::Depth>>>,
     /// The panel's (maybe not yet applied) scene values.
     pub params: SceneParams,
     pub metals: Vec<String>,
@@ -174,6 +183,12 @@ pub struct Explorer {
     pub reference: ReferenceCurve,
 }
 
+/// What the explorer shows: a live run, or a recorded one played back.
+pub(super) enum Run {
+    Live { sim: Box<Simulation>, tracker: Box<Tracker> },
+    Replay(Box<Player>),
+}
+
 fn next_free(dir: &Path, stem: &str, ext: &str) -> PathBuf {
     (1..)
         .map(|k| dir.join(format!("{stem}_{k:04}{ext}")))
@@ -183,6 +198,12 @@ fn next_free(dir: &Path, stem: &str, ext: &str) -> PathBuf {
 
 /// A live run of one scene: the explorer always keeps the initial sites (the `displacement`
 /// effect, 16 B per particle, no pass), so every colour mode is available.
+/// The scene and set-up an explorer is assembled around.
+struct Live0 {
+    scene: Scene,
+    setup: Setup,
+}
+
 struct Live {
     scene: Scene,
     setup: Setup,
@@ -214,6 +235,23 @@ impl Explorer {
     ) -> Result<Self> {
         let scene = Scene::from_toml_str(&text, &origin, &base_set)?;
         let live = start(&ctx, scene)?;
+        let run = Run::Live { sim: Box::new(live.sim), tracker: Box::new(live.tracker) };
+        Ok(Self::assemble(ctx, text, origin, base_set, out_dir, (live.scene, live.setup), run, live.first))
+    }
+
+    /// The explorer around `run` of `scene` (its first depth sample `first`).
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn assemble(
+        ctx: Arc<GpuContext>,
+        text: String,
+        origin: String,
+        base_set: Vec<String>,
+        out_dir: PathBuf,
+        (scene, setup): (Scene, Setup),
+        run: Run,
+        first: DepthSample,
+    ) -> Self {
+        let live = Live0 { scene, setup };
         let opts = FrameOptions::from_scene(&live.scene.render);
         let aspect = 16.0 / 10.0;
         let camera = OrbitCamera::from_camera(
@@ -243,16 +281,18 @@ impl Explorer {
         let metals = params::metal_choices(&text);
         let sample_every = live.setup.system.sample_every as u64;
         let fitted = live.scene.render.explicit_camera.is_none().then_some(camera);
-        Ok(Self {
+        Self {
             ctx,
             text,
             origin,
             base_set,
-            samples: vec![live.first],
+            samples: vec![first],
+            marks: Vec::new(),
+            depth_source: Some("the live run".into()),
+            depth_pending: None,
             scene: live.scene,
             setup: live.setup,
-            sim: live.sim,
-            tracker: live.tracker,
+            run,
             params,
             metals,
             playing: true,
@@ -274,29 +314,49 @@ impl Explorer {
             generation: 0,
             stats: Stats { auto_steps: sample_every.max(1), ..Default::default() },
             reference: ReferenceCurve::standin(),
-        })
+        }
     }
 
     pub fn context(&self) -> &Arc<GpuContext> {
         &self.ctx
     }
 
-    /// The live simulation (read-only: the explorer alone advances it).
-    pub fn simulation(&self) -> &Simulation {
-        &self.sim
+    /// The live simulation (read-only: the explorer alone advances it); none in a replay.
+    pub fn simulation(&self) -> Option<&Simulation> {
+        match &self.run {
+            Run::Live { sim, .. } => Some(sim.as_ref()),
+            Run::Replay(_) => None,
+        }
     }
 
+    fn live_sim(&mut self) -> Result<&mut Simulation> {
+        match &mut self.run {
+            Run::Live { sim, .. } => Ok(sim.as_mut()),
+            Run::Replay(_) => Err(Error::Input("a replay has no simulation to advance".into())),
+        }
+    }
+
+    /// The step of the state shown (a live run's, or the recorded frame's).
     pub fn steps(&self) -> u64 {
-        self.sim.steps()
+        match &self.run {
+            Run::Live { sim, .. } => sim.steps(),
+            Run::Replay(p) => p.steps(),
+        }
     }
 
-    /// Simulated time, µs.
+    /// Simulated time of the state shown, µs.
     pub fn time_us(&self) -> f64 {
-        self.setup.units.time_us(self.sim.time())
+        match &self.run {
+            Run::Live { sim, .. } => self.setup.units.time_us(sim.time()),
+            Run::Replay(p) => self.setup.units.time_us(p.time_tau()),
+        }
     }
 
     pub fn n_particles(&self) -> usize {
-        self.sim.n_particles()
+        match &self.run {
+            Run::Live { sim, .. } => sim.n_particles(),
+            Run::Replay(p) => p.particles_shown().0,
+        }
     }
 
     /// B = rho v^2 / H of the running scene.
@@ -305,8 +365,17 @@ impl Explorer {
         impact_parameter(p.metal.density, p.speed_m_s, self.scene.target.metal.hardness_pa)
     }
 
+    /// The depth sample of the state shown: a live run's latest, or a recording's at the
+    /// frame's time (the last at or before it).
     pub fn latest(&self) -> &DepthSample {
-        self.samples.last().expect("the run starts with a sample")
+        match &self.run {
+            Run::Live { .. } => self.samples.last().expect("the run starts with a sample"),
+            Run::Replay(_) => {
+                let t = self.time_us();
+                let k = self.samples.partition_point(|s| s.time_us <= t + 1e-9);
+                &self.samples[k.saturating_sub(1).min(self.samples.len() - 1)]
+            }
+        }
     }
 
     pub fn is_recording(&self) -> bool {
@@ -340,6 +409,19 @@ impl Explorer {
             Action::Play => self.playing = true,
             Action::Pause => self.playing = false,
             Action::TogglePlay => self.playing = !self.playing,
+            Action::Step if self.is_replay() => self.replay_step(1),
+            Action::StepBack if self.is_replay() => self.replay_step(-1),
+            Action::Reset if self.is_replay() => {
+                self.playing = false;
+                self.seek(0);
+                self.status = Some("back to the first frame".into());
+            }
+            Action::Rebuild if self.is_replay() => {
+                return Err(Error::Input(
+                    "a recording's scene is fixed: run the scene again with other values to see them".into(),
+                ))
+            }
+            Action::StepBack => self.status = Some("a live run cannot step back: record it and replay it".into()),
             Action::Step => {
                 self.playing = false;
                 self.advance(1)?;
@@ -392,8 +474,7 @@ impl Explorer {
         let bounds_changed = scene_bounds(&live.setup) != scene_bounds(&self.setup);
         self.scene = live.scene;
         self.setup = live.setup;
-        self.sim = live.sim;
-        self.tracker = live.tracker;
+        self.run = Run::Live { sim: Box::new(live.sim), tracker: Box::new(live.tracker) };
         self.samples = vec![live.first];
         self.stopped = None;
         self.error = None;
@@ -426,7 +507,9 @@ impl Explorer {
     pub fn tick(&mut self, budget_s: f64) -> u64 {
         let now = Instant::now();
         let mut steps = 0;
-        if self.playing {
+        if self.is_replay() {
+            self.tick_replay();
+        } else if self.playing {
             let n = match self.steps_mode {
                 StepsMode::Fixed(n) => n.clamp(1, MAX_STEPS_PER_FRAME),
                 StepsMode::Auto => self.stats.auto_steps.max(1),
@@ -446,6 +529,7 @@ impl Explorer {
                 Err(e) => self.fail(e),
             }
         }
+        let n = self.n_particles();
         let s = &mut self.stats;
         s.last_steps = steps;
         let start = *s.window_start.get_or_insert(now);
@@ -459,7 +543,7 @@ impl Explorer {
             s.fps = s.window_frames as f64 / span;
             s.view_fps = s.window_draws as f64 / span;
             s.window_draws = 0;
-            s.particle_steps_per_s = s.window_steps as f64 * self.sim.n_particles() as f64 / span;
+            s.particle_steps_per_s = s.window_steps as f64 * n as f64 / span;
             s.window_start = Some(now);
             s.window_frames = 0;
             s.window_steps = 0;
@@ -474,7 +558,7 @@ impl Explorer {
         let chunk = (every / 5).max(1);
         let mut done = 0;
         while done < n {
-            let to_sample = every - self.sim.steps() % every;
+            let to_sample = every - self.steps() % every;
             let mut k = (n - done).min(to_sample);
             let t0 = self.time_us();
             if let Some(r) = &self.recording {
@@ -484,16 +568,16 @@ impl Explorer {
                     _ => k.min(chunk),
                 };
             }
-            self.sim.advance(k)?;
+            self.live_sim()?.advance(k)?;
             done += k;
             let t1 = self.time_us();
             if let Some(r) = &mut self.recording {
                 r.step_us = Some((t1 - t0) / k as f64);
             }
-            if self.sim.steps().is_multiple_of(every) {
+            if self.steps().is_multiple_of(every) {
                 self.take_sample()?;
             }
-            if self.recording.as_ref().is_some_and(|r| self.setup.units.time_us(self.sim.time()) >= r.next_us) {
+            if self.recording.as_ref().is_some_and(|r| self.time_us() >= r.next_us) {
                 self.record_frame()?;
             }
             if !self.playing && n > 1 {
@@ -504,12 +588,14 @@ impl Explorer {
     }
 
     fn take_sample(&mut self) -> Result<()> {
-        let s = self.sim.sample()?;
-        let ds = self.tracker.observe(&s)?;
+        let Run::Live { sim, tracker } = &mut self.run else { return Ok(()) };
+        let s = sim.sample()?;
+        let ds = tracker.observe(&s)?;
+        let stop = tracker.stop_reason(s.steps, s.time);
         let t = ds.time_us;
         self.samples.push(ds);
         if self.stopped.is_none() {
-            if let Some(r) = self.tracker.stop_reason(s.steps, s.time) {
+            if let Some(r) = stop {
                 self.stopped = Some((r, t));
                 let what = match r {
                     StopReason::Settled => "the depth settled".to_string(),
@@ -590,7 +676,11 @@ impl Explorer {
         DrawnKey {
             size,
             generation: self.generation,
-            steps: self.sim.steps(),
+            steps: self.steps(),
+            frame: match &self.run {
+                Run::Live { .. } => None,
+                Run::Replay(p) => p.shown(),
+            },
             samples: self.samples.len(),
             camera: self.camera,
             view: self.view,
@@ -619,7 +709,13 @@ impl Explorer {
         let overlay = overlay_for(&self.scene, &self.setup, &view, size, self.time_us(), self.latest());
         let t0 = Instant::now();
         let renderer = self.renderer.as_mut().expect("made above");
-        renderer.draw(&self.ctx, &self.sim, &view, &overlay)?;
+        let particles = match &self.run {
+            Run::Live { sim, .. } => Particles::of(sim)?,
+            Run::Replay(p) => {
+                p.particles().ok_or_else(|| Error::Gpu("no recorded frame is on the device yet".into()))?
+            }
+        };
+        renderer.draw_particles(&self.ctx, &particles, &view, &overlay)?;
         // Timed to its end, for the pacing.
         self.ctx.wait()?;
         let s = &mut self.stats;
@@ -678,7 +774,7 @@ impl Explorer {
         Ok(())
     }
 
-    fn record_frame(&mut self) -> Result<()> {
+    pub(super) fn record_frame(&mut self) -> Result<()> {
         let Some(size) = self.recording.as_ref().map(|r| r.size) else { return Ok(()) };
         if self.view_size().is_some_and(|s| s != size) {
             self.stop_recording()?;

@@ -39,12 +39,23 @@ pub struct ViewArgs {
     pub frames: Option<u64>,
     /// Save the window's image to this PNG after the last of `frames`.
     pub screenshot: Option<PathBuf>,
+    /// Play this recording back instead of running `scene` (which is then the recording's).
+    pub replay: Option<Arc<crate::replay::Recording>>,
+    /// The recorded frame to open on (a replay; default the first).
+    pub frame: Option<usize>,
+    /// Start a replay playing (it opens paused).
+    pub play: bool,
+    /// A replay's playback rate, recorded frames per second.
+    pub rate: Option<f64>,
 }
 
 /// Opens the window and runs until it is closed (or `frames` have been drawn).
 pub fn run(args: ViewArgs) -> Result<()> {
     let origin = args.scene.display().to_string();
-    let text = crate::scene::read_scene_text(&args.scene)?;
+    let text = match &args.replay {
+        Some(_) => String::new(),
+        None => crate::scene::read_scene_text(&args.scene)?,
+    };
     let event_loop = EventLoop::new().map_err(|e| Error::NoDisplay { reason: display_reason(&e) })?;
     let mut app = App { args, text, origin, win: None, result: Ok(()), frames: 0, first_frame: None };
     event_loop.run_app(&mut app).map_err(|e| Error::Window(e.to_string()))?;
@@ -196,14 +207,35 @@ impl App {
             color_space: wgpu::SurfaceColorSpace::Auto,
         };
         surface.configure(&ctx.device, &config);
-        let mut explorer = Explorer::new(
-            ctx.clone(),
-            self.text.clone(),
-            self.origin.clone(),
-            self.args.set.clone(),
-            self.args.out_dir.clone(),
-        )?;
-        explorer.playing = !self.args.paused;
+        let mut explorer = match &self.args.replay {
+            Some(rec) => {
+                let mut ex = Explorer::replay(ctx.clone(), rec.clone(), self.args.out_dir.clone())?;
+                if let Some(p) = ex.player_mut() {
+                    // A scripted run draws each frame it asks for: the reader is waited for.
+                    p.blocking = self.args.frames.is_some();
+                    p.seek(self.args.frame.unwrap_or(0));
+                    if let Some(r) = self.args.rate {
+                        p.rate = r;
+                    }
+                }
+                if self.args.frames.is_some() {
+                    ex.wait_for_depth();
+                }
+                ex.playing = self.args.play;
+                ex
+            }
+            None => {
+                let mut ex = Explorer::new(
+                    ctx.clone(),
+                    self.text.clone(),
+                    self.origin.clone(),
+                    self.args.set.clone(),
+                    self.args.out_dir.clone(),
+                )?;
+                ex.playing = !self.args.paused;
+                ex
+            }
+        };
         explorer.render_scale = self.args.resolution.clamp(0.25, 1.0);
         let egui_ctx = egui::Context::default();
         let egui_state = egui_winit::State::new(
@@ -261,6 +293,7 @@ impl Win {
         let action = match code {
             KeyCode::Space => Action::TogglePlay,
             KeyCode::Period => Action::Step,
+            KeyCode::Comma => Action::StepBack,
             KeyCode::KeyR => Action::Reset,
             KeyCode::Digit1 => Action::Preset(Preset::Section),
             KeyCode::Digit2 => Action::Preset(Preset::Oblique),
@@ -605,13 +638,26 @@ impl ApplicationHandler for App {
                         ex.time_us(),
                         ex.steps(),
                         ex.n_particles(),
-                        ex.steps() as f64 * ex.n_particles() as f64 / span,
+                        // A replay advances no simulation.
+                        if ex.is_replay() { 0.0 } else { ex.steps() as f64 * ex.n_particles() as f64 / span },
                         ex.stats.last_steps,
                         ex.stats.step_s * 1e3,
                         win.render_s * 1e3,
                         ex.stats.draw_s * 1e3,
                         win.panel_s * 1e3
                     );
+                    if let Some(p) = ex.player() {
+                        eprintln!(
+                            "replay: {} recorded frames shown ({:.2} per s), at frame {} (0 to {}); last seek {}; cache {} of {} frames",
+                            p.uploads,
+                            p.uploads as f64 / span,
+                            p.shown().unwrap_or(0),
+                            p.frames() - 1,
+                            p.last_seek_s.map_or("-".into(), |s| format!("{:.0} ms", s * 1e3)),
+                            p.cached(),
+                            p.cache_capacity()
+                        );
+                    }
                 }
                 match result {
                     Ok(Some((rgba, size))) => {

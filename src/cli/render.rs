@@ -11,7 +11,21 @@ use super::common::{load_scene, open_for, parse_range, parse_size, parse_vec3, p
 #[derive(clap::Args)]
 pub struct Args {
     /// Scene file (TOML).
-    pub scene: PathBuf,
+    #[arg(value_name = "SCENE", required_unless_present = "replay")]
+    pub input: Option<PathBuf>,
+    /// Draw the frames of a recorded run (a run's folder, a folder of dumps or a dump file)
+    /// instead of running a scene: another camera, colour or size without rerunning it.
+    #[arg(long, conflicts_with = "input")]
+    pub replay: Option<PathBuf>,
+    /// The scene a replayed run ran; default: the one its summary.json names, in scenes/.
+    #[arg(long, requires = "replay")]
+    pub scene: Option<PathBuf>,
+    /// The ball's atom type in LAMMPS dumps (with --replay).
+    #[arg(long, default_value_t = crater::interop::lammps::TYPE_BALL)]
+    pub ball_type: u32,
+    /// Time step, tau, for dumps without `ITEM: TIME` (with --replay).
+    #[arg(long, requires = "replay")]
+    pub dt: Option<f64>,
     /// Output folder for the frames (default: out/<scene name>/frames).
     #[arg(long)]
     pub out: Option<PathBuf>,
@@ -70,7 +84,76 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         no_cut: a.no_cut,
         samples: a.samples,
     };
-    cmd_render(&a.scene, a.out, a.every_us, a.final_only, &flags, &a.set, a.quiet, dump)
+    if let Some(dir) = &a.replay {
+        if dump.is_some() {
+            return Err(super::common::usage(
+                "dump-every-us",
+                "a replay writes no dumps: it draws the recorded ones (leave out --dump-every-us)".into(),
+            ));
+        }
+        return cmd_replay(dir, &a, &flags);
+    }
+    let scene = a.input.clone().expect("clap requires a scene without --replay");
+    cmd_render(&scene, a.out, a.every_us, a.final_only, &flags, &a.set, a.quiet, dump)
+}
+
+/// `crater render --replay DIR`: the recorded frames drawn again.
+fn cmd_replay(dir: &Path, a: &Args, flags: &RenderFlags) -> anyhow::Result<()> {
+    check_every(a.every_us)?;
+    let rec = super::view::open_recording(dir, a.scene.clone(), &a.set, a.ball_type, a.dt)?;
+    let opts = flags.apply(crater::render::job::FrameOptions::from_scene(&rec.scene.render));
+    let which = crater::replay::render::pick(&rec, a.every_us.or(rec.scene.render.every_us), a.final_only);
+    let out_dir = a.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&rec.scene.name).join("replay"));
+    let created = report::check_writable(&out_dir)?;
+    let result = (|| -> anyhow::Result<()> {
+        let ctx = open_for(&rec.scene)?;
+        eprintln!("adapter: {}", ctx.adapter_name());
+        let bar =
+            if a.quiet { indicatif::ProgressBar::hidden() } else { indicatif::ProgressBar::new(which.len() as u64) };
+        let r = crater::replay::render::render_replay(ctx, rec, &opts, &out_dir, &which, |i, _| {
+            bar.set_position(i as u64)
+        })?;
+        bar.finish_and_clear();
+        println!(
+            "  frames              {} ({}x{}) of the recording, {:.1} ms per frame; depth from {}",
+            r.frames.len(),
+            opts.size[0],
+            opts.size[1],
+            1e3 * r.render_s / (r.frames.len().max(1) as f64),
+            r.depth_source
+        );
+        let mut written = r.frames.clone();
+        written.extend(r.animation.iter().cloned());
+        for f in report::retire_stale(&out_dir, &written, &[])? {
+            println!("removed {} (an earlier render's, which this one does not write)", f.display());
+        }
+        if let (Some(first), Some(last)) = (r.frames.first(), r.frames.last()) {
+            println!("wrote {} .. {}", first.display(), last.display());
+        }
+        if let Some(p) = r.animation {
+            println!("wrote {}", p.display());
+        }
+        Ok(())
+    })();
+    if result.is_err() {
+        report::remove_created(&created);
+    }
+    result
+}
+
+fn check_every(every_us: Option<f64>) -> anyhow::Result<()> {
+    if let Some(e) = every_us {
+        if !(e.is_finite() && e > 0.0) {
+            return Err(Error::Scene(crater::SceneError {
+                origin: "--every-us".into(),
+                line_col: None,
+                key: None,
+                message: format!("{e} is out of range: allowed (0, 1e6] µs"),
+            })
+            .into());
+        }
+    }
+    Ok(())
 }
 
 /// `crater render` options given on the command line; each overrides its `[render]` key.
@@ -130,17 +213,7 @@ fn cmd_render(
     quiet: bool,
     dump: Option<crater::replicas::DumpSpec>,
 ) -> anyhow::Result<()> {
-    if let Some(e) = every_us {
-        if !(e.is_finite() && e > 0.0) {
-            return Err(Error::Scene(crater::SceneError {
-                origin: "--every-us".into(),
-                line_col: None,
-                key: None,
-                message: format!("{e} is out of range: allowed (0, 1e6] µs"),
-            })
-            .into());
-        }
-    }
+    check_every(every_us)?;
     let mut scene = load_scene(path, set)?;
     let opts = &flags.apply(crater::render::job::FrameOptions::from_scene(&scene.render));
     let every_us = every_us.or(scene.render.every_us);

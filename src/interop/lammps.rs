@@ -384,6 +384,8 @@ pub struct DumpReader {
     peeked: Option<(usize, String)>,
     frames: usize,
     buf: Vec<u8>,
+    /// The value of the last `ITEM: UNITS` (`lj`, or `crater_mm` in crater's dumps in mm).
+    units: Option<String>,
 }
 
 impl DumpReader {
@@ -393,11 +395,16 @@ impl DumpReader {
     }
 
     pub fn new(input: Box<dyn std::io::BufRead>, path: &Path) -> Self {
-        DumpReader { input, path: path.to_path_buf(), line: 0, peeked: None, frames: 0, buf: Vec::new() }
+        DumpReader { input, path: path.to_path_buf(), line: 0, peeked: None, frames: 0, buf: Vec::new(), units: None }
     }
 
     fn bad(&self, line: usize, message: String) -> Error {
         bad(&self.path, line, message)
+    }
+
+    /// The unit style of the last frame read (`ITEM: UNITS`), if the dump gives one.
+    pub fn units(&self) -> Option<&str> {
+        self.units.as_deref()
     }
 
     /// The next line (its number and text, without the newline), or None at the end.
@@ -484,8 +491,11 @@ impl DumpReader {
                 }
             } else if l.starts_with("ITEM: ATOMS") {
                 break (ln, l);
+            } else if l == "ITEM: UNITS" {
+                let (_, v) = self.expect_line("the unit style")?;
+                self.units = Some(v.trim().to_string());
             } else if l.starts_with("ITEM:") {
-                // Another item (units, ...): skip its value line.
+                // Another item: skip its value line.
                 self.expect_line("the item's value")?;
             } else {
                 return Err(self.bad(ln, format!("unexpected line `{l}`")));

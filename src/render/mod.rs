@@ -157,32 +157,63 @@ fn module_with(ctx: &GpuContext, name: &str, defines: &[&str]) -> Result<wgpu::S
     shaders::module(&ctx.device, name, defines)
 }
 
-/// The buffers the spheres are drawn from: position, velocity, start position and damage
-/// mask (the last two from their effects, where the colour mode needs them; otherwise any
-/// buffer of at least 4 bytes per particle stands in).
-fn instance_sources<'a>(sim: &'a Simulation, view: &View) -> Result<[&'a wgpu::Buffer; 4]> {
-    let (pos, vel) = match (sim.buffer("pos"), sim.buffer("vel")) {
-        (Some(p), Some(v)) => (p, v),
-        _ => return Err(Error::Gpu("the simulation has no pos/vel buffers".into())),
-    };
-    let pos0 = match (view.color, sim.buffer("pos0")) {
-        (_, Some(b)) => b,
-        (ColorMode::Displacement, None) => {
-            return Err(Error::Gpu(
-                "colour mode `displacement` needs the scene's `displacement` effect (initial sites)".into(),
-            ))
-        }
-        (_, None) => pos,
-    };
-    let damage = match (view.color, sim.buffer("damage_mask")) {
-        (_, Some(b)) => b,
-        (ColorMode::Damage, None) => {
-            return Err(Error::Gpu("colour mode `damage` needs the scene's `damage` effect (bond masks)".into()))
-        }
-        // Unused outside the damage mode; any buffer of at least 4 bytes per particle.
-        (_, None) => pos,
-    };
-    Ok([pos, vel, pos0, damage])
+/// The particles a frame is drawn from: buffers on the renderer's device, one entry per
+/// particle, as the simulation lays them out (`vec4<f32>` positions with the flags in w,
+/// velocities, start positions; a `u32` broken-bond mask). A live run gives its own buffers
+/// ([`Particles::of`]); a replay uploads recorded frames into buffers of the same layout.
+#[derive(Clone, Copy)]
+pub struct Particles<'a> {
+    pub pos: &'a wgpu::Buffer,
+    pub vel: &'a wgpu::Buffer,
+    /// Start positions (the `displacement` colour mode), if any.
+    pub pos0: Option<&'a wgpu::Buffer>,
+    /// Broken-bond masks (the `damage` colour mode), if any.
+    pub damage: Option<&'a wgpu::Buffer>,
+    /// Neighbour counts within 1.5 nearest-neighbour distances in each `vec4`'s w (the force
+    /// kernels' `force` buffer); without them every particle is drawn (no culling).
+    pub neighbours: Option<&'a wgpu::Buffer>,
+    pub n: usize,
+}
+
+impl<'a> Particles<'a> {
+    /// The live simulation's buffers.
+    pub fn of(sim: &'a Simulation) -> Result<Self> {
+        let (Some(pos), Some(vel)) = (sim.buffer("pos"), sim.buffer("vel")) else {
+            return Err(Error::Gpu("the simulation has no pos/vel buffers".into()));
+        };
+        Ok(Self {
+            pos,
+            vel,
+            pos0: sim.buffer("pos0"),
+            damage: sim.buffer("damage_mask"),
+            neighbours: sim.buffer("force"),
+            n: sim.n_particles(),
+        })
+    }
+
+    /// The buffers the spheres are drawn from: position, velocity, start position and damage
+    /// mask (the last two where the colour mode needs them; otherwise any buffer of at least 4
+    /// bytes per particle stands in).
+    fn sources(&self, view: &View) -> Result<[&'a wgpu::Buffer; 4]> {
+        let pos0 = match (view.color, self.pos0) {
+            (_, Some(b)) => b,
+            (ColorMode::Displacement, None) => {
+                return Err(Error::Gpu(
+                    "colour mode `displacement` needs the scene's `displacement` effect (initial sites)".into(),
+                ))
+            }
+            (_, None) => self.pos,
+        };
+        let damage = match (view.color, self.damage) {
+            (_, Some(b)) => b,
+            (ColorMode::Damage, None) => {
+                return Err(Error::Gpu("colour mode `damage` needs the scene's `damage` effect (bond masks)".into()))
+            }
+            // Unused outside the damage mode; any buffer of at least 4 bytes per particle.
+            (_, None) => self.pos,
+        };
+        Ok([self.pos, self.vel, pos0, damage])
+    }
 }
 
 /// The sphere impostors' pipeline, its uniform buffer and bind group.
@@ -443,14 +474,26 @@ impl Renderer {
 
     /// Draws the particles of `sim` and the overlay into the target.
     pub fn draw(&mut self, ctx: &GpuContext, sim: &Simulation, view: &View, overlay: &OverlayContent) -> Result<()> {
-        let [pos, vel, pos0, damage] = instance_sources(sim, view)?;
+        self.draw_particles(ctx, &Particles::of(sim)?, view, overlay)
+    }
+
+    /// Draws `particles` (a live run's buffers or a recorded frame's) and the overlay into the
+    /// target.
+    pub fn draw_particles(
+        &mut self,
+        ctx: &GpuContext,
+        particles: &Particles<'_>,
+        view: &View,
+        overlay: &OverlayContent,
+    ) -> Result<()> {
+        let [pos, vel, pos0, damage] = particles.sources(view)?;
         let params = self.params(view);
         ctx.queue.write_buffer(&self.uniform, 0, bytemuck::bytes_of(&params));
         let mut enc = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("frame") });
-        let n = sim.n_particles();
-        // The culled instances need the force kernels' neighbour counts (`force`).
-        let culled = match (self.culling, sim.buffer("force")) {
-            (true, Some(force)) => {
+        let n = particles.n;
+        // The culled instances need the neighbour counts (the force kernels' `force`).
+        let culled = match (self.culling, particles.neighbours) {
+            (true, Some(force)) if n > 0 => {
                 self.cull_into(ctx, &mut enc, [pos, vel, pos0, damage, force], n, params.plane, params.cut);
                 true
             }
