@@ -73,8 +73,11 @@
 //! - [`plot`]: charts as PNG files, for the campaign's and the study's figures.
 //! - [`render`]: the renderer: instanced sphere impostors from the simulation's buffers,
 //!   cameras, the egui overlay, frames to PNG and animated PNG.
+//! - [`replay`]: recorded runs played back: their frames (crater's dumps, LAMMPS dumps)
+//!   indexed, read on a thread into a bounded cache and uploaded into buffers the renderer
+//!   draws; `crater render --replay` and the explorer's timeline.
 //! - `app` (cargo feature `gui`, on by default): the interactive explorer, `crater view`: a
-//!   winit window with an egui control panel driving a live run.
+//!   winit window with an egui control panel driving a live run, or replaying a recorded one.
 //! - [`bench`]: `crater bench`: particle-steps per second at several sizes, per-pass and
 //!   per-effect GPU times.
 //! - [`files`]: below every other module: input files opened only when they are regular files

@@ -252,3 +252,31 @@ fn bad_recordings_get_clear_messages() {
         "{err}"
     );
 }
+
+#[test]
+fn recordings_in_mm_and_in_extended_xyz_replay_as_the_reduced_lammps_one() {
+    let _g = gpu_lock();
+    let last_frame = |format: &str, units: &str| -> Vec<u8> {
+        let name = format!("replay-format-{format}-{units}");
+        let run = out_dir(&name);
+        let mut args = vec!["run", SCENE, "--out", run.to_str().unwrap(), "--dump-every-us", "10", "-q"];
+        args.extend(["--dump-format", format, "--dump-units", units]);
+        args.extend(SETS);
+        ok(&crater(&args, None), "crater run");
+        let out = run.join("replay");
+        let mut args = vec!["render", "--replay", run.to_str().unwrap(), "--scene", SCENE, "--final"];
+        args.extend(["--size", "160x120", "--color", "speed", "-q", "--out", out.to_str().unwrap()]);
+        args.extend(SETS);
+        ok(&crater(&args, None), "crater render --replay");
+        decode_png(&out.join("frame_00000.png")).unwrap().0
+    };
+    let reference = last_frame("lammps", "a");
+    for (format, units) in [("lammps", "mm"), ("xyz", "a"), ("xyz", "mm")] {
+        let (mean, share) = metric(&reference, &last_frame(format, units));
+        eprintln!(
+            "{format} in {units} against lammps in a: mean difference {mean:.4}, {:.3}% beyond 48",
+            100.0 * share
+        );
+        assert!(mean <= 2.0 && share <= 0.01, "{format} {units}: mean {mean}, share {share}");
+    }
+}

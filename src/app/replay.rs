@@ -105,7 +105,8 @@ impl Explorer {
                 self.take_depth(r);
             }
         }
-        let playing = self.playing;
+        // The next frame only once this one has been drawn: every frame is seen.
+        let playing = self.playing && self.shown_is_drawn();
         let ctx = self.context().clone();
         let Some(p) = self.player_mut() else { return };
         let before = p.uploads;

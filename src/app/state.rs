@@ -687,6 +687,15 @@ impl Explorer {
         }
     }
 
+    /// Whether the particle view as last drawn shows the recorded frame on the device (a
+    /// replay).
+    pub(super) fn shown_is_drawn(&self) -> bool {
+        match &self.run {
+            Run::Replay(p) => self.drawn.is_some_and(|k| k.frame == p.shown()),
+            Run::Live { .. } => true,
+        }
+    }
+
     /// The particle view as last drawn, if it was drawn at this size.
     pub fn last_drawing(&self, size: [u32; 2]) -> Option<&wgpu::Texture> {
         self.renderer.as_ref().filter(|r| r.size == size && self.drawn.is_some()).map(|r| r.target())

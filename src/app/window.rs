@@ -210,6 +210,10 @@ impl App {
         let mut explorer = match &self.args.replay {
             Some(rec) => {
                 let mut ex = Explorer::replay(ctx.clone(), rec.clone(), self.args.out_dir.clone())?;
+                // A scripted run draws the finished depth curve (and its seek is timed alone).
+                if self.args.frames.is_some() {
+                    ex.wait_for_depth();
+                }
                 if let Some(p) = ex.player_mut() {
                     // A scripted run draws each frame it asks for: the reader is waited for.
                     p.blocking = self.args.frames.is_some();
@@ -217,9 +221,6 @@ impl App {
                     if let Some(r) = self.args.rate {
                         p.rate = r;
                     }
-                }
-                if self.args.frames.is_some() {
-                    ex.wait_for_depth();
                 }
                 ex.playing = self.args.play;
                 ex

@@ -1,7 +1,8 @@
 //! Playback of a recording: the frame on the GPU (uploaded into buffers of the simulation's
 //! layout, which [`Player::particles`] hands to the renderer), the frame wanted next (a seek,
-//! a step, or playback), the playback rate, and the seek time. Playback advances from the frame
-//! shown, so a reader slower than the rate slows it down rather than skipping frames.
+//! a step, or playback), the playback rate, and the seek time. Playback advances one frame at
+//! a time from the frame shown (and, in the explorer, drawn), so a reader or a drawing slower
+//! than the rate slows it down rather than skipping frames.
 
 use std::sync::Arc;
 use std::time::Instant;
@@ -147,12 +148,12 @@ impl Player {
         let errors = self.loader.poll();
         let mut at_end = false;
         if playing && self.shown() == Some(self.wanted) {
-            self.carry += dt * self.rate.clamp(*RATES.start(), *RATES.end());
-            let step = self.carry.floor();
-            if step >= 1.0 {
-                self.carry -= step;
-                let next = (self.wanted + step as usize).min(self.recording.last());
-                self.wanted = next;
+            // At most one frame on per call: every frame is shown, at `rate` or as fast as
+            // they are read and drawn if that is slower.
+            self.carry = (self.carry + dt * self.rate.clamp(*RATES.start(), *RATES.end())).min(1.0);
+            if self.carry >= 1.0 && self.wanted < self.recording.last() {
+                self.carry -= 1.0;
+                self.wanted += 1;
             }
             at_end = self.wanted == self.recording.last() && self.shown() == Some(self.wanted);
         }
