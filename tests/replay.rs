@@ -184,9 +184,10 @@ fn render_replay_of_the_last_frame_matches_the_live_render() {
         100.0 * share
     );
     assert!(mean <= 2.0 && share <= 0.01, "mean {mean}, share {share}");
-    // Another camera from the same recording, without rerunning it: a different picture.
+    // Another camera from the same recording, without rerunning it: a different picture. The
+    // scene is the one the run's summary.json names (scenes/quick.toml), with the run's --set.
     let other = out_dir("replay-render-oblique");
-    let mut args = vec!["render", "--replay", run.to_str().unwrap(), "--scene", SCENE, "--final", "--size", "160x120"];
+    let mut args = vec!["render", "--replay", run.to_str().unwrap(), "--final", "--size", "160x120"];
     args.extend(["--camera", "oblique", "-q", "--out", other.to_str().unwrap()]);
     args.extend(SETS);
     ok(&crater(&args, None), "crater render --replay --camera oblique");

@@ -207,36 +207,7 @@ impl App {
             color_space: wgpu::SurfaceColorSpace::Auto,
         };
         surface.configure(&ctx.device, &config);
-        let mut explorer = match &self.args.replay {
-            Some(rec) => {
-                let mut ex = Explorer::replay(ctx.clone(), rec.clone(), self.args.out_dir.clone())?;
-                // A scripted run draws the finished depth curve (and its seek is timed alone).
-                if self.args.frames.is_some() {
-                    ex.wait_for_depth();
-                }
-                if let Some(p) = ex.player_mut() {
-                    // A scripted run draws each frame it asks for: the reader is waited for.
-                    p.blocking = self.args.frames.is_some();
-                    p.seek(self.args.frame.unwrap_or(0));
-                    if let Some(r) = self.args.rate {
-                        p.rate = r;
-                    }
-                }
-                ex.playing = self.args.play;
-                ex
-            }
-            None => {
-                let mut ex = Explorer::new(
-                    ctx.clone(),
-                    self.text.clone(),
-                    self.origin.clone(),
-                    self.args.set.clone(),
-                    self.args.out_dir.clone(),
-                )?;
-                ex.playing = !self.args.paused;
-                ex
-            }
-        };
+        let mut explorer = self.explorer(&ctx)?;
         explorer.render_scale = self.args.resolution.clamp(0.25, 1.0);
         let egui_ctx = egui::Context::default();
         let egui_state = egui_winit::State::new(
@@ -266,6 +237,41 @@ impl App {
             panel_s: 0.0,
             repaint_at: None,
         })
+    }
+
+    /// The explorer of the window: a live run of the scene, or a replay of the recording.
+    fn explorer(&self, ctx: &Arc<GpuContext>) -> Result<Explorer> {
+        let ex = match &self.args.replay {
+            Some(rec) => {
+                let mut ex = Explorer::replay(ctx.clone(), rec.clone(), self.args.out_dir.clone())?;
+                // A scripted run draws the finished depth curve (and its seek is timed alone).
+                if self.args.frames.is_some() {
+                    ex.wait_for_depth();
+                }
+                if let Some(p) = ex.player_mut() {
+                    // A scripted run draws each frame it asks for: the reader is waited for.
+                    p.blocking = self.args.frames.is_some();
+                    p.seek(self.args.frame.unwrap_or(0));
+                    if let Some(r) = self.args.rate {
+                        p.rate = r;
+                    }
+                }
+                ex.playing = self.args.play;
+                ex
+            }
+            None => {
+                let mut ex = Explorer::new(
+                    ctx.clone(),
+                    self.text.clone(),
+                    self.origin.clone(),
+                    self.args.set.clone(),
+                    self.args.out_dir.clone(),
+                )?;
+                ex.playing = !self.args.paused;
+                ex
+            }
+        };
+        Ok(ex)
     }
 
     fn finish(&mut self, event_loop: &ActiveEventLoop, result: Result<()>) {
@@ -577,6 +583,41 @@ impl Win {
     }
 }
 
+/// The figures of a scripted run (all `frames`, over `span` s; the first one's start-up too).
+fn print_figures(win: &Win, frames: u64, span: f64) {
+    let ex = &win.explorer;
+    eprintln!(
+        "{} frames in {span:.2} s ({:.2} fps; the particle view drawn {} times, {:.2} per s); t = {:.3} µs, step {}, N = {}, {:.3e} particle-steps/s; \
+         last frame: {} steps at {:.1} ms each, drawing and presenting {:.0} ms; one drawing of the particle view {:.0} ms, the panel {:.0} ms",
+        frames,
+        frames as f64 / span,
+        ex.stats.draws,
+        ex.stats.draws as f64 / span,
+        ex.time_us(),
+        ex.steps(),
+        ex.n_particles(),
+        // A replay advances no simulation.
+        if ex.is_replay() { 0.0 } else { ex.steps() as f64 * ex.n_particles() as f64 / span },
+        ex.stats.last_steps,
+        ex.stats.step_s * 1e3,
+        win.render_s * 1e3,
+        ex.stats.draw_s * 1e3,
+        win.panel_s * 1e3
+    );
+    if let Some(p) = ex.player() {
+        eprintln!(
+            "replay: {} recorded frames shown ({:.2} per s), at frame {} (0 to {}); last seek {}; cache {} of {} frames",
+            p.uploads,
+            p.uploads as f64 / span,
+            p.shown().unwrap_or(0),
+            p.frames() - 1,
+            p.last_seek_s.map_or("-".into(), |s| format!("{:.0} ms", s * 1e3)),
+            p.cached(),
+            p.cache_capacity()
+        );
+    }
+}
+
 impl ApplicationHandler for App {
     fn resumed(&mut self, event_loop: &ActiveEventLoop) {
         if self.win.is_some() {
@@ -626,39 +667,7 @@ impl ApplicationHandler for App {
                 let shot = last && self.args.screenshot.is_some();
                 let result = win.frame(shot);
                 if last {
-                    // The figures of a scripted run (all frames; the first one's start-up too).
-                    let ex = &win.explorer;
-                    let span = first.elapsed().as_secs_f64().max(1e-9);
-                    eprintln!(
-                        "{} frames in {span:.2} s ({:.2} fps; the particle view drawn {} times, {:.2} per s); t = {:.3} µs, step {}, N = {}, {:.3e} particle-steps/s; \
-                         last frame: {} steps at {:.1} ms each, drawing and presenting {:.0} ms; one drawing of the particle view {:.0} ms, the panel {:.0} ms",
-                        self.frames,
-                        self.frames as f64 / span,
-                        ex.stats.draws,
-                        ex.stats.draws as f64 / span,
-                        ex.time_us(),
-                        ex.steps(),
-                        ex.n_particles(),
-                        // A replay advances no simulation.
-                        if ex.is_replay() { 0.0 } else { ex.steps() as f64 * ex.n_particles() as f64 / span },
-                        ex.stats.last_steps,
-                        ex.stats.step_s * 1e3,
-                        win.render_s * 1e3,
-                        ex.stats.draw_s * 1e3,
-                        win.panel_s * 1e3
-                    );
-                    if let Some(p) = ex.player() {
-                        eprintln!(
-                            "replay: {} recorded frames shown ({:.2} per s), at frame {} (0 to {}); last seek {}; cache {} of {} frames",
-                            p.uploads,
-                            p.uploads as f64 / span,
-                            p.shown().unwrap_or(0),
-                            p.frames() - 1,
-                            p.last_seek_s.map_or("-".into(), |s| format!("{:.0} ms", s * 1e3)),
-                            p.cached(),
-                            p.cache_capacity()
-                        );
-                    }
+                    print_figures(win, self.frames, first.elapsed().as_secs_f64().max(1e-9));
                 }
                 match result {
                     Ok(Some((rgba, size))) => {
