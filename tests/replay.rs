@@ -2,8 +2,10 @@
 //! recorded with `crater run --dump-every-us`; the explorer opened on it under a virtual X
 //! server (Xvfb, started here) at the first, the middle and the last frame must show three
 //! different pictures; a recorded frame drawn by `render --replay` must match the live render
-//! of the same step within the golden images' bounds (tests/render_golden.rs); and bad input
-//! (no frames, frames of differing particle counts, a truncated last frame) gets its message.
+//! of the same step within the golden images' bounds (tests/render_golden.rs), and so must
+//! the same run recorded in mm, in extended XYZ, or as one LAMMPS-style file that loses atoms;
+//! and bad input (no frames, frames of differing particle counts, a truncated last frame)
+//! gets its message.
 
 mod common;
 
@@ -280,4 +282,52 @@ fn recordings_in_mm_and_in_extended_xyz_replay_as_the_reduced_lammps_one() {
         );
         assert!(mean <= 2.0 && share <= 0.01, "{format} {units}: mean {mean}, share {share}");
     }
+}
+
+#[test]
+fn a_lammps_dump_of_many_frames_that_loses_atoms_replays() {
+    let _g = gpu_lock();
+    let run = record("replay-lammps-style");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(run.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
+    files.sort();
+    // LAMMPS's own layout: one file of every frame, no `ITEM: UNITS`; the last frame lacks its
+    // last three atoms (deleted at a fixed boundary).
+    let mut text = String::new();
+    for (k, f) in files.iter().enumerate() {
+        let t = std::fs::read_to_string(f).unwrap().replacen("ITEM: UNITS\nlj\n", "", 1);
+        if k + 1 < files.len() {
+            text += &t;
+            continue;
+        }
+        let n: usize = t.lines().skip_while(|l| *l != "ITEM: NUMBER OF ATOMS").nth(1).unwrap().parse().unwrap();
+        let t = t.replacen(&format!("NUMBER OF ATOMS\n{n}\n"), &format!("NUMBER OF ATOMS\n{}\n", n - 3), 1);
+        let keep = t.lines().count() - 3;
+        text += &t.lines().take(keep).map(|l| format!("{l}\n")).collect::<String>();
+    }
+    let dir = out_dir("replay-lammps-style-deck");
+    std::fs::create_dir_all(&dir).unwrap();
+    let dump = dir.join("dump.lammpstrj");
+    std::fs::write(&dump, text).unwrap();
+    let draw = |input: &Path, name: &str| -> (Vec<u8>, String) {
+        let out = out_dir(name);
+        let mut args = vec!["render", "--replay", input.to_str().unwrap(), "--scene", SCENE, "--size", "160x120"];
+        args.extend(["-q", "--out", out.to_str().unwrap()]);
+        args.extend(SETS);
+        let err = ok(&crater(&args, None), "crater render --replay");
+        let frames = std::fs::read_dir(&out)
+            .unwrap()
+            .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "png"))
+            .count();
+        assert_eq!(frames, files.len(), "{err}");
+        (decode_png(&out.join(format!("frame_{:05}.png", files.len() - 1))).unwrap().0, err)
+    };
+    let (ours, _) = draw(&run.join("dumps"), "replay-lammps-style-ours");
+    let (theirs, err) = draw(&dump, "replay-lammps-style-theirs");
+    assert!(err.contains("up to 3 atoms") && err.contains("lost"), "{err}");
+    let (mean, share) = metric(&ours, &theirs);
+    eprintln!(
+        "one-file LAMMPS dump, 3 atoms lost, against crater's dumps: mean {mean:.4}, {:.3}% beyond 48",
+        100.0 * share
+    );
+    assert!(mean <= 2.0 && share <= 0.01, "mean {mean}, share {share}");
 }
