@@ -331,3 +331,61 @@ fn a_lammps_dump_of_many_frames_that_loses_atoms_replays() {
     );
     assert!(mean <= 2.0 && share <= 0.01, "mean {mean}, share {share}");
 }
+
+#[test]
+fn the_explorer_plays_every_recorded_frame_in_the_background_and_records_them() {
+    use crater::app::{Action, Explorer};
+    use std::sync::Arc;
+    let _g = gpu_lock();
+    let run = record("replay-explorer");
+    let set: Vec<String> = SETS.iter().skip(1).step_by(2).map(|s| s.to_string()).collect();
+    let spec = crater::replay::OpenSpec {
+        path: run.clone(),
+        scene: Some(SCENE.into()),
+        set,
+        ball_type: crater::interop::lammps::TYPE_BALL,
+        dt_tau: None,
+    };
+    let rec = Arc::new(crater::replay::open(&spec).expect("the recording opens"));
+    let frames = rec.frames.len();
+    let mut ex = Explorer::replay(common::gpu(), rec, run.join("view")).expect("the explorer opens on it");
+    assert!(!ex.playing, "a replay opens paused");
+    assert_eq!(ex.player().unwrap().shown(), Some(0), "on the first frame");
+    assert!(ex.depth_source.as_deref().is_some_and(|s| s.ends_with("depth.csv")), "{:?}", ex.depth_source);
+    assert!(ex.marks.iter().any(|m| m.name == "contact"), "{:?}", ex.marks);
+    let size = [160, 100];
+    ex.draw(size).unwrap();
+    ex.apply(Action::ToggleRecord);
+    ex.player_mut().unwrap().rate = 60.0;
+    ex.apply(Action::Play);
+    // The reader is not waited for: frames arrive from its thread while the loop goes on.
+    let t0 = std::time::Instant::now();
+    while ex.playing && t0.elapsed().as_secs() < 120 {
+        ex.tick(0.0);
+        ex.draw(size).unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert!(ex.error.is_none(), "{:?}", ex.error);
+    let p = ex.player().unwrap();
+    assert_eq!(p.shown(), Some(frames - 1), "played to the end, then paused");
+    assert_eq!(p.uploads as usize, frames, "every frame was shown once");
+    let t_end = ex.time_us();
+    assert!((ex.latest().time_us - t_end).abs() < 5.0 && ex.latest().h_over_d > 0.0, "{:?}", ex.latest());
+    let dir = ex.recording_dir().unwrap().to_path_buf();
+    ex.apply(Action::ToggleRecord);
+    let pngs = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "png"))
+        .count();
+    assert_eq!(pngs, frames, "the recording took each frame shown");
+    // A step back, and the scene's values are refused with the reason.
+    ex.apply(Action::StepBack);
+    while ex.player().unwrap().shown() != Some(frames - 2) && t0.elapsed().as_secs() < 150 {
+        ex.tick(0.0);
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert_eq!(ex.player().unwrap().shown(), Some(frames - 2));
+    assert!(ex.time_us() < t_end);
+    ex.apply(Action::Rebuild);
+    assert!(ex.error.as_deref().is_some_and(|e| e.contains("scene is fixed")), "{:?}", ex.error);
+}
