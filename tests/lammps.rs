@@ -3,7 +3,8 @@
 //! the same scene. Both sides use one definition of depth (crater's probe: on the GPU for the
 //! run, on the CPU for the dump) and the same fixed step, so the samples fall at the same
 //! times. Asserted: the projectile front agrees within 2% of d at every sample of the first
-//! transit (contact until the ball has gone one diameter further).
+//! transit (contact until the ball has gone one diameter further). The dump is then replayed
+//! with `crater render --replay`.
 //!
 //! LAMMPS comes from `CRATER_LAMMPS_VENV` (a venv with `lammps[mpi]==2025.7.22.4.0`), else from
 //! `target/lammps-venv`, which the test creates with `python3 -m venv` and pip if it is missing.
@@ -153,5 +154,20 @@ fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
     }
     assert!(compared >= 10, "only {compared} samples in the first transit");
     assert!(worst <= 0.02, "the projectile fronts differ by {worst:.4} d (allowed 0.02 d)");
+
+    // The LAMMPS run replayed: `render --replay` draws its frames (the depth from the analysis
+    // of them), and its last frame shows the plate (blue) with the ball (orange) in it.
+    let replayed = tmp.join("replayed");
+    let mut args = vec!["render", "--replay", dump.to_str().unwrap(), "--scene", "tests/scenes/good/minimal.toml"];
+    args.extend(["--final", "--size", "160x120", "-q", "--out", replayed.to_str().unwrap()]);
+    args.extend_from_slice(&set);
+    let text = crater(&args);
+    assert!(text.contains("depth from the analysis of the frames"), "{text}");
+    let (rgba, _) = crater::render::output::decode_png(&replayed.join("frame_00000.png")).unwrap();
+    let share = |f: &dyn Fn(&[u8]) -> bool| rgba.chunks(4).filter(|p| f(p)).count() as f64 / (rgba.len() / 4) as f64;
+    let plate = share(&|p| p[2] as i32 > p[0] as i32 + 25);
+    let ball = share(&|p| p[0] as i32 > p[1] as i32 + 30 && p[1] as i32 > p[2] as i32 + 30);
+    eprintln!("the replayed LAMMPS run's last frame: plate {plate:.3}, ball {ball:.4} of the pixels");
+    assert!(plate > 0.05 && ball > 0.002, "plate {plate}, ball {ball}");
     let _ = std::fs::remove_dir_all(&tmp);
 }
