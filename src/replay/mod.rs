@@ -105,6 +105,12 @@ fn locate(path: &Path) -> Result<(Vec<PathBuf>, Format, Option<PathBuf>)> {
             parent.map(Path::to_path_buf).or_else(|| path.join("depth.csv").is_file().then(|| path.to_path_buf())),
         )
     };
+    if path.join("replicas").is_dir() && !path.join("dumps").is_dir() {
+        return Err(input(
+            path,
+            format!("a replica set: replay one replica's run, e.g. {}", path.join("replicas").join("00").display()),
+        ));
+    }
     let (lammps, xyz) = frame_files(&dir)?;
     match (lammps.is_empty(), xyz.is_empty()) {
         (false, _) => Ok((lammps, Format::Lammps, run_dir)),
