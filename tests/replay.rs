@@ -10,9 +10,9 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Output};
 
-use common::gpu_lock;
+use common::{gpu_lock, Xvfb};
 use crater::render::output::decode_png;
 
 const SCENE: &str = "scenes/quick.toml";
@@ -49,36 +49,6 @@ fn record(name: &str) -> PathBuf {
     args.extend(SETS);
     ok(&crater(&args, None), "crater run");
     dir
-}
-
-struct Xvfb {
-    child: std::process::Child,
-    display: String,
-}
-
-impl Xvfb {
-    fn start() -> Self {
-        use std::io::BufRead;
-        let mut child = Command::new("Xvfb")
-            .args(["-displayfd", "1", "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("the window test needs Xvfb (apt-get install xvfb): {e}"));
-        let mut line = String::new();
-        std::io::BufReader::new(child.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("Xvfb prints its display");
-        let n: u32 = line.trim().parse().unwrap_or_else(|_| panic!("Xvfb did not start (printed {line:?})"));
-        Self { child, display: format!(":{n}") }
-    }
-}
-
-impl Drop for Xvfb {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 /// The middle of the view (right of the 340 px panel), where the ball and the crater are and

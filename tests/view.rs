@@ -9,9 +9,9 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Command;
 
-use common::{gpu, gpu_lock};
+use common::{gpu, gpu_lock, Xvfb};
 use crater::app::state::MAX_STEPS_PER_FRAME;
 use crater::app::{Action, Explorer, StepsMode};
 use crater::render::output::decode_png;
@@ -165,37 +165,6 @@ fn saving_the_view_and_recording_write_pngs() {
     assert!(frames >= 2 && frames.abs_diff(want) <= 1, "{frames} frames over {t:.3} µs (want about {want})");
     assert!(dir.join("crater.apng").is_file());
     assert!(!std::fs::read_dir(&dir).unwrap().any(|e| e.unwrap().file_name().to_string_lossy().ends_with(".tmp")));
-}
-
-/// A virtual X server for the window test, stopped when dropped.
-struct Xvfb {
-    child: std::process::Child,
-    display: String,
-}
-
-impl Xvfb {
-    fn start() -> Self {
-        use std::io::BufRead;
-        let mut child = Command::new("Xvfb")
-            .args(["-displayfd", "1", "-screen", "0", "1280x800x24", "-nolisten", "tcp"])
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap_or_else(|e| panic!("the window test needs Xvfb (apt-get install xvfb): {e}"));
-        let mut line = String::new();
-        std::io::BufReader::new(child.stdout.take().expect("stdout"))
-            .read_line(&mut line)
-            .expect("Xvfb prints its display");
-        let n: u32 = line.trim().parse().unwrap_or_else(|_| panic!("Xvfb did not start (printed {line:?})"));
-        Self { child, display: format!(":{n}") }
-    }
-}
-
-impl Drop for Xvfb {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
 }
 
 fn crater_view(args: &[&str], display: Option<&str>) -> std::process::Output {
