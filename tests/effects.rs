@@ -8,7 +8,7 @@ use std::path::Path;
 
 use common::{gpu, gpu_lock};
 use crater::scene::{Effect, Scene};
-use crater::sim::effects::{damage, displacement, ejecta, fixed_base, phases, profile, temperature};
+use crater::sim::effects::{damage, displacement, ejecta, energy, fixed_base, phases, profile, temperature};
 use crater::sim::params::flags;
 use crater::sim::plan::{BufferSpec, Op, Plan};
 use crater::sim::setup::{self, Setup};
@@ -174,9 +174,9 @@ fn surface(s: &crater::sim::Sample) -> f64 {
 fn energy_is_conserved_as_the_energy_effect_measures_it() {
     let _g = gpu_lock();
     let (_, mut sim) = build(&with_effects(&["energy"], &[]));
-    let (k0, u0) = sim.sample().unwrap().energy.expect("energy read back");
+    let (k0, u0) = energy::read(&sim.sample().unwrap()).expect("energy read back");
     sim.advance(600).unwrap();
-    let (k1, u1) = sim.sample().unwrap().energy.unwrap();
+    let (k1, u1) = energy::read(&sim.sample().unwrap()).unwrap();
     let drift = ((k1 + u1) - (k0 + u0)).abs() / k0;
     eprintln!("energy: KE {k0:.3} -> {k1:.3}, PE {u0:.3} -> {u1:.3} E; total drift {drift:.2e} of the impact's KE");
     assert!(k1 < 0.8 * k0, "the impact converts kinetic energy ({k0} -> {k1})");

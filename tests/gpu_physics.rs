@@ -9,6 +9,7 @@ use std::path::Path;
 
 use common::{fcc_block, gpu, gpu_lock, to_f64};
 use crater::scene::{Effect, Potential, Precision, Scene};
+use crater::sim::effects::energy;
 use crater::sim::params::flags;
 use crater::sim::setup::{self, StepPolicy, System};
 use crater::sim::{lattice, reference, Simulation};
@@ -129,7 +130,7 @@ fn nve_energy_is_conserved_with_the_shifted_potential() {
     };
     let s0 = sim.sample().unwrap();
     let (k0, u0) = cpu_energy(&sim);
-    check_gpu(s0.energy.expect("energy effect on"), (k0, u0), "start");
+    check_gpu(energy::read(&s0).expect("energy effect on"), (k0, u0), "start");
     let e0 = k0 + u0;
     eprintln!("start: KE {:.4} E/particle, PE {:.4} E/particle", k0 / 4000.0, u0 / 4000.0);
     assert!((k0 / 4000.0 - 0.3).abs() < 0.02, "KE per particle {}", k0 / 4000.0);
@@ -137,11 +138,11 @@ fn nve_energy_is_conserved_with_the_shifted_potential() {
     let mut errs = Vec::new();
     for _ in 0..10 {
         sim.advance(200).unwrap();
-        let (k, u) = sim.sample().unwrap().energy.unwrap();
+        let (k, u) = energy::read(&sim.sample().unwrap()).unwrap();
         errs.push((k + u - e0) / k0);
     }
     let (k1, u1) = cpu_energy(&sim);
-    check_gpu(sim.sample().unwrap().energy.unwrap(), (k1, u1), "end");
+    check_gpu(energy::read(&sim.sample().unwrap()).unwrap(), (k1, u1), "end");
     let end_err = (k1 + u1 - e0) / k0;
     let worst = errs.iter().fold(0.0f64, |w, e| w.max(e.abs()));
     let mean3 = |s: &[f64]| s.iter().sum::<f64>() / s.len() as f64;
@@ -176,11 +177,11 @@ fn mean_energy_offset(frac: f64, steps: u64) -> f64 {
     sys.potential = Potential::Shifted;
     sys.effects = vec![Effect::Energy];
     let mut sim = Simulation::new(gpu(), &sys).unwrap();
-    let (k0, u0) = sim.sample().unwrap().energy.unwrap();
+    let (k0, u0) = energy::read(&sim.sample().unwrap()).unwrap();
     let mut sum = 0.0;
     for _ in 0..10 {
         sim.advance(steps / 10).unwrap();
-        let (k, u) = sim.sample().unwrap().energy.unwrap();
+        let (k, u) = energy::read(&sim.sample().unwrap()).unwrap();
         sum += (k + u - k0 - u0) / k0;
     }
     sum / 10.0

@@ -110,7 +110,7 @@ fn nve_energy_with_the_list() {
         if round > 0 {
             sim.advance(300).unwrap();
         }
-        let (k, u) = sim.sample().unwrap().energy.unwrap();
+        let (k, u) = crater::sim::effects::energy::read(&sim.sample().unwrap()).unwrap();
         let (kc, uc) = cpu(&sim);
         let (dk, du) = ((k - kc) / kc, (u - uc) / uc);
         assert!(dk.abs() < 1e-5 && du.abs() < 1e-5, "GPU (KE, PE) ({k}, {u}) vs CPU ({kc}, {uc})");

@@ -23,6 +23,7 @@ use crate::render::{ColorMode, Particles, Preset, Renderer, View};
 use crate::replay::{Mark, Player};
 use crate::run::{DepthSample, StopReason, Tracker};
 use crate::scene::{Effect, Scene};
+use crate::sim::effects::energy;
 use crate::sim::setup::{self, Setup};
 use crate::sim::Simulation;
 use crate::units::impact_parameter;
@@ -219,7 +220,9 @@ fn start(ctx: &Arc<GpuContext>, mut scene: Scene) -> Result<Live> {
     let setup = setup::build(&scene)?;
     let mut sim = Simulation::new(ctx.clone(), &setup.system)?;
     let mut tracker = Tracker::new(&scene, &setup)?;
-    let first = tracker.observe(&sim.sample()?)?;
+    let s = sim.sample()?;
+    let mut first = tracker.observe(&s)?;
+    energy::record(&s, &setup.units, &mut first);
     Ok(Live { scene, setup, sim, tracker, first })
 }
 
@@ -590,7 +593,9 @@ impl Explorer {
     fn take_sample(&mut self) -> Result<()> {
         let Run::Live { sim, tracker } = &mut self.run else { return Ok(()) };
         let s = sim.sample()?;
-        let ds = tracker.observe(&s)?;
+        let mut ds = tracker.observe(&s)?;
+        // The energy plot's values (the explorer keeps its samples without the recorders).
+        energy::record(&s, &self.setup.units, &mut ds);
         let stop = tracker.stop_reason(s.steps, s.time);
         let t = ds.time_us;
         self.samples.push(ds);

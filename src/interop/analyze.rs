@@ -180,7 +180,6 @@ pub fn analyze_frames(
             steps: f.timestep,
             time,
             probe: Some(probe(&setup, &r, &f, spec, index.as_deref(), lost)),
-            energy: None,
             step_displacement: None,
             effect_reads: Vec::new(),
         };

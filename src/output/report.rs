@@ -1,4 +1,4 @@
-//! Output files: summary.json, depth.csv, energy.csv, and the summary table printed by the
+//! Output files: summary.json, depth.csv, the effects' files, and the summary table printed by the
 //! CLI. Every file is written atomically (a temporary file in the same folder, then a rename),
 //! so a failed run never leaves a half-written file.
 
@@ -49,19 +49,8 @@ pub fn depth_csv(out: &RunOutcome) -> String {
     s
 }
 
-pub fn energy_csv(out: &RunOutcome) -> Option<String> {
-    out.samples.first()?.kinetic_j?;
-    let mut s = String::from("time_us,kinetic_j,potential_j,total_j\n");
-    for d in &out.samples {
-        let (k, p) = (d.kinetic_j.unwrap_or(f64::NAN), d.potential_j.unwrap_or(f64::NAN));
-        s += &format!("{:.6},{:.9e},{:.9e},{:.9e}\n", d.time_us, k, p, k + p);
-    }
-    Some(s)
-}
-
-/// Writes summary.json, depth.csv (and energy.csv with the energy effect, and each effect's
-/// own files) to `dir`;
-/// returns the paths written.
+/// Writes summary.json, depth.csv and each effect's own files (energy.csv, damage.csv, ...)
+/// to `dir`; returns the paths written.
 pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     let json = serde_json::to_string_pretty(&out.summary).map_err(|e| Error::Gpu(e.to_string()))?;
@@ -72,9 +61,6 @@ pub fn write_run(dir: &Path, out: &RunOutcome) -> Result<Vec<PathBuf>> {
         Ok(())
     };
     put("depth.csv", depth_csv(out))?;
-    if let Some(e) = energy_csv(out) {
-        put("energy.csv", e)?;
-    }
     for (name, text) in &out.files {
         put(name, text.clone())?;
     }

@@ -228,8 +228,6 @@ impl Tracker {
             front_over_d: units.length_mm(dep.front) / d_mm,
             surface_z_mm: units.length_mm(dep.surface_z),
             escaped: data.escaped,
-            kinetic_j: s.energy.map(|e| units.energy_j(e.0)),
-            potential_j: s.energy.map(|e| units.energy_j(e.1)),
             ..Default::default()
         })
     }

@@ -18,7 +18,6 @@ use crate::error::{Error, Result};
 use crate::gpu::{readback, shaders, GpuContext};
 use buffers::{self as buf, Buf};
 use depth::ProbeData;
-use effects::energy;
 use params::{NlState, SimParams, StepState, CLUSTER, FORCE_SLOTS, MOTION_CHUNK, NL_ARGS, SCAN_BLOCK, WG};
 use plan::{dispatch_1d, human_bytes, BufferKind, Dispatch, Op, Plan};
 use setup::{StepPolicy, System};
@@ -80,8 +79,6 @@ pub struct Sample {
     pub time: f64,
     /// Depth probe, if the plan has one.
     pub probe: Option<ProbeData>,
-    /// Kinetic and potential energy, E, if the `energy` effect is on.
-    pub energy: Option<(f64, f64)>,
     /// With a fixed step: the largest displacement a particle makes in one step at this
     /// state, v tau + a tau^2 / 2, a (the stability guard).
     pub step_displacement: Option<f64>,
@@ -541,14 +538,13 @@ impl Simulation {
         Ok(bytemuck::pod_read_unaligned(&parts[0]))
     }
 
-    /// Runs the sample passes (depth probe, energy) and reads their results back.
+    /// Runs the sample passes (the depth probe, the effects') and reads their results back.
     pub fn sample(&mut self) -> Result<Sample> {
         if self.plan.sample.is_empty() {
             return Ok(Sample {
                 steps: self.steps,
                 time: self.time,
                 probe: None,
-                energy: None,
                 step_displacement: None,
                 effect_reads: Vec::new(),
             });
@@ -557,7 +553,6 @@ impl Simulation {
         self.submit(|s, enc| s.encode(enc, &ops))?;
         let parts = self.read_whole(&self.plan.sample_reads)?;
         let mut probe = None;
-        let mut energy = None;
         let mut step_displacement = None;
         let mut effect_reads = Vec::new();
         for (name, bytes) in self.plan.sample_reads.iter().zip(parts) {
@@ -581,10 +576,6 @@ impl Simulation {
                     p.surface_sum = v[0] as f64;
                     p.surface_count = v[1] as f64;
                 }
-                energy::ENERGY_TOTAL => {
-                    let v: Vec<f32> = bytemuck::pod_collect_to_vec(&bytes);
-                    energy = Some((v[0] as f64, v[1] as f64));
-                }
                 buf::GUARD => {
                     let g: StepState = bytemuck::pod_read_unaligned(&bytes);
                     if let StepPolicy::Fixed { tau } = self.step {
@@ -596,7 +587,7 @@ impl Simulation {
                 _ => effect_reads.push((*name, bytes)),
             }
         }
-        Ok(Sample { steps: self.steps, time: self.time, probe, energy, step_displacement, effect_reads })
+        Ok(Sample { steps: self.steps, time: self.time, probe, step_displacement, effect_reads })
     }
 
     /// Runs an effect's on-demand sequence (e.g. `crater_profile`) and reads its buffers back;
