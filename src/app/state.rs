@@ -18,7 +18,7 @@ use crate::error::{Error, Result};
 use crate::files::write_atomic;
 use crate::gpu::GpuContext;
 use crate::render::job::{overlay_for, scene_bounds, view_for, FrameOptions};
-use crate::render::output::{encode_png, write_apng, FrameReader, PngWriter};
+use crate::render::output::{encode_png, write_animation, FrameReader, PngWriter};
 use crate::render::{ColorMode, Particles, Preset, Renderer, View};
 use crate::replay::{Mark, Player};
 use crate::run::{DepthSample, StopReason, Tracker};
@@ -817,9 +817,7 @@ impl Explorer {
             rec.writer.write(p, rgba, rec.size)?;
         }
         let frames = rec.writer.finish()?;
-        if frames.len() > 1 {
-            write_apng(&frames, &rec.dir.join("crater.apng"), 12)?;
-        }
+        write_animation(&frames, &rec.dir)?;
         self.status = Some(format!("recorded {} frames to {}", frames.len(), rec.dir.display()));
         Ok(())
     }

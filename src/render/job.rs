@@ -9,7 +9,7 @@ use glam::Vec3;
 
 use crate::error::Result;
 use crate::gpu::GpuContext;
-use crate::render::output::{write_apng, FrameReader, PngWriter};
+use crate::render::output::{write_animation, FrameReader, PngWriter};
 use crate::render::{Bounds, Camera, ColorMode, OverlayContent, OverlayLine, Preset, Renderer, View};
 use crate::run::{self, DepthSample, Progress, RunOutcome, Watcher};
 use crate::scene::Scene;
@@ -251,13 +251,7 @@ pub fn render_scene(
     if let Some(d) = dumper {
         d.finish()?;
     }
-    let animation = if frames.len() > 1 {
-        let p = out.join("crater.apng");
-        write_apng(&frames, &p, 12)?;
-        Some(p)
-    } else {
-        None
-    };
+    let animation = write_animation(&frames, out)?;
     Ok(RenderOutcome { run, frames, animation, render_s })
 }
 

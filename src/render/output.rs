@@ -182,6 +182,17 @@ impl Default for PngWriter {
     }
 }
 
+/// The animation of a set of frames: `dir/crater.apng` at 12 frames per second when there
+/// is more than one frame ([`write_apng`]); its path, or `None` for a single frame.
+pub fn write_animation(frames: &[PathBuf], dir: &Path) -> Result<Option<PathBuf>> {
+    if frames.len() < 2 {
+        return Ok(None);
+    }
+    let p = dir.join("crater.apng");
+    write_apng(frames, &p, 12)?;
+    Ok(Some(p))
+}
+
 /// Assembles PNG frames (same size and format) into one animated PNG at `fps`, written
 /// atomically. The frames' compressed image data is copied, not decoded and encoded again:
 /// frame 0's IDAT chunks stay IDAT (the still image for viewers without APNG), the others'

@@ -13,7 +13,7 @@ use super::Recording;
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::render::job::{overlay_for, view_for, FrameOptions};
-use crate::render::output::{write_apng, FrameReader, PngWriter};
+use crate::render::output::{write_animation, FrameReader, PngWriter};
 use crate::render::{ColorMode, Renderer, View};
 use crate::run::DepthSample;
 
@@ -99,12 +99,6 @@ pub fn render_replay(
     }
     let render_s = t0.elapsed().as_secs_f64();
     let frames = writer.finish()?;
-    let animation = if frames.len() > 1 {
-        let p = out.join("crater.apng");
-        write_apng(&frames, &p, 12)?;
-        Some(p)
-    } else {
-        None
-    };
+    let animation = write_animation(&frames, out)?;
     Ok(ReplayOutcome { frames, animation, depth_source: depth.source, render_s })
 }
