@@ -75,8 +75,10 @@ impl Descriptor for Toy {
         b.read_on_sample(TOY_TOTAL);
     }
 
-    fn recorder(&self, scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
-        let scale = scene.effect_params.get(self.name(), "scale").unwrap_or(1.0);
+    fn recorder(&self, _scene: &Scene, setup: &Setup) -> Option<Box<dyn Recorder>> {
+        // Read from the set-up's effect configuration, where the scene's value arrives
+        // (`effects::Config::added`), as the effect's passes would read it.
+        let scale = setup.system.effect_config.added.get("toy_momentum.scale").copied().unwrap_or(1.0);
         Some(Box::new(ToyRecorder { units: setup.units, scale }))
     }
 }
@@ -147,6 +149,7 @@ fn a_toy_effect_is_named_planned_and_recorded() {
         .unwrap_or_else(|e| panic!("{e}"));
     assert_eq!(s.effect_params.get("toy_momentum", "scale"), Some(2.0));
     let st = setup::build(&s).unwrap();
+    assert_eq!(st.system.effect_config.added.get("toy_momentum.scale"), Some(&2.0), "the set-up carries it");
     let plan = Plan::new(&st.system);
     assert!(plan.has_effect("toy_momentum") && plan.buffer(TOY_TOTAL).is_some());
     assert!(plan.has_pass("toy (ball momentum)") && plan.has_pass("toy (sum)"));

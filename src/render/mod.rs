@@ -16,7 +16,7 @@ use glam::{Mat4, Vec3};
 use crate::error::{Error, Result};
 use crate::gpu::{shaders, GpuContext};
 use crate::sim::buffers as buf;
-use crate::sim::effects::{damage, displacement};
+use crate::sim::plan::Drawn;
 use crate::sim::Simulation;
 pub use camera::{Bounds, Camera, Preset};
 pub use overlay::{Overlay, OverlayContent, OverlayLine};
@@ -180,14 +180,14 @@ pub struct Particles<'a> {
 impl<'a> Particles<'a> {
     /// The live simulation's buffers.
     pub fn of(sim: &'a Simulation) -> Result<Self> {
-        let (Some(pos), Some(vel)) = (sim.buffer(buf::POS), sim.buffer(buf::VEL)) else {
+        let (Some(pos), Some(vel)) = (sim.drawn(Drawn::Position), sim.drawn(Drawn::Velocity)) else {
             return Err(Error::Gpu("the simulation has no pos/vel buffers".into()));
         };
         Ok(Self {
             pos,
             vel,
-            pos0: sim.buffer(displacement::POS0),
-            damage: sim.buffer(damage::DAMAGE_MASK),
+            pos0: sim.drawn(Drawn::StartSite),
+            damage: sim.drawn(Drawn::DamageMask),
             neighbours: sim.buffer(buf::FORCE),
             n: sim.n_particles(),
         })

@@ -150,7 +150,7 @@ fn create_buffers(device: &wgpu::Device, plan: &Plan) -> HashMap<Buf, wgpu::Buff
             }
         };
         // The renderer's instance inputs (positions, velocities, the effects' colours).
-        let usage = if spec.render_input { usage | wgpu::BufferUsages::VERTEX } else { usage };
+        let usage = if spec.render_input.is_some() { usage | wgpu::BufferUsages::VERTEX } else { usage };
         // The neighbour list's rebuild passes take their sizes from it.
         let usage = if spec.name == buf::NL_ARGS { usage | wgpu::BufferUsages::INDIRECT } else { usage };
         let buf = device.create_buffer(&wgpu::BufferDescriptor {
@@ -368,6 +368,13 @@ impl Simulation {
     /// A buffer of the plan, e.g. `pos` for the renderer.
     pub fn buffer(&self, name: Buf) -> Option<&wgpu::Buffer> {
         self.buffers.get(&name)
+    }
+
+    /// The buffer the plan marked for the renderer in role `role`, if any
+    /// (`plan::Builder::render_input`).
+    pub fn drawn(&self, role: plan::Drawn) -> Option<&wgpu::Buffer> {
+        let spec = self.plan.buffers.iter().find(|b| b.render_input == Some(role))?;
+        self.buffers.get(&spec.name)
     }
 
     /// Records kernel `i` into `pass`: directly, or (`conditional`, an `Op::IfRebuild`) with

@@ -156,10 +156,25 @@ pub struct BufferSpec {
     pub per_particle: Option<u64>,
     /// The effect that owns the buffer (`None` for the core).
     pub effect: Option<&'static str>,
-    /// Whether the renderer draws from it (its instance inputs: positions, velocities, and
-    /// the effects' per-particle colours), so it is also created as a vertex buffer.
+    /// What the renderer draws from it, if anything (its instance inputs: positions,
+    /// velocities, and the effects' per-particle colours); such a buffer is also created as a
+    /// vertex buffer.
     #[serde(skip)]
-    pub render_input: bool,
+    pub render_input: Option<Drawn>,
+}
+
+/// The role of a buffer the renderer draws spheres from: how the renderer finds it
+/// (`Simulation::drawn`) without naming the effect that owns it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Drawn {
+    /// Positions (`vec4`, the core's `pos`).
+    Position,
+    /// Velocities (`vec4`, the core's `vel`).
+    Velocity,
+    /// Each particle's initial site (`vec4`), for the `displacement` colour mode.
+    StartSite,
+    /// Each particle's broken-bond mask (`u32`), for the `damage` colour mode.
+    DamageMask,
 }
 
 /// One step of a sequence.
@@ -242,13 +257,14 @@ impl<'a> Builder<'a> {
             kind,
             per_particle,
             effect: self.owner,
-            render_input: false,
+            render_input: None,
         });
     }
-    /// Marks a buffer added before as one the renderer draws from (`BufferSpec::render_input`).
-    pub fn render_input(&mut self, name: Buf) {
+    /// Marks a buffer added before as one the renderer draws from, in the role `as_`
+    /// (`BufferSpec::render_input`).
+    pub fn render_input(&mut self, name: Buf, as_: Drawn) {
         if let Some(spec) = self.buffers.iter_mut().find(|b| b.name == name) {
-            spec.render_input = true;
+            spec.render_input = Some(as_);
         }
     }
     /// Adds a pass; it runs wherever its `Op` is staged.
@@ -357,8 +373,8 @@ fn core_buffers(b: &mut Builder<'_>, partials: u64) {
     b.buffer(buf::POS, 16 * n, Storage, Some(16));
     b.buffer(buf::VEL, 16 * n, Storage, Some(16));
     b.buffer(buf::FORCE, 16 * n, Storage, Some(16));
-    b.render_input(buf::POS);
-    b.render_input(buf::VEL);
+    b.render_input(buf::POS, Drawn::Position);
+    b.render_input(buf::VEL, Drawn::Velocity);
     let slots = sorted_slots(sys);
     let clusters = slots.div_ceil(CLUSTER as u64);
     // Every cluster's slots, then the far slot (index n_clusters * CLUSTER, nlist.wgsl's

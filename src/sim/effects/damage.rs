@@ -15,7 +15,7 @@ use crate::record::{DamageSample, DepthSample, RunOutcome, Summary};
 use crate::scene::{schema, EffectParams, ParamTable, Scene};
 use crate::sim::buffers::{self as buf, Buf};
 use crate::sim::params::flags;
-use crate::sim::plan::{BufferKind, Builder, Dispatch, Op, Stage};
+use crate::sim::plan::{BufferKind, Builder, Dispatch, Drawn, Op, Stage};
 use crate::sim::setup::{Setup, System};
 use crate::units::Units;
 use crate::SceneError;
@@ -116,7 +116,7 @@ pub fn register(b: &mut Builder<'_>) {
     b.buffer(DAMAGE_PARAMS, 32, BufferKind::Uniform, None);
     b.buffer(DAMAGE_BONDS, 4 * BONDS as u64 * n, BufferKind::Storage, Some(4 * BONDS as u64));
     b.buffer(DAMAGE_MASK, 4 * n, BufferKind::Storage, Some(4));
-    b.render_input(DAMAGE_MASK);
+    b.render_input(DAMAGE_MASK, Drawn::DamageMask);
     let has_probe = b.has_buffer(buf::SURFACE_TOTAL);
     let bonds = b.pass(
         "damage_bonds",

@@ -3,7 +3,7 @@
 //! `dx dy dz` columns. No pass.
 
 use crate::sim::buffers::Buf;
-use crate::sim::plan::{BufferKind, Builder};
+use crate::sim::plan::{BufferKind, Builder, Drawn};
 use crate::sim::setup::System;
 
 /// Its buffer.
@@ -11,7 +11,7 @@ pub const POS0: Buf = Buf::named("pos0");
 
 pub fn register(b: &mut Builder<'_>) {
     b.buffer(POS0, 16 * b.sys.n() as u64, BufferKind::Storage, Some(16));
-    b.render_input(POS0);
+    b.render_input(POS0, Drawn::StartSite);
 }
 
 pub fn init(buffer: Buf, sys: &System) -> Option<Vec<u8>> {
