@@ -103,6 +103,12 @@ pub struct Summary {
     pub ball_particles: usize,
     pub plate_particles: usize,
     pub ball_diameter_mm: f64,
+    /// The projectile's shape when it is not a sphere ("cylinder") and its length over d
+    /// (both absent for a sphere).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub shape: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub length_diameters: Option<f64>,
     pub a_mm: f64,
     pub energy_j: f64,
     pub mass_kg: f64,
@@ -122,6 +128,9 @@ pub struct Summary {
     /// Final crater floor depth, mm, and h/d.
     pub depth_mm: f64,
     pub h_over_d: f64,
+    /// The final depth over the projectile's length, h/L (a cylinder only: h/d over L/d).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub h_over_l: Option<f64>,
     /// Final projectile-front depth, mm, and over d.
     pub front_mm: f64,
     pub front_over_d: f64,

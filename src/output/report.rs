@@ -401,6 +401,14 @@ pub fn summary_table(s: &Summary) -> String {
         ("adapter", s.adapter.clone()),
         ("effects", if s.effects.is_empty() { "none".into() } else { s.effects.join(", ") }),
     ];
+    if let (Some(shape), Some(l)) = (&s.shape, s.length_diameters) {
+        let at = rows.iter().position(|(k, _)| *k == "ball diameter d").map_or(rows.len(), |i| i + 1);
+        rows.insert(at, ("projectile shape", format!("{shape}, length L = {} d", l)));
+    }
+    if let Some(hl) = s.h_over_l {
+        let at = rows.iter().position(|(k, _)| *k == "h/d").map_or(rows.len(), |i| i + 1);
+        rows.insert(at, ("h/L", format!("{hl:.4}")));
+    }
     for e in s.effects.iter().filter_map(|name| crate::sim::effects::named(name)) {
         rows.extend(e.descriptor().summary_rows(s));
     }

@@ -65,10 +65,10 @@ impl FrameOptions {
     }
 }
 
-/// The box holding the plate and the ball's starting place, a.
+/// The box holding the plate and the projectile's starting place, a.
 pub fn scene_bounds(setup: &Setup) -> Bounds {
     let i = &setup.info;
-    let top = i.gap + i.ball_diameter;
+    let top = i.gap + i.projectile_length;
     Bounds {
         min: Vec3::new(-i.plate_half_width as f32, -i.plate_half_width as f32, -i.plate_thickness as f32),
         max: Vec3::new(i.plate_half_width as f32, i.plate_half_width as f32, top as f32),

@@ -119,6 +119,7 @@ pub fn combine(runs: Vec<ReplicaRun>, seed: u64, scene_warnings: &[String]) -> R
         let d = first.ball_diameter_mm;
         summary.depth_mm = h.mean * d;
         summary.h_over_d = h.mean;
+        summary.h_over_l = summary.length_diameters.map(|l| h.mean / l);
         summary.front_mm = f.mean * d;
         summary.front_over_d = f.mean;
         summary.max_h_over_d = m.mean;

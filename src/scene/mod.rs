@@ -92,6 +92,49 @@ pub struct Projectile {
     /// cutoff starts the ball interacting; one that puts particles closer than 0.85 a is
     /// refused at set-up as an overlap.
     pub gap_a: Option<f64>,
+    /// Its shape (`shape`, "sphere" (default) or "cylinder", with `length_diameters`).
+    #[serde(skip_serializing_if = "Shape::is_sphere")]
+    pub shape: Shape,
+}
+
+/// The projectile's shape. A cylinder has the sphere's diameter d, its axis along the
+/// velocity (z), and length L = `length_diameters` × d. `particles` keeps setting the
+/// resolution: the lattice spacing and the particle mass are those of a sphere of diameter d
+/// with that many particles, so a rod holds about 1.5 L/d times as many.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub enum Shape {
+    Sphere,
+    Cylinder {
+        /// L / d, range [0.5, 10].
+        length_diameters: f64,
+    },
+}
+
+impl Shape {
+    pub fn is_sphere(&self) -> bool {
+        matches!(self, Shape::Sphere)
+    }
+    /// The name used in scene files.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Shape::Sphere => "sphere",
+            Shape::Cylinder { .. } => "cylinder",
+        }
+    }
+    /// The projectile's extent along its velocity over d: 1 for a sphere, L/d for a cylinder.
+    pub fn length_diameters(&self) -> f64 {
+        match self {
+            Shape::Sphere => 1.0,
+            Shape::Cylinder { length_diameters } => *length_diameters,
+        }
+    }
+    /// Its volume over the sphere's of the same diameter (π d³/6): 1, or 1.5 L/d.
+    pub fn volume_over_sphere(&self) -> f64 {
+        match self {
+            Shape::Sphere => 1.0,
+            Shape::Cylinder { length_diameters } => 1.5 * length_diameters,
+        }
+    }
 }
 
 /// The plate, sizes resolved to mm.

@@ -66,7 +66,10 @@ pub(crate) const ROOT_KEYS: &[&str] = &[
     "render",
     "metals",
 ];
-pub(crate) const PROJECTILE_KEYS: &[&str] = &["metal", "diameter_mm", "particles", "speed_m_s", "gap_a"];
+pub(crate) const PROJECTILE_KEYS: &[&str] =
+    &["metal", "diameter_mm", "particles", "speed_m_s", "gap_a", "shape", "length_diameters"];
+/// `projectile.shape`.
+pub(crate) const SHAPES: &[&str] = &["sphere", "cylinder"];
 pub(crate) const TARGET_KEYS: &[&str] =
     &["metal", "width_mm", "width_diameters", "thickness_mm", "thickness_diameters"];
 pub(crate) const MODEL_KEYS: &[&str] = &["cutoff", "gamma", "beta", "kappa", "energy_j", "potential"];
@@ -211,6 +214,9 @@ use Bound::{Closed, Open};
 pub(crate) const DIAMETER_MM: Range = Range::new(Open(0.0), Closed(1000.0), "mm");
 pub(crate) const PARTICLES: Range = Range::new(Closed(13.0), Closed(50_000_000.0), "particles");
 pub(crate) const GAP_A: Range = Range::new(Closed(-50.0), Closed(50.0), "a (lattice spacings)");
+/// A cylinder's length over its diameter (`projectile.length_diameters`): from a disc to a
+/// long rod.
+pub(crate) const LENGTH_DIAMETERS: Range = Range::new(Closed(0.5), Closed(10.0), "ball diameters");
 pub(crate) const SPEED_M_S: Range = Range::new(Open(0.0), Closed(20_000.0), "m/s");
 pub(crate) const PLATE_MM: Range = Range::new(Open(0.0), Closed(1e6), "mm");
 pub(crate) const PLATE_DIAMETERS: Range = Range::new(Open(0.0), Closed(1000.0), "ball diameters");

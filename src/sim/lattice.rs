@@ -30,6 +30,32 @@ pub fn ball(radius: f64, nn: f64) -> Vec<DVec3> {
     out
 }
 
+/// Sites of an FCC lattice with nearest-neighbour distance `nn` inside a cylinder about the
+/// z axis of `radius` and `length`, centred on the origin (a site sits at the origin). Sorted
+/// by (z, y, x), as [`ball`].
+pub fn cylinder(radius: f64, length: f64, nn: f64) -> Vec<DVec3> {
+    let h = nn / std::f64::consts::SQRT_2; // half the cube edge
+    let kr = (radius / h).ceil() as i64 + 1;
+    let kz = (0.5 * length / h).ceil() as i64 + 1;
+    let r2 = radius * radius * (1.0 + 1e-12);
+    let half = 0.5 * length * (1.0 + 1e-12);
+    let mut out = Vec::new();
+    for iz in -kz..=kz {
+        for iy in -kr..=kr {
+            for ix in -kr..=kr {
+                if (ix + iy + iz).rem_euclid(2) != 0 {
+                    continue;
+                }
+                let p = DVec3::new(ix as f64, iy as f64, iz as f64) * h;
+                if p.x * p.x + p.y * p.y <= r2 && p.z.abs() <= half {
+                    out.push(p);
+                }
+            }
+        }
+    }
+    out
+}
+
 /// A plate of FCC sites: x, y in [-half_width, half_width] (rounded to whole half-cells, the
 /// axis x = y = 0 passing through a column of sites), z from 0 (the top layer) down to
 /// -thickness. Returns the sites and, for each, whether it is in the top layer.

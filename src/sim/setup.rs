@@ -4,7 +4,7 @@
 use glam::DVec3;
 
 use crate::error::SceneError;
-use crate::scene::{Effect, Integrator, Potential, Precision, Scene};
+use crate::scene::{Effect, Integrator, Potential, Precision, Scene, Shape};
 use crate::sim::effects;
 use crate::sim::lattice;
 use crate::sim::params::flags;
@@ -168,6 +168,8 @@ pub struct SetupInfo {
     pub plate_particles: usize,
     /// Ball diameter, a.
     pub ball_diameter: f64,
+    /// The projectile's extent along its velocity, a: d for a sphere, L for a cylinder.
+    pub projectile_length: f64,
     /// Impact speed, a/tau.
     pub speed: f64,
     /// Plate half width and thickness, a (as carved).
@@ -266,7 +268,7 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
     let d = units.from_mm(scene.projectile.diameter_mm);
     let speed = units.from_m_s(scene.projectile.speed_m_s);
 
-    let ball = lattice::ball(0.5 * d, nn);
+    let ball = projectile_sites(scene.projectile.shape, d, nn);
     let offset = impact_offset(scene, k);
     let (plate, top) = lattice::plate_shifted(
         0.5 * units.from_mm(scene.target.width_mm),
@@ -322,6 +324,7 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
         ball_particles: n_ball,
         plate_particles: n_plate,
         ball_diameter: d,
+        projectile_length: d * scene.projectile.shape.length_diameters(),
         speed,
         plate_half_width,
         plate_thickness: thickness,
@@ -331,6 +334,15 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
         impact_offset: offset,
     };
     Ok(Setup { system, units, info })
+}
+
+/// The projectile's sites for `shape` with diameter `d`, a, centred on the origin:
+/// [`lattice::ball`] or [`lattice::cylinder`] (axis along z, the velocity).
+pub fn projectile_sites(shape: Shape, d: f64, nn: f64) -> Vec<DVec3> {
+    match shape {
+        Shape::Sphere => lattice::ball(0.5 * d, nn),
+        Shape::Cylinder { length_diameters } => lattice::cylinder(0.5 * d, length_diameters * d, nn),
+    }
 }
 
 /// Ball and plate must be one metal: the model has one kind of particle.
@@ -559,7 +571,10 @@ pub fn estimate(scene: &Scene) -> Estimate {
     let h = nn / std::f64::consts::SQRT_2; // half the cube edge
     let d = units.from_mm(scene.projectile.diameter_mm);
     let r = 0.5 * d;
-    let ball = (4.0 / 3.0 * std::f64::consts::PI * r * r * r * lattice::density(nn)).round().max(1.0);
+    let shape = scene.projectile.shape;
+    let volume = 4.0 / 3.0 * std::f64::consts::PI * r * r * r * shape.volume_over_sphere();
+    let ball = (volume * lattice::density(nn)).round().max(1.0);
+    let half_length = r * shape.length_diameters();
     // The plate's box as `lattice::plate_shifted` rounds it: (2 nw + 1)^2 sites per layer,
     // half of them on the lattice, nt + 1 layers.
     let nw = (0.5 * units.from_mm(scene.target.width_mm) / h).round().max(1.0);
@@ -569,7 +584,14 @@ pub fn estimate(scene: &Scene) -> Estimate {
     let to_u64 = |x: f64| if x.is_finite() && x < 1.8e19 { x as u64 } else { u64::MAX / 4 };
     let (n_ball, n_plate) = (to_u64(ball), to_u64(plate));
     let n = n_ball.saturating_add(n_plate);
-    let ext = Extents { plate_half_width: nw * h, plate_bottom: -nt * h, ball_low: -r, ball_high: r, n_ball, n_plate };
+    let ext = Extents {
+        plate_half_width: nw * h,
+        plate_bottom: -nt * h,
+        ball_low: -half_length,
+        ball_high: half_length,
+        n_ball,
+        n_plate,
+    };
     // The plan of a system without particles, its per-particle buffers scaled to n.
     let skeleton = assemble(scene, &units, &ext, Vec::new(), Vec::new());
     let plan = crate::sim::plan::Plan::new(&skeleton);

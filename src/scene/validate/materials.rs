@@ -111,6 +111,25 @@ pub(super) fn projectile(root: &Sec<'_>, user: &[Metal]) -> Result<Projectile, S
     let speed_m_s = p.num("speed_m_s", &s::SPEED_M_S)?;
     let speed_m_s = p.required(speed_m_s, "speed_m_s", &format!("allowed {}", s::SPEED_M_S))?;
     let gap_a = p.num("gap_a", &s::GAP_A)?;
+    let shape =
+        match (p.choice("shape", s::SHAPES, "projectile shape")?, p.num("length_diameters", &s::LENGTH_DIAMETERS)?) {
+            (Some(("cylinder", _)), Some(l)) => Shape::Cylinder { length_diameters: l },
+            (Some(("cylinder", _)), None) => {
+                return Err(p.missing(
+                    "length_diameters",
+                    &format!("a cylinder needs its length over its diameter, allowed {}", s::LENGTH_DIAMETERS),
+                ))
+            }
+            (_, Some(_)) => {
+                let node = p.get("length_diameters").expect("read above");
+                return Err(p.ctx.at_key(
+                    node,
+                    &p.full("length_diameters"),
+                    "applies only to projectile.shape = \"cylinder\" (the shape is \"sphere\")".into(),
+                ));
+            }
+            (_, None) => Shape::Sphere,
+        };
     Ok(Projectile {
         metal,
         diameter_mm,
@@ -118,6 +137,7 @@ pub(super) fn projectile(root: &Sec<'_>, user: &[Metal]) -> Result<Projectile, S
         particles: u32::try_from(particles).unwrap_or(u32::MAX),
         speed_m_s,
         gap_a,
+        shape,
     })
 }
 
@@ -159,6 +179,18 @@ pub(super) fn target(root: &Sec<'_>, user: &[Metal], p: &Projectile) -> Result<T
             fmt_num(thickness_mm),
             fmt_num(d),
             fmt_num(d)
+        );
+        return Err(position(&t, key, node, message));
+    }
+    let length_mm = p.shape.length_diameters() * d;
+    if !p.shape.is_sphere() && thickness_mm <= length_mm {
+        let (key, node) = given(&t, &["thickness_mm", "thickness_diameters"]);
+        let message = format!(
+            "the rod is longer than the plate is thick: projectile.length_diameters = {} gives L = {} mm >= thickness {} mm; allowed: a plate thicker than the rod (thickness_diameters > {})",
+            fmt_num(p.shape.length_diameters()),
+            fmt_num(length_mm),
+            fmt_num(thickness_mm),
+            fmt_num(p.shape.length_diameters())
         );
         return Err(position(&t, key, node, message));
     }
