@@ -23,9 +23,9 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
-/// Extended XYZ: (species, position, velocity) per line after the two header lines.
+/// Extended XYZ: (species, position, velocity, body) per line after the two header lines.
 #[allow(clippy::type_complexity)]
-fn read_xyz(path: &Path) -> (String, Vec<(String, [f64; 3], [f64; 3])>) {
+fn read_xyz(path: &Path) -> (String, Vec<(String, [f64; 3], [f64; 3], String)>) {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     let n: usize = lines.next().unwrap().trim().parse().unwrap();
@@ -34,7 +34,7 @@ fn read_xyz(path: &Path) -> (String, Vec<(String, [f64; 3], [f64; 3])>) {
         .map(|l| {
             let w: Vec<&str> = l.split_whitespace().collect();
             let f = |k: usize| w[k].parse::<f64>().unwrap();
-            (w[0].to_string(), [f(1), f(2), f(3)], [f(4), f(5), f(6)])
+            (w[0].to_string(), [f(1), f(2), f(3)], [f(4), f(5), f(6)], w[7].to_string())
         })
         .collect();
     assert_eq!(rows.len(), n);
@@ -85,6 +85,10 @@ fn a_written_frame_parses_back_to_the_positions_it_was_written_from() {
                     f.time.unwrap()
                 );
                 let v = f.vel.as_ref().unwrap();
+                let text = std::fs::read_to_string(&files[0]).unwrap();
+                assert!(text.contains("ITEM: ATOMS id type element x y z vx vy vz\n"), "the element column");
+                let atoms = text.split("ITEM: ATOMS").nth(1).unwrap().lines().skip(1);
+                assert!(atoms.take(pos.len()).all(|l| l.split_whitespace().nth(2) == Some("Cu")));
                 for i in 0..pos.len() {
                     assert_eq!(f.types[i], if ball(&pos[i]) { lammps::TYPE_BALL } else { lammps::TYPE_PLATE });
                     for k in 0..3 {
@@ -100,10 +104,12 @@ fn a_written_frame_parses_back_to_the_positions_it_was_written_from() {
             }
             DumpFormat::Xyz => {
                 let (header, rows) = read_xyz(&files[0]);
-                assert!(header.starts_with("Properties=species:S:1:pos:R:3:velo:R:3 Time="), "{header}");
+                assert!(header.starts_with("Properties=species:S:1:pos:R:3:velo:R:3:body:S:1 Time="), "{header}");
                 assert!(header.contains(if units == DumpUnits::Mm { "length mm" } else { "length a" }), "{header}");
-                for (i, (sp, p, v)) in rows.iter().enumerate() {
-                    assert_eq!(sp, if ball(&pos[i]) { "Ball" } else { "Plate" });
+                for (i, (sp, p, v, body)) in rows.iter().enumerate() {
+                    // Species is the chemical symbol (copper), the body a column of its own.
+                    assert_eq!(sp, "Cu");
+                    assert_eq!(body, if ball(&pos[i]) { "ball" } else { "plate" });
                     for k in 0..3 {
                         assert!(close(p[k], pos[i][k] as f64 * scale) && close(v[k], vel[i][k] as f64 * vscale));
                     }
@@ -193,7 +199,7 @@ fn the_effects_add_displacement_and_broken_bonds_to_the_frames() {
                 (l.next().unwrap(), l.collect())
             };
             if format == "xyz" {
-                assert!(head.contains("velo:R:3:displacement:R:3:broken_bonds:I:1"), "{head}");
+                assert!(head.contains("velo:R:3:body:S:1:displacement:R:3:broken_bonds:I:1"), "{head}");
             } else {
                 assert!(head.ends_with("vx vy vz dx dy dz broken_bonds"), "{head}");
             }

@@ -19,8 +19,16 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// ASE, for the test that reads crater's dumps as most atomistic Python code does; installed
+/// into the same venv.
+const ASE: &str = "ase==3.30.0";
+
+/// One test at a time creates or extends the venv.
+static VENV: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 /// The venv's `lmp` binary (installing the wheel when the venv lacks it).
 fn lammps() -> (PathBuf, PathBuf) {
+    let _one = VENV.lock().unwrap_or_else(|e| e.into_inner());
     let venv =
         std::env::var_os("CRATER_LAMMPS_VENV").map(PathBuf::from).unwrap_or_else(|| root().join("target/lammps-venv"));
     let find = |venv: &Path| -> Option<PathBuf> {
@@ -46,6 +54,22 @@ fn lammps() -> (PathBuf, PathBuf) {
     let lmp =
         find(&venv).unwrap_or_else(|| panic!("no lammps/lmp under {}/lib after installing {WHEEL}", venv.display()));
     (lmp, venv.join("lib"))
+}
+
+/// The venv's python, with ASE (installed when the venv lacks it).
+fn ase_python() -> PathBuf {
+    let (_, lib) = lammps();
+    let _one = VENV.lock().unwrap_or_else(|e| e.into_inner());
+    let venv = lib.parent().unwrap().to_path_buf();
+    let py = venv.join("bin/python");
+    let has = || Command::new(&py).args(["-c", "import ase"]).status().is_ok_and(|s| s.success());
+    if !has() {
+        eprintln!("installing {ASE} into {}", venv.display());
+        let ok =
+            Command::new(venv.join("bin/pip")).args(["install", "--quiet", ASE]).status().is_ok_and(|s| s.success());
+        assert!(ok && has(), "`pip install {ASE}` into {} failed", venv.display());
+    }
+    py
 }
 
 fn crater(args: &[&str]) -> String {
@@ -169,5 +193,76 @@ fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
     let ball = share(&|p| p[0] as i32 > p[1] as i32 + 30 && p[1] as i32 > p[2] as i32 + 30);
     eprintln!("the replayed LAMMPS run's last frame: plate {plate:.3}, ball {ball:.4} of the pixels");
     assert!(plate > 0.05 && ball > 0.002, "plate {plate}, ball {ball}");
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// What ASE reads from a dump (`ase.io.read`, the last frame): atom count, chemical symbols,
+/// the `body` column's counts (extended XYZ) and the first atom's position.
+fn ase_read(py: &Path, file: &Path, format: &str) -> serde_json::Value {
+    let script = r#"
+import collections, json, sys
+import ase.io
+a = ase.io.read(sys.argv[1], format=sys.argv[2])
+body = a.arrays.get("body")
+print(json.dumps({
+    "n": len(a),
+    "symbols": sorted(set(a.get_chemical_symbols())),
+    "body": dict(collections.Counter(body.tolist())) if body is not None else None,
+    "first": a.positions[0].tolist(),
+}))
+"#;
+    let out = Command::new(py).args(["-c", script]).arg(file).arg(format).output().unwrap();
+    assert!(out.status.success(), "ASE cannot read {}:\n{}", file.display(), String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn ase_reads_crater_s_dumps_with_chemical_symbols() {
+    let py = ase_python();
+    let tmp = std::env::temp_dir().join(format!("crater-ase-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    // Steel (an iron alloy: Fe), in both dump formats.
+    let tiny = [
+        "--set",
+        "projectile.metal=\"steel\"",
+        "--set",
+        "projectile.particles=40",
+        "--set",
+        "target.width_diameters=3",
+        "--set",
+        "run.stop=\"end_time\"",
+        "--set",
+        "run.end_us=2",
+        "--dump-every-us",
+        "1",
+    ];
+    for (format, units) in [("xyz", "mm"), ("lammps", "a")] {
+        let out = tmp.join(format);
+        let mut args = vec!["run", "scenes/quick.toml", "-q", "--out", out.to_str().unwrap()];
+        args.extend_from_slice(&tiny);
+        args.extend_from_slice(&["--dump-format", format, "--dump-units", units]);
+        crater(&args);
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+        let (ball, plate) = (summary["ball_particles"].as_u64().unwrap(), summary["plate_particles"].as_u64().unwrap());
+        let mut files: Vec<PathBuf> =
+            std::fs::read_dir(out.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
+        files.sort();
+        let last = files.last().unwrap();
+        let ase_format = if format == "xyz" { "extxyz" } else { "lammps-dump-text" };
+        let got = ase_read(&py, last, ase_format);
+        eprintln!("{format}: ASE read {got}");
+        assert_eq!(got["n"].as_u64(), Some(ball + plate), "{got}");
+        assert_eq!(got["symbols"], serde_json::json!(["Fe"]), "{got}");
+        if format == "xyz" {
+            assert_eq!(got["body"], serde_json::json!({"ball": ball, "plate": plate}), "{got}");
+            // The first atom line's position, as crater wrote it (in mm).
+            let text = std::fs::read_to_string(last).unwrap();
+            let line: Vec<f64> =
+                text.lines().nth(2).unwrap().split_whitespace().skip(1).take(3).map(|w| w.parse().unwrap()).collect();
+            let first: Vec<f64> = got["first"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+            assert_eq!(first, line, "ASE's first position against the file's");
+        }
+    }
     let _ = std::fs::remove_dir_all(&tmp);
 }

@@ -1,9 +1,10 @@
 //! Trajectories that OVITO (and LAMMPS tools) read: `crater run|render --dump-every-us T`
-//! writes one file per frame, `dump_NNNNN.lammpstrj` (LAMMPS text dump: `id type x y z vx vy
-//! vz`, types as in an exported deck: 1 plate, 2 ball; `ITEM: UNITS` is `lj` for crater's
-//! reduced units, `crater_mm` for mm, m/s and µs) or `dump_NNNNN.xyz` (extended XYZ:
-//! `Properties=species:S:1:pos:R:3:velo:R:3`, species Plate/Ball, the units in the comment
-//! line). An effect may add per-particle columns after these (`sim::effects::DumpColumns`):
+//! writes one file per frame, `dump_NNNNN.lammpstrj` (LAMMPS text dump: `id type element x y z
+//! vx vy vz`, types as in an exported deck: 1 plate, 2 ball, `element` the body's metal's
+//! chemical symbol; `ITEM: UNITS` is `lj` for crater's reduced units, `crater_mm` for mm, m/s
+//! and µs) or `dump_NNNNN.xyz` (extended XYZ: `Properties=species:S:1:pos:R:3:velo:R:3:body:S:1`,
+//! species the chemical symbol (`scene::symbol`: Cu, Al, Fe; X for a user metal), body `plate`
+//! or `ball`, the units in the comment line). An effect may add per-particle columns after these (`sim::effects::DumpColumns`):
 //! `displacement` each particle's displacement since the start (`dx dy dz`;
 //! `displacement:R:3`), `damage` its count of broken bonds (`broken_bonds`;
 //! `broken_bonds:I:1`), in the effects' table order.
@@ -108,6 +109,7 @@ pub fn format_frame(
     pos: &[[f32; 4]],
     vel: &[[f32; 4]],
     extra: &Extra,
+    species: [&str; 2],
 ) -> String {
     // The LAMMPS header's unit style is one word: `lj` for crater's reduced units (what an
     // exported deck runs in), `crater_mm` for mm, m/s and µs.
@@ -141,12 +143,12 @@ pub fn format_frame(
             let _ = writeln!(s, "ITEM: TIME\n{t}\nITEM: TIMESTEP\n{steps}\nITEM: NUMBER OF ATOMS\n{}", pos.len());
             let _ =
                 writeln!(s, "ITEM: BOX BOUNDS ss ss ss\n{} {}\n{} {}\n{} {}", lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]);
-            let _ = writeln!(s, "ITEM: ATOMS id type x y z vx vy vz{lammps_names}");
+            let _ = writeln!(s, "ITEM: ATOMS id type element x y z vx vy vz{lammps_names}");
             for (i, (p, w)) in pos.iter().zip(vel).enumerate() {
-                let ty = if ball(p) { TYPE_BALL } else { TYPE_PLATE };
+                let (ty, el) = if ball(p) { (TYPE_BALL, species[1]) } else { (TYPE_PLATE, species[0]) };
                 let _ = writeln!(
                     s,
-                    "{} {ty} {} {} {} {} {} {}{}",
+                    "{} {ty} {el} {} {} {} {} {} {}{}",
                     i + 1,
                     p[0] as f64 * l,
                     p[1] as f64 * l,
@@ -162,13 +164,13 @@ pub fn format_frame(
             let _ = writeln!(s, "{}", pos.len());
             let _ = writeln!(
                 s,
-                "Properties=species:S:1:pos:R:3:velo:R:3{xyz_props} Time={t} Step={steps} units=\"length {lu}, velocity {vu}, time {tu}\" pbc=\"F F F\""
+                "Properties=species:S:1:pos:R:3:velo:R:3:body:S:1{xyz_props} Time={t} Step={steps} units=\"length {lu}, velocity {vu}, time {tu}\" pbc=\"F F F\""
             );
             for (i, (p, w)) in pos.iter().zip(vel).enumerate() {
+                let (sp, body) = if ball(p) { (species[1], "ball") } else { (species[0], "plate") };
                 let _ = writeln!(
                     s,
-                    "{} {} {} {} {} {} {}{}",
-                    if ball(p) { "Ball" } else { "Plate" },
+                    "{sp} {} {} {} {} {} {} {body}{}",
                     p[0] as f64 * l,
                     p[1] as f64 * l,
                     p[2] as f64 * l,
@@ -240,8 +242,9 @@ pub fn estimate(
     let pos: Vec<[f32; 4]> =
         sys.pos[..k].iter().map(|p| [p[0] + 0.012_345_7, p[1] - 0.012_345_7, p[2] + 0.012_345_7, p[3]]).collect();
     let extra = Extra::default();
-    let one = format_frame(format, units, &u, 1_000_000, span_tau, &pos, &vel, &extra).len() as f64;
-    let none = format_frame(format, units, &u, 1_000_000, span_tau, &pos[..0], &vel[..0], &extra).len() as f64;
+    let sp = setup.info.species;
+    let one = format_frame(format, units, &u, 1_000_000, span_tau, &pos, &vel, &extra, sp).len() as f64;
+    let none = format_frame(format, units, &u, 1_000_000, span_tau, &pos[..0], &vel[..0], &extra, sp).len() as f64;
     let per_line = (one - none) / k.max(1) as f64;
     // The effects' columns (displacement and damage: up to four more numbers a line).
     let extra_cols: f64 = scene.effects.iter().filter_map(|e| e.descriptor().dump_columns()).map(|c| c.chars).sum();
@@ -253,10 +256,12 @@ impl Dumper {
     pub fn new(dir: &Path, every_us: f64, format: DumpFormat, units: DumpUnits, setup: &Setup) -> Self {
         let (tx, rx) = mpsc::channel::<Job>();
         let u = setup.units;
+        let species = setup.info.species;
         let worker = std::thread::spawn(move || -> Result<Vec<PathBuf>> {
             let mut written = Vec::new();
             for job in rx {
-                let text = format_frame(format, units, &u, job.steps, job.time, &job.pos, &job.vel, &job.extra);
+                let text =
+                    format_frame(format, units, &u, job.steps, job.time, &job.pos, &job.vel, &job.extra, species);
                 crate::files::write_atomic(&job.path, text.as_bytes())?;
                 written.push(job.path);
             }

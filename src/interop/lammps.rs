@@ -176,7 +176,13 @@ fn deck_header(d: &mut String, scene: &Scene, setup: &Setup, replica: u32, n_lay
     );
     let _ = writeln!(
         d,
-        "# Ball: {} particles, d = {:.4} a, {} m/s = {:.6} a/tau; plate: {} particles.",
+        "# {}: {} particles, d = {:.4} a, {} m/s = {:.6} a/tau; plate: {} particles.",
+        match scene.projectile.shape {
+            crate::scene::Shape::Sphere => "Ball".to_string(),
+            crate::scene::Shape::Cylinder { length_diameters } => {
+                format!("Rod (cylinder, L = {length_diameters} d = {:.4} a)", setup.info.projectile_length)
+            }
+        },
         setup.info.ball_particles,
         setup.info.ball_diameter,
         scene.projectile.speed_m_s,
@@ -242,9 +248,12 @@ fn deck_commands(
     let every = sys.sample_every.max(1);
     let _ = writeln!(d, "thermo_style custom step time dt pe ke etotal\nthermo       {}", every * 10);
     let _ = writeln!(d, "thermo_modify lost ignore    # an atom leaving crater's grid is escaped: LAMMPS drops it");
-    // Positions only: what crater analyze reads.
-    let _ = writeln!(d, "dump         frames all custom {every} {DUMP_FILE} id type x y z");
-    let _ = writeln!(d, "dump_modify  frames sort id time yes format float %.9g");
+    // Positions (what crater analyze reads) and each type's chemical symbol, for OVITO and ASE.
+    let _ = writeln!(d, "dump         frames all custom {every} {DUMP_FILE} id type element x y z");
+    let elements: Vec<&str> = (1..=TYPE_BASE + LAYER_BINS as u32)
+        .map(|t| if t == TYPE_BALL { setup.info.species[1] } else { setup.info.species[0] })
+        .collect();
+    let _ = writeln!(d, "dump_modify  frames sort id time yes format float %.9g element {}", elements.join(" "));
     let dump_tau = match (dump_every_us, adaptive) {
         (Some(us), _) => Some(u.from_us(us)),
         (None, Some(_)) => Some(default_dump_every_tau(scene, setup)),
@@ -566,7 +575,8 @@ mod tests {
         let d = deck(&scene, &st, 0, None).input;
         assert!(d.contains("boundary     f f f") && d.contains("thermo_modify lost ignore"), "{d}");
         assert!(d.contains("fix          adapt all dt/reset 1 NULL"), "{d}");
-        assert!(d.contains("custom 50 dump.lammpstrj id type x y z\n"), "positions only: {d}");
+        assert!(d.contains("custom 50 dump.lammpstrj id type element x y z\n"), "positions and elements: {d}");
+        assert!(d.contains("element Cu Cu Cu Cu"), "each type's chemical symbol: {d}");
         let every = default_dump_every_tau(&scene, &st);
         let window = crate::run::DEFAULT_SETTLE_TRANSITS * st.info.ball_diameter / st.info.speed;
         assert!((every * DUMP_FRAMES_PER_WINDOW - window).abs() < 1e-12 * window);
@@ -595,8 +605,9 @@ mod tests {
         let pos = vec![[0.1f32, -2.5, 3.0, ball], [1e-7, 4.25, -0.0625, 0.0]];
         let vel = vec![[0.0f32, 0.0, -22.5, 0.0], [1.5, -0.25, 0.0, 0.0]];
         let u = crate::units::Units { a_m: 1e-3, energy_j: 1.0, mass_kg: 1.0, tau_s: 1e-6, particle_volume_m3: 1e-9 };
-        let mut text = format_frame(DumpFormat::Lammps, DumpUnits::A, &u, 0, 0.0, &pos, &vel, &Extra::default());
-        text += &format_frame(DumpFormat::Lammps, DumpUnits::A, &u, 10, 0.37, &pos, &vel, &Extra::default());
+        let sp = ["Cu", "Cu"];
+        let mut text = format_frame(DumpFormat::Lammps, DumpUnits::A, &u, 0, 0.0, &pos, &vel, &Extra::default(), sp);
+        text += &format_frame(DumpFormat::Lammps, DumpUnits::A, &u, 10, 0.37, &pos, &vel, &Extra::default(), sp);
         let f = parse_dump(&text, Path::new("t.lammpstrj")).unwrap();
         assert_eq!(f.len(), 2);
         assert_eq!((f[1].timestep, f[1].time), (10, Some(0.37)));

@@ -150,8 +150,16 @@ pub fn overlay_for(
     let mut lines = vec![
         OverlayLine::new(
             format!(
-                "{}: {} ball into {}, {} m/s, B = {:.1}",
-                scene.name, p.metal.name, scene.target.metal.name, p.speed_m_s, b
+                "{}: {} {} into {}, {} m/s, B = {:.1}",
+                scene.name,
+                p.metal.name,
+                match p.shape {
+                    crate::scene::Shape::Sphere => "ball".to_string(),
+                    crate::scene::Shape::Cylinder { length_diameters } => format!("rod (L = {length_diameters} d)"),
+                },
+                scene.target.metal.name,
+                p.speed_m_s,
+                b
             ),
             format!("{} {} m/s B={:.1}", p.metal.name, p.speed_m_s, b),
             2,

@@ -220,23 +220,40 @@ fn lammps_atoms(rec: &Recording, info: &FrameInfo, path: &Path) -> Result<Atoms>
     })
 }
 
-/// The columns of an extended XYZ `Properties=` value: species, position and velocity.
-fn xyz_columns(comment: &str) -> Option<(usize, usize, Option<usize>)> {
+/// The columns of an extended XYZ `Properties=` value: what tells the ball from the plate
+/// (crater's `body` column, else the species: `Ball`/`Plate` in crater's earlier dumps or a
+/// type number), position and velocity.
+fn xyz_columns(comment: &str) -> Option<(BodyColumn, usize, Option<usize>)> {
     let props = comment.split_whitespace().find_map(|w| w.strip_prefix("Properties="))?;
     let parts: Vec<&str> = props.split(':').collect();
-    let (mut col, mut species, mut pos, mut velo) = (0usize, None, None, None);
+    let (mut col, mut species, mut body, mut pos, mut velo) = (0usize, None, None, None, None);
     for t in parts.chunks(3) {
         let [name, _, count] = t else { return None };
         let count: usize = count.parse().ok()?;
         match *name {
             "species" | "type" => species = Some(col),
+            "body" => body = Some(col),
             "pos" => pos = Some(col),
             "velo" | "vel" | "velocities" => velo = Some(col),
             _ => {}
         }
         col += count;
     }
-    Some((species?, pos?, velo))
+    let which = match (body, species) {
+        (Some(b), _) => BodyColumn::Body(b),
+        (None, Some(s)) => BodyColumn::Species(s),
+        (None, None) => return None,
+    };
+    Some((which, pos?, velo))
+}
+
+/// Where an extended XYZ line says which body its particle belongs to.
+#[derive(Debug, Clone, Copy)]
+enum BodyColumn {
+    /// crater's `body` column: `ball` or `plate`.
+    Body(usize),
+    /// The species: `Ball` (crater's dumps before the `body` column) or the ball's type number.
+    Species(usize),
 }
 
 fn xyz_atoms(rec: &Recording, info: &FrameInfo, path: &Path) -> Result<Atoms> {
@@ -254,8 +271,8 @@ fn xyz_atoms(rec: &Recording, info: &FrameInfo, path: &Path) -> Result<Atoms> {
     next(&mut line)?;
     next(&mut line)?;
     let comment = line.clone();
-    let (species, pos_c, vel_c) =
-        xyz_columns(&comment).ok_or_else(|| bad("`Properties=` lacks species:S:1 or pos:R:3".into()))?;
+    let (which, pos_c, vel_c) =
+        xyz_columns(&comment).ok_or_else(|| bad("`Properties=` lacks species:S:1 (or body:S:1) or pos:R:3".into()))?;
     let (time, _, _) = index::xyz_comment(&comment);
     let (l, v, t) = scales(rec, info.length);
     let time_tau = time_of(rec, path, info.steps, time, t)?;
@@ -274,8 +291,13 @@ fn xyz_atoms(rec: &Recording, info: &FrameInfo, path: &Path) -> Result<Atoms> {
         }
         let w: Vec<&str> = line.split_whitespace().collect();
         let num = |c: usize| w.get(c).and_then(|s| s.parse::<f64>().ok()).filter(|x| x.is_finite());
-        let s = w.get(species).copied().unwrap_or("");
-        let ball = s == "Ball" || s.parse::<u32>().is_ok_and(|t| t == rec.ball_type);
+        let ball = match which {
+            BodyColumn::Body(c) => w.get(c).is_some_and(|s| *s == "ball"),
+            BodyColumn::Species(c) => {
+                let s = w.get(c).copied().unwrap_or("");
+                s == "Ball" || s.parse::<u32>().is_ok_and(|t| t == rec.ball_type)
+            }
+        };
         let mut p = [0.0; 3];
         for (c, x) in p.iter_mut().enumerate() {
             *x = num(pos_c + c).ok_or_else(|| bad(format!("atom line {}: bad coordinate", k + 1)))? * l;
@@ -337,6 +359,19 @@ pub fn analysis_types(ball: &[bool]) -> Vec<u32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn xyz_headers_old_and_new_say_where_the_body_is() {
+        // Today's dumps: species the chemical symbol, the body a column of its own after velo.
+        let new = "Properties=species:S:1:pos:R:3:velo:R:3:body:S:1:displacement:R:3 Time=0";
+        let (which, pos, velo) = xyz_columns(new).unwrap();
+        assert!(matches!(which, BodyColumn::Body(7)), "{which:?}");
+        assert_eq!((pos, velo), (1, Some(4)));
+        // crater's dumps before the body column: species Ball/Plate.
+        let old = "Properties=species:S:1:pos:R:3:velo:R:3 Time=0";
+        assert!(matches!(xyz_columns(old).unwrap().0, BodyColumn::Species(0)));
+        assert!(xyz_columns("Properties=pos:R:3 Time=0").is_none());
+    }
 
     #[test]
     fn neighbour_counts_match_a_direct_count() {

@@ -28,6 +28,16 @@ pub(crate) fn builtin_names() -> Vec<&'static str> {
     names
 }
 
+/// The chemical symbols of the built-in metals' main element, for the tools that read dumps
+/// (ASE, OVITO): duralumin is an aluminium alloy and steel an iron one.
+const SYMBOLS: &[(&str, &str)] = &[("aluminium", "Al"), ("copper", "Cu"), ("steel", "Fe"), ("duralumin", "Al")];
+
+/// The chemical symbol a dump writes for `metal`: its main element for a built-in metal, `X`
+/// (the placeholder element the tools accept) for a user-defined one.
+pub fn symbol(metal: &Metal) -> &'static str {
+    SYMBOLS.iter().find(|s| s.0 == metal.name).map_or("X", |s| s.1)
+}
+
 /// The built-in metal called `name` (or one of its aliases).
 pub(crate) fn builtin(name: &str) -> Option<Metal> {
     let canonical = ALIASES.iter().find(|a| a.0 == name).map(|a| a.1).unwrap_or(name);
@@ -49,5 +59,10 @@ mod tests {
         assert!(builtin("unobtainium").is_none());
         assert_eq!(builtin_metals().len(), 4);
         assert!(builtin_names().contains(&"mild_steel"));
+        assert_eq!(symbol(&cu), "Cu");
+        assert_eq!(symbol(&st), "Fe");
+        assert_eq!(symbol(&builtin("duralumin").unwrap()), "Al");
+        assert_eq!(symbol(&Metal { name: "lead".into(), density: 11340.0, hardness_pa: 4e7 }), "X");
+        assert!(BUILTIN.iter().all(|b| SYMBOLS.iter().any(|s| s.0 == b.0)), "every built-in metal has a symbol");
     }
 }

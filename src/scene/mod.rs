@@ -19,7 +19,7 @@ mod suggest;
 mod tree;
 mod validate;
 
-pub use metals::{builtin_metals, KGF_MM2_TO_PA};
+pub use metals::{builtin_metals, symbol, KGF_MM2_TO_PA};
 pub use validate::ParamTable;
 
 /// A fully resolved scene: every default filled in, every value range-checked.

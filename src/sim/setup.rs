@@ -170,6 +170,9 @@ pub struct SetupInfo {
     pub ball_diameter: f64,
     /// The projectile's extent along its velocity, a: d for a sphere, L for a cylinder.
     pub projectile_length: f64,
+    /// The chemical symbols of the plate's and the projectile's metals, as dumps name them
+    /// (`scene::symbol`).
+    pub species: [&'static str; 2],
     /// Impact speed, a/tau.
     pub speed: f64,
     /// Plate half width and thickness, a (as carved).
@@ -325,6 +328,7 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
         plate_particles: n_plate,
         ball_diameter: d,
         projectile_length: d * scene.projectile.shape.length_diameters(),
+        species: [crate::scene::symbol(&scene.target.metal), crate::scene::symbol(&scene.projectile.metal)],
         speed,
         plate_half_width,
         plate_thickness: thickness,
