@@ -204,21 +204,7 @@ fn run_and_write(
                 b.finish_and_clear();
             }
             if total > 1 {
-                let r = &run.summary;
-                eprintln!(
-                    "replica {:2} of {total}: h/d = {:.4}, front/d = {:.4}, deepest {:.4} at {:.1} µs, {}{} ({} steps, {:.1} s), offset ({:.3}, {:.3}) a",
-                    run.index,
-                    r.h_over_d,
-                    r.front_over_d,
-                    r.max_h_over_d,
-                    r.max_depth_us,
-                    if r.settled { "settled" } else { "NOT settled" },
-                    if run.reused { ", done earlier" } else { "" },
-                    r.steps,
-                    r.wall_s,
-                    r.impact_offset_a[0],
-                    r.impact_offset_a[1]
-                );
+                eprintln!("{}", replica_line(run, total));
             }
         }
     });
@@ -241,11 +227,41 @@ fn run_and_write(
             r.replicas_settled
         );
     }
-    let files = report::write_replica_set(out_dir, &set_result).with_context(|| "writing the results")?;
+    write_outputs(out_dir, &set_result, n, dump.is_some())
+}
+
+/// One finished replica's line on stderr.
+fn replica_line(run: &crater::replicas::ReplicaRun, total: u32) -> String {
+    let r = &run.summary;
+    format!(
+        "replica {:2} of {total}: h/d = {:.4}, front/d = {:.4}, deepest {:.4} at {:.1} µs, {}{} ({} steps, {:.1} s), offset ({:.3}, {:.3}) a",
+        run.index,
+        r.h_over_d,
+        r.front_over_d,
+        r.max_h_over_d,
+        r.max_depth_us,
+        if r.settled { "settled" } else { "NOT settled" },
+        if run.reused { ", done earlier" } else { "" },
+        r.steps,
+        r.wall_s,
+        r.impact_offset_a[0],
+        r.impact_offset_a[1]
+    )
+}
+
+/// Writes a finished run's (or replica set's) files into `out_dir`, retires an earlier run's
+/// that this one does not write, and lists them.
+fn write_outputs(
+    out_dir: &Path,
+    set_result: &crater::replicas::ReplicaSet,
+    n: u32,
+    dumped: bool,
+) -> anyhow::Result<()> {
+    let files = report::write_replica_set(out_dir, set_result).with_context(|| "writing the results")?;
     let mut owned = Vec::new();
     if n > 1 {
         owned.push("replicas");
-    } else if dump.is_some() {
+    } else if dumped {
         owned.push("dumps");
     }
     for f in report::retire_stale(out_dir, &files, &owned)? {
@@ -257,7 +273,7 @@ fn run_and_write(
     if n > 1 {
         println!("wrote {} (each replica's own files)", out_dir.join("replicas").display());
     }
-    if dump.is_some() {
+    if dumped {
         let d = if n > 1 { out_dir.join("replicas/NN/dumps") } else { out_dir.join("dumps") };
         println!("wrote the dumps to {}", d.display());
     }

@@ -201,15 +201,7 @@ fn cmd_study(
     // Every setting must make a valid scene that can be set up before anything runs.
     let jobs = study::jobs(base, &settings, axes.replicas, &adapter, out_dir)?;
     if o.dry_run {
-        println!("study of {}: {} settings × {} replicas", base.scene.name, jobs.len(), axes.replicas);
-        for (i, j) in jobs.iter().enumerate() {
-            println!("  {:>2}. [{}] {}", i + 1, j.setting.axis.name(), j.setting.label);
-        }
-        // A dry run has no adapter: the folder's replicas were keyed by one. Look them up
-        // under every adapter name the folder's inputs give.
-        let rows = dry_estimate(base, &settings, axes.replicas, out_dir, o.rate)?;
-        print!("{}", estimate_table(&rows));
-        return Ok(());
+        return print_plan(base, &settings, &jobs, axes.replicas, out_dir, o.rate);
     }
     // Before any run: the study's folder must be writable (and no other crater writes it).
     let claim = crater::report::check_writable(out_dir)?;
@@ -294,6 +286,26 @@ fn cmd_study(
         crater::report::remove_created(&claim);
     }
     result
+}
+
+/// The dry run: the settings and the estimate of what is left.
+fn print_plan(
+    base: &study::Base,
+    settings: &[study::Setting],
+    jobs: &[study::Job],
+    replicas: u32,
+    out_dir: &Path,
+    rate: Option<f64>,
+) -> anyhow::Result<()> {
+    println!("study of {}: {} settings × {} replicas", base.scene.name, jobs.len(), replicas);
+    for (i, j) in jobs.iter().enumerate() {
+        println!("  {:>2}. [{}] {}", i + 1, j.setting.axis.name(), j.setting.label);
+    }
+    // A dry run has no adapter: the folder's replicas were keyed by one. Look them up under
+    // every adapter name the folder's inputs give.
+    let rows = dry_estimate(base, settings, replicas, out_dir, rate)?;
+    print!("{}", estimate_table(&rows));
+    Ok(())
 }
 
 /// The dry run's estimate: the folder's replicas were keyed by the adapter that ran them,
