@@ -13,21 +13,7 @@ pub fn ball(radius: f64, nn: f64) -> Vec<DVec3> {
     let h = nn / std::f64::consts::SQRT_2; // half the cube edge
     let k = (radius / h).ceil() as i64 + 1;
     let r2 = radius * radius * (1.0 + 1e-12);
-    let mut out = Vec::new();
-    for iz in -k..=k {
-        for iy in -k..=k {
-            for ix in -k..=k {
-                if (ix + iy + iz).rem_euclid(2) != 0 {
-                    continue;
-                }
-                let p = DVec3::new(ix as f64, iy as f64, iz as f64) * h;
-                if p.length_squared() <= r2 {
-                    out.push(p);
-                }
-            }
-        }
-    }
-    out
+    sites_where(k, k, h, |p| p.length_squared() <= r2)
 }
 
 /// Sites of an FCC lattice with nearest-neighbour distance `nn` inside a cylinder about the
@@ -39,6 +25,12 @@ pub fn cylinder(radius: f64, length: f64, nn: f64) -> Vec<DVec3> {
     let kz = (0.5 * length / h).ceil() as i64 + 1;
     let r2 = radius * radius * (1.0 + 1e-12);
     let half = 0.5 * length * (1.0 + 1e-12);
+    sites_where(kr, kz, h, |p| p.x * p.x + p.y * p.y <= r2 && p.z.abs() <= half)
+}
+
+/// The FCC sites (half-cube edge `h`) with |x|, |y| <= `kr` h and |z| <= `kz` h for which
+/// `inside` holds, sorted by (z, y, x).
+fn sites_where(kr: i64, kz: i64, h: f64, inside: impl Fn(DVec3) -> bool) -> Vec<DVec3> {
     let mut out = Vec::new();
     for iz in -kz..=kz {
         for iy in -kr..=kr {
@@ -47,7 +39,7 @@ pub fn cylinder(radius: f64, length: f64, nn: f64) -> Vec<DVec3> {
                     continue;
                 }
                 let p = DVec3::new(ix as f64, iy as f64, iz as f64) * h;
-                if p.x * p.x + p.y * p.y <= r2 && p.z.abs() <= half {
+                if inside(p) {
                     out.push(p);
                 }
             }
