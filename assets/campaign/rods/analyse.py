@@ -1,7 +1,7 @@
-import json, glob, math, sys
+"""The rods' table (table.md) from the replica sets beside this file: python3 analyse.py > table.md"""
+import json, glob, math, os
 E_COH = 7.88  # E per particle of the perfect lattice at the default cutoff (docs/campaign.md)
-rows = []
-base = '/tmp/rodcamp/out'
+base = os.path.dirname(os.path.abspath(__file__))
 sets = {}
 for name in ['sphere', 'rod-l1', 'rod-l3']:
     reps = sorted(glob.glob(f'{base}/{name}/replicas/*/summary.json'))
