@@ -1,5 +1,6 @@
 // Depth probe, stage 1 (on sample steps only): histograms along z of (a) all material in the
-// thin column around the impact axis and (b) ball particles; the sum of z and the count of the
+// thin column around the impact axis, and with the floor map (map_nx > 0) in each of its
+// cells first, and (b) ball particles; the sum of z and the count of the
 // plate's surface-reference particles per workgroup; and the escaped / non-finite counters.
 // Integer atomics and a fixed reduction order keep it deterministic.
 //#include common/params.wgsl
@@ -35,8 +36,20 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
             }
         } else {
             let b = hist_bin(p.z);
+            // The axial column: the first histogram, or the one after the map's cells.
+            var axial = 0u;
+            if params.map_nx > 0u {
+                // The floor map: one histogram per cell of the plate's top.
+                let c = floor((p.xy + params.map_half) * params.map_inv_cell);
+                let n = f32(params.map_nx);
+                if c.x >= 0.0 && c.y >= 0.0 && c.x < n && c.y < n {
+                    let cell = u32(c.y) * params.map_nx + u32(c.x);
+                    atomicAdd(&column_hist[cell * params.n_hist + b], 1u);
+                }
+                axial = params.map_nx * params.map_nx * params.n_hist;
+            }
             if p.x * p.x + p.y * p.y < params.column_r2 {
-                atomicAdd(&column_hist[b], 1u);
+                atomicAdd(&column_hist[axial + b], 1u);
             }
             if (flags & FLAG_BALL) != 0u {
                 atomicAdd(&ball_hist[b], 1u);

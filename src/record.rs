@@ -131,6 +131,33 @@ pub struct Summary {
     /// The final depth over the projectile's length, h/L (a cylinder only: h/d over L/d).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub h_over_l: Option<f64>,
+    /// The angle of incidence from the normal, degrees (absent at normal incidence).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub angle_deg: Option<f64>,
+    /// "map" when the floor is the floor map's deepest point (`measure.depth_probe`; absent
+    /// for the axial column), with the map's findings at the end, over d: the crater's length
+    /// along the plane of incidence (x) and width across it (y), and where its deepest point
+    /// lies from the plate's centre (x, y).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth_probe: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crater_length_d: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crater_width_d: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deepest_at_d: Option<[f64; 2]>,
+    /// With the floor map: the axial column's floor at the last sample over d (the raw value,
+    /// as the axial probe finds it, for comparison with the map's deepest point).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis_h_over_d: Option<f64>,
+    /// Ricochet (at an angle or with the floor map): the shares of the projectile's particles
+    /// and of its impact momentum that leave upwards at the end (above the plate by more than
+    /// the cutoff, or escaped, and moving up), the momentum as the magnitude of theirs over
+    /// the projectile's initial momentum.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ricochet_mass_fraction: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ricochet_momentum_fraction: Option<f64>,
     /// Final projectile-front depth, mm, and over d.
     pub front_mm: f64,
     pub front_over_d: f64,
@@ -208,6 +235,18 @@ pub struct ReplicaStats {
     pub replica_settled: Vec<bool>,
     pub replica_offsets_a: Vec<[f64; 2]>,
     pub replica_wall_s: Vec<f64>,
+    /// The standard errors of the floor map's and the ricochet's means (the summary's fields
+    /// of those names hold the means), where the runs have them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crater_length_d_stderr: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub crater_width_d_stderr: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis_h_over_d_stderr: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ricochet_mass_fraction_stderr: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ricochet_momentum_fraction_stderr: Option<f64>,
 }
 
 fn default_precision() -> String {

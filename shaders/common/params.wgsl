@@ -34,9 +34,11 @@ struct SimParams {
     // Squared radius within which the force kernels count neighbours into force.w (1.5
     // nearest-neighbour distances; 0 counts none), a^2.
     coord_r2: f32,
-    _pad1: u32,
-    _pad2: u32,
-    _pad3: u32,
+    // The depth probe's floor map: cells along each side (0: no map, the axial column), 1 /
+    // cell side (1/a), and the map's half side (a); cell (i, j) is histogram j * map_nx + i.
+    map_nx: u32,
+    map_inv_cell: f32,
+    map_half: f32,
 }
 
 // Particle flags live in pos.w as a small integer stored in a float.

@@ -99,7 +99,10 @@ fn probe(
 ) -> ProbeData {
     let cfg = setup.system.probe.expect("a scene's set-up has a probe");
     let n = cfg.n_hist as usize;
-    let mut d = ProbeData { column_hist: vec![0; n], ball_hist: vec![0; n], escaped: lost, ..Default::default() };
+    let columns = cfg.map.map_or(1, |m| m.cells() + 1);
+    let axial = cfg.map.map_or(0, |m| m.cells() * n);
+    let mut d =
+        ProbeData { column_hist: vec![0; n * columns], ball_hist: vec![0; n], escaped: lost, ..Default::default() };
     let r2 = cfg.column_radius * cfg.column_radius;
     for (j, p) in frame.pos.iter().enumerate() {
         let i = index.map_or(j, |ix| ix[j]);
@@ -107,8 +110,11 @@ fn probe(
         let y = p[1] * spec.length_a + r.shift[1];
         let z = p[2] * spec.length_a + r.shift[2];
         let b = ((z - cfg.hist_z0) / cfg.hist_dz).floor().clamp(0.0, (n - 1) as f64) as usize;
+        if let Some(c) = cfg.map.and_then(|m| m.cell_of(x as f32, y as f32)) {
+            d.column_hist[c * n + b] += 1;
+        }
         if x * x + y * y < r2 {
-            d.column_hist[b] += 1;
+            d.column_hist[axial + b] += 1;
         }
         if r.ball[i] {
             d.ball_hist[b] += 1;

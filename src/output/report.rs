@@ -409,6 +409,7 @@ pub fn summary_table(s: &Summary) -> String {
         let at = rows.iter().position(|(k, _)| *k == "h/d").map_or(rows.len(), |i| i + 1);
         rows.insert(at, ("h/L", format!("{hl:.4}")));
     }
+    rows.extend(oblique_rows(s));
     for e in s.effects.iter().filter_map(|name| crate::sim::effects::named(name)) {
         rows.extend(e.descriptor().summary_rows(s));
     }
@@ -418,4 +419,51 @@ pub fn summary_table(s: &Summary) -> String {
         t += &format!("  {k:<w$}  {v}\n");
     }
     t
+}
+
+/// The summary table's lines for the angle, the floor map and the ricochet (with their
+/// standard errors over replicas).
+fn oblique_rows(s: &Summary) -> Vec<(&'static str, String)> {
+    let r = s.replicas.as_ref();
+    let pm = |v: f64, e: Option<f64>| match e {
+        Some(e) => format!("{v:.3} ± {e:.3}"),
+        None => format!("{v:.3}"),
+    };
+    let mut rows = Vec::new();
+    if let Some(a) = s.angle_deg {
+        rows.push(("angle of incidence", format!("{a}° from the normal")));
+    }
+    if s.depth_probe.is_some() {
+        rows.push(("depth probe", "floor map (the deepest column on the plate)".to_string()));
+    }
+    if let (Some(l), Some(w)) = (s.crater_length_d, s.crater_width_d) {
+        rows.push((
+            "crater length x width",
+            format!(
+                "{} d x {} d",
+                pm(l, r.and_then(|r| r.crater_length_d_stderr)),
+                pm(w, r.and_then(|r| r.crater_width_d_stderr))
+            ),
+        ));
+    }
+    if let Some(a) = s.axis_h_over_d {
+        rows.push((
+            "axial column's h/d",
+            format!("{} (the last sample's, raw)", pm(a, r.and_then(|r| r.axis_h_over_d_stderr))),
+        ));
+    }
+    if let Some([x, y]) = s.deepest_at_d {
+        rows.push(("deepest point at", format!("x {x:+.3} d, y {y:+.3} d from the centre")));
+    }
+    if let (Some(m), Some(p)) = (s.ricochet_mass_fraction, s.ricochet_momentum_fraction) {
+        rows.push((
+            "ricochet",
+            format!(
+                "{} of the mass, {} of the momentum",
+                pm(m, r.and_then(|r| r.ricochet_mass_fraction_stderr)),
+                pm(p, r.and_then(|r| r.ricochet_momentum_fraction_stderr))
+            ),
+        ));
+    }
+    rows
 }

@@ -134,6 +134,9 @@ pub struct Tracker {
     max_floor: (f64, f64),
     /// The latest sample's depths (reduced units) and running-median floor, a.
     last: Option<(Depths, f64)>,
+    /// The latest sample's floor map, with the map probe (not carried by checkpoints: the
+    /// next sample after a resume makes it again).
+    last_map: Option<depth::MapFloor>,
 }
 
 impl Tracker {
@@ -164,6 +167,7 @@ impl Tracker {
             settled_since: None,
             max_floor: (0.0, 0.0),
             last: None,
+            last_map: None,
         })
     }
 
@@ -195,7 +199,8 @@ impl Tracker {
                 });
             }
         }
-        let dep = depth::analyse(&self.probe, data);
+        let (dep, map) = depth::analyse_with_map(&self.probe, data);
+        self.last_map = map;
         self.raw.push(dep.floor);
         let floor = depth::running_median(&self.raw[self.raw.len().saturating_sub(MEDIAN_SAMPLES)..], MEDIAN_SAMPLES)
             .pop()
@@ -252,6 +257,11 @@ impl Tracker {
         self.settled_since = s.settled_since;
         self.max_floor = s.max_floor;
         self.last = s.last;
+    }
+
+    /// The latest observed sample's floor map (the map probe only), a.
+    pub fn last_map(&self) -> Option<depth::MapFloor> {
+        self.last_map
     }
 
     /// The latest observed sample's depths (reduced units) and its running-median floor, a.
@@ -332,8 +342,12 @@ fn run_inner(
     // What the effects record, each through its own recorder.
     let mut recorders: Vec<(Effect, Box<dyn Recorder>)> =
         sys.effects.iter().filter_map(|e| Some((*e, e.descriptor().recorder(scene, setup)?))).collect();
-    let columns: Vec<Column> = recorders.iter().flat_map(|r| r.1.columns().iter().copied()).collect();
+    let mut columns: Vec<Column> = recorders.iter().flat_map(|r| r.1.columns().iter().copied()).collect();
     let mut tracker = Tracker::new(scene, setup)?;
+    let map = sys.probe.and_then(|p| p.map).is_some();
+    if map {
+        columns.extend_from_slice(MAP_COLUMNS);
+    }
     let start = Instant::now();
     let mut sim = Simulation::new(ctx.clone(), sys)?;
     let mut samples = Vec::new();
@@ -369,6 +383,9 @@ fn run_inner(
             for (_, r) in &mut recorders {
                 r.observe(&mut at, &mut ds)?;
             }
+            if let Some(m) = tracker.last_map() {
+                ds.columns.extend([m.length, m.width, m.at[0], m.at[1], m.axis].map(|x| units.length_mm(x)));
+            }
             let elapsed = start.elapsed().as_secs_f64();
             on_progress(&Progress {
                 sample: ds.clone(),
@@ -396,6 +413,12 @@ fn run_inner(
     for (_, r) in &mut recorders {
         r.finish(&mut sim, &last)?;
     }
+    let ricochet = if map || scene.projectile.angle_deg > 0.0 {
+        let surface_z = tracker.last_depths().map_or(0.0, |(d, _)| d.surface_z);
+        Some(ricochet(&sim.read_positions()?, &sim.read_velocities()?, surface_z, sys.cutoff, setup.info.speed))
+    } else {
+        None
+    };
     if let Some(w) = watcher.as_mut() {
         (w.watch)(&sim, units.time_us(sim.time()), &last, true)?;
     }
@@ -407,9 +430,52 @@ fn run_inner(
     for (_, r) in &recorders {
         r.summarise(&last, &mut summary);
     }
+    if let Some((mass, momentum)) = ricochet {
+        summary.ricochet_mass_fraction = Some(mass);
+        summary.ricochet_momentum_fraction = Some(momentum);
+    }
     let mut out = RunOutcome { summary, samples, columns, files: Vec::new() };
     out.files = recorders.iter().flat_map(|r| r.1.files(&out)).collect();
     Ok(out)
+}
+
+/// The floor map's depth.csv columns (the map probe only): the crater's length and width,
+/// where its deepest point lies, and the axial column's floor of the same sample (see
+/// `depth::MapFloor`).
+pub const MAP_COLUMNS: &[Column] = &[
+    Column { name: "crater_length", unit: "mm" },
+    Column { name: "crater_width", unit: "mm" },
+    Column { name: "deepest_x", unit: "mm" },
+    Column { name: "deepest_y", unit: "mm" },
+    Column { name: "axis_depth", unit: "mm" },
+];
+
+/// The ricochet at the end of a run: the shares of the projectile's particles, and of its
+/// initial momentum (`n_ball` particles at `speed`, a/tau), carried by those that leave
+/// upwards: escaped, or higher than `cutoff` above the surface at `surface_z`, and moving up.
+/// The momentum share is the magnitude of their summed momentum over the initial one.
+pub fn ricochet(pos: &[[f32; 4]], vel: &[[f32; 4]], surface_z: f64, cutoff: f64, speed: f64) -> (f64, f64) {
+    use crate::sim::params::flags;
+    let (mut n_ball, mut n_up, mut p) = (0usize, 0usize, [0.0f64; 3]);
+    for (x, v) in pos.iter().zip(vel) {
+        let f = x[3] as u32;
+        if f & flags::BALL == 0 {
+            continue;
+        }
+        n_ball += 1;
+        let away = f & flags::ESCAPED != 0 || f64::from(x[2]) > surface_z + cutoff;
+        if away && v[2] > 0.0 {
+            n_up += 1;
+            for k in 0..3 {
+                p[k] += f64::from(v[k]);
+            }
+        }
+    }
+    if n_ball == 0 {
+        return (0.0, 0.0);
+    }
+    let p_up = (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt();
+    (n_up as f64 / n_ball as f64, p_up / (n_ball as f64 * speed))
 }
 
 /// Writes a checkpoint of the run as it stands after a sample: the host's state (tracker,
@@ -532,6 +598,14 @@ pub fn summarise(
         depth_mm: last.depth_mm,
         h_over_d: last.h_over_d,
         h_over_l: (!p.shape.is_sphere()).then(|| last.h_over_d / p.shape.length_diameters()),
+        angle_deg: (p.angle_deg > 0.0).then_some(p.angle_deg),
+        depth_probe: tracker.last_map().map(|_| "map".to_string()),
+        crater_length_d: tracker.last_map().map(|m| units.length_mm(m.length) / d_mm),
+        crater_width_d: tracker.last_map().map(|m| units.length_mm(m.width) / d_mm),
+        deepest_at_d: tracker.last_map().map(|m| m.at.map(|x| units.length_mm(x) / d_mm)),
+        axis_h_over_d: tracker.last_map().map(|m| units.length_mm(m.axis) / d_mm),
+        ricochet_mass_fraction: None,
+        ricochet_momentum_fraction: None,
         front_mm: last.front_mm,
         front_over_d: last.front_over_d,
         max_depth_mm: tracker.max_depth().0,

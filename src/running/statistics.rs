@@ -94,7 +94,7 @@ pub fn combine(runs: Vec<ReplicaRun>, seed: u64, scene_warnings: &[String]) -> R
     let mx: Vec<f64> = runs.iter().map(|r| r.summary.max_h_over_d).collect();
     let (h, f, m) = (Moments::of(&hd), Moments::of(&fd), Moments::of(&mx));
     let some = |x: f64| (n > 1).then_some(x);
-    let stats = ReplicaStats {
+    let mut stats = ReplicaStats {
         replicas: n as u32,
         seed,
         replicas_settled: runs.iter().filter(|r| r.summary.settled).count() as u32,
@@ -111,6 +111,11 @@ pub fn combine(runs: Vec<ReplicaRun>, seed: u64, scene_warnings: &[String]) -> R
         replica_settled: runs.iter().map(|r| r.summary.settled).collect(),
         replica_offsets_a: runs.iter().map(|r| r.summary.impact_offset_a).collect(),
         replica_wall_s: runs.iter().map(|r| r.summary.wall_s).collect(),
+        crater_length_d_stderr: None,
+        crater_width_d_stderr: None,
+        axis_h_over_d_stderr: None,
+        ricochet_mass_fraction_stderr: None,
+        ricochet_momentum_fraction_stderr: None,
     };
     let mean = |f: &dyn Fn(&Summary) -> f64| runs.iter().map(|r| f(&r.summary)).sum::<f64>() / n as f64;
     let first = &runs[0].summary;
@@ -144,6 +149,7 @@ pub fn combine(runs: Vec<ReplicaRun>, seed: u64, scene_warnings: &[String]) -> R
             e.descriptor().over_replicas(&all, &mut summary);
         }
         summary.impact_offset_a = [0.0, 0.0];
+        oblique_means(&all, &mut summary, &mut stats);
         let mut warnings: Vec<String> = scene_warnings.to_vec();
         for r in &runs {
             for w in r.summary.warnings.iter().filter(|w| !scene_warnings.contains(w)) {
@@ -155,6 +161,39 @@ pub fn combine(runs: Vec<ReplicaRun>, seed: u64, scene_warnings: &[String]) -> R
     summary.replicas = Some(stats);
     let band = band(&runs);
     ReplicaSet { summary, runs, band }
+}
+
+/// The means over the replicas of the floor map's and the ricochet's figures into `summary`
+/// and their standard errors into `stats` (for the figures every replica has).
+fn oblique_means(all: &[&Summary], summary: &mut Summary, stats: &mut ReplicaStats) {
+    let moments = |f: &dyn Fn(&Summary) -> Option<f64>| -> Option<Moments> {
+        let v: Option<Vec<f64>> = all.iter().map(|s| f(s)).collect();
+        v.map(|v| Moments::of(&v))
+    };
+    if let Some(m) = moments(&|s| s.crater_length_d) {
+        summary.crater_length_d = Some(m.mean);
+        stats.crater_length_d_stderr = Some(m.stderr);
+    }
+    if let Some(m) = moments(&|s| s.crater_width_d) {
+        summary.crater_width_d = Some(m.mean);
+        stats.crater_width_d_stderr = Some(m.stderr);
+    }
+    if let Some(m) = moments(&|s| s.axis_h_over_d) {
+        summary.axis_h_over_d = Some(m.mean);
+        stats.axis_h_over_d_stderr = Some(m.stderr);
+    }
+    if let (Some(x), Some(y)) = (moments(&|s| s.deepest_at_d.map(|p| p[0])), moments(&|s| s.deepest_at_d.map(|p| p[1])))
+    {
+        summary.deepest_at_d = Some([x.mean, y.mean]);
+    }
+    if let Some(m) = moments(&|s| s.ricochet_mass_fraction) {
+        summary.ricochet_mass_fraction = Some(m.mean);
+        stats.ricochet_mass_fraction_stderr = Some(m.stderr);
+    }
+    if let Some(m) = moments(&|s| s.ricochet_momentum_fraction) {
+        summary.ricochet_momentum_fraction = Some(m.mean);
+        stats.ricochet_momentum_fraction_stderr = Some(m.stderr);
+    }
 }
 
 /// A replica's value of a column at time t: linear between samples, its last value after its

@@ -95,6 +95,15 @@ pub struct Projectile {
     /// Its shape (`shape`, "sphere" (default) or "cylinder", with `length_diameters`).
     #[serde(skip_serializing_if = "Shape::is_sphere")]
     pub shape: Shape,
+    /// Angle of incidence from the plate's normal, degrees (`angle_deg`), range [0, 80],
+    /// default 0. The velocity lies in the x-z plane, tilted towards +x, and the path meets
+    /// the plate's centre.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub angle_deg: f64,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 /// The projectile's shape. A cylinder has the sphere's diameter d, its axis along the
@@ -275,6 +284,41 @@ pub struct Measure {
     /// Share of ball particles ignored below the projectile front (`front_quantile`), range
     /// [0, 0.2], default 0.01.
     pub front_quantile: f64,
+    /// Where the crater floor is measured (`depth_probe`): in the axial column, or as the
+    /// deepest point of a floor map over the whole plate. Default: the axis at normal
+    /// incidence, the map at an angle.
+    #[serde(skip_serializing_if = "DepthProbe::is_axis")]
+    pub depth_probe: DepthProbe,
+    /// A floor-map column deeper than this lies inside the crater (`map_edge_a`), a, range
+    /// [0.2, 10], default 1.0; sets the crater's length and width.
+    #[serde(skip_serializing_if = "is_default_edge")]
+    pub map_edge_a: f64,
+}
+
+fn is_default_edge(x: &f64) -> bool {
+    *x == schema::DEFAULT_MAP_EDGE_A
+}
+
+/// Where the depth probe finds the crater floor (`measure.depth_probe`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum DepthProbe {
+    /// The thin column around the impact axis (`measure.column_radius`).
+    Axis,
+    /// The deepest of the columns of that size centred anywhere on the plate (a 2-D map of
+    /// the floor); also gives the crater's length and width.
+    Map,
+}
+
+impl DepthProbe {
+    pub fn is_axis(&self) -> bool {
+        matches!(self, DepthProbe::Axis)
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            DepthProbe::Axis => "axis",
+            DepthProbe::Map => "map",
+        }
+    }
 }
 
 /// Optional physics and diagnostics listed in `effects`; each is built and dispatched only

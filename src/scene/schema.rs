@@ -48,6 +48,8 @@ pub const DEFAULT_SAMPLE_EVERY: u64 = 50;
 pub const DEFAULT_COLUMN_RADIUS: f64 = 3.0;
 pub const DEFAULT_FILL_FRACTION: f64 = 0.5;
 pub const DEFAULT_FRONT_QUANTILE: f64 = 0.01;
+/// Default `measure.map_edge_a`, a: deeper than the floor rule's flicker on an intact surface.
+pub const DEFAULT_MAP_EDGE_A: f64 = 1.0;
 
 // ---- allowed keys per table -------------------------------------------------------------------
 
@@ -67,7 +69,7 @@ pub(crate) const ROOT_KEYS: &[&str] = &[
     "metals",
 ];
 pub(crate) const PROJECTILE_KEYS: &[&str] =
-    &["metal", "diameter_mm", "particles", "speed_m_s", "gap_a", "shape", "length_diameters"];
+    &["metal", "diameter_mm", "particles", "speed_m_s", "gap_a", "shape", "length_diameters", "angle_deg"];
 /// `projectile.shape`.
 pub(crate) const SHAPES: &[&str] = &["sphere", "cylinder"];
 pub(crate) const TARGET_KEYS: &[&str] =
@@ -77,7 +79,10 @@ pub(crate) const INTEGRATOR_KEYS: &[&str] =
     &["kind", "step_fraction", "max_displacement", "max_step_fraction", "precision", "skin"];
 pub(crate) const RUN_KEYS: &[&str] =
     &["stop", "end_us", "settle_tolerance", "settle_window_us", "max_steps", "replicas", "seed"];
-pub(crate) const MEASURE_KEYS: &[&str] = &["sample_every", "column_radius", "fill_fraction", "front_quantile"];
+pub(crate) const MEASURE_KEYS: &[&str] =
+    &["sample_every", "column_radius", "fill_fraction", "front_quantile", "depth_probe", "map_edge_a"];
+/// `measure.depth_probe`.
+pub(crate) const DEPTH_PROBES: &[&str] = &["axis", "map"];
 pub(crate) const OUTPUT_KEYS: &[&str] = &["dir"];
 pub(crate) const RENDER_KEYS: &[&str] = &[
     "camera",
@@ -217,6 +222,12 @@ pub(crate) const GAP_A: Range = Range::new(Closed(-50.0), Closed(50.0), "a (latt
 /// A cylinder's length over its diameter (`projectile.length_diameters`): from a disc to a
 /// long rod.
 pub(crate) const LENGTH_DIAMETERS: Range = Range::new(Closed(0.5), Closed(10.0), "ball diameters");
+/// The angle of incidence from the plate's normal (`projectile.angle_deg`): normal to grazing
+/// short of the point where the path runs along the surface.
+pub(crate) const ANGLE_DEG: Range = Range::new(Closed(0.0), Closed(80.0), "degrees from the normal");
+/// The depth below which a floor-map column counts as inside the crater
+/// (`measure.map_edge_a`).
+pub(crate) const MAP_EDGE_A: Range = Range::new(Closed(0.2), Closed(10.0), "a (lattice spacings)");
 pub(crate) const SPEED_M_S: Range = Range::new(Open(0.0), Closed(20_000.0), "m/s");
 pub(crate) const PLATE_MM: Range = Range::new(Open(0.0), Closed(1e6), "mm");
 pub(crate) const PLATE_DIAMETERS: Range = Range::new(Open(0.0), Closed(1000.0), "ball diameters");

@@ -60,7 +60,9 @@ fn minimal_scene_gets_all_defaults() {
             sample_every: 50,
             column_radius: schema::DEFAULT_COLUMN_RADIUS,
             fill_fraction: 0.5,
-            front_quantile: 0.01
+            front_quantile: 0.01,
+            depth_probe: DepthProbe::Axis,
+            map_edge_a: schema::DEFAULT_MAP_EDGE_A,
         }
     );
     assert!(s.effects.is_empty());

@@ -28,6 +28,20 @@ pub fn cylinder(radius: f64, length: f64, nn: f64) -> Vec<DVec3> {
     sites_where(kr, kz, h, |p| p.x * p.x + p.y * p.y <= r2 && p.z.abs() <= half)
 }
 
+/// Sites of the FCC lattice (axes along x, y, z as for [`cylinder`]) inside a cylinder of
+/// `radius` and `length` centred on the origin whose axis is the unit vector `axis`: a rod
+/// tilted in the lattice. With `axis` = z it holds the sites of [`cylinder`].
+pub fn cylinder_along(radius: f64, length: f64, nn: f64, axis: DVec3) -> Vec<DVec3> {
+    let h = nn / std::f64::consts::SQRT_2;
+    let k = ((radius + 0.5 * length) / h).ceil() as i64 + 1;
+    let r2 = radius * radius * (1.0 + 1e-12);
+    let half = 0.5 * length * (1.0 + 1e-12);
+    sites_where(k, k, h, |p| {
+        let t = p.dot(axis);
+        t.abs() <= half && (p - t * axis).length_squared() <= r2
+    })
+}
+
 /// The FCC sites (half-cube edge `h`) with |x|, |y| <= `kr` h and |z| <= `kz` h for which
 /// `inside` holds, sorted by (z, y, x).
 fn sites_where(kr: i64, kz: i64, h: f64, inside: impl Fn(DVec3) -> bool) -> Vec<DVec3> {

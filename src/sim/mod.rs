@@ -174,6 +174,7 @@ fn sim_params(sys: &System) -> SimParams {
         StepPolicy::Adaptive { max_displacement, tau_cap } => (max_displacement, tau_cap),
     };
     let probe = sys.probe;
+    let map = probe.and_then(|p| p.map);
     SimParams {
         n_particles: n as u32,
         n_cells: n_cells as u32,
@@ -200,7 +201,9 @@ fn sim_params(sys: &System) -> SimParams {
         n_clusters: plan::sorted_slots(sys).div_ceil(CLUSTER as u64) as u32,
         sub_bins: sys.grid.sub_bins,
         coord_r2: (params::COORD_RADIUS_NN * sys.effect_config.nn).powi(2) as f32,
-        _pad: [0; 3],
+        map_nx: map.map(|m| m.nx).unwrap_or(0),
+        map_inv_cell: map.map(|m| 1.0 / m.cell).unwrap_or(0.0) as f32,
+        map_half: map.map(|m| m.half).unwrap_or(0.0) as f32,
     }
 }
 

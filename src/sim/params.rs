@@ -52,7 +52,11 @@ pub struct SimParams {
     /// Squared radius within which the force kernels count neighbours into `force.w`
     /// ([`COORD_RADIUS_NN`] nearest-neighbour distances; 0 counts none), a^2.
     pub coord_r2: f32,
-    pub _pad: [u32; 3],
+    /// The depth probe's floor map (`measure.depth_probe = "map"`): cells along each side (0:
+    /// no map, the axial column), 1 / cell side, 1/a, and the map's half side, a.
+    pub map_nx: u32,
+    pub map_inv_cell: f32,
+    pub map_half: f32,
 }
 
 /// The radius, in nearest-neighbour distances, within which a particle's neighbours are

@@ -411,7 +411,8 @@ fn core_buffers(b: &mut Builder<'_>, partials: u64) {
         b.buffer(buf::NL_ARGS, 8 * NL_ARGS as u64, Storage, None);
     }
     if let Some(p) = &sys.probe {
-        b.buffer(buf::COLUMN_HIST, 4 * p.n_hist as u64, Storage, None);
+        let columns = p.map.map_or(1, |m| m.cells() as u64 + 1);
+        b.buffer(buf::COLUMN_HIST, 4 * p.n_hist as u64 * columns, Storage, None);
         b.buffer(buf::BALL_HIST, 4 * p.n_hist as u64, Storage, None);
         b.buffer(buf::COUNTERS, 16, Storage, None);
         b.buffer(buf::SURFACE_PARTIALS, 8 * partials, Storage, None);

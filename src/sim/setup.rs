@@ -4,7 +4,7 @@
 use glam::DVec3;
 
 use crate::error::SceneError;
-use crate::scene::{Effect, Integrator, Potential, Precision, Scene, Shape};
+use crate::scene::{DepthProbe, Effect, Integrator, Potential, Precision, Scene, Shape};
 use crate::sim::effects;
 use crate::sim::lattice;
 use crate::sim::params::flags;
@@ -62,7 +62,7 @@ impl Grid {
     }
 }
 
-pub use crate::sim::depth::ProbeConfig;
+pub use crate::sim::depth::{MapConfig, ProbeConfig};
 
 /// A set of particles ready for the GPU, in reduced units, with everything the passes need.
 #[derive(Debug, Clone)]
@@ -214,10 +214,10 @@ const HIST_DZ: f64 = 0.2;
 /// at once.
 pub const MIN_SEPARATION: f64 = 0.85;
 
-/// The smallest distance between a ball site (shifted up by `dz`) and a plate site, a. Only
+/// The smallest distance between a ball site (moved by `shift`) and a plate site, a. Only
 /// the ball's lowest layers and the plate's top layers can be that close.
-fn closest_pair(ball: &[DVec3], dz: f64, plate: &[DVec3]) -> f64 {
-    let low: Vec<DVec3> = ball.iter().map(|p| *p + DVec3::Z * dz).filter(|p| p.z < MIN_SEPARATION + 1.0).collect();
+fn closest_pair(ball: &[DVec3], shift: DVec3, plate: &[DVec3]) -> f64 {
+    let low: Vec<DVec3> = ball.iter().map(|p| *p + shift).filter(|p| p.z < MIN_SEPARATION + 1.0).collect();
     let lowest = low.iter().map(|p| p.z).fold(f64::MAX, f64::min);
     let mut best = f64::MAX;
     for q in plate.iter().filter(|q| q.z > lowest - MIN_SEPARATION - 1.0) {
@@ -271,7 +271,8 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
     let d = units.from_mm(scene.projectile.diameter_mm);
     let speed = units.from_m_s(scene.projectile.speed_m_s);
 
-    let ball = projectile_sites(scene.projectile.shape, d, nn);
+    let angle = scene.projectile.angle_deg;
+    let ball = projectile_sites(scene.projectile.shape, d, nn, angle);
     let offset = impact_offset(scene, k);
     let (plate, top) = lattice::plate_shifted(
         0.5 * units.from_mm(scene.target.width_mm),
@@ -289,8 +290,16 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
     };
     let plate_half_width = ext.plate_half_width;
     let (gap, centre_z) = ext.gap_and_centre(scene);
+    let dir = direction(angle);
+    // At an angle the projectile starts uprange, so that its path meets the plate's centre.
+    let centre_x = if angle == 0.0 { 0.0 } else { centre_z * dir.x / dir.z };
+    let ball_left = ball.iter().map(|p| p.x).fold(f64::MAX, f64::min) + centre_x;
+    if ball_left < -plate_half_width {
+        return Err(misses_plate(scene, d, nn, plate_half_width, ball_left));
+    }
+    let shift = DVec3::new(centre_x, 0.0, centre_z);
     if gap < MIN_SEPARATION {
-        let closest = closest_pair(&ball, centre_z, &plate);
+        let closest = closest_pair(&ball, shift, &plate);
         if closest < MIN_SEPARATION {
             return Err(SceneError {
                 origin: scene.origin.clone(),
@@ -314,9 +323,10 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
         pos.push([p.x as f32, p.y as f32, p.z as f32, f as f32]);
         vel.push([0.0; 4]);
     }
+    let v = speed * dir;
     for p in &ball {
-        pos.push([p.x as f32, p.y as f32, (p.z + centre_z) as f32, flags::BALL as f32]);
-        vel.push([0.0, 0.0, -speed as f32, 0.0]);
+        pos.push([(p.x + centre_x) as f32, p.y as f32, (p.z + centre_z) as f32, flags::BALL as f32]);
+        vel.push([v.x as f32, 0.0, v.z as f32, 0.0]);
     }
     let system = assemble(scene, &units, &ext, pos, vel);
     let thickness = -ext.plate_bottom;
@@ -340,12 +350,62 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
     Ok(Setup { system, units, info })
 }
 
-/// The projectile's sites for `shape` with diameter `d`, a, centred on the origin:
-/// [`lattice::ball`] or [`lattice::cylinder`] (axis along z, the velocity).
-pub fn projectile_sites(shape: Shape, d: f64, nn: f64) -> Vec<DVec3> {
+/// The projectile's sites for `shape` with diameter `d`, a, centred on the origin, for an
+/// angle of incidence `angle_deg`: [`lattice::ball`], or a cylinder whose axis lies along the
+/// velocity ([`lattice::cylinder`] at normal incidence, [`lattice::cylinder_along`] tilted).
+/// The lattice itself keeps the plate's axes at every angle.
+pub fn projectile_sites(shape: Shape, d: f64, nn: f64, angle_deg: f64) -> Vec<DVec3> {
     match shape {
         Shape::Sphere => lattice::ball(0.5 * d, nn),
-        Shape::Cylinder { length_diameters } => lattice::cylinder(0.5 * d, length_diameters * d, nn),
+        Shape::Cylinder { length_diameters } if angle_deg == 0.0 => {
+            lattice::cylinder(0.5 * d, length_diameters * d, nn)
+        }
+        Shape::Cylinder { length_diameters } => {
+            lattice::cylinder_along(0.5 * d, length_diameters * d, nn, direction(angle_deg))
+        }
+    }
+}
+
+/// The unit vector of the projectile's velocity at an angle of incidence `angle_deg` from the
+/// plate's normal: downwards, tilted towards +x in the x-z plane.
+pub fn direction(angle_deg: f64) -> DVec3 {
+    let t = angle_deg.to_radians();
+    DVec3::new(t.sin(), 0.0, -t.cos())
+}
+
+/// The x of the projectile's uprange edge (its leftmost site) where it starts at `angle_deg`, a.
+fn start_x(scene: &Scene, d: f64, nn: f64, angle_deg: f64) -> f64 {
+    let ball = projectile_sites(scene.projectile.shape, d, nn, angle_deg);
+    let low = ball.iter().map(|p| p.z).fold(0.0, f64::min);
+    let dir = direction(angle_deg);
+    let centre_x = (scene.gap_a() - low) * dir.x / dir.z;
+    ball.iter().map(|p| p.x).fold(f64::MAX, f64::min) + centre_x
+}
+
+/// The refusal of an angle at which the projectile would start beyond the plate's edge (its
+/// path would run over the plate's side before it meets the centre), with the largest angle
+/// this plate and gap allow.
+fn misses_plate(scene: &Scene, d: f64, nn: f64, half_width: f64, left: f64) -> SceneError {
+    let (mut ok, mut bad) = (0.0, scene.projectile.angle_deg);
+    for _ in 0..24 {
+        let mid = 0.5 * (ok + bad);
+        if start_x(scene, d, nn, mid) >= -half_width {
+            ok = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    SceneError {
+        origin: scene.origin.clone(),
+        line_col: None,
+        key: Some("projectile.angle_deg".into()),
+        message: format!(
+            "the projectile misses the plate: at angle_deg = {} its path meets the plate's centre only if it starts {:.1} a uprange, beyond the plate's edge at {:.1} a; allowed here: angle_deg <= {:.1} (or a wider plate, target.width_*, or a smaller gap, projectile.gap_a)",
+            scene.projectile.angle_deg,
+            -left,
+            half_width,
+            (ok * 10.0).floor() / 10.0
+        ),
     }
 }
 
@@ -426,6 +486,7 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
         front_quantile: m.front_quantile,
         lattice_density: lattice::density(nn),
         ball_diameter: d,
+        map: (m.depth_probe == DepthProbe::Map).then(|| MapConfig::new(m.column_radius, w, m.map_edge_a)),
     };
     System {
         pos,

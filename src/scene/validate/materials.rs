@@ -130,6 +130,7 @@ pub(super) fn projectile(root: &Sec<'_>, user: &[Metal]) -> Result<Projectile, S
             }
             (_, None) => Shape::Sphere,
         };
+    let angle_deg = p.num("angle_deg", &s::ANGLE_DEG)?.unwrap_or(0.0);
     Ok(Projectile {
         metal,
         diameter_mm,
@@ -138,6 +139,7 @@ pub(super) fn projectile(root: &Sec<'_>, user: &[Metal]) -> Result<Projectile, S
         speed_m_s,
         gap_a,
         shape,
+        angle_deg,
     })
 }
 

@@ -266,7 +266,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
     };
     let skin = root.sub("integrator")?.num("skin", &s::SKIN)?.unwrap_or(s::DEFAULT_SKIN);
     let run = run(&root)?;
-    let measure = measure(&root)?;
+    let measure = measure(&root, projectile.angle_deg)?;
     let effects = effects(&root)?;
     let effect_params = effect_params(&root, &effects)?;
     if let (Integrator::Fixed { .. }, Some(item)) = (&integrator, effect_item(&root, Effect::AdaptiveStep)) {
@@ -319,7 +319,7 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         ));
     }
 
-    let scene = Scene {
+    let mut scene = Scene {
         name,
         description,
         origin: ctx.origin.to_string(),
@@ -338,7 +338,46 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
         warnings,
     };
     meaningful(&scene).map_err(|(key, message)| locate(ctx, &root, key, message))?;
+    let oblique = oblique_warnings(&scene);
+    scene.warnings.extend(oblique);
     Ok(scene)
+}
+
+/// The warnings of an oblique scene: the axial probe at an angle, and a crater that may reach
+/// the absorbing layer (or the plate's edge) downrange. The reach is estimated as the ball's
+/// radius plus the distance d tan(angle) it travels downrange while it goes one diameter deep.
+fn oblique_warnings(scene: &Scene) -> Vec<String> {
+    let p = &scene.projectile;
+    let mut out = Vec::new();
+    if p.angle_deg == 0.0 {
+        return out;
+    }
+    if scene.measure.depth_probe == DepthProbe::Axis {
+        out.push(format!(
+            "measure.depth_probe = \"axis\" at projectile.angle_deg = {}: the column through the plate's centre need not pass through the crater's deepest point (the default at an angle is \"map\").",
+            fmt_num(p.angle_deg)
+        ));
+    }
+    let d = p.diameter_mm;
+    let reach = d * (0.5 + p.angle_deg.to_radians().tan());
+    let (edge, what) = if scene.has_effect(Effect::AbsorbingBoundary) {
+        let a_mm = crate::units::Units::from_scene(scene).a_m * 1e3;
+        let layer = scene.effect_params.absorbing_thickness.in_a(d / a_mm) * a_mm;
+        (0.5 * scene.target.width_mm - layer, "the absorbing layer's inner edge")
+    } else {
+        (0.5 * scene.target.width_mm, "the plate's edge")
+    };
+    if reach > edge {
+        let need = 2.0 * (reach + 0.5 * scene.target.width_mm - edge) / d;
+        out.push(format!(
+            "at projectile.angle_deg = {} the crater may reach {what}: going one diameter deep the ball also travels d tan(angle) downrange, about {:.1} mm from the centre, beyond {:.1} mm; a plate with target.width_diameters >= {:.1} keeps it clear.",
+            fmt_num(p.angle_deg),
+            reach,
+            edge,
+            need
+        ));
+    }
+    out
 }
 
 /// An error about the dotted `key`, at its line where the scene names it.

@@ -118,9 +118,16 @@ pub(super) fn run(root: &Sec<'_>) -> Result<Run, SceneError> {
     Ok(Run { end_us, stop, max_steps, replicas, seed })
 }
 
-pub(super) fn measure(root: &Sec<'_>) -> Result<Measure, SceneError> {
+/// `[measure]`; `angle_deg` (the projectile's) sets the default depth probe.
+pub(super) fn measure(root: &Sec<'_>, angle_deg: f64) -> Result<Measure, SceneError> {
     let m = root.sub("measure")?;
     m.check_keys(s::MEASURE_KEYS)?;
+    let depth_probe = match m.choice("depth_probe", s::DEPTH_PROBES, "depth probe")? {
+        Some(("map", _)) => DepthProbe::Map,
+        Some(_) => DepthProbe::Axis,
+        None if angle_deg > 0.0 => DepthProbe::Map,
+        None => DepthProbe::Axis,
+    };
     let sample_every = m.int("sample_every", &s::SAMPLE_EVERY)?.unwrap_or(s::DEFAULT_SAMPLE_EVERY);
     Ok(Measure {
         // The range check keeps it within u32.
@@ -128,5 +135,7 @@ pub(super) fn measure(root: &Sec<'_>) -> Result<Measure, SceneError> {
         column_radius: m.num("column_radius", &s::COLUMN_RADIUS)?.unwrap_or(s::DEFAULT_COLUMN_RADIUS),
         fill_fraction: m.num("fill_fraction", &s::FILL_FRACTION)?.unwrap_or(s::DEFAULT_FILL_FRACTION),
         front_quantile: m.num("front_quantile", &s::FRONT_QUANTILE)?.unwrap_or(s::DEFAULT_FRONT_QUANTILE),
+        depth_probe,
+        map_edge_a: m.num("map_edge_a", &s::MAP_EDGE_A)?.unwrap_or(s::DEFAULT_MAP_EDGE_A),
     })
 }
