@@ -256,10 +256,11 @@ fn scene_params(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>)
     if ex.is_replay() {
         let p = &ex.scene.projectile;
         ui.label(format!(
-            "{} ball of {:.2} mm at {} m/s into {}, {} particles",
+            "{} ball of {:.2} mm at {} m/s, {}° from the normal, into {}, {} particles",
             p.metal.name,
             p.diameter_mm,
             p.speed_m_s,
+            p.angle_deg,
             ex.scene.target.metal.name,
             ex.setup.system.pos.len()
         ));
@@ -278,6 +279,9 @@ fn scene_params(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>)
         ui.end_row();
         ui.label("speed");
         ui.add(egui::DragValue::new(&mut p.speed_m_s).range(1.0..=20000.0).speed(5.0).suffix(" m/s"));
+        ui.end_row();
+        ui.label("angle from the normal");
+        ui.add(egui::DragValue::new(&mut p.angle_deg).range(0.0..=80.0).speed(0.5).suffix("°"));
         ui.end_row();
         ui.label("ball particles");
         ui.add(egui::DragValue::new(&mut p.particles).range(13..=50_000_000).speed(5.0));

@@ -1,5 +1,5 @@
-//! The scene parameters the explorer's panel edits (metal, impact speed, ball particles, plate
-//! size, the energy effect) and how a "rebuild" turns them into a new, fully validated scene:
+//! The scene parameters the explorer's panel edits (metal, impact speed and angle, ball
+//! particles, plate size, the energy effect) and how a "rebuild" turns them into a new, fully validated scene:
 //! the scene file's text is re-read with the panel's values as overrides, so every range and
 //! rule of `crate::scene` applies, exactly as for `--set` on the command line.
 
@@ -13,6 +13,8 @@ pub struct SceneParams {
     pub metal: String,
     /// Impact speed, m/s.
     pub speed_m_s: f64,
+    /// Angle of incidence from the normal, degrees.
+    pub angle_deg: f64,
     /// Requested ball particles (sets the lattice spacing).
     pub particles: u32,
     /// Plate width and thickness, mm.
@@ -27,6 +29,7 @@ pub struct SceneParams {
 const MANAGED_KEYS: &[&str] = &[
     "projectile.metal",
     "projectile.speed_m_s",
+    "projectile.angle_deg",
     "projectile.particles",
     "target.metal",
     "target.width_mm",
@@ -41,6 +44,7 @@ impl SceneParams {
         Self {
             metal: scene.projectile.metal.name.clone(),
             speed_m_s: scene.projectile.speed_m_s,
+            angle_deg: scene.projectile.angle_deg,
             particles: scene.projectile.particles,
             width_mm: scene.target.width_mm,
             thickness_mm: scene.target.thickness_mm,
@@ -106,6 +110,10 @@ pub fn rebuild_scene(
     let mut set: Vec<String> = base_set.iter().filter(|s| !MANAGED_KEYS.contains(&key_of(s))).cloned().collect();
     set.push(format!("projectile.metal={}", quoted(&p.metal)));
     set.push(format!("projectile.speed_m_s={}", p.speed_m_s));
+    // Written only when set, so that a scene at normal incidence is rebuilt as it was.
+    if p.angle_deg != 0.0 {
+        set.push(format!("projectile.angle_deg={}", p.angle_deg));
+    }
     set.push(format!("projectile.particles={}", p.particles));
     set.push(format!("target.width_mm={}", p.width_mm));
     set.push(format!("target.thickness_mm={}", p.thickness_mm));
@@ -161,6 +169,7 @@ hardness_kgf_mm2 = 5
     fn new_values_apply_and_the_target_metal_follows() {
         let (_, mut p) = base();
         p.speed_m_s = 1500.0;
+        p.angle_deg = 30.0;
         p.metal = "lead".into();
         p.width_mm = 50.0;
         p.energy = true;
@@ -168,6 +177,7 @@ hardness_kgf_mm2 = 5
         let set = vec!["projectile.speed_m_s=900".to_string(), "run.max_steps=500".to_string()];
         let r = rebuild_scene(TEXT, "t.toml", &set, &[Effect::Displacement], &p).expect("rebuild");
         assert_eq!(r.projectile.speed_m_s, 1500.0);
+        assert_eq!(r.projectile.angle_deg, 30.0);
         assert_eq!(r.projectile.metal.name, "lead");
         assert_eq!(r.target.metal.name, "lead");
         assert_eq!(r.target.width_mm, 50.0);
