@@ -170,29 +170,23 @@ fn oblique_means(all: &[&Summary], summary: &mut Summary, stats: &mut ReplicaSta
         let v: Option<Vec<f64>> = all.iter().map(|s| f(s)).collect();
         v.map(|v| Moments::of(&v))
     };
-    if let Some(m) = moments(&|s| s.crater_length_d) {
-        summary.crater_length_d = Some(m.mean);
-        stats.crater_length_d_stderr = Some(m.stderr);
-    }
-    if let Some(m) = moments(&|s| s.crater_width_d) {
-        summary.crater_width_d = Some(m.mean);
-        stats.crater_width_d_stderr = Some(m.stderr);
-    }
-    if let Some(m) = moments(&|s| s.axis_h_over_d) {
-        summary.axis_h_over_d = Some(m.mean);
-        stats.axis_h_over_d_stderr = Some(m.stderr);
-    }
+    let put = |get: fn(&Summary) -> Option<f64>, mean: &mut Option<f64>, stderr: &mut Option<f64>| {
+        if let Some(m) = moments(&get) {
+            (*mean, *stderr) = (Some(m.mean), Some(m.stderr));
+        }
+    };
+    put(|s| s.crater_length_d, &mut summary.crater_length_d, &mut stats.crater_length_d_stderr);
+    put(|s| s.crater_width_d, &mut summary.crater_width_d, &mut stats.crater_width_d_stderr);
+    put(|s| s.axis_h_over_d, &mut summary.axis_h_over_d, &mut stats.axis_h_over_d_stderr);
+    put(|s| s.ricochet_mass_fraction, &mut summary.ricochet_mass_fraction, &mut stats.ricochet_mass_fraction_stderr);
+    put(
+        |s| s.ricochet_momentum_fraction,
+        &mut summary.ricochet_momentum_fraction,
+        &mut stats.ricochet_momentum_fraction_stderr,
+    );
     if let (Some(x), Some(y)) = (moments(&|s| s.deepest_at_d.map(|p| p[0])), moments(&|s| s.deepest_at_d.map(|p| p[1])))
     {
         summary.deepest_at_d = Some([x.mean, y.mean]);
-    }
-    if let Some(m) = moments(&|s| s.ricochet_mass_fraction) {
-        summary.ricochet_mass_fraction = Some(m.mean);
-        stats.ricochet_mass_fraction_stderr = Some(m.stderr);
-    }
-    if let Some(m) = moments(&|s| s.ricochet_momentum_fraction) {
-        summary.ricochet_momentum_fraction = Some(m.mean);
-        stats.ricochet_momentum_fraction_stderr = Some(m.stderr);
     }
 }
 
