@@ -250,3 +250,33 @@ fn an_oblique_impact_keeps_its_tangential_momentum() {
     // incidence, 1e-5 of |P0|).
     assert!((p1 - p0).length() / p0.length() < 1e-5, "momentum changed from {p0} to {p1}");
 }
+
+#[test]
+fn a_replica_set_reports_the_means_and_errors_of_the_map_and_the_ricochet() {
+    // Three replica summaries, from a committed oblique replica with its figures replaced.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/campaign/oblique/a0/replicas/00/summary.json");
+    let template: crater::run::Summary = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let runs: Vec<crater::statistics::ReplicaRun> = [(1.8, 0.2), (2.0, 0.3), (2.2, 0.4)]
+        .iter()
+        .enumerate()
+        .map(|(k, &(length, mass))| {
+            let mut s = template.clone();
+            s.crater_length_d = Some(length);
+            s.crater_width_d = Some(2.0);
+            s.ricochet_mass_fraction = Some(mass);
+            s.deepest_at_d = Some([0.1 * k as f64, 0.0]);
+            crater::statistics::ReplicaRun { index: k as u32, summary: s, samples: Vec::new(), outcome: None, reused: true }
+        })
+        .collect();
+    let set = crater::statistics::combine(runs, 1, &[]);
+    let (s, r) = (&set.summary, set.stats());
+    assert!((s.crater_length_d.unwrap() - 2.0).abs() < 1e-12);
+    assert!((r.crater_length_d_stderr.unwrap() - 0.2 / 3f64.sqrt()).abs() < 1e-12);
+    assert_eq!(r.crater_width_d_stderr, Some(0.0));
+    assert!((s.ricochet_mass_fraction.unwrap() - 0.3).abs() < 1e-12);
+    assert!((r.ricochet_mass_fraction_stderr.unwrap() - 0.1 / 3f64.sqrt()).abs() < 1e-12);
+    assert!((s.deepest_at_d.unwrap()[0] - 0.1).abs() < 1e-12);
+    // The table prints them with their errors.
+    let table = crater::report::summary_table(s);
+    assert!(table.contains("crater length x width") && table.contains("2.000 ± 0.115"), "{table}");
+}
