@@ -150,7 +150,7 @@ pub fn overlay_for(
     let mut lines = vec![
         OverlayLine::new(
             format!(
-                "{}: {} {} into {}, {} m/s, B = {:.1}",
+                "{}: {} {} into {}, {} m/s{}, B = {:.1}",
                 scene.name,
                 p.metal.name,
                 match p.shape {
@@ -159,6 +159,7 @@ pub fn overlay_for(
                 },
                 scene.target.metal.name,
                 p.speed_m_s,
+                if p.angle_deg > 0.0 { format!(" at {}° from the normal", p.angle_deg) } else { String::new() },
                 b
             ),
             format!("{} {} m/s B={:.1}", p.metal.name, p.speed_m_s, b),

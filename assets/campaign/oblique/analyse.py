@@ -27,17 +27,28 @@ def last_row(path):
     return dict(zip(head, map(float, lines[-1].split(','))))
 
 
-sets = {}
-for d in sorted(glob.glob(f'{base}/a*/'), key=lambda p: int(os.path.basename(p.rstrip('/'))[1:])):
-    reps = sorted(glob.glob(f'{d}/replicas/*/summary.json'))
-    if not reps:
-        continue
+def load(d):
     S = []
-    for r in reps:
+    for r in sorted(glob.glob(f'{d}/replicas/*/summary.json')):
         s = json.load(open(r))
         s['_last'] = last_row(os.path.join(os.path.dirname(r), 'depth.csv'))
         S.append(s)
-    sets[int(os.path.basename(d.rstrip('/'))[1:])] = S
+    return S
+
+
+# aNN: the angle on the quick plate; aNN-wK: the same on a plate K diameters wide.
+sets, wide = {}, {}
+for d in glob.glob(f'{base}/a*/'):
+    name = os.path.basename(d.rstrip('/'))
+    S = load(d)
+    if not S:
+        continue
+    if '-w' in name:
+        a, w = name[1:].split('-w')
+        wide[(int(a), float(w))] = S
+    else:
+        sets[int(name[1:])] = S
+sets = dict(sorted(sets.items()))
 
 
 def fmt(m):
@@ -46,8 +57,8 @@ def fmt(m):
 
 print('| angle | replicas settled | h/d (map, deepest) | axial column h/d (raw, last sample) | map − axis (raw, paired) | deepest at x/d | length/d | width/d | length/width | ricochet mass | ricochet momentum | escaped | steps/replica | wall s/replica |')
 print('|---:|---|---|---|---|---|---|---|---|---|---|---:|---:|---:|')
-h0 = None
-for angle, S in sets.items():
+rows = [(f'{a}°', S) for a, S in sets.items()] + [(f'{a}°, {w:g} d plate', S) for (a, w), S in sorted(wide.items())]
+for label, S in rows:
     st = [s for s in S if s['settled']]
     d_mm = st[0]['ball_diameter_mm']
     hd = ms([s['h_over_d'] for s in st])
@@ -62,7 +73,7 @@ for angle, S in sets.items():
     esc = sum(s['escaped'] for s in S) / len(S)
     steps = sum(s['steps'] for s in S) / len(S)
     wall = sum(s['wall_s'] for s in S) / len(S)
-    print(f'| {angle}° | {len(st)}/{len(S)} | {fmt(hd)} | {fmt(ax)} | {diff[0]:+.3f} ± {diff[1]:.3f} | {x[0]:+.3f} ± {x[1]:.3f} | {fmt(ln)} | {fmt(wd)} | {fmt(ratio)} | {fmt(rm)} | {fmt(rp)} | {esc:.0f} | {steps:.0f} | {wall:.0f} |')
+    print(f'| {label} | {len(st)}/{len(S)} | {fmt(hd)} | {fmt(ax)} | {diff[0]:+.3f} ± {diff[1]:.3f} | {x[0]:+.3f} ± {x[1]:.3f} | {fmt(ln)} | {fmt(wd)} | {fmt(ratio)} | {fmt(rm)} | {fmt(rp)} | {esc:.0f} | {steps:.0f} | {wall:.0f} |')
 
 print()
 if 0 in sets:
@@ -82,3 +93,19 @@ if 0 in sets:
         rw = ms([a['crater_width_d'] / b['crater_width_d'] for a, b in pairs])
         c = math.cos(math.radians(angle))
         print(f'| {angle}° ({len(pairs)} pairs) | {fmt(r)} | {c ** (2 / 3):.3f} | {c:.3f} | {fmt(rl)} | {fmt(rw)} |')
+
+for (angle, w), S in sorted(wide.items()):
+    if angle not in sets:
+        continue
+    narrow = {s['impact_offset_a'][0]: s for s in sets[angle] if s['settled']}
+    pairs = [(s, narrow[s['impact_offset_a'][0]]) for s in S if s['settled'] and s['impact_offset_a'][0] in narrow]
+    if len(pairs) < 2:
+        continue
+    print()
+    a = ms([p[0]['h_over_d'] for p in pairs])
+    b = ms([p[1]['h_over_d'] for p in pairs])
+    dd = ms([p[0]['h_over_d'] - p[1]['h_over_d'] for p in pairs])
+    comb = math.hypot(a[1], b[1])
+    print(f'Plate-size check at {angle}°: the {w:g} d plate gives h/d {fmt(a)} against the quick plate\'s {fmt(b)} over the same {len(pairs)} impact points: '
+          f'{dd[0]:+.3f} ± {dd[1]:.3f} paired ({100 * dd[0] / b[0]:+.1f}%, {abs(a[0] - b[0]) / comb:.1f} combined SE); '
+          + ', '.join(f"{k} {ms([p[0][k] - p[1][k] for p in pairs])[0]:+.3f} ± {ms([p[0][k] - p[1][k] for p in pairs])[1]:.3f}" for k in ['crater_length_d', 'crater_width_d', 'ricochet_mass_fraction']) + ' (paired differences).')
