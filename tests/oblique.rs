@@ -265,7 +265,13 @@ fn a_replica_set_reports_the_means_and_errors_of_the_map_and_the_ricochet() {
             s.crater_width_d = Some(2.0);
             s.ricochet_mass_fraction = Some(mass);
             s.deepest_at_d = Some([0.1 * k as f64, 0.0]);
-            crater::statistics::ReplicaRun { index: k as u32, summary: s, samples: Vec::new(), outcome: None, reused: true }
+            crater::statistics::ReplicaRun {
+                index: k as u32,
+                summary: s,
+                samples: Vec::new(),
+                outcome: None,
+                reused: true,
+            }
         })
         .collect();
     let set = crater::statistics::combine(runs, 1, &[]);

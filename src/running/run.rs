@@ -342,12 +342,11 @@ fn run_inner(
     // What the effects record, each through its own recorder.
     let mut recorders: Vec<(Effect, Box<dyn Recorder>)> =
         sys.effects.iter().filter_map(|e| Some((*e, e.descriptor().recorder(scene, setup)?))).collect();
-    let mut columns: Vec<Column> = recorders.iter().flat_map(|r| r.1.columns().iter().copied()).collect();
-    let mut tracker = Tracker::new(scene, setup)?;
+    // Then the floor map's, with the map probe.
     let map = sys.probe.and_then(|p| p.map).is_some();
-    if map {
-        columns.extend_from_slice(MAP_COLUMNS);
-    }
+    let columns: Vec<Column> =
+        recorders.iter().flat_map(|r| r.1.columns()).chain(if map { MAP_COLUMNS } else { &[] }).copied().collect();
+    let mut tracker = Tracker::new(scene, setup)?;
     let start = Instant::now();
     let mut sim = Simulation::new(ctx.clone(), sys)?;
     let mut samples = Vec::new();
@@ -356,13 +355,7 @@ fn run_inner(
     // advance that followed it.
     let mut resumed = false;
     if let Some((host, device)) = checkpointing.as_mut().and_then(|c| c.resume.take()) {
-        sim.restore(&device)?;
-        tracker.set_state(host.tracker);
-        samples = host.samples;
-        for (_, r) in &mut recorders {
-            r.set_state(&host.effects)?;
-        }
-        wall_before = host.wall_s;
+        wall_before = restore(&mut sim, &mut tracker, &mut samples, &mut recorders, host, &device)?;
         resumed = true;
     }
     let every_ck = checkpointing.as_ref().and_then(|c| c.every_us).map(|us| units.from_us(us));
@@ -383,9 +376,7 @@ fn run_inner(
             for (_, r) in &mut recorders {
                 r.observe(&mut at, &mut ds)?;
             }
-            if let Some(m) = tracker.last_map() {
-                ds.columns.extend([m.length, m.width, m.at[0], m.at[1], m.axis].map(|x| units.length_mm(x)));
-            }
+            ds.columns.extend(tracker.last_map().iter().flat_map(|m| map_values(m, units)));
             let elapsed = start.elapsed().as_secs_f64();
             on_progress(&Progress {
                 sample: ds.clone(),
@@ -413,12 +404,8 @@ fn run_inner(
     for (_, r) in &mut recorders {
         r.finish(&mut sim, &last)?;
     }
-    let ricochet = if map || scene.projectile.angle_deg > 0.0 {
-        let surface_z = tracker.last_depths().map_or(0.0, |(d, _)| d.surface_z);
-        Some(ricochet(&sim.read_positions()?, &sim.read_velocities()?, surface_z, sys.cutoff, setup.info.speed))
-    } else {
-        None
-    };
+    let ricochet =
+        if map || scene.projectile.angle_deg > 0.0 { Some(ricochet_at_end(&sim, &tracker, setup)?) } else { None };
     if let Some(w) = watcher.as_mut() {
         (w.watch)(&sim, units.time_us(sim.time()), &last, true)?;
     }
@@ -430,10 +417,8 @@ fn run_inner(
     for (_, r) in &recorders {
         r.summarise(&last, &mut summary);
     }
-    if let Some((mass, momentum)) = ricochet {
-        summary.ricochet_mass_fraction = Some(mass);
-        summary.ricochet_momentum_fraction = Some(momentum);
-    }
+    (summary.ricochet_mass_fraction, summary.ricochet_momentum_fraction) =
+        (ricochet.map(|r| r.0), ricochet.map(|r| r.1));
     let mut out = RunOutcome { summary, samples, columns, files: Vec::new() };
     out.files = recorders.iter().flat_map(|r| r.1.files(&out)).collect();
     Ok(out)
@@ -449,6 +434,37 @@ pub const MAP_COLUMNS: &[Column] = &[
     Column { name: "deepest_y", unit: "mm" },
     Column { name: "axis_depth", unit: "mm" },
 ];
+
+/// Puts a checkpoint's state back (the device's buffers, the tracker, the samples, the
+/// recorders' states) and returns the wall time the run had taken until then, s.
+fn restore(
+    sim: &mut Simulation,
+    tracker: &mut Tracker,
+    samples: &mut Vec<DepthSample>,
+    recorders: &mut [(Effect, Box<dyn Recorder>)],
+    host: RunState,
+    device: &crate::sim::SimState,
+) -> Result<f64> {
+    sim.restore(device)?;
+    tracker.set_state(host.tracker);
+    *samples = host.samples;
+    for (_, r) in recorders.iter_mut() {
+        r.set_state(&host.effects)?;
+    }
+    Ok(host.wall_s)
+}
+
+/// The values of [`MAP_COLUMNS`] for one sample's floor map, mm.
+fn map_values(m: &depth::MapFloor, units: &crate::units::Units) -> [f64; 5] {
+    [m.length, m.width, m.at[0], m.at[1], m.axis].map(|x| units.length_mm(x))
+}
+
+/// [`ricochet`] of the simulation's state, measured from the last sample's surface.
+fn ricochet_at_end(sim: &Simulation, tracker: &Tracker, setup: &Setup) -> Result<(f64, f64)> {
+    let surface_z = tracker.last_depths().map_or(0.0, |(d, _)| d.surface_z);
+    let (pos, vel) = (sim.read_positions()?, sim.read_velocities()?);
+    Ok(ricochet(&pos, &vel, surface_z, setup.system.cutoff, setup.info.speed))
+}
 
 /// The ricochet at the end of a run: the shares of the projectile's particles, and of its
 /// initial momentum (`n_ball` particles at `speed`, a/tau), carried by those that leave
