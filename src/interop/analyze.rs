@@ -33,15 +33,16 @@ impl Default for AnalyzeSpec {
     }
 }
 
-/// What frame 0 fixes: the shift into crater's frame (axis through the ball's centre, the
-/// plate's top layer at z = 0), which particles are ball, and the surface-reference band.
+/// What frame 0 fixes: the shift into crater's frame (the axis through the ball's centre, or
+/// at an angle through the point where its path meets the plate, the plate's top layer at z =
+/// 0), which particles are ball, and the surface-reference band.
 struct Reference {
     shift: [f64; 3],
     ball: Vec<bool>,
     surface_ref: Vec<bool>,
 }
 
-fn reference(frame: &Frame, spec: &AnalyzeSpec, nn: f64, path: &Path) -> Result<Reference> {
+fn reference(frame: &Frame, spec: &AnalyzeSpec, nn: f64, angle_deg: f64, path: &Path) -> Result<Reference> {
     let s = spec.length_a;
     let ball: Vec<bool> = frame.types.iter().map(|t| *t == spec.ball_type).collect();
     let n_ball = ball.iter().filter(|b| **b).count();
@@ -53,17 +54,23 @@ fn reference(frame: &Frame, spec: &AnalyzeSpec, nn: f64, path: &Path) -> Result<
             ball.len()
         )));
     }
-    let (mut cx, mut cy) = (0.0, 0.0);
+    let (mut cx, mut cy, mut cz) = (0.0, 0.0, 0.0);
     let mut top = f64::MIN;
     for (p, b) in frame.pos.iter().zip(&ball) {
         if *b {
             cx += p[0] * s;
             cy += p[1] * s;
+            cz += p[2] * s;
         } else {
             top = top.max(p[2] * s);
         }
     }
-    let shift = [-cx / n_ball as f64, -cy / n_ball as f64, -top];
+    let (mut cx, cy, cz) = (cx / n_ball as f64, cy / n_ball as f64, cz / n_ball as f64);
+    if angle_deg > 0.0 {
+        // At an angle the axis is where the ball's path meets the plate's top.
+        cx += (cz - top) * angle_deg.to_radians().tan();
+    }
+    let shift = [-cx, -cy, -top];
     let at = |p: &[f64; 3]| [p[0] * s + shift[0], p[1] * s + shift[1], p[2] * s + shift[2]];
     let half_width = frame.pos.iter().zip(&ball).filter(|(_, b)| !**b).map(|(p, _)| {
         let q = at(p);
@@ -140,7 +147,7 @@ pub fn analyze_frames(
     let setup = setup::build(scene)?;
     let mut frames = frames.into_iter();
     let first = frames.next().ok_or_else(|| Error::Input(format!("{}: no frames", path.display())))??;
-    let r = reference(&first, spec, setup.info.nn, path)?;
+    let r = reference(&first, spec, setup.info.nn, scene.projectile.angle_deg, path)?;
     let first_ids = first.ids.clone();
     let mut first_index: Option<std::collections::HashMap<_, usize>> = None;
     let mut tracker = Tracker::new(scene, &setup)?;
