@@ -291,8 +291,7 @@ pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
     let plate_half_width = ext.plate_half_width;
     let (gap, centre_z) = ext.gap_and_centre(scene);
     let dir = direction(angle);
-    // At an angle the projectile starts uprange, so that its path meets the plate's centre.
-    let centre_x = if angle == 0.0 { 0.0 } else { centre_z * dir.x / dir.z };
+    let centre_x = start_centre_x(centre_z, angle);
     let ball_left = ball.iter().map(|p| p.x).fold(f64::MAX, f64::min) + centre_x;
     if ball_left < -plate_half_width {
         return Err(misses_plate(scene, d, nn, plate_half_width, ball_left));
@@ -377,9 +376,18 @@ pub fn direction(angle_deg: f64) -> DVec3 {
 fn start_x(scene: &Scene, d: f64, nn: f64, angle_deg: f64) -> f64 {
     let ball = projectile_sites(scene.projectile.shape, d, nn, angle_deg);
     let low = ball.iter().map(|p| p.z).fold(0.0, f64::min);
+    ball.iter().map(|p| p.x).fold(f64::MAX, f64::min) + start_centre_x(scene.gap_a() - low, angle_deg)
+}
+
+/// The x of the projectile's centre at the start, a, for a centre `centre_z` above the plate's
+/// top: at an angle it starts uprange, so that its path meets the plate's centre (0 at normal
+/// incidence).
+fn start_centre_x(centre_z: f64, angle_deg: f64) -> f64 {
+    if angle_deg == 0.0 {
+        return 0.0;
+    }
     let dir = direction(angle_deg);
-    let centre_x = (scene.gap_a() - low) * dir.x / dir.z;
-    ball.iter().map(|p| p.x).fold(f64::MAX, f64::min) + centre_x
+    centre_z * dir.x / dir.z
 }
 
 /// The refusal of an angle at which the projectile would start beyond the plate's edge (its
