@@ -2,7 +2,9 @@
 // kinetic energy of the particles CLUSTER t .. CLUSTER t + CLUSTER - 1 (every particle,
 // escaped ones too) and the potential energy of the members of cluster t over their listed
 // neighbours at the current positions (half of each pair, minus params.energy_shift per pair
-// for the shifted potential). An overflowed cluster walks the cells of the last build.
+// for the shifted potential). An overflowed cluster walks the cells of the last build. With
+// two metals (`two_materials`) each particle's kinetic energy has its body's mass (the flags
+// in pos_ref) and each pair its bond energy.
 //#include common/params.wgsl
 //#include common/nlist.wgsl
 
@@ -29,6 +31,19 @@ fn pair_energy(pi: vec3<f32>, pj: vec3<f32>) -> f32 {
     return 0.0;
 }
 
+//#if two_materials
+// pair_energy with two metals: a bond of a particle of body bi with the one at q.
+fn pair_energy_e(pi: vec3<f32>, bi: u32, q: vec4<f32>) -> f32 {
+    let d = pi - q.xyz;
+    let r2 = dot(d, d);
+    if r2 < params.rc2 && r2 > 0.0 {
+        let s6 = 1.0 / (r2 * r2 * r2);
+        return 0.5 * bond_energy(bi, body_of(q), params) * (s6 * (s6 - 2.0) - params.energy_shift);
+    }
+    return 0.0;
+}
+//#endif
+
 // Potential energy of the particle i at pi (sorted slot t) in cluster c.
 fn member(c: u32, t: u32, count: u32) -> f32 {
     let i = sorted[t];
@@ -36,6 +51,9 @@ fn member(c: u32, t: u32, count: u32) -> f32 {
         return 0.0;
     }
     let pi = pos_sorted[t].xyz;
+//#if two_materials
+    let bi = body_of(pos_sorted[t]);
+//#endif
     var pe = 0.0;
     if count != NL_OVERFLOW {
         var w = 0u;
@@ -51,7 +69,11 @@ fn member(c: u32, t: u32, count: u32) -> f32 {
             }
             let s = base + 32u * (w % NL_WORDS) + countTrailingZeros(m);
             m &= m - 1u;
+//#if two_materials
+            pe += pair_energy_e(pi, bi, pos_sorted[s]);
+//#else
             pe += pair_energy(pi, pos_sorted[s].xyz);
+//#endif
         }
     } else {
         let ck = cell_coords(pos_ref[i].xyz, params);
@@ -61,7 +83,11 @@ fn member(c: u32, t: u32, count: u32) -> f32 {
                 let row = cell_index(vec3<i32>(ck.x, ck.y + dy, ck.z + dz), params);
                 let s1 = cell_start[(row + 2u) * sb];
                 for (var s = cell_start[(row - 1u) * sb]; s < s1; s++) {
+//#if two_materials
+                    pe += pair_energy_e(pi, bi, pos_sorted[s]);
+//#else
                     pe += pair_energy(pi, pos_sorted[s].xyz);
+//#endif
                 }
             }
         }
@@ -79,7 +105,11 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         let i = c * CLUSTER + k;
         if i < params.n_particles {
             let v = vel[i].xyz;
+//#if two_materials
+            ke += 0.5 * body_mass(body_of(pos_ref[i]), params) * dot(v, v);
+//#else
             ke += 0.5 * dot(v, v);
+//#endif
         }
     }
     let t0 = c * CLUSTER;

@@ -12,6 +12,10 @@
 // 8), which stay in registers once inlined, as 8 named variables did (same time): on lavapipe
 // an array indexed in the inner loop went to memory and cost 45% more time. force.w counts the
 // neighbours within params.coord_r2 (for the renderer's culling).
+//
+// With two metals (`two_materials`) each pair's force is scaled by its bond energy and each
+// sum divided by the member's mass, as in lj_force.wgsl (`force` holds accelerations); with
+// one metal the section is not compiled and the stage is the one-metal kernel, line for line.
 //#include common/params.wgsl
 //#include common/nlist.wgsl
 
@@ -35,6 +39,9 @@ fn put(i: u32, f: vec4<f32>) {
 struct Members {
     p0: vec3<f32>, p1: vec3<f32>, p2: vec3<f32>, p3: vec3<f32>,
     p4: vec3<f32>, p5: vec3<f32>, p6: vec3<f32>, p7: vec3<f32>,
+//#if two_materials
+    b0: u32, b1: u32, b2: u32, b3: u32, b4: u32, b5: u32, b6: u32, b7: u32,
+//#endif
 }
 
 struct Forces {
@@ -54,6 +61,22 @@ fn add8(pj: vec3<f32>, m: Members, f: ptr<function, Forces>, rc2: f32) {
     (*f).f7 += lj_pair(m.p7, pj, rc2);
 }
 
+//#if two_materials
+// add8 with two metals: a neighbour with flags (q.w) adds bond-energy-scaled forces.
+fn add8_e(q: vec4<f32>, m: Members, f: ptr<function, Forces>, rc2: f32) {
+    let pj = q.xyz;
+    let bj = body_of(q);
+    (*f).f0 += lj_pair_e(m.p0, pj, rc2, bond_energy(m.b0, bj, params));
+    (*f).f1 += lj_pair_e(m.p1, pj, rc2, bond_energy(m.b1, bj, params));
+    (*f).f2 += lj_pair_e(m.p2, pj, rc2, bond_energy(m.b2, bj, params));
+    (*f).f3 += lj_pair_e(m.p3, pj, rc2, bond_energy(m.b3, bj, params));
+    (*f).f4 += lj_pair_e(m.p4, pj, rc2, bond_energy(m.b4, bj, params));
+    (*f).f5 += lj_pair_e(m.p5, pj, rc2, bond_energy(m.b5, bj, params));
+    (*f).f6 += lj_pair_e(m.p6, pj, rc2, bond_energy(m.b6, bj, params));
+    (*f).f7 += lj_pair_e(m.p7, pj, rc2, bond_energy(m.b7, bj, params));
+}
+//#endif
+
 @compute @workgroup_size(64)
 fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec3<u32>,
         @builtin(local_invocation_index) lid: u32) {
@@ -63,6 +86,21 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         return;
     }
     let rc2 = params.rc2;
+//#if two_materials
+    let q0 = pos_sorted[t0];
+    let q1 = pos_sorted[t0 + 1u];
+    let q2 = pos_sorted[t0 + 2u];
+    let q3 = pos_sorted[t0 + 3u];
+    let q4 = pos_sorted[t0 + 4u];
+    let q5 = pos_sorted[t0 + 5u];
+    let q6 = pos_sorted[t0 + 6u];
+    let q7 = pos_sorted[t0 + 7u];
+    let m = Members(
+        q0.xyz, q1.xyz, q2.xyz, q3.xyz, q4.xyz, q5.xyz, q6.xyz, q7.xyz,
+        body_of(q0), body_of(q1), body_of(q2), body_of(q3),
+        body_of(q4), body_of(q5), body_of(q6), body_of(q7),
+    );
+//#else
     let m = Members(
         pos_sorted[t0].xyz,
         pos_sorted[t0 + 1u].xyz,
@@ -73,6 +111,7 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         pos_sorted[t0 + 6u].xyz,
         pos_sorted[t0 + 7u].xyz,
     );
+//#endif
     let zero = vec4<f32>(0.0);
     var f = Forces(zero, zero, zero, zero, zero, zero, zero, zero);
     let ia = sorted[2u * c];
@@ -83,10 +122,17 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
         let groups = (count + NL_GROUP - 1u) / NL_GROUP;
         for (var g = 0u; g < groups; g++) {
             let js = nl_list[blocked(c, g, per)];
+//#if two_materials
+            add8_e(pos_sorted[js.x], m, &f, rc2);
+            add8_e(pos_sorted[js.y], m, &f, rc2);
+            add8_e(pos_sorted[js.z], m, &f, rc2);
+            add8_e(pos_sorted[js.w], m, &f, rc2);
+//#else
             add8(pos_sorted[js.x].xyz, m, &f, rc2);
             add8(pos_sorted[js.y].xyz, m, &f, rc2);
             add8(pos_sorted[js.z].xyz, m, &f, rc2);
             add8(pos_sorted[js.w].xyz, m, &f, rc2);
+//#endif
         }
     } else {
         // The union of the members' 27 cells at the last build (their cells from pos_ref; a
@@ -110,11 +156,25 @@ fn main(@builtin(workgroup_id) wid: vec3<u32>, @builtin(num_workgroups) nwg: vec
                 let row = cell_index(vec3<i32>(0, c0.y + dy, c0.z + dz), params);
                 let s1 = cell_start[(row + u32(x1) + 2u) * sb];
                 for (var s = cell_start[(row + u32(x0) - 1u) * sb]; s < s1; s++) {
+//#if two_materials
+                    add8_e(pos_sorted[s], m, &f, rc2);
+//#else
                     add8(pos_sorted[s].xyz, m, &f, rc2);
+//#endif
                 }
             }
         }
     }
+//#if two_materials
+    f.f0 = per_mass(f.f0, m.b0, params);
+    f.f1 = per_mass(f.f1, m.b1, params);
+    f.f2 = per_mass(f.f2, m.b2, params);
+    f.f3 = per_mass(f.f3, m.b3, params);
+    f.f4 = per_mass(f.f4, m.b4, params);
+    f.f5 = per_mass(f.f5, m.b5, params);
+    f.f6 = per_mass(f.f6, m.b6, params);
+    f.f7 = per_mass(f.f7, m.b7, params);
+//#endif
     put(ia.x, f.f0);
     put(ia.y, f.f1);
     put(ia.z, f.f2);

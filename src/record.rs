@@ -91,13 +91,40 @@ pub enum StopReason {
     MaxSteps,
 }
 
+/// A ball of another metal than the plate's, in summary.json.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TwoMetals {
+    pub target_metal: String,
+    /// `model.mixing`: "geometric", "arithmetic" or "harmonic".
+    pub mixing: String,
+    /// Ball over plate: density ρ_p/ρ_t and hardness H_p/H_t (the ball particle's mass and
+    /// bond energy in the plate's units).
+    pub density_ratio: f64,
+    pub hardness_ratio: f64,
+    /// The ball-plate bond energy over the plate's, E_bp/E_t (the mixing rule's).
+    pub cross_energy_ratio: f64,
+    /// B_t = ρ_t v² / H_t, the plate's own impact parameter (`b` is ρ_p v² / H_t).
+    pub b_target: f64,
+    /// A ball particle's mass, kg, and the ball-ball and ball-plate bond energies, J
+    /// (`mass_kg` and `energy_j` are the plate's).
+    pub ball_mass_kg: f64,
+    pub ball_energy_j: f64,
+    pub cross_energy_j: f64,
+}
+
 /// The run's summary (also written as summary.json).
 #[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub struct Summary {
     pub scene: String,
+    /// The projectile's metal (the plate's too unless `two_metals` names another).
     pub metal: String,
+    /// Ball and plate of different metals: the plate's metal and how the two differ (absent
+    /// for one metal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub two_metals: Option<TwoMetals>,
     pub speed_m_s: f64,
-    /// B = rho v^2 / H.
+    /// B = rho v^2 / H: the projectile's density over the target's hardness (the paper's B
+    /// with one metal).
     pub b: f64,
     pub ball_particles_requested: u32,
     pub ball_particles: usize,

@@ -1,6 +1,8 @@
 //! The one place that converts between physical units (SI, mm, µs, kgf/mm²) and the reduced
-//! units of the simulation: length a (the LJ bond length), energy E (the binding energy),
-//! mass m (one particle), time tau = a sqrt(m/E). Nothing else in the crate converts.
+//! units of the simulation: length a (the LJ bond length), energy E (the plate's binding
+//! energy), mass m (one plate particle), time tau = a sqrt(m/E). Nothing else in the crate
+//! converts. With one metal ball and plate particles are alike; with two, the ball's mass and
+//! energies in these units are a [`BallMaterial`].
 //!
 //! This module depends on nothing else in the crate: the scene reaches it through
 //! [`Units::new`] (`Units::from_scene` is written beside the scene types).
@@ -90,6 +92,25 @@ impl Units {
     }
     pub fn energy_j(&self, e: f64) -> f64 {
         e * self.energy_j
+    }
+}
+
+/// A ball of another metal than the plate's, in the plate's units (the plate's particles have
+/// m = E = 1): a ball particle's mass, the ball-ball bond energy and the ball-plate one. Both
+/// bodies share the lattice spacing a, and each body's E is κ H V_p with its own hardness, so
+/// the mass is ρ_ball / ρ_plate, the energy H_ball / H_plate, and the cross energy the
+/// mixing rule's (docs/model.md, "Two metals").
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct BallMaterial {
+    pub mass: f64,
+    pub energy: f64,
+    pub cross_energy: f64,
+}
+
+impl BallMaterial {
+    /// From the density and hardness ratios, ball over plate, and the mixed cross energy.
+    pub fn new(density_ratio: f64, hardness_ratio: f64, cross_energy: f64) -> Self {
+        Self { mass: density_ratio, energy: hardness_ratio, cross_energy }
     }
 }
 

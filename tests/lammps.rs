@@ -4,7 +4,9 @@
 //! run, on the CPU for the dump) and the same fixed step, so the samples fall at the same
 //! times. Asserted: the projectile front agrees within 2% of d at every sample of the first
 //! transit (contact until the ball has gone one diameter further). The dump is then replayed
-//! with `crater render --replay`.
+//! with `crater render --replay`. A second case does the same with two metals (steel into
+//! aluminium: per-type masses and `pair_coeff`), and `crater analyze` refuses its dump with a
+//! scene of one metal.
 //!
 //! LAMMPS comes from `CRATER_LAMMPS_VENV` (a venv with `lammps[mpi]==2025.7.22.4.0`), else from
 //! `target/lammps-venv`, which the test creates with `python3 -m venv` and pip if it is missing.
@@ -95,33 +97,34 @@ fn depth_rows(path: &Path) -> Vec<(u64, f64, f64, f64)> {
         .collect()
 }
 
-#[test]
-fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
+/// Exports `tests/scenes/good/minimal.toml` with `extra` overrides (on top of a small fixed-step
+/// set-up: about 5000 particles, 0.005 T0, 40 µs), runs the deck with LAMMPS, analyzes its dump
+/// and runs crater on the same scene; asserts that the fronts agree within 0.02 d over the
+/// first transit. Returns the scratch folder (deck/, analysed/, crater/) and the overrides.
+fn exported_run_agrees(name: &str, extra: &[&str]) -> (PathBuf, Vec<String>) {
     let (lmp, lib) = lammps();
-    let tmp = std::env::temp_dir().join(format!("crater-lammps-{}", std::process::id()));
+    let tmp = std::env::temp_dir().join(format!("crater-lammps-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&tmp);
     let (deck, analysed, ours) = (tmp.join("deck"), tmp.join("analysed"), tmp.join("crater"));
     // About 5000 particles, a fixed step of 0.005 T0, 40 µs (through contact and one transit).
-    let set = [
-        "--set",
+    let set_owned: Vec<String> = [
         "projectile.particles=60",
-        "--set",
         "integrator.kind=fixed",
-        "--set",
         "integrator.step_fraction=0.005",
-        "--set",
         "run.stop=end_time",
-        "--set",
         "run.end_us=40",
-        "--set",
         "measure.sample_every=10",
-        "--set",
         "effects=[\"absorbing_boundary\"]",
-    ];
+    ]
+    .iter()
+    .chain(extra)
+    .flat_map(|s| ["--set".to_string(), s.to_string()])
+    .collect();
+    let set_ref: Vec<&str> = set_owned.iter().map(String::as_str).collect();
+    let set = &set_ref[..];
     let mut args = vec!["export", "lammps", "tests/scenes/good/minimal.toml", deck.to_str().unwrap()];
-    args.extend_from_slice(&set);
+    args.extend_from_slice(set);
     crater(&args);
-
     let t = std::time::Instant::now();
     let out = Command::new(&lmp)
         .args(["-in", "in.crater.lmp", "-log", "log.lammps"])
@@ -146,11 +149,11 @@ fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
         "--out",
         analysed.to_str().unwrap(),
     ];
-    args.extend_from_slice(&set);
+    args.extend_from_slice(set);
     crater(&args);
     let t = std::time::Instant::now();
     let mut args = vec!["run", "tests/scenes/good/minimal.toml", "-q", "--out", ours.to_str().unwrap()];
-    args.extend_from_slice(&set);
+    args.extend_from_slice(set);
     crater(&args);
     let crater_s = t.elapsed().as_secs_f64();
 
@@ -163,7 +166,7 @@ fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
     // Contact: the first crater sample with the front below the surface.
     let contact = c.iter().find(|r| r.2 > 0.0).expect("contact within the run").1;
     let transit_end = contact + d_mm / speed_mm_us;
-    eprintln!("LAMMPS {lammps_s:.1} s, crater {crater_s:.1} s; contact {contact:.2} µs, first transit until {transit_end:.2} µs");
+    eprintln!("{name}: LAMMPS {lammps_s:.1} s, crater {crater_s:.1} s; contact {contact:.2} µs, first transit until {transit_end:.2} µs");
     eprintln!("| step | t, µs | front/d LAMMPS | front/d crater | h/d LAMMPS | h/d crater |");
     let mut compared = 0;
     let mut worst: f64 = 0.0;
@@ -179,6 +182,15 @@ fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
     assert!(compared >= 10, "only {compared} samples in the first transit");
     assert!(worst <= 0.02, "the projectile fronts differ by {worst:.4} d (allowed 0.02 d)");
 
+    let owned = set.iter().map(|s| s.to_string()).collect();
+    (tmp, owned)
+}
+
+#[test]
+fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
+    let (tmp, set) = exported_run_agrees("one", &[]);
+    let set: Vec<&str> = set.iter().map(String::as_str).collect();
+    let dump = tmp.join("deck/dump.lammpstrj");
     // The LAMMPS run replayed: `render --replay` draws its frames (the depth from the analysis
     // of them), and its last frame shows the plate (blue) with the ball (orange) in it.
     let replayed = tmp.join("replayed");
@@ -196,6 +208,33 @@ fn an_exported_scene_run_by_lammps_gives_crater_s_front_depth() {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
+#[test]
+fn a_two_metal_deck_run_by_lammps_agrees_and_analyze_checks_its_materials() {
+    // Steel into aluminium: the ball's type has mass 7850/2700 and bond energy 167/26, its
+    // bonds with the plate the geometric mean of the two.
+    let extra = ["projectile.metal=steel", "target.metal=aluminium", "projectile.speed_m_s=1000"];
+    let (tmp, set) = exported_run_agrees("two", &extra);
+    let deck = tmp.join("deck");
+    let m = crater::interop::lammps::read_deck_materials(&deck, 2).unwrap().expect("the deck's materials");
+    let (mass, energy) = (7850.0 / 2700.0, 167.0 / 26.0);
+    assert_eq!(m.mass, [1.0, mass], "{m:?}");
+    assert_eq!(m.energy, Some([1.0, f64::sqrt(energy), energy]), "{m:?}");
+    // The same dump analyzed with the scene of one metal (steel into steel) is refused.
+    let mut set: Vec<&str> = set.iter().map(String::as_str).collect();
+    set.extend(["--set", "target.metal=steel"]);
+    let dump = deck.join("dump.lammpstrj");
+    let mut args = vec!["analyze", dump.to_str().unwrap(), "--scene", "tests/scenes/good/minimal.toml"];
+    let wrong = tmp.join("wrong");
+    args.extend(["--out", wrong.to_str().unwrap()]);
+    args.extend_from_slice(&set);
+    let out = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("data.lmp") && err.contains("the ball's mass") && err.contains("another material"), "{err}");
+    assert!(!wrong.exists(), "a refused analysis wrote {}", wrong.display());
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
 /// What ASE reads from a dump (`ase.io.read`, the last frame): atom count, chemical symbols,
 /// the `body` column's counts (extended XYZ) and the first atom's position.
 fn ase_read(py: &Path, file: &Path, format: &str) -> serde_json::Value {
@@ -207,6 +246,7 @@ body = a.arrays.get("body")
 print(json.dumps({
     "n": len(a),
     "symbols": sorted(set(a.get_chemical_symbols())),
+    "counts": dict(collections.Counter(a.get_chemical_symbols())),
     "body": dict(collections.Counter(body.tolist())) if body is not None else None,
     "first": a.positions[0].tolist(),
 }))
@@ -236,10 +276,15 @@ fn ase_reads_crater_s_dumps_with_chemical_symbols() {
         "--dump-every-us",
         "1",
     ];
-    for (format, units) in [("xyz", "mm"), ("lammps", "a")] {
-        let out = tmp.join(format);
+    // And a steel ball into an aluminium plate: each body its metal's symbol.
+    let cases = [("xyz", "mm", "Fe"), ("lammps", "a", "Fe"), ("xyz", "mm", "Al"), ("lammps", "a", "Al")];
+    for (format, units, plate_symbol) in cases {
+        let out = tmp.join(format!("{format}-{plate_symbol}"));
         let mut args = vec!["run", "scenes/quick.toml", "-q", "--out", out.to_str().unwrap()];
         args.extend_from_slice(&tiny);
+        if plate_symbol == "Al" {
+            args.extend_from_slice(&["--set", "target.metal=\"aluminium\""]);
+        }
         args.extend_from_slice(&["--dump-format", format, "--dump-units", units]);
         crater(&args);
         let summary: serde_json::Value =
@@ -253,7 +298,11 @@ fn ase_reads_crater_s_dumps_with_chemical_symbols() {
         let got = ase_read(&py, last, ase_format);
         eprintln!("{format}: ASE read {got}");
         assert_eq!(got["n"].as_u64(), Some(ball + plate), "{got}");
-        assert_eq!(got["symbols"], serde_json::json!(["Fe"]), "{got}");
+        if plate_symbol == "Fe" {
+            assert_eq!(got["symbols"], serde_json::json!(["Fe"]), "{got}");
+        } else {
+            assert_eq!(got["counts"], serde_json::json!({"Fe": ball, "Al": plate}), "{got}");
+        }
         if format == "xyz" {
             assert_eq!(got["body"], serde_json::json!({"ball": ball, "plate": plate}), "{got}");
             // The first atom line's position, as crater wrote it (in mm).

@@ -92,6 +92,17 @@ fn lj_pair(pi: vec3<f32>, pj: vec3<f32>, rc2: f32) -> vec4<f32> {
     return vec4<f32>(d * select(0.0, 12.0 * inv2 * s6 * (s6 - 1.0), near), close);
 }
 
+// lj_pair for a bond of energy e (two metals); the count in w is not scaled.
+fn lj_pair_e(pi: vec3<f32>, pj: vec3<f32>, rc2: f32, e: f32) -> vec4<f32> {
+    let d = pi - pj;
+    let r2 = dot(d, d);
+    let near = r2 < rc2 && r2 > 0.0;
+    let inv2 = 1.0 / select(1.0, r2, near);
+    let s6 = inv2 * inv2 * inv2;
+    let close = select(0.0, 1.0, r2 < params.coord_r2 && r2 > 0.0);
+    return vec4<f32>(d * select(0.0, e * 12.0 * inv2 * s6 * (s6 - 1.0), near), close);
+}
+
 // Whether a sorted slot's position is a real particle's (not padding).
 fn is_real(p: vec3<f32>) -> bool {
     return p.x < 0.5 * PAD_POS;

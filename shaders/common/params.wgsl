@@ -1,6 +1,8 @@
 // Shared declarations for every simulation stage. The host's SimParams (src/sim/params.rs) is
 // checked against this layout by tests/bindings.rs.
-// Units are reduced: length a, energy E, mass m (all particles have m = 1), time tau.
+// Units are reduced: length a, the plate's bond energy E and particle mass m, time tau. With
+// one metal every particle has m = 1 and every bond E = 1; with two (the `two_materials`
+// sections) the ball's differ (ball_mass, ball_energy, cross_energy below).
 
 struct SimParams {
     n_particles: u32,
@@ -39,6 +41,13 @@ struct SimParams {
     map_nx: u32,
     map_inv_cell: f32,
     map_half: f32,
+    // Two metals (read only in the stages' `two_materials` sections): a ball particle's mass
+    // and its inverse (m), and the ball-ball and ball-plate bond energies (E); the plate's
+    // particles have m = E = 1. All 1 with one metal.
+    ball_mass: f32,
+    ball_inv_mass: f32,
+    ball_energy: f32,
+    cross_energy: f32,
 }
 
 // Particle flags live in pos.w as a small integer stored in a float.
@@ -55,6 +64,27 @@ const WG: u32 = 64u;
 
 fn flags_of(p: vec4<f32>) -> u32 {
     return u32(p.w);
+}
+
+// The body of a particle (its type with two metals): 1 for the ball, 0 for the plate.
+fn body_of(p: vec4<f32>) -> u32 {
+    return flags_of(p) & FLAG_BALL;
+}
+
+// The bond energy between bodies bi and bj, E (two metals).
+fn bond_energy(bi: u32, bj: u32, params: SimParams) -> f32 {
+    let both = bi + bj;
+    return select(select(params.cross_energy, params.ball_energy, both == 2u), 1.0, both == 0u);
+}
+
+// The mass of a particle of body b, m (two metals).
+fn body_mass(b: u32, params: SimParams) -> f32 {
+    return select(1.0, params.ball_mass, b == 1u);
+}
+
+// A force sum turned into the acceleration of a particle of body b (force.w, a count, kept).
+fn per_mass(f: vec4<f32>, b: u32, params: SimParams) -> vec4<f32> {
+    return vec4<f32>(f.xyz * select(1.0, params.ball_inv_mass, b == 1u), f.w);
 }
 
 fn global_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {

@@ -47,6 +47,9 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     // With sigma = 1, lengths are in sigma = 2^(-1/6) a and times in sigma sqrt(m/E).
     let (length_a, time_tau) = if a.length == "sigma" { (1.0 / lammps::sigma(), lammps::sigma()) } else { (1.0, 1.0) };
     let spec = analyze::AnalyzeSpec { ball_type: a.ball_type, length_a, time_tau, dt: a.dt };
+    for d in &a.dumps {
+        analyze::check_deck(&scene, d, &spec)?;
+    }
     let created = report::check_writable(&a.out)?;
     let result = (|| -> anyhow::Result<Vec<PathBuf>> {
         if a.dumps.len() == 1 {

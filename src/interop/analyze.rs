@@ -33,6 +33,45 @@ impl Default for AnalyzeSpec {
     }
 }
 
+/// Checks the exported deck beside a dump (its folder's data.lmp and in.crater.lmp, when
+/// there) against the scene it is analyzed with: the plate's and the ball's masses and bond
+/// energies must be the scene's (with one metal all 1), else the dump ran another material
+/// and is refused, naming both values. A dump with no deck beside it is not checked.
+pub fn check_deck(scene: &Scene, dump: &Path, spec: &AnalyzeSpec) -> Result<()> {
+    let dir = if dump.is_dir() { dump.to_path_buf() } else { dump.parent().map(Path::to_path_buf).unwrap_or_default() };
+    let dir = if dir.as_os_str().is_empty() { std::path::PathBuf::from(".") } else { dir };
+    let Some(deck) = crate::interop::lammps::read_deck_materials(&dir, spec.ball_type)? else {
+        return Ok(());
+    };
+    let b = scene.ball_material().unwrap_or(crate::units::BallMaterial::new(1.0, 1.0, 1.0));
+    let metals = if scene.two_metals() {
+        format!("{} into {}", scene.projectile.metal.name, scene.target.metal.name)
+    } else {
+        format!("{} into {}", scene.projectile.metal.name, scene.projectile.metal.name)
+    };
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
+    let mut checks = vec![
+        ("the plate's mass (type 1)", deck.mass[0], 1.0, crate::interop::lammps::DATA_FILE),
+        ("the ball's mass", deck.mass[1], b.mass, crate::interop::lammps::DATA_FILE),
+    ];
+    if let Some(e) = deck.energy {
+        checks.push(("the plate-plate bond energy", e[0], 1.0, crate::interop::lammps::DECK_FILE));
+        checks.push(("the ball-plate bond energy", e[1], b.cross_energy, crate::interop::lammps::DECK_FILE));
+        checks.push(("the ball-ball bond energy", e[2], b.energy, crate::interop::lammps::DECK_FILE));
+    }
+    for (what, found, want, file) in checks {
+        if !close(found, want) {
+            return Err(Error::Input(format!(
+                "{}: {what} is {found}, but the scene {} ({metals}, model.mixing = \"{}\") gives {want}: the dump ran another material; analyze it with the scene it was exported from",
+                dir.join(file).display(),
+                scene.origin,
+                scene.model.mixing_rule().name()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// What frame 0 fixes: the shift into crater's frame (the axis through the ball's centre, or
 /// at an angle through the point where its path meets the plate, the plate's top layer at z =
 /// 0), which particles are ball, and the surface-reference band.

@@ -132,7 +132,14 @@ fn data_file(scene: &Scene, setup: &Setup, replica: u32, types: &[u32]) -> Strin
     let _ = writeln!(data, "{} {} xlo xhi\n{} {} ylo yhi\n{} {} zlo zhi\n", lo(0), hi(0), lo(1), hi(1), lo(2), hi(2));
     let _ = writeln!(data, "Masses\n");
     for t in 1..=n_types {
-        let _ = writeln!(data, "{t} 1.0");
+        match sys.ball_material {
+            Some(b) if t == TYPE_BALL => {
+                let _ = writeln!(data, "{t} {:?}", b.mass);
+            }
+            _ => {
+                let _ = writeln!(data, "{t} 1.0");
+            }
+        }
     }
     let _ = writeln!(data, "\nAtoms # atomic\n");
     for (i, p) in sys.pos.iter().enumerate() {
@@ -190,6 +197,21 @@ fn deck_header(d: &mut String, scene: &Scene, setup: &Setup, replica: u32, n_lay
         setup.info.plate_particles
     );
     let _ = writeln!(d, "# Atom types: 1 plate, 2 ball, 3 fixed base, 4-{} the absorbing layer's bins.", n_types);
+    if let Some(b) = setup.system.ball_material {
+        let _ = writeln!(
+            d,
+            "# Two metals: ball {} into plate {}. The units are the plate's; the ball's type has mass",
+            scene.projectile.metal.name, scene.target.metal.name
+        );
+        let _ = writeln!(
+            d,
+            "#   {:.6} m and bond energy {:.6} E, ball-plate pairs {:.6} E ({} mixing).",
+            b.mass,
+            b.energy,
+            b.cross_energy,
+            scene.model.mixing_rule().name()
+        );
+    }
     let _ = writeln!(d, "#");
     let _ = writeln!(d, "# Run it in this folder, on one machine or many; with LAMMPS's OPENMP package, on 2 cores:");
     let _ = writeln!(d, "#   lmp -sf omp -pk omp 2 -in {DECK_FILE}");
@@ -230,6 +252,12 @@ fn deck_commands(
     let _ = writeln!(d, "read_data    {DATA_FILE}");
     let _ = writeln!(d, "pair_style   lj/cut {}", sys.cutoff);
     let _ = writeln!(d, "pair_coeff   * * 1.0 {:.16}", sigma());
+    if let Some(b) = sys.ball_material {
+        // Two metals: every pair with the ball's type has the cross energy, ball-ball its own.
+        let _ = writeln!(d, "pair_coeff   1 {TYPE_BALL} {:?} {:.16}", b.cross_energy, sigma());
+        let _ = writeln!(d, "pair_coeff   {TYPE_BALL} * {:?} {:.16}", b.cross_energy, sigma());
+        let _ = writeln!(d, "pair_coeff   {TYPE_BALL} {TYPE_BALL} {:?} {:.16}", b.energy, sigma());
+    }
     let _ =
         writeln!(d, "pair_modify  shift {}", if matches!(sys.potential, Potential::Shifted) { "yes" } else { "no" });
     let _ = writeln!(d, "neighbor     0.3 bin\nneigh_modify every 1 delay 0 check yes");
@@ -297,6 +325,112 @@ pub fn export(scene: &Scene, dir: &Path, dump_every_us: Option<f64>) -> Result<V
         out.push(d);
     }
     Ok(out)
+}
+
+/// The plate's and the ball's masses and bond energies an exported deck gives its types 1 and
+/// `ball_type` (data.lmp's `Masses`, in.crater.lmp's `pair_coeff` lines), in the deck's units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DeckMaterials {
+    /// Plate, ball.
+    pub mass: [f64; 2],
+    /// Plate-plate, plate-ball, ball-ball (`None`: no deck file beside the data file).
+    pub energy: Option<[f64; 3]>,
+}
+
+/// How much of a data file is read for its `Masses` (they come before `Atoms`).
+const DATA_HEAD_BYTES: u64 = 1 << 20;
+
+/// The materials of the exported deck in `dir`, if it holds a data file ([`DATA_FILE`]);
+/// `None` without one. A data file without masses for both types, or a deck whose
+/// `pair_coeff` lines cannot be read, is an input error naming the file and line.
+pub fn read_deck_materials(dir: &Path, ball_type: u32) -> Result<Option<DeckMaterials>> {
+    use std::io::Read as _;
+    let data = dir.join(DATA_FILE);
+    if !data.is_file() {
+        return Ok(None);
+    }
+    let (file, _) = crate::files::open_input(&data, "LAMMPS data file")?;
+    let mut head = Vec::new();
+    file.take(DATA_HEAD_BYTES)
+        .read_to_end(&mut head)
+        .map_err(|e| Error::Input(format!("{}: cannot read the LAMMPS data file: {e}", data.display())))?;
+    let head = String::from_utf8_lossy(&head);
+    let mut masses = std::collections::HashMap::new();
+    let mut in_masses = false;
+    for (k, line) in head.lines().enumerate() {
+        let t = line.split('#').next().unwrap_or("").trim();
+        if t.is_empty() {
+            continue;
+        }
+        if t == "Masses" {
+            in_masses = true;
+            continue;
+        }
+        if in_masses {
+            let w: Vec<&str> = t.split_whitespace().collect();
+            match (w.len(), w.first().and_then(|x| x.parse::<u32>().ok()), w.get(1).and_then(|x| x.parse::<f64>().ok()))
+            {
+                (2, Some(ty), Some(m)) if m.is_finite() && m > 0.0 => {
+                    masses.insert(ty, m);
+                }
+                _ if t.chars().next().is_some_and(|c| c.is_ascii_alphabetic()) => break,
+                _ => return Err(bad(&data, k + 1, format!("expected `TYPE MASS` in the Masses section, found {t:?}"))),
+            }
+        }
+    }
+    let mass = |ty: u32| {
+        masses.get(&ty).copied().ok_or_else(|| {
+            Error::Input(format!("{}: no mass for atom type {ty} in its Masses section", data.display()))
+        })
+    };
+    let mass = [mass(TYPE_PLATE)?, mass(ball_type)?];
+    let deck = dir.join(DECK_FILE);
+    let energy = if deck.is_file() { Some(deck_energies(&deck, ball_type)?) } else { None };
+    Ok(Some(DeckMaterials { mass, energy }))
+}
+
+/// The bond energies of types 1-1, 1-`ball`, `ball`-`ball` after a deck's `pair_coeff` lines,
+/// in order (wildcards `*`, `n*`, `*n`, `n*m` as LAMMPS reads them).
+fn deck_energies(deck: &Path, ball: u32) -> Result<[f64; 3]> {
+    let text = crate::files::read_text(deck, "LAMMPS input deck", crate::files::SCENE_MAX_BYTES)?;
+    let covers = |range: &str, t: u32| -> Option<bool> {
+        let (lo, hi) = match range.split_once('*') {
+            None => {
+                let n = range.parse::<u32>().ok()?;
+                (n, n)
+            }
+            Some((a, b)) => {
+                (if a.is_empty() { 1 } else { a.parse().ok()? }, if b.is_empty() { u32::MAX } else { b.parse().ok()? })
+            }
+        };
+        Some(lo <= t && t <= hi)
+    };
+    let mut e = [None; 3];
+    for (k, line) in text.lines().enumerate() {
+        let w: Vec<&str> = line.split('#').next().unwrap_or("").split_whitespace().collect();
+        if w.first() != Some(&"pair_coeff") {
+            continue;
+        }
+        let parsed = (w.len() >= 4).then(|| w[3].parse::<f64>().ok()).flatten();
+        let Some(eps) = parsed else {
+            return Err(bad(deck, k + 1, format!("expected `pair_coeff I J EPSILON SIGMA`, found {:?}", line.trim())));
+        };
+        for (slot, (i, j)) in [(TYPE_PLATE, TYPE_PLATE), (TYPE_PLATE, ball), (ball, ball)].into_iter().enumerate() {
+            let hit = |a: u32, b: u32| Some(covers(w[1], a)? && covers(w[2], b)?);
+            match (hit(i, j), hit(j, i)) {
+                (Some(x), Some(y)) if x || y => e[slot] = Some(eps),
+                (Some(_), Some(_)) => {}
+                _ => return Err(bad(deck, k + 1, format!("cannot read the types of {:?}", line.trim()))),
+            }
+        }
+    }
+    match e {
+        [Some(a), Some(b), Some(c)] => Ok([a, b, c]),
+        _ => Err(Error::Input(format!(
+            "{}: its pair_coeff lines do not set every pair of types {TYPE_PLATE} and {ball}",
+            deck.display()
+        ))),
+    }
 }
 
 /// One frame of a LAMMPS text dump, atoms sorted by id.

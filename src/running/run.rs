@@ -550,6 +550,23 @@ fn effect_states(recorders: &[(Effect, Box<dyn Recorder>)]) -> (States, bool) {
     (States(states), uncarried)
 }
 
+/// The summary's account of two metals (`None` for one).
+fn two_metals(scene: &Scene, units: &crate::units::Units) -> Option<crate::record::TwoMetals> {
+    let m = scene.ball_material()?;
+    let t = &scene.target.metal;
+    Some(crate::record::TwoMetals {
+        target_metal: t.name.clone(),
+        mixing: scene.model.mixing_rule().name().to_string(),
+        density_ratio: m.mass,
+        hardness_ratio: m.energy,
+        cross_energy_ratio: m.cross_energy,
+        b_target: impact_parameter(t.density, scene.projectile.speed_m_s, t.hardness_pa),
+        ball_mass_kg: m.mass * units.mass_kg,
+        ball_energy_j: m.energy * units.energy_j,
+        cross_energy_j: m.cross_energy * units.energy_j,
+    })
+}
+
 /// The summary of a run from its tracker and last sample: the scene's facts, the final and
 /// deepest depths, the stop reason and its warnings. The GPU's figures (adapter, bytes, speed)
 /// and the effects' summaries are left empty for the caller (`run::run` fills them; `crater
@@ -584,6 +601,7 @@ pub fn summarise(
     Summary {
         scene: scene.name.clone(),
         metal: p.metal.name.clone(),
+        two_metals: two_metals(scene, units),
         speed_m_s: p.speed_m_s,
         b: impact_parameter(p.metal.density, p.speed_m_s, scene.target.metal.hardness_pa),
         ball_particles_requested: p.particles,

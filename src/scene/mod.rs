@@ -178,6 +178,37 @@ pub enum Potential {
     Shifted,
 }
 
+/// The rule for the bond energy between a ball and a plate particle of different metals
+/// (`model.mixing`; docs/model.md, "Two metals"). Both bodies share the lattice spacing a, so
+/// only the energies mix.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Mixing {
+    /// `"geometric"` (default; Berthelot): E_bp = sqrt(E_b E_p).
+    Geometric,
+    /// `"arithmetic"`: E_bp = (E_b + E_p) / 2.
+    Arithmetic,
+    /// `"harmonic"`: E_bp = 2 E_b E_p / (E_b + E_p).
+    Harmonic,
+}
+
+impl Mixing {
+    pub fn name(self) -> &'static str {
+        match self {
+            Mixing::Geometric => "geometric",
+            Mixing::Arithmetic => "arithmetic",
+            Mixing::Harmonic => "harmonic",
+        }
+    }
+    /// The cross energy of two bodies' bond energies (any one unit).
+    pub fn mix(self, e1: f64, e2: f64) -> f64 {
+        match self {
+            Mixing::Geometric => (e1 * e2).sqrt(),
+            Mixing::Arithmetic => 0.5 * (e1 + e2),
+            Mixing::Harmonic => 2.0 * e1 * e2 / (e1 + e2),
+        }
+    }
+}
+
 /// Precision of the integrator's state (`integrator.precision`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub enum Precision {
@@ -211,6 +242,16 @@ pub struct Model {
     pub binding: Binding,
     /// `potential`: `"truncated"` (default) or `"shifted"`.
     pub potential: Potential,
+    /// `mixing`: the cross-interaction rule for two metals, as given (`None`: not given, the
+    /// default [`Mixing::Geometric`]; see [`Model::mixing_rule`]).
+    pub mixing: Option<Mixing>,
+}
+
+impl Model {
+    /// The mixing rule in force: the scene's, or the default (geometric).
+    pub fn mixing_rule(&self) -> Mixing {
+        self.mixing.unwrap_or(Mixing::Geometric)
+    }
 }
 
 /// Time stepping (`[integrator]`, `kind` default `"adaptive"`).
@@ -465,9 +506,10 @@ pub fn read_scene_text(path: &Path) -> Result<String, SceneError> {
 }
 
 impl crate::units::Units {
-    /// The units a scene fixes: its ball (diameter, requested particles, the projectile's
-    /// density), the lattice's beta and gamma, and its binding (κ with the target's hardness,
-    /// or E in joules); the rules are [`crate::units::Units::new`]'s.
+    /// The units a scene fixes: its ball (diameter, requested particles), the plate's density
+    /// (m, the plate particle's mass; the ball's too with one metal), the lattice's beta and
+    /// gamma, and its binding (κ with the target's hardness, or E in joules); the rules are
+    /// [`crate::units::Units::new`]'s.
     pub fn from_scene(scene: &Scene) -> Self {
         let p = &scene.projectile;
         let energy = match scene.model.binding {
@@ -476,7 +518,34 @@ impl crate::units::Units {
             }
             Binding::EnergyJ(e) => crate::units::EnergyRule::Joules(e),
         };
-        Self::new(p.diameter_mm, p.particles as f64, scene.model.beta, scene.model.gamma, p.metal.density, energy)
+        Self::new(
+            p.diameter_mm,
+            p.particles as f64,
+            scene.model.beta,
+            scene.model.gamma,
+            scene.target.metal.density,
+            energy,
+        )
+    }
+}
+
+impl Scene {
+    /// Whether ball and plate are different metals (by name).
+    pub fn two_metals(&self) -> bool {
+        self.projectile.metal.name != self.target.metal.name
+    }
+
+    /// The ball's material in the plate's units when it is another metal than the plate's
+    /// (`None` for one metal): its density and hardness over the plate's, and the cross energy
+    /// of `model.mixing`. An explicit `model.energy_j` is the plate's E; the ball's is scaled
+    /// by the hardness ratio, as κ H V_p would be.
+    pub fn ball_material(&self) -> Option<crate::units::BallMaterial> {
+        if !self.two_metals() {
+            return None;
+        }
+        let (p, t) = (&self.projectile.metal, &self.target.metal);
+        let energy = p.hardness_pa / t.hardness_pa;
+        Some(crate::units::BallMaterial::new(p.density / t.density, energy, self.model.mixing_rule().mix(1.0, energy)))
     }
 }
 

@@ -74,7 +74,7 @@ pub(crate) const PROJECTILE_KEYS: &[&str] =
 pub(crate) const SHAPES: &[&str] = &["sphere", "cylinder"];
 pub(crate) const TARGET_KEYS: &[&str] =
     &["metal", "width_mm", "width_diameters", "thickness_mm", "thickness_diameters"];
-pub(crate) const MODEL_KEYS: &[&str] = &["cutoff", "gamma", "beta", "kappa", "energy_j", "potential"];
+pub(crate) const MODEL_KEYS: &[&str] = &["cutoff", "gamma", "beta", "kappa", "energy_j", "potential", "mixing"];
 pub(crate) const INTEGRATOR_KEYS: &[&str] =
     &["kind", "step_fraction", "max_displacement", "max_step_fraction", "precision", "skin"];
 pub(crate) const RUN_KEYS: &[&str] =
@@ -105,6 +105,8 @@ pub(crate) const METAL_KEYS: &[&str] = &["density_kg_m3", "hardness_kgf_mm2", "h
 pub(crate) const INTEGRATOR_KINDS: &[&str] = &["fixed", "adaptive"];
 pub(crate) const STOP_RULES: &[&str] = &["settled", "end_time"];
 pub(crate) const POTENTIALS: &[&str] = &["truncated", "shifted"];
+/// `model.mixing`: the cross interaction of two metals (docs/model.md, "Two metals").
+pub(crate) const MIXINGS: &[&str] = &["geometric", "arithmetic", "harmonic"];
 pub(crate) const PRECISIONS: &[&str] = &["f32", "f64"];
 pub(crate) const CAMERAS: &[&str] = &["section", "oblique", "top"];
 pub(crate) const COLOR_MODES: &[&str] = &["body", "speed", "kinetic", "displacement", "damage"];

@@ -40,7 +40,8 @@ fn minimal_scene_gets_all_defaults() {
             gamma: 0.98,
             beta: 1.0,
             binding: Binding::Kappa(schema::DEFAULT_KAPPA),
-            potential: Potential::Truncated
+            potential: Potential::Truncated,
+            mixing: None
         }
     );
     assert_eq!(s.integrator, Integrator::Adaptive { max_displacement: 0.02, max_step_fraction: 0.05 });

@@ -204,6 +204,10 @@ fn sim_params(sys: &System) -> SimParams {
         map_nx: map.map(|m| m.nx).unwrap_or(0),
         map_inv_cell: map.map(|m| 1.0 / m.cell).unwrap_or(0.0) as f32,
         map_half: map.map(|m| m.half).unwrap_or(0.0) as f32,
+        ball_mass: sys.ball_material.map_or(1.0, |m| m.mass) as f32,
+        ball_inv_mass: sys.ball_material.map_or(1.0, |m| 1.0 / m.mass) as f32,
+        ball_energy: sys.ball_material.map_or(1.0, |m| m.energy) as f32,
+        cross_energy: sys.ball_material.map_or(1.0, |m| m.cross_energy) as f32,
     }
 }
 

@@ -4,7 +4,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-/// Uniform parameters of every simulation stage (reduced units: a, E, m = 1, tau).
+/// Uniform parameters of every simulation stage (reduced units: a, and the plate's E and m, tau).
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default, Pod, Zeroable)]
 pub struct SimParams {
@@ -57,6 +57,13 @@ pub struct SimParams {
     pub map_nx: u32,
     pub map_inv_cell: f32,
     pub map_half: f32,
+    /// Two metals (`System::ball_material`; read only by the stages' `two_materials`
+    /// sections): a ball particle's mass and its inverse, m, and the ball-ball and ball-plate
+    /// bond energies, E (the plate's particles have m = E = 1). 1 with one metal.
+    pub ball_mass: f32,
+    pub ball_inv_mass: f32,
+    pub ball_energy: f32,
+    pub cross_energy: f32,
 }
 
 /// The radius, in nearest-neighbour distances, within which a particle's neighbours are

@@ -114,7 +114,13 @@ pub struct PassSpec {
     /// Other passes fused into this one, in order (their work runs inside it; the shader is
     /// built with each one's define set, see `sim::effects::stage_source`).
     pub parts: Vec<FusedPart>,
+    /// Defines of the system that every pass's shader is built with: [`TWO_MATERIALS`] when
+    /// ball and plate are different metals (`System::ball_material`), else none.
+    pub variant: Vec<&'static str>,
 }
+
+/// The define of the stages' sections for two metals (per-body masses and bond energies).
+pub const TWO_MATERIALS: &str = "two_materials";
 
 /// A pass fused into another: the label it has when it runs alone, its effect (none for a
 /// core pass), and the `//#if` section of the host's stage that does its work.
@@ -126,9 +132,9 @@ pub struct FusedPart {
 }
 
 impl PassSpec {
-    /// The defines its shader is built with: those of its fused parts.
+    /// The defines its shader is built with: those of its fused parts, and the system's.
     pub fn defines(&self) -> Vec<&'static str> {
-        self.parts.iter().map(|p| p.define).collect()
+        self.parts.iter().map(|p| p.define).chain(self.variant.iter().copied()).collect()
     }
     /// Its label with those of its fused parts (`verlet_kick + absorbing_boundary`).
     pub fn full_label(&self) -> String {
@@ -280,7 +286,16 @@ impl<'a> Builder<'a> {
         dispatch: Dispatch,
         parts: Vec<FusedPart>,
     ) -> Op {
-        self.passes.push(PassSpec { label, shader, bindings: bindings.to_vec(), dispatch, effect: self.owner, parts });
+        let variant = if self.sys.ball_material.is_some() { vec![TWO_MATERIALS] } else { Vec::new() };
+        self.passes.push(PassSpec {
+            label,
+            shader,
+            bindings: bindings.to_vec(),
+            dispatch,
+            effect: self.owner,
+            parts,
+            variant,
+        });
         Op::Pass(self.passes.len() - 1)
     }
     pub fn at(&mut self, stage: Stage, op: Op) {

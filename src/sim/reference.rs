@@ -1,8 +1,94 @@
 //! The f64 CPU reference of the GPU passes: the pair potential, forces (all pairs, so it
 //! shares no code with the cell lists it checks), potential energy, a velocity Verlet step,
-//! and FCC lattice sums. Plain Rust, used by tests and small checks; never by a run.
+//! and FCC lattice sums; and the same for two metals ([`Bodies`]: per-body masses and bond
+//! energies). Plain Rust, used by tests and small checks; never by a run.
 
 use glam::DVec3;
+
+use crate::units::BallMaterial;
+
+/// Which particles are the ball's, and the ball's material in the plate's units (the plate's
+/// particles have m = E = 1): the two-metal model of docs/model.md, "Two metals".
+pub struct Bodies<'a> {
+    pub is_ball: &'a [bool],
+    pub ball: BallMaterial,
+}
+
+impl Bodies<'_> {
+    /// The bond energy between particles i and j, E.
+    pub fn energy(&self, i: usize, j: usize) -> f64 {
+        match (self.is_ball[i], self.is_ball[j]) {
+            (false, false) => 1.0,
+            (true, true) => self.ball.energy,
+            _ => self.ball.cross_energy,
+        }
+    }
+    /// The mass of particle i, m.
+    pub fn mass(&self, i: usize) -> f64 {
+        if self.is_ball[i] {
+            self.ball.mass
+        } else {
+            1.0
+        }
+    }
+}
+
+/// [`forces`] with two metals: each pair's force scaled by its bond energy.
+pub fn forces_two(pos: &[DVec3], bodies: &Bodies<'_>, cutoff: f64) -> Vec<DVec3> {
+    let rc2 = cutoff * cutoff;
+    let mut f = vec![DVec3::ZERO; pos.len()];
+    for i in 0..pos.len() {
+        for j in (i + 1)..pos.len() {
+            let d = pos[i] - pos[j];
+            let r2 = d.length_squared();
+            if r2 < rc2 {
+                let fr = bodies.energy(i, j) * lj(r2).1;
+                f[i] += d * fr;
+                f[j] -= d * fr;
+            }
+        }
+    }
+    f
+}
+
+/// [`potential_energy`] with two metals, E.
+pub fn potential_energy_two(pos: &[DVec3], bodies: &Bodies<'_>, cutoff: f64, shift: f64) -> f64 {
+    let rc2 = cutoff * cutoff;
+    let mut e = 0.0;
+    for i in 0..pos.len() {
+        for j in (i + 1)..pos.len() {
+            let r2 = (pos[i] - pos[j]).length_squared();
+            if r2 < rc2 {
+                e += bodies.energy(i, j) * (lj(r2).0 - shift);
+            }
+        }
+    }
+    e
+}
+
+/// [`kinetic_energy`] with two metals, E.
+pub fn kinetic_energy_two(vel: &[DVec3], bodies: &Bodies<'_>) -> f64 {
+    vel.iter().enumerate().map(|(i, v)| 0.5 * bodies.mass(i) * v.length_squared()).sum()
+}
+
+/// [`verlet_step`] with two metals: a = F / m. `force` holds the forces (not accelerations).
+pub fn verlet_step_two(
+    pos: &mut [DVec3],
+    vel: &mut [DVec3],
+    force: &mut Vec<DVec3>,
+    bodies: &Bodies<'_>,
+    tau: f64,
+    cutoff: f64,
+) {
+    for i in 0..pos.len() {
+        vel[i] += 0.5 * tau * force[i] / bodies.mass(i);
+        pos[i] += tau * vel[i];
+    }
+    *force = forces_two(pos, bodies, cutoff);
+    for i in 0..pos.len() {
+        vel[i] += 0.5 * tau * force[i] / bodies.mass(i);
+    }
+}
 
 /// Lennard-Jones 12-6 with a = E = 1: returns (Phi(r), f(r)/r) for squared distance `r2`.
 /// f(r) = -dPhi/dr, positive = repulsive.

@@ -96,6 +96,11 @@ pub struct System {
     /// same trajectory, bit for bit, at the cost of more passes (for tests and per-effect
     /// timings).
     pub fuse_passes: bool,
+    /// The ball's mass and bond energies in the plate's units when ball and plate are
+    /// different metals (`None`: one metal, every particle alike). Its particles are those
+    /// flagged `BALL`; the plan then builds the force and energy stages' `two_materials`
+    /// variant.
+    pub ball_material: Option<crate::units::BallMaterial>,
 }
 
 impl System {
@@ -123,6 +128,22 @@ impl System {
             effects: if matches!(step, StepPolicy::Adaptive { .. }) { vec![Effect::AdaptiveStep] } else { Vec::new() },
             effect_config: effects::Config::default(),
             fuse_passes: true,
+            ball_material: None,
+        }
+    }
+
+    /// The same system with its `BALL`-flagged particles of another material (see
+    /// `ball_material`).
+    pub fn with_ball_material(mut self, m: Option<crate::units::BallMaterial>) -> Self {
+        self.ball_material = m;
+        self
+    }
+
+    /// The mass of particle `i`, m: the ball's with two metals, 1 otherwise.
+    pub fn mass_of(&self, i: usize) -> f64 {
+        match self.ball_material {
+            Some(m) if (self.pos[i][3] as u32) & flags::BALL != 0 => m.mass,
+            _ => 1.0,
         }
     }
 
@@ -264,7 +285,6 @@ pub fn build(scene: &Scene) -> Result<Setup, SceneError> {
 /// [`impact_offset`]. Refuses, before building anything, a scene whose lattice would not fit
 /// the machine's memory ([`estimate`]).
 pub fn build_replica(scene: &Scene, k: u32) -> Result<Setup, SceneError> {
-    same_metal(scene)?;
     estimate(scene).check_host(scene)?;
     let units = Units::from_scene(scene);
     let nn = scene.model.gamma; // nearest-neighbour distance, a
@@ -417,22 +437,6 @@ fn misses_plate(scene: &Scene, d: f64, nn: f64, half_width: f64, left: f64) -> S
     }
 }
 
-/// Ball and plate must be one metal: the model has one kind of particle.
-fn same_metal(scene: &Scene) -> Result<(), SceneError> {
-    if scene.projectile.metal.name == scene.target.metal.name {
-        return Ok(());
-    }
-    Err(SceneError {
-        origin: scene.origin.clone(),
-        line_col: None,
-        key: Some("target.metal".into()),
-        message: format!(
-            "ball ({}) and plate ({}) must be the same metal: the model uses one kind of particle for both",
-            scene.projectile.metal.name, scene.target.metal.name
-        ),
-    })
-}
-
 /// The extent of the lattices, a, and their particle counts: what the grid, the probe and
 /// the effects' geometry are made from.
 #[derive(Debug, Clone, Copy)]
@@ -472,7 +476,11 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
     let thickness = -ext.plate_bottom;
     let t_bound =
         scene.run.end_us.map(|us| units.from_us(us)).unwrap_or(f64::INFINITY).min(scene.run.max_steps as f64 * tau_max);
-    let drift_speed = speed * ext.n_ball as f64 / (ext.n_ball + ext.n_plate) as f64;
+    let ball_material = scene.ball_material();
+    let drift_speed = match ball_material {
+        None => speed * ext.n_ball as f64 / (ext.n_ball + ext.n_plate) as f64,
+        Some(b) => speed * b.mass * ext.n_ball as f64 / (b.mass * ext.n_ball as f64 + ext.n_plate as f64),
+    };
     let drift = (1.2 * drift_speed * t_bound).min(thickness);
     let side = 2.0 * cutoff;
     let w = ext.plate_half_width;
@@ -525,6 +533,7 @@ fn assemble(scene: &Scene, units: &Units, ext: &Extents, pos: Vec<[f32; 4]>, vel
             added: ep.added.clone(),
         },
         fuse_passes: true,
+        ball_material,
     }
 }
 

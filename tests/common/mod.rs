@@ -105,12 +105,16 @@ pub fn to_f64(v: &[[f32; 4]]) -> Vec<DVec3> {
 /// Plans that between them hold every pass a scene can schedule, each with its overrides and
 /// scene: every effect with the adaptive step, every effect with a fixed step (the guard), the
 /// absorbing layer fused into the kick and unfused, the f64 state, and the cell gather
-/// without a neighbour list; a 100-particle ball on `tests/scenes/good/minimal.toml`.
+/// without a neighbour list; and two metals (the `two_materials` variants: every effect but
+/// ejecta, which two metals refuse, with the list, the cell gather and the f64 state); a
+/// 100-particle ball on `tests/scenes/good/minimal.toml`.
 pub fn plans_with_every_pass() -> Vec<(String, crater::scene::Scene, crater::sim::plan::Plan)> {
     use crater::scene::{Effect, Scene};
     let all: Vec<String> = Effect::ALL.iter().map(|e| format!("\"{}\"", e.name())).collect();
     let others: Vec<String> =
         Effect::ALL.iter().filter(|e| **e != Effect::AdaptiveStep).map(|e| format!("\"{}\"", e.name())).collect();
+    let two: Vec<String> =
+        Effect::ALL.iter().filter(|e| **e != Effect::Ejecta).map(|e| format!("\"{}\"", e.name())).collect();
     let variants: Vec<Vec<String>> = vec![
         vec![format!("effects=[{}]", all.join(","))],
         vec![format!("effects=[{}]", others.join(",")), "integrator.kind=fixed".into()],
@@ -118,6 +122,9 @@ pub fn plans_with_every_pass() -> Vec<(String, crater::scene::Scene, crater::sim
         vec!["effects=[\"absorbing_boundary\"]".into(), "integrator.kind=fixed".into()],
         vec!["integrator.precision=\"f64\"".into()],
         vec!["integrator.skin=0".into()],
+        vec![format!("effects=[{}]", two.join(",")), "target.metal=\"aluminium\"".into()],
+        vec!["effects=[\"energy\"]".into(), "integrator.skin=0".into(), "target.metal=\"aluminium\"".into()],
+        vec!["integrator.precision=\"f64\"".into(), "target.metal=\"aluminium\"".into()],
     ];
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/scenes/good/minimal.toml");
     variants

@@ -5,11 +5,11 @@ use super::*;
 /// c_l = [`crate::units::SOUND_SPEED`] · sqrt(E / m); see [`Scene::sound_speed_m_s`].
 pub(crate) fn sound_speed_m_s(p: &Projectile, t: &Target, m: &Model) -> f64 {
     let e_over_m = match m.binding {
-        // E / m = kappa H V_s / N / (rho V_s / N)
-        Binding::Kappa(kappa) => kappa * t.metal.hardness_pa / p.metal.density,
+        // E / m = kappa H V_s / N / (rho V_s / N), the plate's
+        Binding::Kappa(kappa) => kappa * t.metal.hardness_pa / t.metal.density,
         Binding::EnergyJ(e) => {
             let v_s = crate::units::ball_volume_m3(p.diameter_mm);
-            let mass = p.metal.density * v_s / f64::from(p.particles);
+            let mass = t.metal.density * v_s / f64::from(p.particles);
             e / mass
         }
     };

@@ -276,6 +276,18 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
             "effect \"adaptive_step\" conflicts with integrator.kind = \"fixed\"; drop one (kind = \"adaptive\" names the effect by itself)".into(),
         ));
     }
+    if projectile.metal.name != target.metal.name {
+        if let Some(item) = effect_item(&root, Effect::Ejecta) {
+            return Err(ctx.at(
+                item,
+                "effects",
+                format!(
+                    "effect \"ejecta\" is not available with two metals (ball {}, plate {}): its sums count particles and add velocities, which gives no mass or momentum when ball and plate particles differ in mass; drop the effect, or use one metal",
+                    projectile.metal.name, target.metal.name
+                ),
+            ));
+        }
+    }
     if precision == Precision::F64 {
         // This effect corrects the f32 positions and velocities after a Verlet half, which the
         // f64 state would overwrite on the next step (absorbing_boundary has an f64 stage).
@@ -311,6 +323,13 @@ pub(crate) fn scene(ctx: &Ctx<'_>, root: &Node, default_name: String) -> Result<
     }
     if let Some(w) = default_kappa_warning(kappa_defaulted, projectile.particles) {
         warnings.push(w);
+    }
+    if let (Some(mixing), true) = (model.mixing, projectile.metal.name == target.metal.name) {
+        warnings.push(format!(
+            "model.mixing = \"{}\" has no effect: ball and plate are both {}, so every bond has the same energy (the rule mixes two metals' bond energies).",
+            mixing.name(),
+            target.metal.name
+        ));
     }
     if u64::from(measure.sample_every) > run.max_steps {
         warnings.push(format!(

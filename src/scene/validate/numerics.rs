@@ -33,8 +33,14 @@ pub(super) fn model(root: &Sec<'_>) -> Result<(Model, bool), SceneError> {
         Some(("shifted", _)) => Potential::Shifted,
         _ => Potential::Truncated,
     };
+    let mixing = match m.choice("mixing", s::MIXINGS, "mixing rule")? {
+        Some(("arithmetic", _)) => Some(Mixing::Arithmetic),
+        Some(("harmonic", _)) => Some(Mixing::Harmonic),
+        Some(_) => Some(Mixing::Geometric),
+        None => None,
+    };
     let defaulted = m.num("kappa", &s::KAPPA)?.is_none() && m.num("energy_j", &s::ENERGY_J)?.is_none();
-    Ok((Model { cutoff, gamma, beta, binding, potential }, defaulted))
+    Ok((Model { cutoff, gamma, beta, binding, potential, mixing }, defaulted))
 }
 
 pub(super) fn integrator(root: &Sec<'_>) -> Result<Integrator, SceneError> {

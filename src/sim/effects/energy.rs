@@ -46,6 +46,14 @@ pub fn register(b: &mut Builder<'_>, partials: u64) {
             ],
             Dispatch::Clusters,
         )
+    } else if b.sys.ball_material.is_some() {
+        // Two metals: the kinetic energy needs each particle's body, from `pos`.
+        b.pass(
+            "energy_terms",
+            "energy_terms",
+            &[buf::PARAMS, buf::CELL_START, buf::POS_SORTED, buf::VEL, ENERGY_PARTIALS, buf::POS],
+            Dispatch::Particles,
+        )
     } else {
         b.pass(
             "energy_terms",

@@ -238,6 +238,7 @@ impl super::Descriptor for Phases {
             ball_diameter: info.ball_diameter,
             nn: info.nn,
             transit: info.ball_diameter / info.speed,
+            ball_mass: setup.system.ball_material.map_or(1.0, |m| m.mass),
             inputs: Vec::new(),
             starts: PhaseStarts::default(),
         }))
@@ -273,6 +274,8 @@ struct PhasesRecorder {
     ball_diameter: f64,
     nn: f64,
     transit: f64,
+    /// A ball particle's mass, m (1 with one metal): the GPU sums the ball's velocities.
+    ball_mass: f64,
     inputs: Vec<PhaseInput>,
     starts: PhaseStarts,
 }
@@ -286,7 +289,7 @@ impl Recorder for PhasesRecorder {
             time: s.time,
             front: at.depths.front,
             rear: rear_height(&self.probe, &data.ball_hist) - at.depths.surface_z,
-            momentum_z: m.first().copied().unwrap_or(0.0) as f64,
+            momentum_z: m.first().copied().unwrap_or(0.0) as f64 * self.ball_mass,
             depth: at.floor,
         });
         self.starts = detect(&self.inputs, self.ball_diameter, self.nn, self.transit);
