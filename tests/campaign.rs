@@ -153,6 +153,7 @@ fn every_run_of_a_small_sweep_settles_and_a_rerun_reuses_them() {
     let out = scratch("sweep");
     let spec = SweepSpec {
         metals: vec!["aluminium".into(), "copper".into()],
+        target_metal: None,
         speeds: vec![1250.0, 2000.0],
         kappa: Some(TINY_KAPPA),
         out: out.clone(),

@@ -242,3 +242,29 @@ fn mixing_rules_and_their_warnings() {
     let e = Scene::from_toml_str(&format!("effects = [\"ejecta\"]\n{base}"), "two.toml", &[]).unwrap_err().to_string();
     assert!(e.contains("effects") && e.contains("two metals"), "{e}");
 }
+
+#[test]
+fn sweep_and_calibrate_take_a_target_metal() {
+    let quick = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick.toml");
+    let s = crater::campaign::sweep::run_name_into("steel", Some("aluminium"), 1500.0);
+    assert_eq!(s, "steel-into-aluminium-1500");
+    assert_eq!(crater::campaign::sweep::run_name_into("copper", Some("copper"), 1046.0), "copper-1046");
+    let scene = crater::campaign::scene_into(&quick, &[], "steel", Some("aluminium"), Some(1500.0), None).unwrap();
+    assert_eq!((scene.projectile.metal.name.as_str(), scene.target.metal.name.as_str()), ("steel", "aluminium"));
+    // B = rho_ball v^2 / H_plate: the speed for B is the plate's hardness over the ball's density.
+    let v = crater::campaign::speed_for_b(&scene, 40.0);
+    assert!((v - (40.0 * scene.target.metal.hardness_pa / 7850.0).sqrt()).abs() < 1e-9);
+    // An unknown target metal is refused before any run, naming the key (exit 2).
+    for cmd in [&["sweep", "--metals", "steel", "--speeds", "1500"][..], &["calibrate", "--metal", "steel"][..]] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_crater"))
+            .args(cmd)
+            .arg(&quick)
+            .args(["--target-metal", "unobtainium", "--out"])
+            .arg(std::env::temp_dir().join(format!("crater-two-{}-{}", cmd[0], std::process::id())))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{cmd:?}: {err}");
+        assert!(err.contains("target.metal") && err.contains("unobtainium"), "{cmd:?}: {err}");
+    }
+}

@@ -97,15 +97,15 @@ fn rebuild_applies_a_new_speed_and_restarts_and_bad_values_are_refused() {
     ex.apply(Action::Reset);
     assert!(ex.error.is_none(), "{:?}", ex.error);
     assert_eq!((ex.steps(), ex.scene.projectile.speed_m_s), (0, 1500.0));
-    // A new metal changes the plate too, and the energy effect adds energy samples.
-    ex.params.metal = "aluminium".into();
+    // A steel ball into an aluminium plate (two metals), and the energy effect adds energy
+    // samples (its two-metal stage).
+    ex.params.metal = "steel".into();
+    ex.params.target_metal = "aluminium".into();
     ex.params.energy = true;
     ex.apply(Action::Rebuild);
     assert!(ex.error.is_none(), "{:?}", ex.error);
-    assert_eq!(
-        (ex.scene.projectile.metal.name.as_str(), ex.scene.target.metal.name.as_str()),
-        ("aluminium", "aluminium")
-    );
+    assert_eq!((ex.scene.projectile.metal.name.as_str(), ex.scene.target.metal.name.as_str()), ("steel", "aluminium"));
+    assert!(ex.setup.system.ball_material.is_some());
     assert!(ex.latest().kinetic_j.is_some_and(|k| k > 0.0) && ex.latest().potential_j.is_some());
 }
 

@@ -270,10 +270,17 @@ fn scene_params(ui: &mut egui::Ui, ex: &mut Explorer, actions: &mut Vec<Action>)
     let d_mm = ex.scene.projectile.diameter_mm;
     let p = &mut ex.params;
     egui::Grid::new("params").num_columns(2).show(ui, |ui| {
-        ui.label("metal");
+        ui.label("ball metal");
         egui::ComboBox::from_id_salt("metal").selected_text(p.metal.clone()).show_ui(ui, |ui| {
             for m in &ex.metals {
                 ui.selectable_value(&mut p.metal, m.clone(), m);
+            }
+        });
+        ui.end_row();
+        ui.label("plate metal");
+        egui::ComboBox::from_id_salt("target_metal").selected_text(p.target_metal.clone()).show_ui(ui, |ui| {
+            for m in &ex.metals {
+                ui.selectable_value(&mut p.target_metal, m.clone(), m);
             }
         });
         ui.end_row();

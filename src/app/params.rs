@@ -1,5 +1,5 @@
-//! The scene parameters the explorer's panel edits (metal, impact speed and angle, ball
-//! particles, plate size, the energy effect) and how a "rebuild" turns them into a new, fully validated scene:
+//! The scene parameters the explorer's panel edits (the ball's and the plate's metals, impact
+//! speed and angle, ball particles, plate size, the energy effect) and how a "rebuild" turns them into a new, fully validated scene:
 //! the scene file's text is re-read with the panel's values as overrides, so every range and
 //! rule of `crate::scene` applies, exactly as for `--set` on the command line.
 
@@ -9,8 +9,10 @@ use crate::SceneError;
 /// The values the panel edits, in the scene file's units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneParams {
-    /// The ball's (and plate's) metal: a built-in name or a key of the scene's `[metals]`.
+    /// The ball's metal: a built-in name or a key of the scene's `[metals]`.
     pub metal: String,
+    /// The plate's metal (the same choices; another than the ball's makes two metals).
+    pub target_metal: String,
     /// Impact speed, m/s.
     pub speed_m_s: f64,
     /// Angle of incidence from the normal, degrees.
@@ -43,6 +45,7 @@ impl SceneParams {
     pub fn from_scene(scene: &Scene) -> Self {
         Self {
             metal: scene.projectile.metal.name.clone(),
+            target_metal: scene.target.metal.name.clone(),
             speed_m_s: scene.projectile.speed_m_s,
             angle_deg: scene.projectile.angle_deg,
             particles: scene.projectile.particles,
@@ -69,8 +72,7 @@ fn key_of(set: &str) -> &str {
 }
 
 /// The scene of `text` (from `origin`) with the command line's `base_set` overrides and then
-/// the panel's values. The plate's size is set in mm whatever the file used, and the target
-/// metal follows the ball's (the model has one kind of particle). `keep_effects` are the
+/// the panel's values. The plate's size is set in mm whatever the file used. `keep_effects` are the
 /// effects to keep besides `energy`, which `p.energy` decides.
 pub fn rebuild_scene(
     text: &str,
@@ -109,6 +111,7 @@ pub fn rebuild_scene(
     let quoted = |s: &str| toml::Value::String(s.to_string()).to_string();
     let mut set: Vec<String> = base_set.iter().filter(|s| !MANAGED_KEYS.contains(&key_of(s))).cloned().collect();
     set.push(format!("projectile.metal={}", quoted(&p.metal)));
+    set.push(format!("target.metal={}", quoted(&p.target_metal)));
     set.push(format!("projectile.speed_m_s={}", p.speed_m_s));
     // Written only when set, so that a scene at normal incidence is rebuilt as it was.
     if p.angle_deg != 0.0 {
@@ -166,11 +169,12 @@ hardness_kgf_mm2 = 5
     }
 
     #[test]
-    fn new_values_apply_and_the_target_metal_follows() {
+    fn new_values_apply_and_the_plate_may_be_another_metal() {
         let (_, mut p) = base();
         p.speed_m_s = 1500.0;
         p.angle_deg = 30.0;
         p.metal = "lead".into();
+        p.target_metal = "lead".into();
         p.width_mm = 50.0;
         p.energy = true;
         // A command-line override of a managed key gives way to the panel's value.
@@ -184,6 +188,11 @@ hardness_kgf_mm2 = 5
         assert_eq!(r.run.max_steps, 500);
         assert_eq!(r.effects, vec![Effect::Energy, Effect::Displacement]);
         assert_eq!(metal_choices(TEXT), vec!["aluminium", "copper", "steel", "duralumin", "lead"]);
+        // Another plate metal: two metals.
+        p.target_metal = "aluminium".into();
+        let r = rebuild_scene(TEXT, "t.toml", &set, &[], &p).expect("rebuild");
+        assert_eq!((r.projectile.metal.name.as_str(), r.target.metal.name.as_str()), ("lead", "aluminium"));
+        assert!(r.ball_material().is_some());
     }
 
     #[test]

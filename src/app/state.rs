@@ -714,6 +714,10 @@ impl Explorer {
             self.renderer = Some(Renderer::with_samples(&self.ctx, size, samples)?);
             self.drawn = None;
         }
+        if let Some(r) = self.renderer.as_mut() {
+            // The scene's metals may have changed since (the panel's target metal).
+            r.palette = crate::render::Palette::for_scene(&self.scene);
+        }
         let key = self.drawn_key(size);
         if self.drawn == Some(key) {
             return Ok(self.renderer.as_ref().expect("made above").target());

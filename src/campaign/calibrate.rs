@@ -13,7 +13,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use super::{bad_option, scene_with, speed_for_b, ReferenceCurve};
+use super::{bad_option, scene_into, speed_for_b, ReferenceCurve};
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::scene::Binding;
@@ -22,7 +22,10 @@ use crate::sim::setup;
 /// What to calibrate.
 #[derive(Debug, Clone)]
 pub struct CalibrationSpec {
+    /// The ball's metal, and the plate's when `target_metal` is `None`.
     pub metal: String,
+    /// The plate's metal when it is another (`--target-metal`).
+    pub target_metal: Option<String>,
     /// The impact parameter B at which h/d must match.
     pub b: f64,
     /// Stop when |h/d − reference| ≤ tolerance · reference (relative; default 0.01).
@@ -43,6 +46,7 @@ impl CalibrationSpec {
     pub fn new(metal: impl Into<String>, b: f64) -> Self {
         CalibrationSpec {
             metal: metal.into(),
+            target_metal: None,
             b,
             tolerance: 0.01,
             kappa_tolerance: 1e-3,
@@ -76,6 +80,9 @@ pub struct Calibration {
     /// The kappa found: the trial closest to the reference.
     pub kappa: f64,
     pub metal: String,
+    /// The plate's metal when it is another than the ball's (absent for one metal).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_metal: Option<String>,
     pub b: f64,
     pub speed_m_s: f64,
     /// The reference's h/d at B, and the h/d the chosen kappa gave.
@@ -169,7 +176,7 @@ pub fn calibrate(
     if spec.max_trials < 2 {
         return Err(bad_option("--max-trials", "at least 2 runs are needed").into());
     }
-    let base = scene_with(path, overrides, &spec.metal, None, None)?;
+    let base = scene_into(path, overrides, &spec.metal, spec.target_metal.as_deref(), None, None)?;
     let kappa0 =
         match (spec.kappa_start, base.model.binding) {
             (Some(k), _) => k,
@@ -187,7 +194,7 @@ pub fn calibrate(
     let mut trials: Vec<Trial> = Vec::new();
     let mut counts = (0usize, 0usize);
     let mut run_trial = |kappa: f64, trials: &mut Vec<Trial>| -> Result<Eval> {
-        let scene = scene_with(path, overrides, &spec.metal, Some(speed), Some(kappa))?;
+        let scene = scene_into(path, overrides, &spec.metal, spec.target_metal.as_deref(), Some(speed), Some(kappa))?;
         let st = setup::build(&scene)?;
         counts = (st.info.ball_particles, st.info.plate_particles);
         let dir = trial_dir.map(|d| d.join(format!("trial-{:02}", trials.len() + 1)));
@@ -229,10 +236,11 @@ pub fn calibrate(
         .min_by(|a, b| (a.h_over_d / target - 1.0).abs().total_cmp(&(b.h_over_d / target - 1.0).abs()))
         .expect("at least one trial")
         .clone();
-    let scene = scene_with(path, overrides, &spec.metal, Some(speed), Some(best.kappa))?;
+    let scene = scene_into(path, overrides, &spec.metal, spec.target_metal.as_deref(), Some(speed), Some(best.kappa))?;
     Ok(Calibration {
         kappa: best.kappa,
         metal: scene.projectile.metal.name.clone(),
+        target_metal: scene.two_metals().then(|| scene.target.metal.name.clone()),
         b: spec.b,
         speed_m_s: speed,
         target_h_over_d: target,

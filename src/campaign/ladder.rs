@@ -317,6 +317,7 @@ pub fn run_ladder(
     for job in jobs {
         let sweep = SweepSpec {
             metals: vec![spec.metal.clone()],
+            target_metal: None,
             speeds: job.speeds.clone(),
             kappa: spec.kappa,
             out: job.dir.clone(),
@@ -572,6 +573,7 @@ pub fn calibration(
     Some(super::Calibration {
         kappa: k.value,
         metal: spec.metal.clone(),
+        target_metal: None,
         b: spec.calibrate_b,
         speed_m_s: (spec.calibrate_b / first.b).sqrt() * s.speed_m_s,
         target_h_over_d: target,

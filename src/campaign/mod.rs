@@ -28,9 +28,21 @@ pub fn scene_with(
     speed_m_s: Option<f64>,
     kappa: Option<f64>,
 ) -> Result<Scene> {
+    scene_into(path, user, metal, None, speed_m_s, kappa)
+}
+
+/// [`scene_with`] with a ball of `metal` into a plate of `target` (`None`: the same metal).
+pub fn scene_into(
+    path: &Path,
+    user: &[String],
+    metal: &str,
+    target: Option<&str>,
+    speed_m_s: Option<f64>,
+    kappa: Option<f64>,
+) -> Result<Scene> {
     let mut set = user.to_vec();
     set.push(format!("projectile.metal=\"{metal}\""));
-    set.push(format!("target.metal=\"{metal}\""));
+    set.push(format!("target.metal=\"{}\"", target.unwrap_or(metal)));
     if let Some(v) = speed_m_s {
         set.push(format!("projectile.speed_m_s={v:?}"));
     }

@@ -1,5 +1,6 @@
 //! The metal × speed campaign: every combination is an independent run of the scene (or a set
-//! of `run.replicas` replicas), written to its own folder (`runs/<metal>-<speed>/`:
+//! of `run.replicas` replicas), written to its own folder (`runs/<metal>-<speed>/`, or
+//! `runs/<metal>-into-<target>-<speed>/` with a target metal:
 //! summary.json, depth.csv, inputs.txt, and with replicas depth_band.csv and
 //! `replicas/NN/`). A run (or replica) whose folder holds a summary made from the same inputs
 //! (scene text and overrides) is not redone, so an interrupted sweep resumes where it stopped.
@@ -10,7 +11,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use super::{bad_option, scene_with, ReferenceCurve};
+use super::{bad_option, scene_into, ReferenceCurve};
 use crate::error::{Error, Result};
 use crate::gpu::GpuContext;
 use crate::run::Summary;
@@ -19,7 +20,10 @@ use crate::sim::setup;
 /// What to sweep.
 #[derive(Debug, Clone)]
 pub struct SweepSpec {
+    /// The balls' metals.
     pub metals: Vec<String>,
+    /// The plate's metal for every run (`None`: each ball's own metal).
+    pub target_metal: Option<String>,
     pub speeds: Vec<f64>,
     /// kappa for every run (from a calibration file), or `None` for the scene's.
     pub kappa: Option<f64>,
@@ -148,6 +152,15 @@ pub fn parse_speeds(s: &str) -> Result<Vec<f64>> {
 
 /// A run's folder name, e.g. `copper-1500`.
 pub fn run_name(metal: &str, speed: f64) -> String {
+    run_name_into(metal, None, speed)
+}
+
+/// [`run_name`] of a ball of `metal` into a plate of `target` (`<metal>-into-<target>-<speed>`;
+/// the same metal, or none given, keeps [`run_name`]'s).
+pub fn run_name_into(metal: &str, target: Option<&str>, speed: f64) -> String {
+    if let Some(t) = target.filter(|t| *t != metal) {
+        return run_name(&format!("{metal}-into-{t}"), speed);
+    }
     let v = if speed.fract() == 0.0 { format!("{speed:.0}") } else { format!("{speed}").replace('.', "p") };
     format!("{metal}-{v}")
 }
@@ -186,9 +199,16 @@ pub fn run_sweep(
     let mut jobs = Vec::new();
     for metal in &spec.metals {
         for &v in &spec.speeds {
-            let scene = scene_with(path, overrides, metal, Some(v), spec.kappa)?;
+            let target = spec.target_metal.as_deref();
+            let scene = scene_into(path, overrides, metal, target, Some(v), spec.kappa)?;
             setup::build(&scene)?;
-            jobs.push((scene, run_name(metal, v), inputs_text(&scene_text, overrides, metal, v, spec.kappa)));
+            // The point's inputs name the plate's metal only when it is another metal.
+            let label = match target.filter(|t| *t != metal) {
+                Some(t) => format!("{metal} target={t}"),
+                None => metal.clone(),
+            };
+            let name = run_name_into(metal, target, v);
+            jobs.push((scene, name, inputs_text(&scene_text, overrides, &label, v, spec.kappa)));
         }
     }
     let total = jobs.len();

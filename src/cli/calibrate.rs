@@ -14,6 +14,9 @@ pub struct Args {
     /// Metal of ball and plate (built-in or a [metals] key of the scene).
     #[arg(long, default_value = "copper")]
     pub metal: String,
+    /// The plate's metal, when it is another than the ball's (B = rho_ball v^2 / H_plate).
+    #[arg(long)]
+    pub target_metal: Option<String>,
     /// The impact parameter B = rho v^2 / H to match at (sets the speed).
     #[arg(long, default_value_t = 15.0)]
     pub at_b: f64,
@@ -43,6 +46,7 @@ pub struct Args {
 
 pub fn run(a: Args) -> anyhow::Result<()> {
     let mut spec = campaign::CalibrationSpec::new(a.metal, a.at_b);
+    spec.target_metal = a.target_metal;
     spec.tolerance = a.tolerance;
     spec.max_trials = a.max_trials;
     spec.kappa_start = a.kappa_start;

@@ -15,6 +15,10 @@ pub struct Args {
     /// Metals, comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "aluminium,copper,steel,duralumin")]
     pub metals: Vec<String>,
+    /// The plate's metal for every run (default: each ball's own metal): balls of the
+    /// `--metals` into a plate of this one.
+    #[arg(long)]
+    pub target_metal: Option<String>,
     /// Speeds, m/s: START:STOP:STEP (inclusive) or v1,v2,...
     #[arg(long, default_value = "500:2500:250")]
     pub speeds: String,
@@ -45,7 +49,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let every = super::common::checkpoint_interval(a.checkpoint_every_us)?;
     cmd_sweep(
         &a.scene,
-        a.metals,
+        (a.metals, a.target_metal),
         &a.speeds,
         a.calibration.as_deref(),
         a.reference.as_deref(),
@@ -60,7 +64,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
 #[allow(clippy::too_many_arguments)]
 fn cmd_sweep(
     path: &Path,
-    metals: Vec<String>,
+    (metals, target_metal): (Vec<String>, Option<String>),
     speeds: &str,
     calibration: Option<&Path>,
     reference: Option<&Path>,
@@ -83,6 +87,7 @@ fn cmd_sweep(
     let result = (|| -> anyhow::Result<()> {
         let spec = campaign::SweepSpec {
             metals,
+            target_metal,
             speeds,
             kappa: cal.as_ref().map(|c| c.kappa),
             out: out.clone(),

@@ -356,6 +356,38 @@ pub fn summary_table(s: &Summary) -> String {
         ),
         ("m (particle mass)", format!("{:.4e} kg", s.mass_kg)),
         ("tau = a sqrt(m/E)", format!("{:.4} µs", s.tau_us)),
+    ];
+    if let Some(t) = &s.two_metals {
+        // Two metals: the plate's E and m above are the units; the ball's in them.
+        let at = rows.iter().position(|r| r.0 == "metal").map_or(0, |i| i + 1);
+        rows[at - 1].0 = "ball metal";
+        rows.insert(at, ("plate metal", t.target_metal.clone()));
+        rows.insert(
+            at + 3,
+            (
+                "B_t = rho_t v^2 / H_t",
+                format!("{:.3} (the plate's; B is the ball's rho over the plate's H)", t.b_target),
+            ),
+        );
+        let pos = rows.iter().position(|r| r.0 == "tau = a sqrt(m/E)").map_or(rows.len(), |i| i + 1);
+        rows.insert(
+            pos,
+            (
+                "ball / plate",
+                format!(
+                    "rho {:.4}, H {:.4}; ball particle {:.4e} kg, E {:.4e} J; ball-plate E {:.4e} J ({} mixing, {:.4} E)",
+                    t.density_ratio,
+                    t.hardness_ratio,
+                    t.ball_mass_kg,
+                    t.ball_energy_j,
+                    t.cross_energy_j,
+                    t.mixing,
+                    t.cross_energy_ratio
+                ),
+            ),
+        );
+    }
+    rows.extend([
         ("potential", format!("LJ 12-6, {}, cutoff {} a", s.potential, s.cutoff_a)),
         ("time step", format!("{} ({} integrator state)", s.time_step, s.precision)),
         ("steps", format!("{}", s.steps)),
@@ -400,7 +432,7 @@ pub fn summary_table(s: &Summary) -> String {
         ("GPU memory", crate::sim::plan::human_bytes(s.gpu_bytes)),
         ("adapter", s.adapter.clone()),
         ("effects", if s.effects.is_empty() { "none".into() } else { s.effects.join(", ") }),
-    ];
+    ]);
     if let (Some(shape), Some(l)) = (&s.shape, s.length_diameters) {
         let at = rows.iter().position(|(k, _)| *k == "ball diameter d").map_or(rows.len(), |i| i + 1);
         rows.insert(at, ("projectile shape", format!("{shape}, length L = {} d", l)));

@@ -205,6 +205,7 @@ pub fn render_scene(
     let mut dumper =
         dump.map(|d| crate::interop::dump::Dumper::new(&out.join("dumps"), d.every_us, d.format, d.units, setup));
     let mut renderer = Renderer::with_samples(&ctx, opts.size, opts.samples)?;
+    renderer.palette = crate::render::Palette::for_scene(scene);
     let mut reader: FrameReader<PathBuf> = FrameReader::new(&ctx, opts.size);
     let writer = PngWriter::new();
     let view = view_for(setup, opts);
@@ -274,6 +275,7 @@ pub fn still(
     sample: &DepthSample,
 ) -> Result<Vec<u8>> {
     let mut renderer = Renderer::with_samples(ctx, opts.size, opts.samples)?;
+    renderer.palette = crate::render::Palette::for_scene(scene);
     let view = View { drift_z: setup.units.from_mm(sample.surface_z_mm) as f32, ..view_for(setup, opts) };
     let overlay = overlay_for(scene, setup, &view, opts.size, sample.time_us, sample);
     renderer.draw(ctx, sim, &view, &overlay)?;

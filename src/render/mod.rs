@@ -148,6 +148,50 @@ pub struct Renderer {
     background: wgpu::Color,
     overlay: Overlay,
     pub size: [u32; 2],
+    /// The body colours of [`ColorMode::Body`] ([`Palette::for_scene`]; the one-metal
+    /// colours by default).
+    pub palette: Palette,
+}
+
+/// The colours of ball and plate in [`ColorMode::Body`], linear RGBA.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Palette {
+    pub ball: [f32; 4],
+    pub plate: [f32; 4],
+}
+
+impl Default for Palette {
+    /// One metal: the bodies apart, an orange ball and a blue plate.
+    fn default() -> Self {
+        Palette { ball: [0.93, 0.55, 0.18, 1.0], plate: [0.45, 0.62, 0.80, 1.0] }
+    }
+}
+
+/// The colour of a built-in metal when ball and plate are different metals (copper keeps the
+/// ball's orange; steel blue-grey, aluminium silver, duralumin pale green).
+fn metal_color(name: &str) -> Option<[f32; 4]> {
+    Some(match name {
+        "copper" => [0.93, 0.55, 0.18, 1.0],
+        "steel" => [0.36, 0.42, 0.52, 1.0],
+        "aluminium" => [0.82, 0.84, 0.87, 1.0],
+        "duralumin" => [0.62, 0.76, 0.58, 1.0],
+        _ => return None,
+    })
+}
+
+impl Palette {
+    /// A scene's colours: with one metal the default (the bodies apart); with two, each body
+    /// its metal's colour, a user metal keeping its body's default.
+    pub fn for_scene(scene: &crate::scene::Scene) -> Self {
+        let d = Palette::default();
+        if !scene.two_metals() {
+            return d;
+        }
+        Palette {
+            ball: metal_color(&scene.projectile.metal.name).unwrap_or(d.ball),
+            plate: metal_color(&scene.target.metal.name).unwrap_or(d.plate),
+        }
+    }
 }
 
 fn module(ctx: &GpuContext, name: &str) -> Result<wgpu::ShaderModule> {
@@ -467,6 +511,7 @@ impl Renderer {
             background,
             overlay,
             size,
+            palette: Palette::default(),
         })
     }
 
@@ -524,8 +569,8 @@ impl Renderer {
             proj: view.camera.proj(aspect).to_cols_array_2d(),
             plane,
             light: [light.x, light.y, light.z, 0.0],
-            ball_color: [0.93, 0.55, 0.18, 1.0],
-            plate_color: [0.45, 0.62, 0.80, 1.0],
+            ball_color: self.palette.ball,
+            plate_color: self.palette.plate,
             mode: match view.color {
                 ColorMode::Body => 0,
                 ColorMode::Speed => 1,

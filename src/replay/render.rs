@@ -74,6 +74,7 @@ pub fn render_replay(
     let mut player = Player::new(&ctx, rec.clone())?;
     player.blocking = true;
     let mut renderer = Renderer::with_samples(&ctx, opts.size, opts.samples)?;
+    renderer.palette = crate::render::Palette::for_scene(&rec.scene);
     let mut reader: FrameReader<PathBuf> = FrameReader::new(&ctx, opts.size);
     let writer = PngWriter::new();
     let base = view_for(setup, opts);
