@@ -1,7 +1,8 @@
 //! crater: a GPU discrete-element simulator of a metal ball penetrating a massive metal plate.
 //!
-//! Ball and plate, of the same metal, are particles on face-centred-cubic lattices that interact
-//! through a Lennard-Jones 12-6 pair potential, integrated with velocity Verlet in wgpu compute
+//! Ball and plate, of one metal or two (each body its own particle mass and bond energy), are
+//! particles on face-centred-cubic lattices that interact through a Lennard-Jones 12-6 pair
+//! potential, integrated with velocity Verlet in wgpu compute
 //! shaders. A run reports the final crater depth as h/d against the impact parameter
 //! B = ρv²/H. The `crater` command line (`main.rs` and `cli/`, one module per command:
 //! arguments, progress bars, exit codes) is a thin layer over this library.

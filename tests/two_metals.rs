@@ -66,14 +66,15 @@ fn mixed_forces_match_the_f64_reference_with_cells_and_lists() {
         assert!(sim.plan().passes.iter().all(|p| p.defines().contains(&"two_materials")));
         let bodies = Bodies { is_ball: &is_ball, ball: material };
         let err = acceleration_error(&sim, &bodies);
-        // The same sums as one metal's with one more f32 product per pair: measured 1e-7 of
+        // The same sums as one metal's with one more f32 product per pair: measured 4.9e-7 of
         // the largest acceleration. A bond with the wrong energy (a swapped table entry, a
-        // missing mass) is off by 10-60 % (the ratios are 2.5-6.4).
+        // missing mass) is far off: the one-metal model is off by 1.4 times the largest.
         eprintln!("skin {skin}: max |a_gpu - F/m| = {err:.2e} of the largest");
         assert!(err < 1e-5, "skin {skin}: accelerations deviate by {err:e} of the largest");
         // And the one-metal model would be far off: the check can fail.
         let one = BallMaterial::new(1.0, 1.0, 1.0);
         let err_one = acceleration_error(&sim, &Bodies { is_ball: &is_ball, ball: one });
+        eprintln!("skin {skin}: the one-metal model is off by {err_one:.2e} of the largest");
         assert!(err_one > 0.05, "one metal's forces are as close ({err_one:e}): the check cannot tell");
     }
 }
@@ -148,8 +149,8 @@ fn the_energy_effect_weighs_two_metals() {
         let u_ref = reference::potential_energy_two(&p, &bodies, RC, reference::lj_shift(RC));
         let (dk, du) = ((k - k_ref) / k_ref, (u - u_ref) / u_ref);
         eprintln!("skin {skin}: KE {dk:+.2e}, PE {du:+.2e} (relative to the reference)");
-        // f32 sums of 500 terms: measured ~1e-7; bound 1e-5 (one metal's energies differ by
-        // 20 % and more here).
+        // f32 sums of 500 terms: measured 8e-8 and less; bound 1e-5. Half the particles have
+        // mass 2.9 m and their bonds 6.4 E, so a sum that ignored them would be far off.
         assert!(dk.abs() < 1e-5 && du.abs() < 1e-5, "skin {skin}: GPU ({k}, {u}) vs reference ({k_ref}, {u_ref})");
     }
 }
