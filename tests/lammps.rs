@@ -218,7 +218,7 @@ fn a_two_metal_deck_run_by_lammps_agrees_and_analyze_checks_its_materials() {
     let m = crater::interop::lammps::read_deck_materials(&deck, 2).unwrap().expect("the deck's materials");
     let (mass, energy) = (7850.0 / 2700.0, 167.0 / 26.0);
     assert_eq!(m.mass, [1.0, mass], "{m:?}");
-    assert_eq!(m.energy, Some([1.0, f64::sqrt(energy), energy]), "{m:?}");
+    assert_eq!(m.energy, [Some(1.0), Some(f64::sqrt(energy)), Some(energy)], "{m:?}");
     // The same dump analyzed with the scene of one metal (steel into steel) is refused.
     let mut set: Vec<&str> = set.iter().map(String::as_str).collect();
     set.extend(["--set", "target.metal=steel"]);

@@ -54,10 +54,15 @@ pub fn check_deck(scene: &Scene, dump: &Path, spec: &AnalyzeSpec) -> Result<()> 
         ("the plate's mass (type 1)", deck.mass[0], 1.0, crate::interop::lammps::DATA_FILE),
         ("the ball's mass", deck.mass[1], b.mass, crate::interop::lammps::DATA_FILE),
     ];
-    if let Some(e) = deck.energy {
-        checks.push(("the plate-plate bond energy", e[0], 1.0, crate::interop::lammps::DECK_FILE));
-        checks.push(("the ball-plate bond energy", e[1], b.cross_energy, crate::interop::lammps::DECK_FILE));
-        checks.push(("the ball-ball bond energy", e[2], b.energy, crate::interop::lammps::DECK_FILE));
+    let bonds = [
+        ("the plate-plate bond energy", 1.0),
+        ("the ball-plate bond energy", b.cross_energy),
+        ("the ball-ball bond energy", b.energy),
+    ];
+    for ((what, want), found) in bonds.into_iter().zip(deck.energy) {
+        if let Some(found) = found {
+            checks.push((what, found, want, crate::interop::lammps::DECK_FILE));
+        }
     }
     for (what, found, want, file) in checks {
         if !close(found, want) {

@@ -333,16 +333,19 @@ pub fn export(scene: &Scene, dir: &Path, dump_every_us: Option<f64>) -> Result<V
 pub struct DeckMaterials {
     /// Plate, ball.
     pub mass: [f64; 2],
-    /// Plate-plate, plate-ball, ball-ball (`None`: no deck file beside the data file).
-    pub energy: Option<[f64; 3]>,
+    /// Plate-plate, plate-ball, ball-ball, each as the deck's `pair_coeff` lines leave it
+    /// (`None` where they set none, all `None` without a deck file beside the data file or
+    /// with a `pair_coeff` line whose types or energy are not plain numbers, such as a
+    /// hand-written deck's variables).
+    pub energy: [Option<f64>; 3],
 }
 
 /// How much of a data file is read for its `Masses` (they come before `Atoms`).
 const DATA_HEAD_BYTES: u64 = 1 << 20;
 
 /// The materials of the exported deck in `dir`, if it holds a data file ([`DATA_FILE`]);
-/// `None` without one. A data file without masses for both types, or a deck whose
-/// `pair_coeff` lines cannot be read, is an input error naming the file and line.
+/// `None` without one. A data file without masses for both types is an input error naming
+/// the file (and the line of a malformed `Masses` entry).
 pub fn read_deck_materials(dir: &Path, ball_type: u32) -> Result<Option<DeckMaterials>> {
     use std::io::Read as _;
     let data = dir.join(DATA_FILE);
@@ -385,13 +388,14 @@ pub fn read_deck_materials(dir: &Path, ball_type: u32) -> Result<Option<DeckMate
     };
     let mass = [mass(TYPE_PLATE)?, mass(ball_type)?];
     let deck = dir.join(DECK_FILE);
-    let energy = if deck.is_file() { Some(deck_energies(&deck, ball_type)?) } else { None };
+    let energy = if deck.is_file() { deck_energies(&deck, ball_type)? } else { [None; 3] };
     Ok(Some(DeckMaterials { mass, energy }))
 }
 
 /// The bond energies of types 1-1, 1-`ball`, `ball`-`ball` after a deck's `pair_coeff` lines,
-/// in order (wildcards `*`, `n*`, `*n`, `n*m` as LAMMPS reads them).
-fn deck_energies(deck: &Path, ball: u32) -> Result<[f64; 3]> {
+/// in order (wildcards `*`, `n*`, `*n`, `n*m` as LAMMPS reads them); all `None` when a line's
+/// types or energy are not plain numbers (the deck is then not checked).
+fn deck_energies(deck: &Path, ball: u32) -> Result<[Option<f64>; 3]> {
     let text = crate::files::read_text(deck, "LAMMPS input deck", crate::files::SCENE_MAX_BYTES)?;
     let covers = |range: &str, t: u32| -> Option<bool> {
         let (lo, hi) = match range.split_once('*') {
@@ -406,31 +410,27 @@ fn deck_energies(deck: &Path, ball: u32) -> Result<[f64; 3]> {
         Some(lo <= t && t <= hi)
     };
     let mut e = [None; 3];
-    for (k, line) in text.lines().enumerate() {
+    for line in text.lines() {
         let w: Vec<&str> = line.split('#').next().unwrap_or("").split_whitespace().collect();
         if w.first() != Some(&"pair_coeff") {
             continue;
         }
-        let parsed = (w.len() >= 4).then(|| w[3].parse::<f64>().ok()).flatten();
-        let Some(eps) = parsed else {
-            return Err(bad(deck, k + 1, format!("expected `pair_coeff I J EPSILON SIGMA`, found {:?}", line.trim())));
+        let Some(eps) = w.get(3).and_then(|x| x.parse::<f64>().ok()) else {
+            return Ok([None; 3]);
         };
         for (slot, (i, j)) in [(TYPE_PLATE, TYPE_PLATE), (TYPE_PLATE, ball), (ball, ball)].into_iter().enumerate() {
             let hit = |a: u32, b: u32| Some(covers(w[1], a)? && covers(w[2], b)?);
             match (hit(i, j), hit(j, i)) {
-                (Some(x), Some(y)) if x || y => e[slot] = Some(eps),
-                (Some(_), Some(_)) => {}
-                _ => return Err(bad(deck, k + 1, format!("cannot read the types of {:?}", line.trim()))),
+                (Some(x), Some(y)) => {
+                    if x || y {
+                        e[slot] = Some(eps);
+                    }
+                }
+                _ => return Ok([None; 3]),
             }
         }
     }
-    match e {
-        [Some(a), Some(b), Some(c)] => Ok([a, b, c]),
-        _ => Err(Error::Input(format!(
-            "{}: its pair_coeff lines do not set every pair of types {TYPE_PLATE} and {ball}",
-            deck.display()
-        ))),
-    }
+    Ok(e)
 }
 
 /// One frame of a LAMMPS text dump, atoms sorted by id.
@@ -700,6 +700,34 @@ impl DumpReader {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_deck_s_materials_are_read_back_and_hand_written_ones_tolerated() {
+        let dir = std::env::temp_dir().join(format!("crater-deck-materials-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        assert_eq!(read_deck_materials(&dir, 2).unwrap(), None, "no data file: nothing to check");
+        let data =
+            "LAMMPS data file\n\n2 atom types\n\nMasses\n\n1 1.0\n2 2.5  # ball\n\nAtoms # atomic\n\n1 1 0 0 0\n";
+        std::fs::write(dir.join(DATA_FILE), data).unwrap();
+        let m = read_deck_materials(&dir, 2).unwrap().unwrap();
+        assert_eq!((m.mass, m.energy), ([1.0, 2.5], [None; 3]));
+        let deck =
+            "pair_coeff   * * 1.0 0.89\npair_coeff 1 2 1.5 0.89\npair_coeff 2 * 1.5 0.89\npair_coeff 2 2 3.0 0.89\n";
+        std::fs::write(dir.join(DECK_FILE), deck).unwrap();
+        assert_eq!(read_deck_materials(&dir, 2).unwrap().unwrap().energy, [Some(1.0), Some(1.5), Some(3.0)]);
+        // Variables (a hand-written deck): the energies are not checked.
+        std::fs::write(dir.join(DECK_FILE), "pair_coeff * * ${eps} 1.0\n").unwrap();
+        assert_eq!(read_deck_materials(&dir, 2).unwrap().unwrap().energy, [None; 3]);
+        // A malformed mass, and a missing one, are refused naming the file.
+        std::fs::write(dir.join(DATA_FILE), "Masses\n\n1 heavy\n").unwrap();
+        let e = read_deck_materials(&dir, 2).unwrap_err().to_string();
+        assert!(e.contains("data.lmp:3") && e.contains("TYPE MASS"), "{e}");
+        std::fs::write(dir.join(DATA_FILE), "Masses\n\n1 1.0\n\nAtoms\n").unwrap();
+        let e = read_deck_materials(&dir, 2).unwrap_err().to_string();
+        assert!(e.contains("no mass for atom type 2"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn the_deck_drops_escaped_atoms_and_dumps_per_settle_window() {
