@@ -33,7 +33,7 @@ fn main(@builtin(vertex_index) vi: u32, @location(0) pos: vec4<f32>, @location(1
     } else {
         var q = length(vel.xyz);
         if rp.mode == 2u {
-            q = 0.5 * q * q;
+            q = 0.5 * select(1.0, rp.ball_mass, (flags & FLAG_BALL) != 0u) * q * q;
         } else if rp.mode == 3u {
             q = length(pos.xyz - pos0.xyz - vec3<f32>(0.0, 0.0, rp.drift_z));
         } else if rp.mode == 4u {

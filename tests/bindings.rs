@@ -304,6 +304,7 @@ fn shared_structs() -> Vec<(RustLayout, &'static [&'static str])> {
                 range_max,
                 cut,
                 drift_z,
+                ball_mass,
             }),
             &["sphere_vertex", "sphere_fragment"],
         ),

@@ -269,3 +269,47 @@ fn sweep_and_calibrate_take_a_target_metal() {
         assert!(err.contains("target.metal") && err.contains("unobtainium"), "{cmd:?}: {err}");
     }
 }
+
+#[test]
+fn the_renderer_colours_each_metal() {
+    use crater::render::job::{still, FrameOptions};
+    use crater::render::{ColorMode, Preset};
+    let _g = gpu_lock();
+    let quick = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/quick.toml");
+    let shares = |ball: &str, plate: &str| {
+        let sets: Vec<String> = [
+            "projectile.particles=60",
+            "target.width_diameters=3",
+            "target.thickness_diameters=1.5",
+            "effects=[]",
+            &format!("projectile.metal=\"{ball}\""),
+            &format!("target.metal=\"{plate}\""),
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        let scene = Scene::load(&quick, &sets).unwrap();
+        let st = setup::build(&scene).unwrap();
+        let ctx = gpu();
+        let sim = Simulation::new(ctx.clone(), &st.system).unwrap();
+        let opts =
+            FrameOptions { size: [160, 120], color: ColorMode::Body, camera: Preset::Section, ..Default::default() };
+        let rgba = still(&ctx, &sim, &scene, &st, &opts, &Default::default()).unwrap();
+        let share =
+            |f: &dyn Fn(&[u8]) -> bool| rgba.chunks(4).filter(|p| f(p)).count() as f64 / (rgba.len() / 4) as f64;
+        let orange = share(&|p| p[0] as i32 > p[1] as i32 + 30 && p[1] as i32 > p[2] as i32 + 30);
+        let blue = share(&|p| p[2] as i32 > p[0] as i32 + 25);
+        let silver = share(&|p| p[0] > 150 && p[2] > 150 && (p[0] as i32 - p[2] as i32).abs() < 20);
+        eprintln!("{ball} into {plate}: orange {orange:.4}, blue {blue:.4}, silver {silver:.4} of the pixels");
+        (orange, blue, silver)
+    };
+    // One metal: the bodies apart, an orange ball and a blue plate.
+    let (orange, blue, _) = shares("copper", "copper");
+    assert!(orange > 0.002 && blue > 0.05, "copper into copper: orange {orange}, blue {blue}");
+    // A copper ball into aluminium: the copper ball stays orange, the plate turns silver.
+    let (orange, blue, silver) = shares("copper", "aluminium");
+    assert!(orange > 0.002 && silver > 0.05 && blue < 0.01, "copper into aluminium: {orange} {blue} {silver}");
+    // Steel into aluminium: no orange at all.
+    let (orange, _, silver) = shares("steel", "aluminium");
+    assert!(orange < 1e-4 && silver > 0.05, "steel into aluminium: orange {orange}, silver {silver}");
+}

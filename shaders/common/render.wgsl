@@ -20,7 +20,9 @@ struct RenderParams {
     // The plate's rigid drift along z since the start (its recoil), a: displacement is
     // measured in the plate's frame.
     drift_z: f32,
-    _pad1: u32,
+    // A ball particle's mass, m (the plate's is 1; the ball's differs with two metals), for
+    // the kinetic-energy colours.
+    ball_mass: f32,
     _pad2: u32,
 }
 

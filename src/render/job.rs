@@ -91,7 +91,11 @@ pub fn view_for(setup: &Setup, opts: &FrameOptions) -> View {
         // All 12 bonds of an FCC particle broken at the top of the map.
         (ColorMode::Damage, None) => (0.0, 12.0),
         (ColorMode::Speed, None) => (0.0, v0 as f32),
-        (ColorMode::Kinetic, None) => (0.0, (0.5 * v0 * v0) as f32),
+        // A ball particle's kinetic energy at impact (its mass is the plate's with one metal).
+        (ColorMode::Kinetic, None) => match setup.system.ball_material {
+            None => (0.0, (0.5 * v0 * v0) as f32),
+            Some(m) => (0.0, (0.5 * m.mass * v0 * v0) as f32),
+        },
     };
     let camera = match opts.explicit_camera {
         Some(c) => {

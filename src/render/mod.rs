@@ -38,7 +38,9 @@ pub struct RenderParams {
     pub cut: u32,
     /// The plate's drift along z (recoil), a; displacement is measured in the plate's frame.
     pub drift_z: f32,
-    pub _pad: [u32; 2],
+    /// A ball particle's mass, m (1 with one metal), for the kinetic-energy colours.
+    pub ball_mass: f32,
+    pub _pad: u32,
 }
 
 /// How particles are coloured.
@@ -153,17 +155,21 @@ pub struct Renderer {
     pub palette: Palette,
 }
 
-/// The colours of ball and plate in [`ColorMode::Body`], linear RGBA.
+/// The colours of ball and plate in [`ColorMode::Body`], linear RGBA, and the ball's mass for
+/// [`ColorMode::Kinetic`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Palette {
     pub ball: [f32; 4],
     pub plate: [f32; 4],
+    /// A ball particle's mass in the plate's units, m, for the kinetic-energy colours (1 with
+    /// one metal).
+    pub ball_mass: f32,
 }
 
 impl Default for Palette {
     /// One metal: the bodies apart, an orange ball and a blue plate.
     fn default() -> Self {
-        Palette { ball: [0.93, 0.55, 0.18, 1.0], plate: [0.45, 0.62, 0.80, 1.0] }
+        Palette { ball: [0.93, 0.55, 0.18, 1.0], plate: [0.45, 0.62, 0.80, 1.0], ball_mass: 1.0 }
     }
 }
 
@@ -190,6 +196,7 @@ impl Palette {
         Palette {
             ball: metal_color(&scene.projectile.metal.name).unwrap_or(d.ball),
             plate: metal_color(&scene.target.metal.name).unwrap_or(d.plate),
+            ball_mass: scene.ball_material().map_or(1.0, |m| m.mass as f32),
         }
     }
 }
@@ -583,7 +590,8 @@ impl Renderer {
             range_max: view.range.1,
             cut,
             drift_z: view.drift_z,
-            _pad: [0; 2],
+            ball_mass: self.palette.ball_mass,
+            _pad: 0,
         }
     }
 

@@ -139,14 +139,6 @@ impl System {
         self
     }
 
-    /// The mass of particle `i`, m: the ball's with two metals, 1 otherwise.
-    pub fn mass_of(&self, i: usize) -> f64 {
-        match self.ball_material {
-            Some(m) if (self.pos[i][3] as u32) & flags::BALL != 0 => m.mass,
-            _ => 1.0,
-        }
-    }
-
     /// The same system with a neighbour list of this skin (0: none), its grid redrawn over
     /// the same box.
     pub fn with_skin(mut self, skin: f64) -> Self {
