@@ -129,6 +129,17 @@ fn cmd_run(
                 String::new()
             }
         );
+        if let Some(m) = st.system.ball_material {
+            println!(
+                "ball {} into plate {} (the units): a ball particle has mass {:.4} m and bond energy {:.4} E, ball-plate bonds {:.4} E ({} mixing)",
+                scene.projectile.metal.name,
+                scene.target.metal.name,
+                m.mass,
+                m.energy,
+                m.cross_energy,
+                scene.model.mixing_rule().name()
+            );
+        }
         print!("{}", plan.describe());
         return Ok(());
     }

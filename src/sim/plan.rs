@@ -767,6 +767,9 @@ impl Plan {
     /// The human-readable schedule and buffer list.
     pub fn describe(&self) -> String {
         let mut s = String::new();
+        if self.passes.iter().any(|p| p.variant.contains(&TWO_MATERIALS)) {
+            s.push_str("two metals: the stages built with the `two_materials` define (the force and energy stages weigh by body)\n");
+        }
         let seq = |s: &mut String, title: &str, ops: &[Op]| {
             s.push_str(&format!("{title}:\n"));
             for (k, op) in ops.iter().enumerate() {
