@@ -155,14 +155,20 @@ pub fn run_name(metal: &str, speed: f64) -> String {
     run_name_into(metal, None, speed)
 }
 
+/// The plate's metal of a sweep point when it is another than the ball's `metal` (`None` for
+/// one metal): what names the point and its inputs apart from a one-metal point.
+fn other_target<'a>(metal: &str, target: Option<&'a str>) -> Option<&'a str> {
+    target.filter(|t| *t != metal)
+}
+
 /// [`run_name`] of a ball of `metal` into a plate of `target` (`<metal>-into-<target>-<speed>`;
 /// the same metal, or none given, keeps [`run_name`]'s).
 pub fn run_name_into(metal: &str, target: Option<&str>, speed: f64) -> String {
-    if let Some(t) = target.filter(|t| *t != metal) {
-        return run_name(&format!("{metal}-into-{t}"), speed);
-    }
     let v = if speed.fract() == 0.0 { format!("{speed:.0}") } else { format!("{speed}").replace('.', "p") };
-    format!("{metal}-{v}")
+    match other_target(metal, target) {
+        Some(t) => format!("{metal}-into-{t}-{v}"),
+        None => format!("{metal}-{v}"),
+    }
 }
 
 /// The inputs a sweep point is keyed by (its folder's inputs.txt): the scene's text, the
@@ -203,7 +209,7 @@ pub fn run_sweep(
             let scene = scene_into(path, overrides, metal, target, Some(v), spec.kappa)?;
             setup::build(&scene)?;
             // The point's inputs name the plate's metal only when it is another metal.
-            let label = match target.filter(|t| *t != metal) {
+            let label = match other_target(metal, target) {
                 Some(t) => format!("{metal} target={t}"),
                 None => metal.clone(),
             };

@@ -44,11 +44,7 @@ pub fn check_deck(scene: &Scene, dump: &Path, spec: &AnalyzeSpec) -> Result<()> 
         return Ok(());
     };
     let b = scene.ball_material().unwrap_or(crate::units::BallMaterial::new(1.0, 1.0, 1.0));
-    let metals = if scene.two_metals() {
-        format!("{} into {}", scene.projectile.metal.name, scene.target.metal.name)
-    } else {
-        format!("{} into {}", scene.projectile.metal.name, scene.projectile.metal.name)
-    };
+    let metals = format!("{} into {}", scene.projectile.metal.name, scene.target.metal.name);
     let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
     let mut checks = vec![
         ("the plate's mass (type 1)", deck.mass[0], 1.0, crate::interop::lammps::DATA_FILE),

@@ -8,16 +8,26 @@ use glam::DVec3;
 use crate::units::BallMaterial;
 
 /// Which particles are the ball's, and the ball's material in the plate's units (the plate's
-/// particles have m = E = 1): the two-metal model of docs/model.md, "Two metals".
+/// particles have m = E = 1): the two-metal model of docs/model.md, "Two metals". A particle
+/// past the end of `is_ball` is the plate's, so [`Bodies::ONE`] (no ball particles) is one
+/// metal, and the one-metal functions below are the two-metal ones with it (a factor of 1 is
+/// exact, so they give the same bits).
 pub struct Bodies<'a> {
     pub is_ball: &'a [bool],
     pub ball: BallMaterial,
 }
 
 impl Bodies<'_> {
+    /// One metal: every particle alike, m = E = 1.
+    pub const ONE: Bodies<'static> =
+        Bodies { is_ball: &[], ball: BallMaterial { mass: 1.0, energy: 1.0, cross_energy: 1.0 } };
+
+    fn ball(&self, i: usize) -> bool {
+        self.is_ball.get(i).copied().unwrap_or(false)
+    }
     /// The bond energy between particles i and j, E.
     pub fn energy(&self, i: usize, j: usize) -> f64 {
-        match (self.is_ball[i], self.is_ball[j]) {
+        match (self.ball(i), self.ball(j)) {
             (false, false) => 1.0,
             (true, true) => self.ball.energy,
             _ => self.ball.cross_energy,
@@ -25,7 +35,7 @@ impl Bodies<'_> {
     }
     /// The mass of particle i, m.
     pub fn mass(&self, i: usize) -> f64 {
-        if self.is_ball[i] {
+        if self.ball(i) {
             self.ball.mass
         } else {
             1.0
@@ -105,52 +115,22 @@ pub fn lj_shift(cutoff: f64) -> f64 {
 
 /// Forces on every particle from every other within `cutoff`, O(N^2).
 pub fn forces(pos: &[DVec3], cutoff: f64) -> Vec<DVec3> {
-    let rc2 = cutoff * cutoff;
-    let mut f = vec![DVec3::ZERO; pos.len()];
-    for i in 0..pos.len() {
-        for j in (i + 1)..pos.len() {
-            let d = pos[i] - pos[j];
-            let r2 = d.length_squared();
-            if r2 < rc2 {
-                let (_, fr) = lj(r2);
-                f[i] += d * fr;
-                f[j] -= d * fr;
-            }
-        }
-    }
-    f
+    forces_two(pos, &Bodies::ONE, cutoff)
 }
 
 /// Potential energy of the whole set, each pair once, minus `shift` per pair, in E.
 pub fn potential_energy(pos: &[DVec3], cutoff: f64, shift: f64) -> f64 {
-    let rc2 = cutoff * cutoff;
-    let mut e = 0.0;
-    for i in 0..pos.len() {
-        for j in (i + 1)..pos.len() {
-            let r2 = (pos[i] - pos[j]).length_squared();
-            if r2 < rc2 {
-                e += lj(r2).0 - shift;
-            }
-        }
-    }
-    e
+    potential_energy_two(pos, &Bodies::ONE, cutoff, shift)
 }
 
 pub fn kinetic_energy(vel: &[DVec3]) -> f64 {
-    vel.iter().map(|v| 0.5 * v.length_squared()).sum()
+    kinetic_energy_two(vel, &Bodies::ONE)
 }
 
 /// One velocity Verlet step of length `tau` (m = 1). `force` holds F(r^k) on entry and
 /// F(r^{k+1}) on return.
 pub fn verlet_step(pos: &mut [DVec3], vel: &mut [DVec3], force: &mut Vec<DVec3>, tau: f64, cutoff: f64) {
-    for i in 0..pos.len() {
-        vel[i] += 0.5 * tau * force[i];
-        pos[i] += tau * vel[i];
-    }
-    *force = forces(pos, cutoff);
-    for i in 0..pos.len() {
-        vel[i] += 0.5 * tau * force[i];
-    }
+    verlet_step_two(pos, vel, force, &Bodies::ONE, tau, cutoff)
 }
 
 /// Energy per particle of a perfect FCC lattice with nearest-neighbour distance `nn`, summed
