@@ -491,6 +491,11 @@ pub struct RungAnalysis<'a> {
     pub rung: usize,
     pub particles_requested: u32,
     pub ball_particles: usize,
+    /// The rung's plate (width, thickness) in ball diameters, and whether the rung named it
+    /// (`N:B:R:WxT`) rather than taking the scene's: two rungs of one resolution on two
+    /// plates are told apart by it in tables, figures and file names.
+    pub plate: [f64; 2],
+    pub own_plate: bool,
     /// The points the curve uses, B ascending: the base plate's, except where the plate-size
     /// check failed, where the bigger plate's point stands in.
     pub curve: Vec<&'a Point>,
@@ -500,6 +505,28 @@ pub struct RungAnalysis<'a> {
     /// The largest x (and its B) at which no replica made a crater.
     pub threshold: Option<(f64, f64)>,
     pub check: Option<PlateCheck<'a>>,
+}
+
+impl RungAnalysis<'_> {
+    /// "87 ball particles", or "87 ball particles, 6×3.75 d plate" for a rung on a plate of
+    /// its own.
+    pub fn label(&self) -> String {
+        if self.own_plate {
+            format!("{} ball particles, {} d plate", self.ball_particles, plate_text(self.plate))
+        } else {
+            format!("{} ball particles", self.ball_particles)
+        }
+    }
+
+    /// The stem of the rung's files: its job's folder name (`n0100`, `n0100-plate6x3.75`).
+    pub fn stem(&self) -> String {
+        job_name(self.particles_requested, self.own_plate.then_some(self.plate))
+    }
+}
+
+/// A plate as `W×T` in ball diameters.
+pub fn plate_text(plate: [f64; 2]) -> String {
+    format!("{}×{}", num(plate[0]), num(plate[1]))
 }
 
 pub fn analyse_rung<'a>(
@@ -540,6 +567,8 @@ pub fn analyse_rung<'a>(
         rung,
         particles_requested: first.particles_requested,
         ball_particles: first.row.summary.ball_particles,
+        plate: first.plate,
+        own_plate: spec.rungs.get(rung).is_some_and(|r| r.plate.is_some()),
         slopes,
         fitted: fitted_slope(&in_range),
         kappa,
@@ -665,19 +694,20 @@ pub fn markdown(
         spec.metal,
         points.first().map(|p| format!("{}", p.kappa)).unwrap_or_default()
     );
-    s += "## Summary\n\n| requested | ball particles | κ_N (calibrated at B = ";
+    s += "## Summary\n\n| requested | ball particles | plate (W×T d) | κ_N (calibrated at B = ";
     s += &format!(
         "{}) | fitted slope, B = {}–{} | χ²/dof | x_th (B_th) | wall s per replica | plate check at top B |\n",
         spec.calibrate_b, spec.slope_range.0, spec.slope_range.1
     );
-    s += "|---:|---:|---|---|---:|---|---:|---|\n";
+    s += "|---:|---:|---|---|---|---:|---|---:|---|\n";
     for r in rungs {
         let walls: Vec<f64> = r.curve.iter().map(|p| p.wall_per_replica()).collect();
         let wall = walls.iter().sum::<f64>() / walls.len().max(1) as f64;
         s += &format!(
-            "| {} | {} | {} | {} | {} | {} | {:.0} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {:.0} | {} |\n",
             r.particles_requested,
             r.ball_particles,
+            plate_text(r.plate),
             r.kappa
                 .map(|(k, lo, hi)| format!("{} (between B = {lo} and {hi})", est(k, 4)))
                 .unwrap_or_else(|| "not bracketed".into()),
@@ -694,14 +724,14 @@ pub fn markdown(
     for r in rungs {
         if let Some((worst, within, of)) = calibrated_deviation(r, reference, (5.0, 60.0)) {
             s += &format!(
-                "\nAt its own κ_N, the {}-particle curve lies within 10% of the stand-in at {within} of its {of} used points with B' in 5–60; the largest deviation is {:+.1}%.\n",
-                r.ball_particles,
+                "\nAt its own κ_N, the curve of {} lies within 10% of the stand-in at {within} of its {of} used points with B' in 5–60; the largest deviation is {:+.1}%.\n",
+                r.label(),
                 100.0 * worst
             );
         }
     }
     for r in rungs {
-        s += &format!("\n## {} requested ({} ball particles)\n\n", r.particles_requested, r.ball_particles);
+        s += &format!("\n## {} requested ({})\n\n", r.particles_requested, r.label());
         s += "| B | x | plate (W×T d) | plate particles | h/d | settled | max h/d | front/d | E/E_coh | steps/replica | wall s/replica | calibrated B' = B κ_N/κ | stand-in at B' | deviation | remark |\n";
         s += "|---:|---:|---|---:|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---|\n";
         let rows: Vec<&Point> = points.iter().filter(|p| p.rung == r.rung).collect();
@@ -769,13 +799,33 @@ pub fn slope_trend(fits: &[(f64, Est)]) -> Option<(Est, f64)> {
     Some((Est { value: l.slope, se: l.slope_se }, n_star))
 }
 
+/// The trend of the fitted slope with resolution, one per plate shape (rungs on one plate in
+/// ball diameters): a change of plate never passes for a change of resolution.
 fn trend_text(rungs: &[RungAnalysis]) -> String {
-    let fits: Vec<(f64, Est)> =
-        rungs.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
-    match slope_trend(&fits) {
+    let mut plates: Vec<[f64; 2]> = Vec::new();
+    for r in rungs {
+        if !plates.contains(&r.plate) {
+            plates.push(r.plate);
+        }
+    }
+    let mut s = String::new();
+    for plate in &plates {
+        let fits: Vec<(f64, Est)> = rungs
+            .iter()
+            .filter(|r| r.plate == *plate)
+            .filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e)))
+            .collect();
+        let on = if plates.len() > 1 { format!("On the {} d plate, the", plate_text(*plate)) } else { "The".into() };
+        s += &trend_line(&on, &fits);
+    }
+    s
+}
+
+fn trend_line(on: &str, fits: &[(f64, Est)]) -> String {
+    match slope_trend(fits) {
         None => String::new(),
         Some((b, n)) => format!(
-            "\nThe fitted slope changes by {} per e-fold of ball particles{}.\n",
+            "\n{on} fitted slope changes by {} per e-fold of ball particles{}.\n",
             est(b, 3),
             if n.is_finite() {
                 format!("; extrapolated along that line, it would come within 0.1 of 1/3 at about {n:.0} ball particles (an extrapolation over a range the rungs do not cover)")
@@ -894,8 +944,8 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
             c = error_bar(c, p.b * scale(p), p.h(), p.se(), color);
         }
         let name = match r.kappa {
-            Some((e, _, _)) => format!("{} ball particles, κ_N = {:.4} ± {:.4}", r.ball_particles, e.value, e.se),
-            None => format!("{} ball particles, at the run's κ (κ_N not bracketed)", r.ball_particles),
+            Some((e, _, _)) => format!("{}, κ_N = {:.4} ± {:.4}", r.label(), e.value, e.se),
+            None => format!("{}, at the run's κ (κ_N not bracketed)", r.label()),
         };
         // The rung's own plate joined by a line; a point from a bigger plate (where the
         // plate-size check failed) drawn hollow and apart.
@@ -918,7 +968,7 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
         });
         if !big.is_empty() {
             c = c.with(Series {
-                name: format!("{} ball particles on the plate-size check's bigger plate", r.ball_particles),
+                name: format!("{} on the plate-size check's bigger plate", r.label()),
                 points: big,
                 style: Style::Markers { shape, size: 6, filled: false },
                 color: Some(color),
@@ -951,20 +1001,23 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
             color: Some(Rgb(60, 60, 60)),
         });
     }
-    let mut intervals: Vec<(f64, f64)> = Vec::new();
+    // One series per B interval and plate: the scene's plate filled, a rung's own plate
+    // (`N:B:R:WxT`) hollow and named, so that a change of plate never reads as one of N.
+    let own = |r: &RungAnalysis| r.own_plate.then_some(r.plate);
+    let mut intervals: Vec<(f64, f64, Option<[f64; 2]>)> = Vec::new();
     for r in rungs {
         for &(a, b, _) in &r.slopes {
-            if a >= spec.slope_range.0 && b <= spec.slope_range.1 && !intervals.contains(&(a, b)) {
-                intervals.push((a, b));
+            if a >= spec.slope_range.0 && b <= spec.slope_range.1 && !intervals.contains(&(a, b, own(r))) {
+                intervals.push((a, b, own(r)));
             }
         }
     }
-    intervals.sort_by(|p, q| p.0.total_cmp(&q.0));
+    intervals.sort_by(|p, q| p.0.total_cmp(&q.0).then(p.1.total_cmp(&q.1)).then(p.2.is_some().cmp(&q.2.is_some())));
     for (k, iv) in intervals.iter().enumerate() {
         let (color, shape) = look(k + 1);
         let mut pts = Vec::new();
-        for r in rungs {
-            if let Some((_, _, e)) = r.slopes.iter().find(|s| (s.0, s.1) == *iv) {
+        for r in rungs.iter().filter(|r| own(r) == iv.2) {
+            if let Some((_, _, e)) = r.slopes.iter().find(|s| (s.0, s.1) == (iv.0, iv.1)) {
                 // A small offset per interval so the error bars do not overlap.
                 let x = r.ball_particles as f64 * (1.0 + 0.04 * k as f64);
                 c = c.with(Series {
@@ -977,9 +1030,12 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
             }
         }
         c = c.with(Series {
-            name: format!("B = {}–{}", iv.0, iv.1),
+            name: match iv.2 {
+                None => format!("B = {}–{}", iv.0, iv.1),
+                Some(p) => format!("B = {}–{}, {} d plate", iv.0, iv.1, plate_text(p)),
+            },
             points: pts,
-            style: Style::Markers { shape, size: 5, filled: true },
+            style: Style::Markers { shape, size: 5, filled: iv.2.is_none() },
             color: Some(color),
         });
     }
@@ -1083,6 +1139,44 @@ mod tests {
         // A slope that does not fall never gets there.
         assert!(slope_trend(&[(100.0, e(0.8)), (1000.0, e(0.9))]).unwrap().1.is_infinite());
         assert!(slope_trend(&[(100.0, e(0.8))]).is_none());
+    }
+
+    fn rung(n: usize, plate: [f64; 2], own_plate: bool, fitted: Option<f64>) -> RungAnalysis<'static> {
+        RungAnalysis {
+            rung: 0,
+            particles_requested: n as u32,
+            ball_particles: n,
+            plate,
+            own_plate,
+            curve: Vec::new(),
+            slopes: Vec::new(),
+            fitted: fitted.map(|v| (Est { value: v, se: 0.05 }, 1.0)),
+            kappa: None,
+            threshold: None,
+            check: None,
+        }
+    }
+
+    #[test]
+    fn rungs_of_one_resolution_on_two_plates_are_told_apart() {
+        let a = rung(100, [4.0, 2.5], false, Some(1.0));
+        let b = rung(100, [6.0, 3.75], true, Some(0.9));
+        assert_eq!((a.label(), a.stem()), ("100 ball particles".to_string(), "n0100".to_string()));
+        assert_eq!(b.label(), "100 ball particles, 6×3.75 d plate");
+        // The calibration file of a rung on its own plate is named after its folder.
+        assert_eq!(b.stem(), "n0100-plate6x3.75");
+        // One plate: one trend, unnamed.
+        let quick = |n: usize, f: f64| rung(n, [4.0, 2.5], false, Some(f));
+        let big = |n: usize, f: f64| rung(n, [6.0, 3.75], true, Some(f));
+        let one = trend_text(&[quick(100, 1.0), quick(1000, 0.8)]);
+        assert!(one.starts_with("\nThe fitted slope changes by"), "{one}");
+        // Two plates: a trend per plate that has two fits, never one across plates.
+        let two = trend_text(&[quick(100, 1.0), big(100, 0.9), quick(1000, 0.8)]);
+        assert!(two.contains("On the 4×2.5 d plate, the fitted slope changes by"), "{two}");
+        assert!(!two.contains("6×3.75"), "{two}");
+        let both = trend_text(&[quick(100, 1.0), big(100, 0.9), quick(1000, 0.8), big(1000, 0.5)]);
+        assert_eq!(both.matches("fitted slope changes by").count(), 2, "{both}");
+        assert!(both.contains("On the 6×3.75 d plate, the fitted slope changes by -0.174"), "{both}");
     }
 
     #[test]

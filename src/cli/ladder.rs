@@ -145,7 +145,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             let set =
                 jobs.iter().find(|j| j.rung == r.rung && !j.check).map(|j| j.overrides.clone()).unwrap_or_default();
             if let Some(cal) = ladder::calibration(r, &spec, &reference, &set, &adapter, &command, &today()) {
-                let p = out.join(format!("calibration-n{:04}.json", r.particles_requested));
+                let p = out.join(format!("calibration-{}.json", r.stem()));
                 cal.write(&p)?;
                 figs.push(p);
             }
@@ -232,31 +232,38 @@ fn finished_replicas(
 fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: Option<f64>) -> anyhow::Result<String> {
     let mut s = format!("ladder: {} at the scene's κ, into {}\n", spec.metal, spec.out.display());
     s += "| job | particles (ball) | B | speed m/s | replicas | in the store | est. steps/replica | est. s/replica | est. s to run |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
-    // Measured steps per replica (per job, and per ball-particle count) and rates from the
-    // store, for the estimate.
+    // Measured steps per replica (per job, and per ball-particle count) and rates (per total
+    // particle count) from the store: the plan's own finished replicas, and every other
+    // replica the store holds (another rung's, another plate's), whose inputs need not match.
     let mut total = 0.0;
     let mut unknown = 0;
-    let mut measured: Vec<(usize, f64, f64)> = Vec::new(); // (ball particles, steps, rate)
+    let mut measured: Vec<Measured> = Vec::new();
     let mut done: Vec<Vec<Vec<(f64, f64, f64)>>> = Vec::new();
     for j in jobs {
         let mut per = Vec::new();
         for k in 0..j.b.len() {
             let f = finished_replicas(j, k, scene, spec)?;
             for r in &f {
-                measured.push((j.ball_particles, r.0, r.2));
+                measured.push(Measured { ball: j.ball_particles, total: j.particles_total, steps: r.0, rate: r.2 });
             }
             per.push(f);
         }
         done.push(per);
     }
+    if measured.is_empty() {
+        measured = store_replicas(&spec.out);
+    }
     let rate_of = |n: usize| -> Option<f64> {
         rate.or_else(|| {
-            let near = measured
-                .iter()
-                .min_by(|a, b| ((a.0 as f64 / n as f64).ln().abs()).total_cmp(&(b.0 as f64 / n as f64).ln().abs()))?;
-            let same: Vec<f64> = measured.iter().filter(|m| m.0 == near.0).map(|m| m.2).collect();
+            let near = measured.iter().min_by(|a, b| ln_ratio(a.total, n).total_cmp(&ln_ratio(b.total, n)))?;
+            let same: Vec<f64> = measured.iter().filter(|m| m.total == near.total).map(|m| m.rate).collect();
             Some(same.iter().sum::<f64>() / same.len() as f64)
         })
+    };
+    // The job's own folder in the store, for a point of it that has not run.
+    let folder_steps = |j: &ladder::Job| -> Option<f64> {
+        let same: Vec<f64> = store_replicas(&j.dir).iter().map(|m| m.steps).collect();
+        (!same.is_empty()).then(|| same.iter().sum::<f64>() / same.len() as f64)
     };
     for (ji, j) in jobs.iter().enumerate() {
         for (k, &b) in j.b.iter().enumerate() {
@@ -269,17 +276,14 @@ fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: 
                 let job: Vec<f64> = done[ji].iter().flatten().map(|r| r.0).collect();
                 if !job.is_empty() {
                     Some(job.iter().sum::<f64>() / job.len() as f64)
+                } else if let Some(st) = folder_steps(j) {
+                    Some(st)
                 } else {
-                    measured
-                        .iter()
-                        .min_by(|a, c| {
-                            ((a.0 as f64 / j.ball_particles as f64).ln().abs())
-                                .total_cmp(&(c.0 as f64 / j.ball_particles as f64).ln().abs())
-                        })
-                        .map(|m| {
-                            let same: Vec<f64> = measured.iter().filter(|x| x.0 == m.0).map(|x| x.1).collect();
-                            same.iter().sum::<f64>() / same.len() as f64 * (j.ball_particles as f64 / m.0 as f64).cbrt()
-                        })
+                    let n = j.ball_particles;
+                    measured.iter().min_by(|a, c| ln_ratio(a.ball, n).total_cmp(&ln_ratio(c.ball, n))).map(|m| {
+                        let same: Vec<f64> = measured.iter().filter(|x| x.ball == m.ball).map(|x| x.steps).collect();
+                        same.iter().sum::<f64>() / same.len() as f64 * (n as f64 / m.ball as f64).cbrt()
+                    })
                 }
             };
             let per = match (steps, rate_of(j.particles_total)) {
@@ -315,4 +319,55 @@ fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: 
     }
     s += "\n";
     Ok(s)
+}
+
+/// A finished replica's size and cost, for the dry run's estimate.
+struct Measured {
+    ball: usize,
+    total: usize,
+    steps: f64,
+    rate: f64,
+}
+
+fn ln_ratio(a: usize, b: usize) -> f64 {
+    (a.max(1) as f64 / b.max(1) as f64).ln().abs()
+}
+
+/// Every finished replica under `dir` (a ladder's store or one of its folders):
+/// `**/runs/*/replicas/*/summary.json`, at most five folders down, whatever its inputs. A
+/// file that does not parse is skipped: this is an estimate, not a result.
+fn store_replicas(dir: &Path) -> Vec<Measured> {
+    fn walk(dir: &Path, depth: usize, out: &mut Vec<Measured>) {
+        let Ok(entries) = std::fs::read_dir(dir) else { return };
+        for e in entries.flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                if depth < 5 {
+                    walk(&p, depth + 1, out);
+                }
+            } else if p.file_name().is_some_and(|f| f == "summary.json")
+                && p.parent().and_then(|q| q.parent()).and_then(|q| q.file_name()).is_some_and(|f| f == "replicas")
+            {
+                if let Some(m) = measured_from(&p) {
+                    out.push(m);
+                }
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(dir, 0, &mut out);
+    out
+}
+
+fn measured_from(path: &Path) -> Option<Measured> {
+    // A replica's summary is a few kB; anything far larger is not one.
+    if std::fs::metadata(path).ok()?.len() > 1 << 20 {
+        return None;
+    }
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+    let ball = v.get("ball_particles")?.as_u64()? as usize;
+    let plate = v.get("plate_particles")?.as_u64()? as usize;
+    let steps = v.get("steps")?.as_f64()?;
+    let rate = v.get("particle_steps_per_s")?.as_f64()?;
+    (steps > 0.0 && rate > 0.0).then_some(Measured { ball, total: ball + plate, steps, rate })
 }
