@@ -178,3 +178,35 @@ fn bad_ladder_options_exit_2_and_name_the_option() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// A point of one replica is one run (no `replicas/` folder, keyed by the point's inputs alone,
+/// as the paper-resolution point is run): the dry run finds it in the store, the report reads it
+/// back, and a fresh rung beside a filled store is priced from the store's replicas.
+#[test]
+fn a_point_of_one_replica_is_found_in_the_store() {
+    let _g = gpu_lock();
+    let out = scratch("one");
+    let ladder = |extra: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_crater"))
+            .args(["ladder", quick().to_str().unwrap(), "--out", out.to_str().unwrap(), "--plate-check", "0"])
+            .args(user().iter().flat_map(|s| ["--set".to_string(), s.clone()]))
+            .args(extra)
+            .output()
+            .unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "{extra:?}: {text}");
+        text
+    };
+    ladder(&["--rung", "40:40:1"]);
+    let run = out.join("n0040/runs").join(crater::campaign::sweep::run_name("copper", 1692.590926639931));
+    assert!(run.join("summary.json").is_file() && !run.join("replicas").exists(), "{}", run.display());
+    let dry = ladder(&["--rung", "40:40:1", "--dry-run"]);
+    assert!(dry.contains("| n0040 | ") && dry.contains(" | 1 | 1 | "), "{dry}");
+    assert!(dry.contains("estimated wall time of what is left: 0 s"), "{dry}");
+    let report = ladder(&["--rung", "40:40:1", "--report-only"]);
+    assert!(report.contains("## 40 requested (43 ball particles)"), "{report}");
+    // A rung the store has never run, on a plate of its own: priced from what the store holds.
+    let fresh = ladder(&["--rung", "40:15:2:5x3", "--dry-run"]);
+    assert!(fresh.contains("n0040-plate5x3") && !fresh.contains("no estimate"), "{fresh}");
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -219,8 +219,13 @@ fn finished_replicas(
     let mut out = Vec::new();
     for r in 0..j.replicas {
         let offset = crater::sim::setup::impact_offset(&scene, r);
-        let key = crater::replicas::replica_key(&inputs, r, j.replicas, offset);
-        let rdir = if j.replicas > 1 { crater::replicas::replica_dir(&dir, r) } else { dir.clone() };
+        // A point of one replica is one run, keyed by the point's inputs alone (as the sweep
+        // stores it); a replica of several is keyed by its index and impact point too.
+        let (key, rdir) = if j.replicas > 1 {
+            (crater::replicas::replica_key(&inputs, r, j.replicas, offset), crater::replicas::replica_dir(&dir, r))
+        } else {
+            (inputs.clone(), dir.clone())
+        };
         if let Some((s, _)) = crater::replicas::load_finished(&rdir, &key) {
             out.push((s.steps as f64, s.wall_s, s.particle_steps_per_s));
         }
@@ -334,7 +339,8 @@ fn ln_ratio(a: usize, b: usize) -> f64 {
 }
 
 /// Every finished replica under `dir` (a ladder's store or one of its folders):
-/// `**/runs/*/replicas/*/summary.json`, at most five folders down, whatever its inputs. A
+/// `**/runs/*/replicas/*/summary.json`, and `**/runs/*/summary.json` of a point of one run, at
+/// most five folders down, whatever its inputs. A
 /// file that does not parse is skipped: this is an estimate, not a result.
 fn store_replicas(dir: &Path) -> Vec<Measured> {
     fn walk(dir: &Path, depth: usize, out: &mut Vec<Measured>) {
@@ -345,11 +351,15 @@ fn store_replicas(dir: &Path) -> Vec<Measured> {
                 if depth < 5 {
                     walk(&p, depth + 1, out);
                 }
-            } else if p.file_name().is_some_and(|f| f == "summary.json")
-                && p.parent().and_then(|q| q.parent()).and_then(|q| q.file_name()).is_some_and(|f| f == "replicas")
-            {
-                if let Some(m) = measured_from(&p) {
-                    out.push(m);
+            } else if p.file_name().is_some_and(|f| f == "summary.json") {
+                // A replica's (`replicas/NN/`), or a point of one run (`runs/<point>/`); a
+                // replica set's own summary there sums its replicas, which count already.
+                let grand = p.parent().and_then(|q| q.parent()).and_then(|q| q.file_name());
+                let set = grand.is_some_and(|f| f == "runs");
+                if grand.is_some_and(|f| f == "replicas") || set {
+                    if let Some(m) = measured_from(&p, set) {
+                        out.push(m);
+                    }
                 }
             }
         }
@@ -359,12 +369,15 @@ fn store_replicas(dir: &Path) -> Vec<Measured> {
     out
 }
 
-fn measured_from(path: &Path) -> Option<Measured> {
+fn measured_from(path: &Path, one_run_only: bool) -> Option<Measured> {
     // A replica's summary is a few kB; anything far larger is not one.
     if std::fs::metadata(path).ok()?.len() > 1 << 20 {
         return None;
     }
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
+    if one_run_only && v.get("replicas").is_some_and(|r| !r.is_null()) {
+        return None;
+    }
     let ball = v.get("ball_particles")?.as_u64()? as usize;
     let plate = v.get("plate_particles")?.as_u64()? as usize;
     let steps = v.get("steps")?.as_f64()?;
