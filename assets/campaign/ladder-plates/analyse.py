@@ -1,0 +1,133 @@
+"""The ladder's points on more than one plate (table.md), read from the ladder's store:
+python3 analyse.py > table.md
+
+The store (../ladder/) holds, for some resolutions and impact parameters B, the same point on
+the quick scene's plate (4 d x 2.5 d, folder n<N>) and on plates 1.5 and 2.25 times wider and
+thicker (n<N>-plate6x3.75, n<N>-plate9x5.625). Replica k of every plate has the same impact
+point (the default seed), so that two plates pair replica by replica. For each point: the mean
+h/d over the settled replicas with its standard error, and E/E_coh, the impact's kinetic
+energy over the plate's cohesive energy. For each pair of plates: the paired difference (mean
+and standard error of replica k against replica k, both settled). For each plate: the local
+slope d ln(h/d) / d ln B between the B it has, its error from the two standard errors (taken as
+independent, as `crater ladder` does)."""
+import csv
+import glob
+import json
+import math
+import os
+
+base = os.path.dirname(os.path.abspath(__file__))
+store = os.path.join(base, "..", "ladder")
+
+PLATES = [("", "4×2.5", 1.0), ("-plate6x3.75", "6×3.75", 1.5), ("-plate9x5.625", "9×5.625", 2.25)]
+
+
+def ms(x):
+    n = len(x)
+    if n == 0:
+        return float('nan'), float('nan')
+    m = sum(x) / n
+    if n < 2:
+        return m, float('nan')
+    sd = math.sqrt(sum((v - m) ** 2 for v in x) / (n - 1))
+    return m, sd / math.sqrt(n)
+
+
+def fmt(m, se, k=3):
+    if math.isnan(se):
+        return f"{m:.{k}f}"
+    return f"{m:.{k}f} ± {se:.{k}f}"
+
+
+# The perfect lattice's cohesive energy per particle in units of E, from the ladder's own
+# table (energy_over_cohesive = N_ball ½ m v² / (N_plate e_coh)).
+with open(os.path.join(store, "ladder.csv")) as f:
+    rows = list(csv.DictReader(f))
+r0 = rows[0]
+x0 = float(r0["x_B_over_kappa"])
+e_coh = int(r0["ball_particles"]) * x0 / 2.0 / (int(r0["plate_particles"]) * float(r0["energy_over_cohesive"]))
+
+
+NOMINAL_B = (3, 5, 10, 15, 25, 40, 60)
+
+
+def load_all():
+    """(requested, plate label, nominal B) -> the replicas' summaries, for every point folder."""
+    out = {}
+    for suffix, label, _ in PLATES:
+        for d in sorted(glob.glob(os.path.join(store, "n[0-9][0-9][0-9][0-9]" + suffix, "runs", "*"))):
+            n = int(os.path.basename(os.path.dirname(os.path.dirname(d)))[1:5])
+            if not os.path.basename(os.path.dirname(os.path.dirname(d))) == f"n{n:04d}{suffix}":
+                continue
+            reps = [json.load(open(q)) for q in sorted(glob.glob(os.path.join(d, "replicas", "*", "summary.json")))]
+            if reps:
+                # The nominal B the ladder ran (the summary's, from the speed, differs in its
+                # last digits).
+                b = min(NOMINAL_B, key=lambda v: abs(math.log(reps[0]["b"] / v)))
+                out[(n, label, b)] = reps
+    return out
+
+
+def point(reps):
+    ok = [r for r in reps if r["settled"]]
+    m, se = ms([r["h_over_d"] for r in ok])
+    r = reps[0]
+    x = r["b"] / r["kappa"]
+    f = r["ball_particles"] * x / 2.0 / (r["plate_particles"] * e_coh)
+    wall = sum(q["wall_s"] for q in reps) / len(reps)
+    return {"h": m, "se": se, "settled": len(ok), "n": len(reps), "f": f, "plate_particles": r["plate_particles"],
+            "ball": r["ball_particles"], "wall": wall, "reps": reps}
+
+
+def paired(a, b):
+    ra = {tuple(r["impact_offset_a"]): r for r in a["reps"] if r["settled"]}
+    d = [r["h_over_d"] - ra[tuple(r["impact_offset_a"])]["h_over_d"] for r in b["reps"]
+         if r["settled"] and tuple(r["impact_offset_a"]) in ra]
+    return ms(d) + (len(d),)
+
+
+def slope(p, q, b1, b2):
+    s = math.log(q["h"] / p["h"]) / math.log(b2 / b1)
+    e = math.hypot(p["se"] / p["h"], q["se"] / q["h"]) / math.log(b2 / b1)
+    return s, e
+
+
+points = {k: point(v) for k, v in load_all().items()}
+B_SPEED = {b: None for (_, _, b) in points}
+
+print(f"E/E_coh with e_coh = {e_coh:.3f} E per plate particle (the perfect lattice at the scene's cutoff).\n")
+print("## The points\n")
+print("| requested (ball) | B | plate (W×T d) | plate particles | h/d | settled | E/E_coh | wall s/replica |")
+print("|---|---:|---|---:|---|---:|---:|---:|")
+for (n, label, b), p in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[1]["plate_particles"])):
+    # Only the B that stand on more than one plate.
+    if sum(1 for (n2, _, b2) in points if n2 == n and b2 == b) < 2:
+        continue
+    print(f"| {n} ({p['ball']}) | {b:g} | {label} | {p['plate_particles']} | {fmt(p['h'], p['se'])} | "
+          f"{p['settled']}/{p['n']} | {p['f']:.3f} | {p['wall']:.0f} |")
+
+print("\n## Bigger plate against smaller, replica by replica\n")
+print("| requested (ball) | B | plates | bigger − smaller, paired | pairs | relative | combined SE apart |")
+print("|---|---:|---|---|---:|---:|---:|")
+for n in (100, 300, 1000):
+    for b in sorted(B_SPEED):
+        have = [(label, points[(n, label, b)]) for _, label, _ in PLATES if (n, label, b) in points]
+        for i in range(len(have) - 1):
+            (la, a), (lb, q) = have[i], have[i + 1]
+            m, se, k = paired(a, q)
+            comb = math.hypot(a["se"], q["se"])
+            print(f"| {n} ({a['ball']}) | {b:g} | {lb} against {la} | {fmt(m, se)} | {k} | "
+                  f"{100 * (q['h'] / a['h'] - 1):+.1f}% | {abs(q['h'] - a['h']) / comb:.1f} |")
+
+print("\n## Local slopes on each plate\n")
+print("| requested (ball) | plate (W×T d) | B | slope | E/E_coh at the ends |")
+print("|---|---|---|---|---|")
+for n in (100, 300, 1000):
+    for _, label, _ in PLATES:
+        bs = sorted(b for (n2, l2, b) in points if n2 == n and l2 == label)
+        for b1, b2 in zip(bs, bs[1:]):
+            p, q = points[(n, label, b1)], points[(n, label, b2)]
+            if p["settled"] >= 2 and q["settled"] >= 2:
+                s, e = slope(p, q, b1, b2)
+                print(f"| {n} ({p['ball']}) | {label} | {b1:g}–{b2:g} | {fmt(s, e, 2)} | "
+                      f"{p['f']:.2f}–{q['f']:.2f} |")
