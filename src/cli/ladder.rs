@@ -238,8 +238,9 @@ fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: 
     let mut s = format!("ladder: {} at the scene's κ, into {}\n", spec.metal, spec.out.display());
     s += "| job | particles (ball) | B | speed m/s | replicas | in the store | est. steps/replica | est. s/replica | est. s to run |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|\n";
     // Measured steps per replica (per job, and per ball-particle count) and rates (per total
-    // particle count) from the store: the plan's own finished replicas, and every other
-    // replica the store holds (another rung's, another plate's), whose inputs need not match.
+    // particle count) from the store: the plan's own finished replicas or, where those are
+    // none, every replica the store holds (another rung's, another plate's, whatever its
+    // inputs).
     let mut total = 0.0;
     let mut unknown = 0;
     let mut measured: Vec<Measured> = Vec::new();
