@@ -98,14 +98,8 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     }
     let created = report::check_writable(&out)?;
     let result = (|| -> anyhow::Result<()> {
-        // The largest scene must fit the machine and the adapter before anything runs.
-        let big = jobs.iter().max_by_key(|j| j.particles_total).expect("plan has jobs");
-        let big_scene =
-            campaign::scene_with(&a.scene, &big.overrides, &spec.metal, big.speeds.first().copied(), spec.kappa)?;
-        let ctx = open_for(&big_scene)?;
-        let adapter = ctx.adapter_name();
-        eprintln!("adapter: {adapter}");
-        let start = std::time::Instant::now();
+        // With --report-only, only the points the store holds in full are read back, so a
+        // planned check that never ran (and may not fit this adapter) is not refused.
         let jobs_run: Vec<ladder::Job> =
             if a.report_only { finished_only(&jobs, &a.scene, &spec)? } else { jobs.clone() };
         if jobs_run.is_empty() {
@@ -114,6 +108,14 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                 format!("{} holds no point whose every replica has finished", out.display()),
             ));
         }
+        // The largest scene must fit the machine and the adapter before anything runs.
+        let big = jobs_run.iter().max_by_key(|j| j.particles_total).expect("plan has jobs");
+        let big_scene =
+            campaign::scene_with(&a.scene, &big.overrides, &spec.metal, big.speeds.first().copied(), spec.kappa)?;
+        let ctx = open_for(&big_scene)?;
+        let adapter = ctx.adapter_name();
+        eprintln!("adapter: {adapter}");
+        let start = std::time::Instant::now();
         let points = ladder::run_ladder(ctx, &a.scene, &spec, &jobs_run, |job, i, row| match row {
             None => eprint!(
                 "[n={} {}×{} d] B = {} ... ",
