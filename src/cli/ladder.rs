@@ -274,18 +274,20 @@ fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: 
         (!same.is_empty()).then(|| same.iter().sum::<f64>() / same.len() as f64)
     };
     for (ji, j) in jobs.iter().enumerate() {
+        // The job's folder is read once, for all its points.
+        let folder = folder_steps(j);
         for (k, &b) in j.b.iter().enumerate() {
             let have = &done[ji][k];
-            // Steps: this point's finished replicas, else this job's, else the nearest
-            // resolution's scaled by the step's N^(-1/3).
+            // Steps: this point's finished replicas, else this job's, else those in its
+            // folder at other B, else the nearest resolution's scaled by the step's N^(-1/3).
             let steps = if !have.is_empty() {
                 Some(have.iter().map(|r| r.0).sum::<f64>() / have.len() as f64)
             } else {
                 let job: Vec<f64> = done[ji].iter().flatten().map(|r| r.0).collect();
                 if !job.is_empty() {
                     Some(job.iter().sum::<f64>() / job.len() as f64)
-                } else if let Some(st) = folder_steps(j) {
-                    Some(st)
+                } else if folder.is_some() {
+                    folder
                 } else {
                     let n = j.ball_particles;
                     measured.iter().min_by(|a, c| ln_ratio(a.ball, n).total_cmp(&ln_ratio(c.ball, n))).map(|m| {
