@@ -65,6 +65,31 @@ fn impact_points_lie_within_one_cell_and_follow_the_seed() {
 }
 
 #[test]
+fn a_replica_is_the_same_run_in_a_set_of_any_size_and_no_other() {
+    let inputs = |n: u32| {
+        format!("# the inputs\nreplicas = 2\n\n# overrides\nprojectile.particles=100\nrun.replicas={n}\nmetal=copper speed=1036.5 kappa=None\n")
+    };
+    let key = |k: u32, n: u32, o: f64| replicas::replica_key(&inputs(n), k, n, [o, 0.25]);
+    assert!(replicas::same_run(&key(2, 4, 0.5), &key(2, 4, 0.5)));
+    assert!(replicas::same_run(&key(2, 4, 0.5), &key(2, 8, 0.5)), "the set's size is looked through");
+    assert!(!replicas::same_run(&key(2, 4, 0.5), &key(3, 8, 0.5)), "another index");
+    assert!(!replicas::same_run(&key(2, 4, 0.5), &key(2, 8, 0.6)), "another impact point");
+    // Any other difference in the inputs is one.
+    let other = replicas::replica_key(&inputs(8).replace("particles=100", "particles=300"), 2, 8, [0.5, 0.25]);
+    assert!(!replicas::same_run(&key(2, 4, 0.5), &other));
+    // The size is looked through only as the override that states it: the scene text's own
+    // `replicas = 2`, or an override naming another count than the trailer, is inputs.
+    let in_text = |n: u32| {
+        replicas::replica_key(&inputs(n).replace("replicas = 2", &format!("replicas = {n}")), 0, n, [0.5, 0.25])
+    };
+    assert!(!replicas::same_run(&in_text(4), &in_text(8)));
+    let mismatched = replicas::replica_key(&inputs(4), 0, 8, [0.5, 0.25]);
+    assert!(!replicas::same_run(&replicas::replica_key(&inputs(4), 0, 4, [0.5, 0.25]), &mismatched));
+    // A single run's key (the point's inputs alone) is never taken for a replica's.
+    assert!(!replicas::same_run(&inputs(4), &inputs(8)));
+}
+
+#[test]
 fn moments_are_the_textbook_ones() {
     let m = Moments::of(&[1.0, 2.0, 3.0, 4.0]);
     assert!((m.mean - 2.5).abs() < 1e-12);
@@ -108,6 +133,12 @@ fn a_replica_set_is_deterministic_and_its_statistics_add_up() {
     let again = replicas::run_replicas(gpu(), &scene, Some(&dir), "inputs\n", |_| {}).unwrap();
     assert!(again.runs.iter().all(|r| r.reused));
     assert_eq!(again.stats().replica_h_over_d, st.replica_h_over_d);
+    // The set grown to 4 replicas: the first 3 are reused, the fourth runs.
+    let grown =
+        replicas::run_replicas(gpu(), &tiny(&["run.replicas=4", "run.seed=11"]), Some(&dir), "inputs\n", |_| {})
+            .unwrap();
+    assert_eq!(grown.runs.iter().map(|r| r.reused).collect::<Vec<_>>(), [true, true, true, false]);
+    assert_eq!(grown.stats().replica_h_over_d[..3], st.replica_h_over_d[..]);
     // Other inputs: nothing is reused, and running them again gives bitwise the same values.
     let fresh = replicas::run_replicas(gpu(), &scene, Some(&dir), "other inputs\n", |_| {}).unwrap();
     assert!(fresh.runs.iter().all(|r| !r.reused));

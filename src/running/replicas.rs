@@ -5,7 +5,8 @@
 //!
 //! Replicas run one after another on the one device. With a folder, each finished replica is
 //! written at once to `replicas/NN/` (summary.json, depth.csv, inputs.txt) and a later call
-//! with the same inputs reuses it, so an interrupted set resumes. This module writes only
+//! with the same inputs reuses it, so an interrupted set resumes, and a set grown to more
+//! replicas runs only the new ones ([`same_run`]). This module writes only
 //! replica folders; the set's own files are written by `report::write_replica_set`.
 
 use std::path::Path;
@@ -34,8 +35,45 @@ pub fn replica_key(inputs: &str, k: u32, n: u32, impact_offset: [f64; 2]) -> Str
     format!("{inputs}# replica {k} of {n}, impact offset {impact_offset:?} a\n")
 }
 
+/// Whether a replica stored under key `stored` is the run that `wanted` asks for: the keys are
+/// equal, or they are replica keys ([`replica_key`]) that differ only in the size of their set,
+/// that is in the trailer's `of <n>` and the override line `run.replicas=<n>`. A replica's run
+/// depends on the set's inputs, its index and its impact point, which `setup::impact_offset`
+/// draws from the seed and the index alone, never on how many replicas the set holds; so a set
+/// grown from 4 replicas to 8 reuses its first 4 and runs 4. A set size written into the scene
+/// file itself is part of the scene's text and is not looked through.
+pub fn same_run(stored: &str, wanted: &str) -> bool {
+    stored == wanted
+        || match (without_set_size(stored), without_set_size(wanted)) {
+            (Some(a), Some(b)) => a == b,
+            _ => false,
+        }
+}
+
+/// A replica key with its set size taken out, or `None` for a key that is not a replica's.
+fn without_set_size(key: &str) -> Option<String> {
+    let (head, trailer) = key.strip_suffix('\n')?.rsplit_once('\n')?;
+    let (k, rest) = trailer.strip_prefix("# replica ")?.split_once(" of ")?;
+    let (n, offset) = rest.split_once(", impact offset ")?;
+    k.parse::<u32>().ok()?;
+    n.parse::<u32>().ok().filter(|&n| n > 1)?;
+    // The set size given as an override: the line `run.replicas=<n>` after the last
+    // `# overrides` line (the inputs' own layout, `campaign::sweep::point_inputs`).
+    let set_line = format!("run.replicas={n}");
+    let mut out = String::with_capacity(key.len());
+    let mut in_overrides = false;
+    let last_overrides = head.lines().enumerate().filter(|(_, l)| *l == "# overrides").map(|(i, _)| i).last();
+    for (i, line) in head.lines().enumerate() {
+        in_overrides |= Some(i) == last_overrides;
+        out.push_str(if in_overrides && line == set_line { "run.replicas=<set size>" } else { line });
+        out.push('\n');
+    }
+    out.push_str(&format!("# replica {k} of <set size>, impact offset {offset}\n"));
+    Some(out)
+}
+
 /// Runs the scene's `run.replicas` replicas (reusing finished ones from `dir` whose inputs.txt
-/// equals `inputs` plus the replica's index) and forms their statistics. With one replica and
+/// names the same run, [`same_run`]) and forms their statistics. With one replica and
 /// no folder this is `run::run` with statistics added.
 pub fn run_replicas(
     ctx: Arc<GpuContext>,
@@ -74,7 +112,7 @@ pub fn run_resumable(
     on_progress: impl FnMut(&Progress),
 ) -> Result<RunOutcome> {
     let ck_path = crate::checkpoint::path_in(dir);
-    let resume = crate::checkpoint::read(&ck_path).ok().filter(|c| c.key == key).map(|c| (c.run, c.sim));
+    let resume = crate::checkpoint::read(&ck_path).ok().filter(|c| same_run(&c.key, key)).map(|c| (c.run, c.sim));
     let source = source.cloned().unwrap_or_default();
     let mut save = |host: &crate::run::RunState, device: &crate::sim::SimState| -> Result<()> {
         if !crate::checkpoint::write(&ck_path, key, &source, every_us, host, device)? {
@@ -178,9 +216,10 @@ pub fn run_replicas_with(
     Ok(combine(runs, seed, &scene.warnings))
 }
 
-/// A finished replica in `dir` made from `inputs`: its summary and depth.csv.
+/// A finished replica in `dir` made from `inputs` (or from the same replica's inputs in a set of
+/// another size, [`same_run`]): its summary and depth.csv.
 pub fn load_finished(dir: &Path, inputs: &str) -> Option<(Summary, Vec<DepthSample>)> {
-    let same = std::fs::read_to_string(dir.join("inputs.txt")).map(|t| t == inputs).unwrap_or(false);
+    let same = std::fs::read_to_string(dir.join("inputs.txt")).map(|t| same_run(&t, inputs)).unwrap_or(false);
     if !same {
         return None;
     }
