@@ -71,11 +71,12 @@ def load_all():
 def point(reps):
     ok = [r for r in reps if r["settled"]]
     m, se = ms([r["h_over_d"] for r in ok])
+    fm, fse = ms([r["front_over_d"] for r in ok])
     r = reps[0]
     x = r["b"] / r["kappa"]
     f = r["ball_particles"] * x / 2.0 / (r["plate_particles"] * e_coh)
     wall = sum(q["wall_s"] for q in reps) / len(reps)
-    return {"h": m, "se": se, "settled": len(ok), "n": len(reps), "f": f, "plate_particles": r["plate_particles"],
+    return {"h": m, "se": se, "front": fm, "front_se": fse, "settled": len(ok), "n": len(reps), "f": f, "plate_particles": r["plate_particles"],
             "ball": r["ball_particles"], "wall": wall, "reps": reps}
 
 
@@ -86,9 +87,11 @@ def paired(a, b):
     return ms(d) + (len(d),)
 
 
-def slope(p, q, b1, b2):
-    s = math.log(q["h"] / p["h"]) / math.log(b2 / b1)
-    e = math.hypot(p["se"] / p["h"], q["se"] / q["h"]) / math.log(b2 / b1)
+def slope(p, q, b1, b2, key="h"):
+    """The local slope of h/d (key "h") or of the projectile front's depth over d (key "front")."""
+    s = math.log(q[key] / p[key]) / math.log(b2 / b1)
+    e = math.hypot(p[key + "_se" if key != "h" else "se"] / p[key],
+                   q[key + "_se" if key != "h" else "se"] / q[key]) / math.log(b2 / b1)
     return s, e
 
 
@@ -120,8 +123,10 @@ for n in (100, 300, 1000):
                   f"{100 * (q['h'] / a['h'] - 1):+.1f}% | {abs(q['h'] - a['h']) / comb:.1f} |")
 
 print("\n## Local slopes on each plate\n")
-print("| requested (ball) | plate (W×T d) | B | slope | E/E_coh at the ends |")
-print("|---|---|---|---|---|")
+print("The slope of h/d (the crater floor), and beside it that of front/d (the deepest projectile")
+print("particle's depth below the surface, over d), over the same settled replicas.\n")
+print("| requested (ball) | plate (W×T d) | B | slope of h/d | slope of front/d | E/E_coh at the ends |")
+print("|---|---|---|---|---|---|")
 for n in (100, 300, 1000):
     for _, label, _ in PLATES:
         bs = sorted(b for (n2, l2, b) in points if n2 == n and l2 == label)
@@ -129,5 +134,6 @@ for n in (100, 300, 1000):
             p, q = points[(n, label, b1)], points[(n, label, b2)]
             if p["settled"] >= 2 and q["settled"] >= 2:
                 s, e = slope(p, q, b1, b2)
-                print(f"| {n} ({p['ball']}) | {label} | {b1:g}–{b2:g} | {fmt(s, e, 2)} | "
+                fs, fe = slope(p, q, b1, b2, "front")
+                print(f"| {n} ({p['ball']}) | {label} | {b1:g}–{b2:g} | {fmt(s, e, 2)} | {fmt(fs, fe, 2)} | "
                       f"{p['f']:.2f}–{q['f']:.2f} |")
