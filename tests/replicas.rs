@@ -65,7 +65,7 @@ fn impact_points_lie_within_one_cell_and_follow_the_seed() {
 }
 
 #[test]
-fn a_replica_is_the_same_run_in_a_set_of_any_size_and_no_other() {
+fn a_run_is_found_whatever_its_set_size_or_replaced_overrides_and_no_other() {
     let inputs = |n: u32| {
         format!("# the inputs\nreplicas = 2\n\n# overrides\nprojectile.particles=100\nrun.replicas={n}\nmetal=copper speed=1036.5 kappa=None\n")
     };
@@ -87,6 +87,26 @@ fn a_replica_is_the_same_run_in_a_set_of_any_size_and_no_other() {
     assert!(!replicas::same_run(&replicas::replica_key(&inputs(4), 0, 4, [0.5, 0.25]), &mismatched));
     // A single run's key (the point's inputs alone) is never taken for a replica's.
     assert!(!replicas::same_run(&inputs(4), &inputs(8)));
+    assert!(!replicas::same_run(&inputs(4), &key(0, 4, 0.5)));
+    // An override that a later one of the same key replaces changes nothing: the ladder's check
+    // of a rung on its own plate appends the bigger plate to the rung's.
+    let plate = |ov: &str| {
+        let text = format!("# the inputs\n\n# overrides\nprojectile.particles=300\nrun.replicas=4\n{ov}metal=copper speed=1692.5 kappa=None\n");
+        replicas::replica_key(&text, 1, 4, [0.5, 0.25])
+    };
+    let rung = plate("target.width_diameters=9.0\ntarget.thickness_diameters=5.625\n");
+    let check = plate("target.width_diameters=6.0\ntarget.thickness_diameters=3.75\ntarget.width_diameters=9.0\ntarget.thickness_diameters=5.625\n");
+    assert!(replicas::same_run(&check, &rung) && replicas::same_run(&rung, &check));
+    // ... but the last value is what counts, and the order matters where a table is set around
+    // one of its keys.
+    let other = plate("target.width_diameters=9.0\ntarget.thickness_diameters=5.625\ntarget.width_diameters=6.0\n");
+    assert!(!replicas::same_run(&other, &rung));
+    let tabled = plate("target.width_diameters=6.0\ntarget={ width_diameters = 6.0 }\ntarget.width_diameters=9.0\ntarget.thickness_diameters=5.625\n");
+    assert!(!replicas::same_run(&tabled, &rung));
+    // The same holds for a single run's key.
+    let single = |ov: &str| format!("# the inputs\n\n# overrides\n{ov}metal=copper speed=1692.5 kappa=None\n");
+    assert!(replicas::same_run(&single("a.b=1\na.b=2\n"), &single("a.b=2\n")));
+    assert!(!replicas::same_run(&single("a.b=1\na.b=2\n"), &single("a.b=1\n")));
 }
 
 #[test]

@@ -6,7 +6,8 @@
 //! Replicas run one after another on the one device. With a folder, each finished replica is
 //! written at once to `replicas/NN/` (summary.json, depth.csv, inputs.txt) and a later call
 //! with the same inputs reuses it, so an interrupted set resumes, and a set grown to more
-//! replicas runs only the new ones ([`same_run`]). This module writes only
+//! replicas runs only the new ones ([`same_run`], which also looks through overrides that a
+//! later one replaces). This module writes only
 //! replica folders; the set's own files are written by `report::write_replica_set`.
 
 use std::path::Path;
@@ -35,41 +36,67 @@ pub fn replica_key(inputs: &str, k: u32, n: u32, impact_offset: [f64; 2]) -> Str
     format!("{inputs}# replica {k} of {n}, impact offset {impact_offset:?} a\n")
 }
 
-/// Whether a replica stored under key `stored` is the run that `wanted` asks for: the keys are
-/// equal, or they are replica keys ([`replica_key`]) that differ only in the size of their set,
-/// that is in the trailer's `of <n>` and the override line `run.replicas=<n>`. A replica's run
-/// depends on the set's inputs, its index and its impact point, which `setup::impact_offset`
-/// draws from the seed and the index alone, never on how many replicas the set holds; so a set
-/// grown from 4 replicas to 8 reuses its first 4 and runs 4. A set size written into the scene
-/// file itself is part of the scene's text and is not looked through.
+/// Whether a run stored under key `stored` (its inputs.txt) is the run that `wanted` asks for:
+/// the keys are equal, or equal once two differences that change nothing are looked through.
+///
+/// - **The set's size.** Replica keys ([`replica_key`]) that differ only in the trailer's
+///   `of <n>` and the override line `run.replicas=<n>`. A replica's run depends on the set's
+///   inputs, its index and its impact point, which `setup::impact_offset` draws from the seed
+///   and the index alone, never on how many replicas the set holds; so a set grown from 4
+///   replicas to 8 reuses its first 4 and runs 4. A set size written into the scene file itself
+///   is part of the scene's text and is not looked through.
+/// - **Overrides that a later one replaces.** Overrides apply in order and a later one of the
+///   same key wins (`scene::overrides::apply`), so `w=6, t=3.75, w=9, t=5.625` is the run of
+///   `w=9, t=5.625`: the ladder's plate-size check of a rung on a plate of its own appends the
+///   bigger plate to the rung's, and names the same run as a rung on the bigger plate. An
+///   override is dropped only where a later one has its key and no override sets a table
+///   around or inside it (whose order would matter).
 pub fn same_run(stored: &str, wanted: &str) -> bool {
-    stored == wanted
-        || match (without_set_size(stored), without_set_size(wanted)) {
-            (Some(a), Some(b)) => a == b,
-            _ => false,
-        }
+    stored == wanted || canonical(stored) == canonical(wanted)
 }
 
-/// A replica key with its set size taken out, or `None` for a key that is not a replica's.
-fn without_set_size(key: &str) -> Option<String> {
-    let (head, trailer) = key.strip_suffix('\n')?.rsplit_once('\n')?;
-    let (k, rest) = trailer.strip_prefix("# replica ")?.split_once(" of ")?;
-    let (n, offset) = rest.split_once(", impact offset ")?;
-    k.parse::<u32>().ok()?;
-    n.parse::<u32>().ok().filter(|&n| n > 1)?;
-    // The set size given as an override: the line `run.replicas=<n>` after the last
-    // `# overrides` line (the inputs' own layout, `campaign::sweep::point_inputs`).
-    let set_line = format!("run.replicas={n}");
+/// A run's key with what [`same_run`] looks through taken out.
+fn canonical(key: &str) -> String {
+    let body = key.strip_suffix('\n').unwrap_or(key);
+    let (head, trailer) = match body.rsplit_once('\n').and_then(|(h, t)| replica_trailer(t).map(|r| (h, r))) {
+        Some((h, r)) => (h, Some(r)),
+        None => (body, None),
+    };
+    let lines: Vec<&str> = head.lines().collect();
+    // The overrides: the lines after the last `# overrides` line (the inputs' own layout,
+    // `campaign::sweep::point_inputs`).
+    let start = lines.iter().rposition(|l| *l == "# overrides").map_or(lines.len(), |i| i + 1);
+    let (text, overrides) = lines.split_at(start);
+    let keys: Vec<&str> = overrides.iter().map(|l| l.split_once('=').map_or(*l, |(k, _)| k.trim())).collect();
+    let nested = |a: &str, b: &str| a.strip_prefix(b).is_some_and(|r| r.starts_with('.'));
     let mut out = String::with_capacity(key.len());
-    let mut in_overrides = false;
-    let last_overrides = head.lines().enumerate().filter(|(_, l)| *l == "# overrides").map(|(i, _)| i).last();
-    for (i, line) in head.lines().enumerate() {
-        in_overrides |= Some(i) == last_overrides;
-        out.push_str(if in_overrides && line == set_line { "run.replicas=<set size>" } else { line });
+    for line in text {
+        out.push_str(line);
         out.push('\n');
     }
-    out.push_str(&format!("# replica {k} of <set size>, impact offset {offset}\n"));
-    Some(out)
+    let set_line = trailer.map(|(_, n, _)| format!("run.replicas={n}"));
+    for (i, line) in overrides.iter().enumerate() {
+        let k = keys[i];
+        let replaced = keys[i + 1..].contains(&k) && !keys.iter().any(|o| nested(o, k) || nested(k, o));
+        if replaced {
+            continue;
+        }
+        out.push_str(if Some(*line) == set_line.as_deref() { "run.replicas=<set size>" } else { line });
+        out.push('\n');
+    }
+    if let Some((k, _, offset)) = trailer {
+        out.push_str(&format!("# replica {k} of <set size>, impact offset {offset}\n"));
+    }
+    out
+}
+
+/// The parts of a replica key's last line, `# replica <k> of <n>, impact offset <offset>`, for
+/// a set of more than one.
+fn replica_trailer(line: &str) -> Option<(u32, u32, &str)> {
+    let (k, rest) = line.strip_prefix("# replica ")?.split_once(" of ")?;
+    let (n, offset) = rest.split_once(", impact offset ")?;
+    let (k, n) = (k.parse::<u32>().ok()?, n.parse::<u32>().ok()?);
+    (n > 1).then_some((k, n, offset))
 }
 
 /// Runs the scene's `run.replicas` replicas (reusing finished ones from `dir` whose inputs.txt
@@ -216,8 +243,8 @@ pub fn run_replicas_with(
     Ok(combine(runs, seed, &scene.warnings))
 }
 
-/// A finished replica in `dir` made from `inputs` (or from the same replica's inputs in a set of
-/// another size, [`same_run`]): its summary and depth.csv.
+/// A finished run in `dir` made from `inputs` (or from inputs that name the same run,
+/// [`same_run`]): its summary and depth.csv.
 pub fn load_finished(dir: &Path, inputs: &str) -> Option<(Summary, Vec<DepthSample>)> {
     let same = std::fs::read_to_string(dir.join("inputs.txt")).map(|t| same_run(&t, inputs)).unwrap_or(false);
     if !same {
