@@ -2,9 +2,9 @@
 python3 analyse.py > table.md
 
 The store (../ladder/) holds, for some resolutions and impact parameters B, the same point on
-the quick scene's plate (4 d x 2.5 d, folder n<N>) and on plates 1.5 and 2.25 times wider and
-thicker (n<N>-plate6x3.75, n<N>-plate9x5.625). Replica k of every plate has the same impact
-point (the default seed), so that two plates pair replica by replica. For each point: the mean
+the quick scene's plate (4 d x 2.5 d, folder n<N>) and on plates 1.5, 2.25 and 3 times wider
+and thicker (n<N>-plate6x3.75, n<N>-plate9x5.625, n<N>-plate12x7.5). Replica k of every plate
+has the same impact point (the default seed), so that two plates pair replica by replica. For each point: the mean
 h/d over the settled replicas with its standard error, and E/E_coh, the impact's kinetic
 energy over the plate's cohesive energy. For each pair of plates: the paired difference (mean
 and standard error of replica k against replica k, both settled). For each plate: the local
@@ -19,7 +19,8 @@ import os
 base = os.path.dirname(os.path.abspath(__file__))
 store = os.path.join(base, "..", "ladder")
 
-PLATES = [("", "4×2.5", 1.0), ("-plate6x3.75", "6×3.75", 1.5), ("-plate9x5.625", "9×5.625", 2.25)]
+PLATES = [("", "4×2.5", 1.0), ("-plate6x3.75", "6×3.75", 1.5), ("-plate9x5.625", "9×5.625", 2.25),
+          ("-plate12x7.5", "12×7.5", 3.0)]
 
 
 def ms(x):
@@ -59,7 +60,11 @@ def load_all():
             n = int(os.path.basename(os.path.dirname(os.path.dirname(d)))[1:5])
             if not os.path.basename(os.path.dirname(os.path.dirname(d))) == f"n{n:04d}{suffix}":
                 continue
-            reps = [json.load(open(q)) for q in sorted(glob.glob(os.path.join(d, "replicas", "*", "summary.json")))]
+            reps = []
+            for q in sorted(glob.glob(os.path.join(d, "replicas", "*", "summary.json"))):
+                r = json.load(open(q))
+                r["_dir"] = os.path.relpath(os.path.dirname(q), store)
+                reps.append(r)
             if reps:
                 # The nominal B the ladder ran (the summary's, from the speed, differs in its
                 # last digits).
@@ -72,11 +77,12 @@ def point(reps):
     ok = [r for r in reps if r["settled"]]
     m, se = ms([r["h_over_d"] for r in ok])
     fm, fse = ms([r["front_over_d"] for r in ok])
+    xm, xse = ms([r["max_h_over_d"] for r in ok])
     r = reps[0]
     x = r["b"] / r["kappa"]
     f = r["ball_particles"] * x / 2.0 / (r["plate_particles"] * e_coh)
     wall = sum(q["wall_s"] for q in reps) / len(reps)
-    return {"h": m, "se": se, "front": fm, "front_se": fse, "settled": len(ok), "n": len(reps), "f": f, "plate_particles": r["plate_particles"],
+    return {"h": m, "se": se, "front": fm, "front_se": fse, "max": xm, "max_se": xse, "settled": len(ok), "n": len(reps), "f": f, "plate_particles": r["plate_particles"],
             "ball": r["ball_particles"], "wall": wall, "reps": reps}
 
 
@@ -100,18 +106,21 @@ B_SPEED = {b: None for (_, _, b) in points}
 
 print(f"E/E_coh with e_coh = {e_coh:.3f} E per plate particle (the perfect lattice at the scene's cutoff).\n")
 print("## The points\n")
-print("| requested (ball) | B | plate (W×T d) | plate particles | h/d | settled | E/E_coh | wall s/replica |")
-print("|---|---:|---|---:|---|---:|---:|---:|")
+print("| requested (ball) | B | plate (W×T d) | plate particles | h/d | max h/d | settled | E/E_coh | wall s/replica |")
+print("|---|---:|---|---:|---|---|---:|---:|---:|")
 for (n, label, b), p in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[1]["plate_particles"])):
     # Only the B that stand on more than one plate.
     if sum(1 for (n2, _, b2) in points if n2 == n and b2 == b) < 2:
         continue
     print(f"| {n} ({p['ball']}) | {b:g} | {label} | {p['plate_particles']} | {fmt(p['h'], p['se'])} | "
-          f"{p['settled']}/{p['n']} | {p['f']:.3f} | {p['wall']:.0f} |")
+          f"{fmt(p['max'], p['max_se'])} | {p['settled']}/{p['n']} | {p['f']:.3f} | {p['wall']:.0f} |")
 
 print("\n## Bigger plate against smaller, replica by replica\n")
-print("| requested (ball) | B | plates | bigger − smaller, paired | pairs | relative | combined SE apart |")
-print("|---|---:|---|---|---:|---:|---:|")
+print("h/d when the runs stopped, and beside it max h/d (the floor's deepest point over the run), over the")
+print("settled replicas.\n")
+print("| requested (ball) | B | plates | bigger − smaller, paired | pairs | relative | combined SE apart "
+      "| max h/d: relative | max h/d: combined SE apart |")
+print("|---|---:|---|---|---:|---:|---:|---:|---:|")
 for n in (100, 300, 1000):
     for b in sorted(B_SPEED):
         have = [(label, points[(n, label, b)]) for _, label, _ in PLATES if (n, label, b) in points]
@@ -120,13 +129,17 @@ for n in (100, 300, 1000):
             m, se, k = paired(a, q)
             comb = math.hypot(a["se"], q["se"])
             print(f"| {n} ({a['ball']}) | {b:g} | {lb} against {la} | {fmt(m, se)} | {k} | "
-                  f"{100 * (q['h'] / a['h'] - 1):+.1f}% | {abs(q['h'] - a['h']) / comb:.1f} |")
+                  f"{100 * (q['h'] / a['h'] - 1):+.1f}% | {abs(q['h'] - a['h']) / comb:.1f} | "
+                  f"{100 * (q['max'] / a['max'] - 1):+.1f}% | "
+                  f"{abs(q['max'] - a['max']) / math.hypot(a['max_se'], q['max_se']):.1f} |")
 
 print("\n## Local slopes on each plate\n")
-print("The slope of h/d (the crater floor), and beside it that of front/d (the deepest projectile")
-print("particle's depth below the surface, over d), over the same settled replicas.\n")
-print("| requested (ball) | plate (W×T d) | B | slope of h/d | slope of front/d | E/E_coh at the ends |")
-print("|---|---|---|---|---|---|")
+print("The slope of h/d (the crater floor when the run stopped), and beside it that of front/d (the")
+print("deepest projectile particle's depth below the surface, over d) and of max h/d (the floor's")
+print("deepest point over the run, reached at 40–170 µs where B ≥ 10, before the floor's late rise")
+print("on the bigger plates, below), over the same settled replicas.\n")
+print("| requested (ball) | plate (W×T d) | B | slope of h/d | slope of front/d | slope of max h/d | E/E_coh at the ends |")
+print("|---|---|---|---|---|---|---|")
 for n in (100, 300, 1000):
     for _, label, _ in PLATES:
         bs = sorted(b for (n2, l2, b) in points if n2 == n and l2 == label)
@@ -135,5 +148,47 @@ for n in (100, 300, 1000):
             if p["settled"] >= 2 and q["settled"] >= 2:
                 s, e = slope(p, q, b1, b2)
                 fs, fe = slope(p, q, b1, b2, "front")
+                xs, xe = slope(p, q, b1, b2, "max")
                 print(f"| {n} ({p['ball']}) | {label} | {b1:g}–{b2:g} | {fmt(s, e, 2)} | {fmt(fs, fe, 2)} | "
+                      f"{fmt(xs, xe, 2)} | "
                       f"{p['f']:.2f}–{q['f']:.2f} |")
+
+# The floor over time. A replica's depth.csv holds h/d at every sample until its run stopped;
+# here, for the points on more than one plate, the mean over the replicas still running at a
+# given time (how many in brackets), and when the runs stopped. A plate that rings lifts and
+# drops the floor long after the crater has formed, and the stop rule then stops each
+# replica at some phase of that ringing.
+TIMES = (40, 80, 120, 160, 240, 320, 480, 640)
+
+
+def curve(p, key="h_over_d"):
+    rows = []
+    for r in p["reps"]:
+        d = os.path.join(store, r["_dir"], "depth.csv")
+        with open(d) as f:
+            rows.append([(float(x["time_us"]), float(x[key])) for x in csv.DictReader(f)])
+    return rows
+
+
+def at(samples, t):
+    """The sample nearest t, or None once the run had stopped before t."""
+    if samples[-1][0] < t - 1.0:
+        return None
+    return min(samples, key=lambda s: abs(s[0] - t))[1]
+
+
+print("\n## The floor over time\n")
+print("Mean h/d over the replicas still running at each time (their count in brackets), and the")
+print("range of the replicas' stop times. The settled replicas' final h/d is in the first table.\n")
+print("| requested (ball) | B | plate (W×T d) | " + " | ".join(f"{t} µs" for t in TIMES) + " | stopped at µs |")
+print("|---|---:|---|" + "---|" * len(TIMES) + "---|")
+for (n, label, b), p in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[1]["plate_particles"])):
+    if sum(1 for (n2, _, b2) in points if n2 == n and b2 == b) < 2:
+        continue
+    rows = curve(p)
+    cells = []
+    for t in TIMES:
+        v = [x for x in (at(s, t) for s in rows) if x is not None]
+        cells.append(f"{sum(v) / len(v):.2f} ({len(v)})" if v else "")
+    stops = [s[-1][0] for s in rows]
+    print(f"| {n} ({p['ball']}) | {b:g} | {label} | " + " | ".join(cells) + f" | {min(stops):.0f}–{max(stops):.0f} |")
