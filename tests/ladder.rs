@@ -109,6 +109,16 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
     assert!((paired.value - want).abs() < 1e-12 && paired.se >= 0.0);
     assert!((c.diff.value - (settled[2].h() - settled[1].h())).abs() < 1e-12 && c.diff.se > 0.0);
     assert_eq!(c.passes(), c.diff.value.abs() <= 2.0 * c.diff.se);
+    // The deepest point (max h/d) over every replica, and its slope: the log ratio of its means.
+    let (m15, m40) = (settled[0].max_h(), settled[1].max_h());
+    let stats = |p: &ladder::Point| p.row.summary.replicas.clone().unwrap();
+    assert_eq!(
+        (m15.value, Some(m15.se)),
+        (stats(&settled[0]).max_h_over_d_mean, stats(&settled[0]).max_h_over_d_stderr)
+    );
+    assert!(m15.value > 0.0 && m40.value > m15.value, "max h/d {m15:?} at B = 15, {m40:?} at 40");
+    let s = ladder::local_slope(&settled[0].max_obs(), &settled[1].max_obs()).unwrap();
+    assert!((s.value - (m40.value / m15.value).ln() / (40.0f64 / 15.0).ln()).abs() < 1e-12 && s.se > 0.0);
 
     // The analysis, table and figures.
     let reference = ReferenceCurve::standin();

@@ -366,6 +366,21 @@ impl Point {
     pub fn obs(&self) -> Obs {
         Obs { b: self.b, x: self.x, h: self.h(), se: self.se(), usable: self.usable(), plate: self.plate }
     }
+    /// The floor's deepest point over the run (max h/d), mean ± SE over every replica: it is
+    /// reached while the crater forms, before the run stops, so an unsettled replica has it too.
+    /// On plates that ring it is the depth the plate size moves least (docs/campaign.md,
+    /// "Bigger plates again").
+    pub fn max_h(&self) -> Est {
+        match &self.row.summary.replicas {
+            Some(r) => Est { value: r.max_h_over_d_mean, se: r.max_h_over_d_stderr.unwrap_or(0.0) },
+            None => Est { value: self.row.summary.max_h_over_d, se: 0.0 },
+        }
+    }
+    /// [`Point::obs`] with max h/d in place of the settled depth.
+    pub fn max_obs(&self) -> Obs {
+        let m = self.max_h();
+        Obs { h: m.value, se: m.se, ..self.obs() }
+    }
 }
 
 /// A value with its standard error.
@@ -500,6 +515,8 @@ pub struct RungAnalysis<'a> {
     /// check failed, where the bigger plate's point stands in.
     pub curve: Vec<&'a Point>,
     pub slopes: Vec<(f64, f64, Est)>,
+    /// The local slopes of max h/d ([`Point::max_h`]) between the same points.
+    pub max_slopes: Vec<(f64, f64, Est)>,
     pub fitted: Option<(Est, f64)>,
     pub kappa: Option<(Est, f64, f64)>,
     /// The largest x (and its B) at which no replica made a crater.
@@ -546,11 +563,14 @@ pub fn analyse_rung<'a>(
         })
         .collect();
     let obs: Vec<Obs> = curve.iter().map(|p| p.obs()).collect();
-    let slopes = obs
-        .windows(2)
-        .filter(|w| w[0].usable && w[1].usable)
-        .filter_map(|w| local_slope(&w[0], &w[1]).map(|s| (w[0].b, w[1].b, s)))
-        .collect();
+    let slopes_of = |obs: &[Obs]| -> Vec<(f64, f64, Est)> {
+        obs.windows(2)
+            .filter(|w| w[0].usable && w[1].usable)
+            .filter_map(|w| local_slope(&w[0], &w[1]).map(|s| (w[0].b, w[1].b, s)))
+            .collect()
+    };
+    let slopes = slopes_of(&obs);
+    let max_slopes = slopes_of(&curve.iter().map(|p| p.max_obs()).collect::<Vec<_>>());
     // The fit, like the slopes, stays on one plate: the rung's own.
     let in_range: Vec<Obs> = obs
         .iter()
@@ -570,6 +590,7 @@ pub fn analyse_rung<'a>(
         plate: first.plate,
         own_plate: spec.rungs.get(rung).is_some_and(|r| r.plate.is_some()),
         slopes,
+        max_slopes,
         fitted: fitted_slope(&in_range),
         kappa,
         threshold,
@@ -777,6 +798,12 @@ pub fn markdown(
         if !r.slopes.is_empty() {
             s += "\nLocal slopes d ln(h/d) / d ln B: ";
             s += &r.slopes.iter().map(|(a, b, e)| format!("{a}–{b}: {}", est(*e, 2))).collect::<Vec<_>>().join("; ");
+            s += ".\n";
+        }
+        if !r.max_slopes.is_empty() {
+            s += "\nLocal slopes of max h/d (the floor's deepest point over the run, mean over every replica): ";
+            s +=
+                &r.max_slopes.iter().map(|(a, b, e)| format!("{a}–{b}: {}", est(*e, 2))).collect::<Vec<_>>().join("; ");
             s += ".\n";
         }
         if let Some(c) = &r.check {
@@ -1150,6 +1177,7 @@ mod tests {
             own_plate,
             curve: Vec::new(),
             slopes: Vec::new(),
+            max_slopes: Vec::new(),
             fitted: fitted.map(|v| (Est { value: v, se: 0.05 }, 1.0)),
             kappa: None,
             threshold: None,

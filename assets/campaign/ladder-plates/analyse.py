@@ -77,7 +77,8 @@ def point(reps):
     ok = [r for r in reps if r["settled"]]
     m, se = ms([r["h_over_d"] for r in ok])
     fm, fse = ms([r["front_over_d"] for r in ok])
-    xm, xse = ms([r["max_h_over_d"] for r in ok])
+    # The deepest point is reached while the crater forms, before any stop: every replica has it.
+    xm, xse = ms([r["max_h_over_d"] for r in reps])
     r = reps[0]
     x = r["b"] / r["kappa"]
     f = r["ball_particles"] * x / 2.0 / (r["plate_particles"] * e_coh)
@@ -116,8 +117,8 @@ for (n, label, b), p in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][2
           f"{fmt(p['max'], p['max_se'])} | {p['settled']}/{p['n']} | {p['f']:.3f} | {p['wall']:.0f} |")
 
 print("\n## Bigger plate against smaller, replica by replica\n")
-print("h/d when the runs stopped, and beside it max h/d (the floor's deepest point over the run), over the")
-print("settled replicas.\n")
+print("h/d when the runs stopped, over the settled replicas, and beside it max h/d (the floor's deepest")
+print("point over the run) over every replica.\n")
 print("| requested (ball) | B | plates | bigger − smaller, paired | pairs | relative | combined SE apart "
       "| max h/d: relative | max h/d: combined SE apart |")
 print("|---|---:|---|---|---:|---:|---:|---:|---:|")
@@ -135,9 +136,10 @@ for n in (100, 300, 1000):
 
 print("\n## Local slopes on each plate\n")
 print("The slope of h/d (the crater floor when the run stopped), and beside it that of front/d (the")
-print("deepest projectile particle's depth below the surface, over d) and of max h/d (the floor's")
-print("deepest point over the run, reached at 40–170 µs where B ≥ 10, before the floor's late rise")
-print("on the bigger plates, below), over the same settled replicas.\n")
+print("deepest projectile particle's depth below the surface, over d), over the same settled")
+print("replicas, and of max h/d (the floor's deepest point over the run, reached at 40–170 µs where")
+print("B ≥ 10, before the floor's late rise on the bigger plates, below) over every replica, as")
+print("`crater ladder` gives it.\n")
 print("| requested (ball) | plate (W×T d) | B | slope of h/d | slope of front/d | slope of max h/d | E/E_coh at the ends |")
 print("|---|---|---|---|---|---|---|")
 for n in (100, 300, 1000):
