@@ -938,9 +938,12 @@ fn check_text(c: &PlateCheck) -> String {
 }
 
 /// A colour and marker per rung.
+/// The colour and marker of series `k`: the shape steps on once per turn of the palette, so
+/// that no two of the first 32 series look alike (the colour and the shape alone repeat after 8
+/// and 4).
 fn look(k: usize) -> (Rgb, Marker) {
     const SHAPES: [Marker; 4] = [Marker::Circle, Marker::Square, Marker::Triangle, Marker::Cross];
-    (PALETTE[k % PALETTE.len()], SHAPES[k % SHAPES.len()])
+    (PALETTE[k % PALETTE.len()], SHAPES[(k + k / PALETTE.len()) % SHAPES.len()])
 }
 
 fn error_bar(c: Chart, x: f64, y: f64, se: f64, color: Rgb) -> Chart {
@@ -1153,6 +1156,16 @@ mod tests {
         let mut other = pts[1];
         other.plate = [6.0, 3.75];
         assert!(local_slope(&pts[0], &other).is_none());
+    }
+
+    #[test]
+    fn series_look_different() {
+        let looks: Vec<(Rgb, Marker)> = (0..32).map(look).collect();
+        for i in 0..looks.len() {
+            for j in 0..i {
+                assert!(looks[i] != looks[j], "series {i} and {j} look alike");
+            }
+        }
     }
 
     #[test]
