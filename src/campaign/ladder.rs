@@ -937,7 +937,6 @@ fn check_text(c: &PlateCheck) -> String {
     )
 }
 
-/// A colour and marker per rung.
 /// The colour and marker of series `k`: the shape steps on once per turn of the palette, so
 /// that no two of the first 32 series look alike (the colour and the shape alone repeat after 8
 /// and 4).

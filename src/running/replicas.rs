@@ -7,8 +7,8 @@
 //! written at once to `replicas/NN/` (summary.json, depth.csv, inputs.txt) and a later call
 //! with the same inputs reuses it, so an interrupted set resumes, and a set grown to more
 //! replicas runs only the new ones ([`same_run`], which also looks through overrides that a
-//! later one replaces). This module writes only
-//! replica folders; the set's own files are written by `report::write_replica_set`.
+//! later one replaces). This module writes only replica folders; the set's own files are
+//! written by `report::write_replica_set`.
 
 use std::path::Path;
 use std::sync::Arc;
