@@ -2,9 +2,9 @@
 python3 analyse.py > table.md
 
 The store (../ladder/) holds, for some resolutions and impact parameters B, the same point on
-the quick scene's plate (4 d x 2.5 d, folder n<N>) and on plates 1.5, 2.25 and 3 times wider
-and thicker (n<N>-plate6x3.75, n<N>-plate9x5.625, n<N>-plate12x7.5). Replica k of every plate
-has the same impact point (the default seed), so that two plates pair replica by replica. For each point: the mean
+the quick scene's plate (4 d x 2.5 d, folder n<N>) and on plates 1.5 and 2.25 times wider and
+thicker (n<N>-plate6x3.75, n<N>-plate9x5.625). Replica k of every plate has the same impact
+point (the default seed), so that two plates pair replica by replica. For each point: the mean
 h/d over the settled replicas with its standard error, and E/E_coh, the impact's kinetic
 energy over the plate's cohesive energy. For each pair of plates: the paired difference (mean
 and standard error of replica k against replica k, both settled). For each plate: the local
@@ -19,8 +19,7 @@ import os
 base = os.path.dirname(os.path.abspath(__file__))
 store = os.path.join(base, "..", "ladder")
 
-PLATES = [("", "4×2.5", 1.0), ("-plate6x3.75", "6×3.75", 1.5), ("-plate9x5.625", "9×5.625", 2.25),
-          ("-plate12x7.5", "12×7.5", 3.0)]
+PLATES = [("", "4×2.5", 1.0), ("-plate6x3.75", "6×3.75", 1.5), ("-plate9x5.625", "9×5.625", 2.25)]
 
 
 def ms(x):
@@ -95,24 +94,29 @@ def paired(a, b):
 
 
 def slope(p, q, b1, b2, key="h"):
-    """The local slope of h/d (key "h") or of the projectile front's depth over d (key "front")."""
+    """The local slope of h/d (key "h"), of front/d ("front") or of max h/d ("max")."""
+    err = "se" if key == "h" else key + "_se"
     s = math.log(q[key] / p[key]) / math.log(b2 / b1)
-    e = math.hypot(p[key + "_se" if key != "h" else "se"] / p[key],
-                   q[key + "_se" if key != "h" else "se"] / q[key]) / math.log(b2 / b1)
+    e = math.hypot(p[err] / p[key], q[err] / q[key]) / math.log(b2 / b1)
     return s, e
 
 
 points = {k: point(v) for k, v in load_all().items()}
+
+
+def on_several_plates():
+    """The points whose (resolution, B) stands on more than one plate, by resolution, B, plate."""
+    for (n, label, b), p in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[1]["plate_particles"])):
+        if sum(1 for (n2, _, b2) in points if n2 == n and b2 == b) >= 2:
+            yield (n, label, b), p
+
 B_SPEED = {b: None for (_, _, b) in points}
 
 print(f"E/E_coh with e_coh = {e_coh:.3f} E per plate particle (the perfect lattice at the scene's cutoff).\n")
 print("## The points\n")
 print("| requested (ball) | B | plate (W×T d) | plate particles | h/d | max h/d | settled | E/E_coh | wall s/replica |")
 print("|---|---:|---|---:|---|---|---:|---:|---:|")
-for (n, label, b), p in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[1]["plate_particles"])):
-    # Only the B that stand on more than one plate.
-    if sum(1 for (n2, _, b2) in points if n2 == n and b2 == b) < 2:
-        continue
+for (n, label, b), p in on_several_plates():
     print(f"| {n} ({p['ball']}) | {b:g} | {label} | {p['plate_particles']} | {fmt(p['h'], p['se'])} | "
           f"{fmt(p['max'], p['max_se'])} | {p['settled']}/{p['n']} | {p['f']:.3f} | {p['wall']:.0f} |")
 
@@ -184,9 +188,7 @@ print("Mean h/d over the replicas still running at each time (their count in bra
 print("range of the replicas' stop times. The settled replicas' final h/d is in the first table.\n")
 print("| requested (ball) | B | plate (W×T d) | " + " | ".join(f"{t} µs" for t in TIMES) + " | stopped at µs |")
 print("|---|---:|---|" + "---|" * len(TIMES) + "---|")
-for (n, label, b), p in sorted(points.items(), key=lambda kv: (kv[0][0], kv[0][2], kv[1]["plate_particles"])):
-    if sum(1 for (n2, _, b2) in points if n2 == n and b2 == b) < 2:
-        continue
+for (n, label, b), p in on_several_plates():
     rows = curve(p)
     cells = []
     for t in TIMES:
