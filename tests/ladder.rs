@@ -35,6 +35,7 @@ fn spec(out: &Path) -> ladder::LadderSpec {
         plate_check: Some(1.5),
         calibrate_b: 15.0,
         slope_range: (5.0, 40.0),
+        chord: (15.0, 40.0),
         out: out.to_path_buf(),
         checkpoint_every_us: None,
     }
@@ -119,9 +120,19 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
     assert!(m15.value > 0.0 && m40.value > m15.value, "max h/d {m15:?} at B = 15, {m40:?} at 40");
     let s = ladder::local_slope(&settled[0].max_obs(), &settled[1].max_obs()).unwrap();
     assert!((s.value - (m40.value / m15.value).ln() / (40.0f64 / 15.0).ln()).abs() < 1e-12 && s.se > 0.0);
+    // The chord over B = 15–40: here the rung's one neighbour slope, of both depths, and
+    // said in the table.
+    let reference = ReferenceCurve::standin();
+    // (Without the check's point, which stands in for B = 40 where the check fails.)
+    let own: Vec<ladder::Point> = settled.iter().filter(|p| !p.check).cloned().collect();
+    let r = ladder::analyse_rung(&own, 0, &spec, &reference).unwrap();
+    assert!(r.curve.iter().all(|p| p.usable()), "settled points with a crater are used");
+    assert_eq!(r.chord, r.slopes.first().copied());
+    assert_eq!(r.max_chord.map(|c| c.2), Some(s));
+    let md = ladder::markdown(&own, &[r], &spec, &reference, "test");
+    assert!(md.contains("Chord slope over B = 15–40 (across the points between): "), "{md}");
 
     // The analysis, table and figures.
-    let reference = ReferenceCurve::standin();
     let rungs: Vec<ladder::RungAnalysis> =
         (0..2).filter_map(|i| ladder::analyse_rung(&points, i, &spec, &reference)).collect();
     assert_eq!(rungs.len(), 2);
@@ -176,6 +187,7 @@ fn bad_ladder_options_exit_2_and_name_the_option() {
         (vec!["--calibrate-b=-1"], "--calibrate-b"),
         (vec!["--rate", "0"], "--rate"),
         (vec!["--slope-range", "40:5"], "LOW < HIGH"),
+        (vec!["--chord", "40:15"], "--chord"),
         (vec!["--metal", "unobtainium"], "unobtainium"),
     ] {
         let out = Command::new(env!("CARGO_BIN_EXE_crater"))

@@ -116,6 +116,9 @@ pub struct LadderSpec {
     pub calibrate_b: f64,
     /// The B range of the fitted slope.
     pub slope_range: (f64, f64),
+    /// The two B of the chord slope: the slope from one to the other across any points
+    /// between, which rungs on different B grids share (see [`RungAnalysis::chord`]).
+    pub chord: (f64, f64),
     pub out: PathBuf,
     pub checkpoint_every_us: Option<f64>,
 }
@@ -402,6 +405,14 @@ pub fn local_slope(a: &Obs, b: &Obs) -> Option<Est> {
     Some(Est { value, se })
 }
 
+/// The chord slope between the points at B = `ends.0` and `ends.1`, across any between:
+/// `None` unless both are there, usable and on one plate.
+pub fn chord_slope(points: &[Obs], ends: (f64, f64)) -> Option<(f64, f64, Est)> {
+    let at = |b: f64| points.iter().find(|p| p.b == b && p.usable);
+    let (a, b) = (at(ends.0)?, at(ends.1)?);
+    local_slope(a, b).map(|s| (a.b, b.b, s))
+}
+
 /// Weighted least squares of ln(h/d) on ln B (weights 1/σ², σ = SE/mean): the slope, its
 /// error from the fit's covariance (scaled by √(χ²/dof) when that exceeds 1), and χ²/dof.
 /// Needs three points with a crater and a non-zero SE.
@@ -517,6 +528,12 @@ pub struct RungAnalysis<'a> {
     pub slopes: Vec<(f64, f64, Est)>,
     /// The local slopes of max h/d ([`Point::max_h`]) between the same points.
     pub max_slopes: Vec<(f64, f64, Est)>,
+    /// The chord slope between the curve's points at `spec.chord` (both usable, on one
+    /// plate), of the settled h/d and of max h/d: one number every rung has whatever B lie
+    /// between, so that a rung on a coarser grid (the 3000 rung's 5, 15, 40) compares with
+    /// the others.
+    pub chord: Option<(f64, f64, Est)>,
+    pub max_chord: Option<(f64, f64, Est)>,
     pub fitted: Option<(Est, f64)>,
     pub kappa: Option<(Est, f64, f64)>,
     /// The largest x (and its B) at which no replica made a crater.
@@ -570,7 +587,9 @@ pub fn analyse_rung<'a>(
             .collect()
     };
     let slopes = slopes_of(&obs);
-    let max_slopes = slopes_of(&curve.iter().map(|p| p.max_obs()).collect::<Vec<_>>());
+    let max_obs: Vec<Obs> = curve.iter().map(|p| p.max_obs()).collect();
+    let max_slopes = slopes_of(&max_obs);
+    let (chord, max_chord) = (chord_slope(&obs, spec.chord), chord_slope(&max_obs, spec.chord));
     // The fit, like the slopes, stays on one plate: the rung's own.
     let in_range: Vec<Obs> = obs
         .iter()
@@ -591,6 +610,8 @@ pub fn analyse_rung<'a>(
         own_plate: spec.rungs.get(rung).is_some_and(|r| r.plate.is_some()),
         slopes,
         max_slopes,
+        chord,
+        max_chord,
         fitted: fitted_slope(&in_range),
         kappa,
         threshold,
@@ -806,6 +827,13 @@ pub fn markdown(
                 &r.max_slopes.iter().map(|(a, b, e)| format!("{a}–{b}: {}", est(*e, 2))).collect::<Vec<_>>().join("; ");
             s += ".\n";
         }
+        if let Some((a, b, e)) = r.chord {
+            s += &format!("\nChord slope over B = {a}–{b} (across the points between): {}", est(e, 2));
+            if let Some((_, _, m)) = r.max_chord {
+                s += &format!("; of max h/d: {}", est(m, 2));
+            }
+            s += ".\n";
+        }
         if let Some(c) = &r.check {
             s += &format!("\nPlate-size check at B = {}: {}.\n", c.base.b, check_text(c));
         }
@@ -963,7 +991,9 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
         Axis::new("B = ρv²/H (copper)", Scale::Log),
         Axis::new("h/d", Scale::Log),
     )
-    .legend_at(Corner::UpperLeft);
+    // A legend line per rung and plate: beside the plot, where it covers no point.
+    .legend_at(Corner::Beside)
+    .size(1560, 700);
     c = c.with(super::figures::reference_series(reference));
     for (k, r) in rungs.iter().enumerate() {
         let (color, shape) = look(k);
@@ -1034,8 +1064,14 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
     // (`N:B:R:WxT`) hollow and named, so that a change of plate never reads as one of N.
     let own = |r: &RungAnalysis| r.own_plate.then_some(r.plate);
     let mut intervals: Vec<(f64, f64, Option<[f64; 2]>)> = Vec::new();
+    // A rung's slopes: its neighbours' and the chord (where B lie between its ends).
+    let slopes = |r: &RungAnalysis| -> Vec<(f64, f64, Est)> {
+        let mut v = r.slopes.clone();
+        v.extend(r.chord.filter(|c| !r.slopes.iter().any(|s| (s.0, s.1) == (c.0, c.1))));
+        v
+    };
     for r in rungs {
-        for &(a, b, _) in &r.slopes {
+        for (a, b, _) in slopes(r) {
             if a >= spec.slope_range.0 && b <= spec.slope_range.1 && !intervals.contains(&(a, b, own(r))) {
                 intervals.push((a, b, own(r)));
             }
@@ -1046,7 +1082,7 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
         let (color, shape) = look(k + 1);
         let mut pts = Vec::new();
         for r in rungs.iter().filter(|r| own(r) == iv.2) {
-            if let Some((_, _, e)) = r.slopes.iter().find(|s| (s.0, s.1) == (iv.0, iv.1)) {
+            if let Some((_, _, e)) = slopes(r).into_iter().find(|s| (s.0, s.1) == (iv.0, iv.1)) {
                 // A small offset per interval so the error bars do not overlap.
                 let x = r.ball_particles as f64 * (1.0 + 0.04 * k as f64);
                 c = c.with(Series {
@@ -1155,6 +1191,51 @@ mod tests {
         let mut other = pts[1];
         other.plate = [6.0, 3.75];
         assert!(local_slope(&pts[0], &other).is_none());
+        // The chord from 15 to 40 crosses 25; its error is that of its two ends alone.
+        let (a, b, c) = chord_slope(&pts, (15.0, 40.0)).unwrap();
+        assert_eq!((a, b), (15.0, 40.0));
+        assert!((c.value - 0.7).abs() < 1e-12);
+        assert!((c.se - (2.0f64 * 0.02 * 0.02).sqrt() / (40.0f64 / 15.0).ln()).abs() < 1e-12);
+        let mut skip = pts.clone();
+        skip[3].usable = false;
+        assert_eq!(chord_slope(&skip, (15.0, 40.0)).map(|c| c.2), Some(c), "a point between does not matter");
+        skip[4].usable = false;
+        assert!(chord_slope(&skip, (15.0, 40.0)).is_none(), "an unusable end gives none");
+        assert!(chord_slope(&pts, (15.0, 60.0)).is_none(), "a B the rung lacks gives none");
+        let mut moved = pts.clone();
+        moved[4].plate = [6.0, 3.75];
+        assert!(chord_slope(&moved, (15.0, 40.0)).is_none(), "no chord across plates");
+    }
+
+    /// The slope chart draws each rung's chord in the series of its interval, beside a rung
+    /// whose neighbouring B are the chord's ends.
+    #[test]
+    fn the_slope_chart_puts_a_chord_beside_a_neighbour_slope_of_the_same_interval() {
+        let e = |v: f64| Est { value: v, se: 0.05 };
+        let mut fine = rung(300, [4.0, 2.5], false, None);
+        fine.slopes = vec![(15.0, 25.0, e(0.8)), (25.0, 40.0, e(0.6))];
+        fine.chord = Some((15.0, 40.0, e(0.7)));
+        let mut coarse = rung(3000, [4.0, 2.5], false, None);
+        coarse.slopes = vec![(15.0, 40.0, e(0.4))];
+        coarse.chord = coarse.slopes.first().copied();
+        let spec = LadderSpec {
+            metal: "copper".into(),
+            rungs: Vec::new(),
+            kappa: None,
+            plate_check: None,
+            calibrate_b: 15.0,
+            slope_range: (5.0, 40.0),
+            chord: (15.0, 40.0),
+            out: PathBuf::new(),
+            checkpoint_every_us: None,
+        };
+        let c = slope_chart(&[fine, coarse], &spec);
+        let named = |n: &str| c.series.iter().find(|s| s.name == n).unwrap_or_else(|| panic!("no series {n}"));
+        let ys = |n: &str| named(n).points.iter().map(|p| p.1).collect::<Vec<_>>();
+        assert_eq!(ys("B = 15–40"), vec![0.7, 0.4], "the chord once per rung, not twice at the coarse one");
+        assert_eq!(ys("B = 15–25"), vec![0.8]);
+        assert_eq!(ys("B = 25–40"), vec![0.6]);
+        assert!(c.png().is_ok());
     }
 
     #[test]
@@ -1190,6 +1271,8 @@ mod tests {
             curve: Vec::new(),
             slopes: Vec::new(),
             max_slopes: Vec::new(),
+            chord: None,
+            max_chord: None,
             fitted: fitted.map(|v| (Est { value: v, se: 0.05 }, 1.0)),
             kappa: None,
             threshold: None,

@@ -32,6 +32,10 @@ pub struct Args {
     /// The B range of the fitted slope, LOW:HIGH.
     #[arg(long, default_value = "5:40", value_parser = parse_range)]
     pub slope_range: (f64, f64),
+    /// The chord slope's two B, LOW:HIGH: every rung reports the slope between its points
+    /// there, across any B between.
+    #[arg(long, default_value = "15:40", value_parser = parse_range)]
+    pub chord: (f64, f64),
     /// Reference curve CSV (default: the shipped stand-in).
     #[arg(long)]
     pub reference: Option<PathBuf>,
@@ -88,6 +92,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         plate_check: (a.plate_check > 0.0).then_some(a.plate_check),
         calibrate_b: a.calibrate_b,
         slope_range: a.slope_range,
+        chord: a.chord,
         out: out.clone(),
         checkpoint_every_us: super::common::checkpoint_interval(a.checkpoint_every_us)?,
     };

@@ -86,13 +86,16 @@ pub struct Series {
     pub color: Option<Rgb>,
 }
 
-/// Where the legend goes.
+/// Where the legend goes: a corner of the plotting area, or beside it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Corner {
     UpperLeft,
     UpperRight,
     LowerLeft,
     LowerRight,
+    /// Right of the plotting area, top-aligned with it, outside the axes: for a legend too
+    /// long to leave the data alone. The chart's width holds both, so the plot narrows.
+    Beside,
 }
 
 /// A chart: build it with the methods below, then [`Chart::png`] or [`Chart::write_png`].
@@ -285,7 +288,16 @@ impl Chart {
     {
         let e = |e: DrawingAreaErrorKind<_>| e.to_string();
         root.fill(&WHITE).map_err(e)?;
-        let mut chart = ChartBuilder::on(root)
+        // A legend beside the plot takes its width off the right of the page.
+        let (plot, side) = if self.legend == Corner::Beside && self.series.iter().any(|s| !s.name.is_empty()) {
+            let w = self.legend_size(root)?.0 + 16;
+            let (pw, _) = root.dim_in_pixel();
+            let (a, b) = root.split_horizontally((pw as i32 - w).max(pw as i32 / 3));
+            (a, Some(b))
+        } else {
+            (root.clone(), None)
+        };
+        let mut chart = ChartBuilder::on(&plot)
             .caption(&self.title, (FONT, 26).into_font())
             .margin(16)
             .x_label_area_size(56)
@@ -328,8 +340,61 @@ impl Chart {
             }
         }
 
-        // Legend and notes are drawn in pixels on the plotting area.
-        self.legend_and_notes(&chart.plotting_area().strip_coord_spec(), &entries)
+        // Legend and notes are drawn in pixels on the plotting area (the legend beside it
+        // in its own strip, its top level with the plotting area's).
+        let area = chart.plotting_area().strip_coord_spec();
+        if let Some(side) = &side {
+            let top = area.get_base_pixel().1 - side.get_base_pixel().1;
+            self.legend(side, (0, top.max(0)), &entries)?;
+        }
+        self.legend_and_notes(&area, &entries)
+    }
+
+    /// The legend's line height and the width of an entry's glyph, in pixels.
+    const LEGEND_LINE: i32 = 22;
+    const LEGEND_GLYPH: i32 = 30;
+
+    /// The legend box's width and height in pixels for this chart's named series.
+    fn legend_size(&self, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(i32, i32), String> {
+        let text = TextStyle::from((FONT, 16).into_font());
+        let mut widest = 0;
+        let mut n = 0;
+        for s in self.series.iter().chain(self.highlight.iter()).filter(|s| !s.name.is_empty()) {
+            widest = widest.max(area.estimate_text_size(&s.name, &text).map_err(|e| e.to_string())?.0 as i32);
+            n += 1;
+        }
+        Ok((Self::LEGEND_GLYPH + widest + 16, Self::LEGEND_LINE * n + 8))
+    }
+
+    /// The legend box with its top-left corner at `at` (pixels of `area`).
+    fn legend(
+        &self,
+        area: &DrawingArea<BitMapBackend<'_>, Shift>,
+        at: (i32, i32),
+        entries: &[(&str, Style, RGBColor)],
+    ) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<_>| e.to_string();
+        let text = TextStyle::from((FONT, 16).into_font()).color(&BLACK);
+        let (w, h) = self.legend_size(area)?;
+        let (x0, y0) = at;
+        area.draw(&Rectangle::new([(x0, y0), (x0 + w, y0 + h)], WHITE.mix(0.9).filled())).map_err(e)?;
+        area.draw(&Rectangle::new([(x0, y0), (x0 + w, y0 + h)], RGBColor(160, 160, 160).stroke_width(1))).map_err(e)?;
+        let line_h = Self::LEGEND_LINE;
+        for (i, (name, style, color)) in entries.iter().enumerate() {
+            let cy = y0 + 4 + line_h * i as i32 + line_h / 2;
+            let gx = x0 + 6;
+            match *style {
+                Style::Line { width, .. } => {
+                    area.draw(&PathElement::new(vec![(gx, cy), (gx + 20, cy)], color.stroke_width(width)))
+                        .map_err(e)?;
+                }
+                Style::Markers { shape, size, filled } => {
+                    with_marker!(shape, size.min(8), *color, filled, |m| area.draw(&m((gx + 10, cy))).map_err(e)?);
+                }
+            }
+            area.draw_text(name, &text, (gx + Self::LEGEND_GLYPH, cy - 8)).map_err(e)?;
+        }
+        Ok(())
     }
 
     /// The legend (one entry per named series) and the notes, in opposite corners of `area`.
@@ -353,38 +418,17 @@ impl Chart {
         let place = |corner: Corner, w: i32, h: i32| -> (i32, i32) {
             let x = match corner {
                 Corner::UpperLeft | Corner::LowerLeft => 10,
-                Corner::UpperRight | Corner::LowerRight => pw - w - 10,
+                Corner::UpperRight | Corner::LowerRight | Corner::Beside => pw - w - 10,
             };
             let y = match corner {
                 Corner::UpperLeft | Corner::UpperRight => 10,
-                Corner::LowerLeft | Corner::LowerRight => ph - h - 10,
+                Corner::LowerLeft | Corner::LowerRight | Corner::Beside => ph - h - 10,
             };
             (x.max(0), y.max(0))
         };
-        if !entries.is_empty() {
-            let glyph_w = 30;
-            let w = glyph_w + widest(&mut entries.iter().map(|en| en.0))? + 16;
-            let h = line_h * entries.len() as i32 + 8;
-            let (x0, y0) = place(self.legend, w, h);
-            area.draw(&Rectangle::new([(x0, y0), (x0 + w, y0 + h)], WHITE.mix(0.9).filled())).map_err(e)?;
-            area.draw(&Rectangle::new([(x0, y0), (x0 + w, y0 + h)], RGBColor(160, 160, 160).stroke_width(1)))
-                .map_err(e)?;
-            for (i, (name, style, color)) in entries.iter().enumerate() {
-                let cy = y0 + 4 + line_h * i as i32 + line_h / 2;
-                let gx = x0 + 6;
-                match *style {
-                    Style::Line { width, .. } => {
-                        area.draw(&PathElement::new(vec![(gx, cy), (gx + 20, cy)], color.stroke_width(width)))
-                            .map_err(e)?;
-                    }
-                    Style::Markers { shape, size, filled } => {
-                        with_marker!(shape, size.min(8), *color, filled, |m| area
-                            .draw(&m((gx + 10, cy)))
-                            .map_err(e)?);
-                    }
-                }
-                area.draw_text(name, &text, (gx + glyph_w, cy - 8)).map_err(e)?;
-            }
+        if !entries.is_empty() && self.legend != Corner::Beside {
+            let (w, h) = self.legend_size(area)?;
+            self.legend(area, place(self.legend, w, h), entries)?;
         }
         if !self.notes.is_empty() {
             let opposite = self.notes_at.unwrap_or(match self.legend {
@@ -392,6 +436,7 @@ impl Chart {
                 Corner::UpperRight => Corner::LowerLeft,
                 Corner::LowerLeft => Corner::UpperRight,
                 Corner::LowerRight => Corner::UpperLeft,
+                Corner::Beside => Corner::LowerRight,
             });
             let w = widest(&mut self.notes.iter().map(|n| n.as_str()))? + 12;
             let h = line_h * self.notes.len() as i32 + 8;
@@ -541,6 +586,41 @@ mod tests {
         for c in [PALETTE[0], PALETTE[1], Rgb(0, 0, 0)] {
             assert!(centroid(rgb, 640, c).is_some(), "colour {c:?} not drawn");
         }
+    }
+
+    /// A legend beside the plot lies right of every data point; one in the upper right corner
+    /// lies over the upper-right point.
+    #[test]
+    fn a_legend_beside_the_plot_covers_no_point() {
+        let frame = [160u8, 160, 160];
+        let spans = |corner: Corner| {
+            let chart = Chart::new("t", Axis::new("x", Scale::Linear), Axis::new("y", Scale::Linear))
+                .markers("a rather long name for the one series on this chart", vec![(0.0, 0.0), (10.0, 10.0)])
+                .legend_at(corner)
+                .size(700, 400);
+            let rgb = chart.rgb().unwrap();
+            let xs = |want: [u8; 3]| -> Vec<u32> {
+                rgb.chunks_exact(3).enumerate().filter(|(_, p)| *p == want).map(|(i, _)| i as u32 % 700).collect()
+            };
+            // The frame's left side: the first column with a run of its grey (text may
+            // blend to that grey here and there).
+            let grey = xs(frame);
+            let box_left = (0..700)
+                .find(|&x| grey.iter().filter(|&&g| g == x).count() >= 20)
+                .expect("the legend's frame is drawn");
+            let c = PALETTE[0];
+            let right_point = xs([c.0, c.1, c.2]).into_iter().filter(|&x| x < box_left).max();
+            (box_left, right_point)
+        };
+        // Beside: both points lie left of the legend, the upper-right one just left of it.
+        let (left, point) = spans(Corner::Beside);
+        let point = point.expect("the points are drawn");
+        assert!(point < left && left - point < 60 && left < 700, "legend from x = {left}, a point at {point}");
+        // In the corner the legend covers the upper-right point: the rightmost point left of
+        // it is the lower-left one, far from it.
+        let (left, point) = spans(Corner::UpperRight);
+        let point = point.expect("the lower-left point is drawn");
+        assert!(left - point > 100, "legend from x = {left}, a point at {point}");
     }
 
     #[test]
