@@ -854,8 +854,9 @@ pub fn slope_trend(fits: &[(f64, Est)]) -> Option<(Est, f64)> {
     Some((Est { value: l.slope, se: l.slope_se }, n_star))
 }
 
-/// The trend of the fitted slope with resolution, one per plate shape (rungs on one plate in
-/// ball diameters): a change of plate never passes for a change of resolution.
+/// The trend of the fitted slope with resolution, and of the chord slope, one per plate
+/// shape (rungs on one plate in ball diameters): a change of plate never passes for a change
+/// of resolution.
 fn trend_text(rungs: &[RungAnalysis]) -> String {
     let mut plates: Vec<[f64; 2]> = Vec::new();
     for r in rungs {
@@ -865,24 +866,34 @@ fn trend_text(rungs: &[RungAnalysis]) -> String {
     }
     let mut s = String::new();
     for plate in &plates {
-        let fits: Vec<(f64, Est)> = rungs
-            .iter()
-            .filter(|r| r.plate == *plate)
-            .filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e)))
-            .collect();
-        let on = if plates.len() > 1 { format!("On the {} d plate, the", plate_text(*plate)) } else { "The".into() };
-        s += &trend_line(&on, &fits);
+        let on: Vec<&RungAnalysis> = rungs.iter().filter(|r| r.plate == *plate).collect();
+        let where_ =
+            if plates.len() > 1 { format!("On the {} d plate, the", plate_text(*plate)) } else { "The".into() };
+        let fits: Vec<(f64, Est)> =
+            on.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
+        s += &trend_line(&format!("{where_} fitted slope"), &fits);
+        // Chords of one interval only (a rung's chord ends are the spec's, where it has them).
+        let ends = on.iter().find_map(|r| r.chord.map(|c| (c.0, c.1)));
+        if let Some((a, b)) = ends {
+            let chords: Vec<(f64, Est)> = on
+                .iter()
+                .filter_map(|r| r.chord.filter(|c| (c.0, c.1) == (a, b)).map(|c| (r.ball_particles as f64, c.2)))
+                .collect();
+            s += &trend_line(&format!("{where_} chord slope over B = {a}–{b}"), &chords);
+        }
     }
     s
 }
 
-fn trend_line(on: &str, fits: &[(f64, Est)]) -> String {
+fn trend_line(what: &str, fits: &[(f64, Est)]) -> String {
     match slope_trend(fits) {
         None => String::new(),
         Some((b, n)) => format!(
-            "\n{on} fitted slope changes by {} per e-fold of ball particles{}.\n",
+            "\n{what} changes by {} per e-fold of ball particles{}.\n",
             est(b, 3),
-            if n.is_finite() {
+            if n.is_finite() && n <= fits.iter().map(|f| f.0).fold(0.0, f64::max) {
+                format!("; along that line it comes within 0.1 of 1/3 at about {n:.0} ball particles, inside the range the rungs cover")
+            } else if n.is_finite() {
                 format!("; extrapolated along that line, it would come within 0.1 of 1/3 at about {n:.0} ball particles (an extrapolation over a range the rungs do not cover)")
             } else {
                 "; it does not fall with resolution over these rungs".to_string()
@@ -1300,6 +1311,20 @@ mod tests {
         let both = trend_text(&[quick(100, 1.0), big(100, 0.9), quick(1000, 0.8), big(1000, 0.5)]);
         assert_eq!(both.matches("fitted slope changes by").count(), 2, "{both}");
         assert!(both.contains("On the 6×3.75 d plate, the fitted slope changes by -0.174"), "{both}");
+        // The chord slopes get a trend of their own, on one plate too.
+        let chord = |n: usize, v: f64| {
+            let mut r = quick(n, v);
+            r.chord = Some((15.0, 40.0, Est { value: v, se: 0.05 }));
+            r
+        };
+        let text = trend_text(&[chord(100, 1.0), chord(1000, 0.8)]);
+        assert!(text.contains("\nThe chord slope over B = 15–40 changes by -0.087"), "{text}");
+        assert_eq!(text.matches("changes by -0.087").count(), 2, "the fitted and the chord slope: {text}");
+        assert!(text.contains("(an extrapolation over a range the rungs do not cover)"), "{text}");
+        // 1.0 at 100 and 0.4 at 1000 reach 1/3 + 0.1 near 880: inside the rungs' range.
+        let e = |v: f64| Est { value: v, se: 0.05 };
+        let inside = trend_line("The slope", &[(100.0, e(1.0)), (1000.0, e(0.4))]);
+        assert!(inside.contains("at about 880 ball particles, inside the range the rungs cover"), "{inside}");
     }
 
     #[test]
