@@ -598,6 +598,7 @@ pub fn summarise(
             .push(format!("{} particles left the grid (escaped ejecta); they fly free and are counted", last.escaped));
     }
     let p = &scene.projectile;
+    let map = tracker.last_map();
     Summary {
         scene: scene.name.clone(),
         metal: p.metal.name.clone(),
@@ -633,11 +634,11 @@ pub fn summarise(
         h_over_d: last.h_over_d,
         h_over_l: (!p.shape.is_sphere()).then(|| last.h_over_d / p.shape.length_diameters()),
         angle_deg: (p.angle_deg > 0.0).then_some(p.angle_deg),
-        depth_probe: tracker.last_map().map(|_| "map".to_string()),
-        crater_length_d: tracker.last_map().map(|m| units.length_mm(m.length) / d_mm),
-        crater_width_d: tracker.last_map().map(|m| units.length_mm(m.width) / d_mm),
-        deepest_at_d: tracker.last_map().map(|m| m.at.map(|x| units.length_mm(x) / d_mm)),
-        axis_h_over_d: tracker.last_map().map(|m| units.length_mm(m.axis) / d_mm),
+        depth_probe: map.map(|_| "map".to_string()),
+        crater_length_d: map.map(|m| units.length_mm(m.length) / d_mm),
+        crater_width_d: map.map(|m| units.length_mm(m.width) / d_mm),
+        deepest_at_d: map.map(|m| m.at.map(|x| units.length_mm(x) / d_mm)),
+        axis_h_over_d: map.map(|m| units.length_mm(m.axis) / d_mm),
         ricochet_mass_fraction: None,
         ricochet_momentum_fraction: None,
         front_mm: last.front_mm,
