@@ -227,6 +227,31 @@ fn a_point_of_one_replica_is_found_in_the_store() {
     assert!(dry.contains("estimated wall time of what is left: 0 s"), "{dry}");
     let report = ladder(&["--rung", "40:40:1", "--report-only"]);
     assert!(report.contains("## 40 requested (43 ball particles)"), "{report}");
+    // --report-only reads back what the store holds: a planned rung that never ran, here on a
+    // plate of 3.1e6 particles whose neighbour list (about 480 MiB) no binding of lavapipe
+    // holds, neither blocks the report nor enters it.
+    let huge = ["--rung", "40:40:1", "--rung", "40:40:1:40x25"];
+    let report = ladder(&[&huge[..], &["--report-only"]].concat());
+    assert!(report.contains("## 40 requested (43 ball particles)") && !report.contains("40×25"), "{report}");
+    // Where the adapter cannot hold that plate (as lavapipe cannot), running the plan is
+    // refused before anything runs, naming the size.
+    let fits = Command::new(env!("CARGO_BIN_EXE_crater"))
+        .args(["run", quick().to_str().unwrap(), "--dry-run"])
+        .args(["--set", "projectile.particles=40", "--set", "target.width_diameters=40"])
+        .args(["--set", "target.thickness_diameters=25"])
+        .output()
+        .unwrap();
+    if !fits.status.success() {
+        let o = Command::new(env!("CARGO_BIN_EXE_crater"))
+            .args(["ladder", quick().to_str().unwrap(), "--out", out.to_str().unwrap(), "--plate-check", "0"])
+            .args(user().iter().flat_map(|s| ["--set".to_string(), s.clone()]))
+            .args(huge)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(err.contains("cannot fit"), "{err}");
+    }
     // A rung the store has never run, on a plate of its own: priced from what the store holds.
     let fresh = ladder(&["--rung", "40:15:2:5x3", "--dry-run"]);
     assert!(fresh.contains("n0040-plate5x3") && !fresh.contains("no estimate"), "{fresh}");
