@@ -227,6 +227,9 @@ fn a_point_of_one_replica_is_found_in_the_store() {
     assert!(dry.contains("estimated wall time of what is left: 0 s"), "{dry}");
     let report = ladder(&["--rung", "40:40:1", "--report-only"]);
     assert!(report.contains("## 40 requested (43 ball particles)"), "{report}");
+    // One run has no standard error: its h/d is shown bare, and the point is not used.
+    let row = report.lines().find(|l| l.starts_with("| 40 | 1333 | ")).unwrap_or_else(|| panic!("{report}"));
+    assert!(!row.contains(" ± ") && row.contains("not used: fewer than two settled replicas"), "{row}");
     // --report-only reads back what the store holds: a planned rung that never ran, here on a
     // plate of 3.1e6 particles whose neighbour list (about 480 MiB) no binding of lavapipe
     // holds, neither blocks the report nor enters it.

@@ -683,7 +683,7 @@ pub fn csv(points: &[Point]) -> String {
         let m = &p.row.summary;
         let (settled, n) = p.settled_count();
         s += &format!(
-            "{},{},{},{},{},{},{},{:.3},{},{:.3},{},{},{:.5},{:.5},{},{:.5},{:.5},{:.4},{:.0},{:.2},{}\n",
+            "{},{},{},{},{},{},{},{:.3},{},{:.3},{},{},{:.5},{},{},{:.5},{:.5},{:.4},{:.0},{:.2},{}\n",
             p.particles_requested,
             m.ball_particles,
             m.plate_particles,
@@ -697,7 +697,8 @@ pub fn csv(points: &[Point]) -> String {
             n,
             settled,
             p.h(),
-            p.se(),
+            // No standard error from fewer than two settled replicas: left empty, as the SD.
+            if settled >= 2 { format!("{:.5}", p.se()) } else { String::new() },
             {
                 let h = p.settled_h();
                 if h.len() > 1 {
@@ -801,7 +802,7 @@ pub fn markdown(
                 num(p.plate[0]),
                 num(p.plate[1]),
                 m.plate_particles,
-                est(Est { value: p.h(), se: p.se() }, 3),
+                if settled >= 2 { est(Est { value: p.h(), se: p.se() }, 3) } else { format!("{:.3}", p.h()) },
                 m.max_h_over_d,
                 m.front_over_d,
                 p.energy_fraction,
@@ -955,7 +956,13 @@ fn ladder_remark(p: &Point) -> String {
         parts.push(format!("{} of {n} not settled, left out: {}", n - k, what.join("; ")));
     }
     if !p.usable() && !p.no_crater() {
-        parts.push("not used".to_string());
+        parts.push(if k < 2 {
+            "not used: fewer than two settled replicas, so no standard error".to_string()
+        } else if 2 * k < n {
+            "not used: fewer than half of its replicas settled".to_string()
+        } else {
+            "not used".to_string()
+        });
     }
     parts.join("; ")
 }
