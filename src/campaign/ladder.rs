@@ -1037,8 +1037,10 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
             style: Style::Line { width: 1, dashed: false },
             color: Some(color),
         });
+        // A rung with no point drawn (one run a point, none settled) has no legend line: the
+        // note counts its points.
         c = c.with(Series {
-            name,
+            name: if pts.is_empty() { String::new() } else { name },
             points: pts,
             style: Style::Markers { shape, size: 6, filled: true },
             color: Some(color),
@@ -1054,7 +1056,7 @@ pub fn master_curve_chart(rungs: &[RungAnalysis], reference: &ReferenceCurve) ->
     }
     let left: usize = rungs.iter().map(|r| r.curve.iter().filter(|p| !p.usable()).count()).sum();
     if left > 0 {
-        c = c.note(format!("{left} points without a crater, unsettled or without a floor are not drawn"));
+        c = c.note(format!("{left} points not used (no crater, too few settled replicas, or no floor) are not drawn"));
     }
     c.note("error bars: ± 1 standard error of the replicas' mean")
 }
@@ -1296,6 +1298,15 @@ mod tests {
             threshold: None,
             check: None,
         }
+    }
+
+    /// A rung none of whose points is used (the 1e4 rung's one run) gets no legend line.
+    #[test]
+    fn a_rung_with_no_point_drawn_has_no_legend_line() {
+        let c = master_curve_chart(&[rung(10000, [4.0, 2.5], false, None)], &ReferenceCurve::standin());
+        assert!(c.series.iter().all(|s| !s.name.contains("ball particles")), "{:?}", c.series);
+        assert!(c.series.iter().any(|s| s.name.contains("stand-in")));
+        assert!(c.png().is_ok());
     }
 
     #[test]
