@@ -208,13 +208,16 @@ fn bad_ladder_options_exit_2_and_name_the_option() {
 fn a_point_of_one_replica_is_found_in_the_store() {
     let _g = gpu_lock();
     let out = scratch("one");
-    let ladder = |extra: &[&str]| {
-        let o = Command::new(env!("CARGO_BIN_EXE_crater"))
+    let ladder_output = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_crater"))
             .args(["ladder", quick().to_str().unwrap(), "--out", out.to_str().unwrap(), "--plate-check", "0"])
             .args(user().iter().flat_map(|s| ["--set".to_string(), s.clone()]))
             .args(extra)
             .output()
-            .unwrap();
+            .unwrap()
+    };
+    let ladder = |extra: &[&str]| {
+        let o = ladder_output(extra);
         let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
         assert!(o.status.success(), "{extra:?}: {text}");
         text
@@ -245,12 +248,7 @@ fn a_point_of_one_replica_is_found_in_the_store() {
         .output()
         .unwrap();
     if !fits.status.success() {
-        let o = Command::new(env!("CARGO_BIN_EXE_crater"))
-            .args(["ladder", quick().to_str().unwrap(), "--out", out.to_str().unwrap(), "--plate-check", "0"])
-            .args(user().iter().flat_map(|s| ["--set".to_string(), s.clone()]))
-            .args(huge)
-            .output()
-            .unwrap();
+        let o = ladder_output(&huge);
         let err = String::from_utf8_lossy(&o.stderr);
         assert_eq!(o.status.code(), Some(2), "{err}");
         assert!(err.contains("cannot fit"), "{err}");
