@@ -274,6 +274,10 @@ impl Point {
             0.0
         }
     }
+    /// Its standard error where it has one: `None` with fewer than two settled replicas.
+    pub fn stderr(&self) -> Option<f64> {
+        (self.settled_count().0 >= 2).then(|| self.se())
+    }
     /// (settled, all) replicas.
     pub fn settled_count(&self) -> (usize, usize) {
         let r = self.replicas();
@@ -698,7 +702,7 @@ pub fn csv(points: &[Point]) -> String {
             settled,
             p.h(),
             // No standard error from fewer than two settled replicas: left empty, as the SD.
-            if settled >= 2 { format!("{:.5}", p.se()) } else { String::new() },
+            p.stderr().map(|se| format!("{se:.5}")).unwrap_or_default(),
             {
                 let h = p.settled_h();
                 if h.len() > 1 {
@@ -802,7 +806,10 @@ pub fn markdown(
                 num(p.plate[0]),
                 num(p.plate[1]),
                 m.plate_particles,
-                if settled >= 2 { est(Est { value: p.h(), se: p.se() }, 3) } else { format!("{:.3}", p.h()) },
+                match p.stderr() {
+                    Some(se) => est(Est { value: p.h(), se }, 3),
+                    None => format!("{:.3}", p.h()),
+                },
                 m.max_h_over_d,
                 m.front_over_d,
                 p.energy_fraction,
@@ -873,13 +880,10 @@ fn trend_text(rungs: &[RungAnalysis]) -> String {
         let fits: Vec<(f64, Est)> =
             on.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
         s += &trend_line(&format!("{where_} fitted slope"), &fits);
-        // Chords of one interval only (a rung's chord ends are the spec's, where it has them).
-        let ends = on.iter().find_map(|r| r.chord.map(|c| (c.0, c.1)));
-        if let Some((a, b)) = ends {
-            let chords: Vec<(f64, Est)> = on
-                .iter()
-                .filter_map(|r| r.chord.filter(|c| (c.0, c.1) == (a, b)).map(|c| (r.ball_particles as f64, c.2)))
-                .collect();
+        // Every rung's chord has the spec's two ends.
+        if let Some((a, b, _)) = on.iter().find_map(|r| r.chord) {
+            let chords: Vec<(f64, Est)> =
+                on.iter().filter_map(|r| r.chord.map(|c| (r.ball_particles as f64, c.2))).collect();
             s += &trend_line(&format!("{where_} chord slope over B = {a}–{b}"), &chords);
         }
     }
@@ -956,7 +960,7 @@ fn ladder_remark(p: &Point) -> String {
         parts.push(format!("{} of {n} not settled, left out: {}", n - k, what.join("; ")));
     }
     if !p.usable() && !p.no_crater() {
-        parts.push(if k < 2 {
+        parts.push(if p.stderr().is_none() {
             "not used: fewer than two settled replicas, so no standard error".to_string()
         } else if 2 * k < n {
             "not used: fewer than half of its replicas settled".to_string()
@@ -1084,14 +1088,17 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
     // (`N:B:R:WxT`) hollow and named, so that a change of plate never reads as one of N.
     let own = |r: &RungAnalysis| r.own_plate.then_some(r.plate);
     let mut intervals: Vec<(f64, f64, Option<[f64; 2]>)> = Vec::new();
-    // A rung's slopes: its neighbours' and the chord (where B lie between its ends).
-    let slopes = |r: &RungAnalysis| -> Vec<(f64, f64, Est)> {
-        let mut v = r.slopes.clone();
-        v.extend(r.chord.filter(|c| !r.slopes.iter().any(|s| (s.0, s.1) == (c.0, c.1))));
-        v
-    };
-    for r in rungs {
-        for (a, b, _) in slopes(r) {
+    // Each rung's slopes, once: its neighbours' and the chord (where B lie between its ends).
+    let slopes: Vec<Vec<(f64, f64, Est)>> = rungs
+        .iter()
+        .map(|r| {
+            let mut v = r.slopes.clone();
+            v.extend(r.chord.filter(|c| !r.slopes.iter().any(|s| (s.0, s.1) == (c.0, c.1))));
+            v
+        })
+        .collect();
+    for (r, rs) in rungs.iter().zip(&slopes) {
+        for &(a, b, _) in rs {
             if a >= spec.slope_range.0 && b <= spec.slope_range.1 && !intervals.contains(&(a, b, own(r))) {
                 intervals.push((a, b, own(r)));
             }
@@ -1101,8 +1108,8 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
     for (k, iv) in intervals.iter().enumerate() {
         let (color, shape) = look(k + 1);
         let mut pts = Vec::new();
-        for r in rungs.iter().filter(|r| own(r) == iv.2) {
-            if let Some((_, _, e)) = slopes(r).into_iter().find(|s| (s.0, s.1) == (iv.0, iv.1)) {
+        for (r, rs) in rungs.iter().zip(&slopes).filter(|(r, _)| own(r) == iv.2) {
+            if let Some((_, _, e)) = rs.iter().find(|s| (s.0, s.1) == (iv.0, iv.1)) {
                 // A small offset per interval so the error bars do not overlap.
                 let x = r.ball_particles as f64 * (1.0 + 0.04 * k as f64);
                 c = c.with(Series {

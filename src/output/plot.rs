@@ -356,14 +356,14 @@ impl Chart {
 
     /// The legend box's width and height in pixels for this chart's named series.
     fn legend_size(&self, area: &DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(i32, i32), String> {
-        let text = TextStyle::from((FONT, 16).into_font());
-        let mut widest = 0;
-        let mut n = 0;
-        for s in self.series.iter().chain(self.highlight.iter()).filter(|s| !s.name.is_empty()) {
-            widest = widest.max(area.estimate_text_size(&s.name, &text).map_err(|e| e.to_string())?.0 as i32);
-            n += 1;
-        }
-        Ok((Self::LEGEND_GLYPH + widest + 16, Self::LEGEND_LINE * n + 8))
+        let names: Vec<&str> = self
+            .series
+            .iter()
+            .chain(self.highlight.iter())
+            .map(|s| s.name.as_str())
+            .filter(|n| !n.is_empty())
+            .collect();
+        Ok((Self::LEGEND_GLYPH + widest(area, &names)? + 16, Self::LEGEND_LINE * names.len() as i32 + 8))
     }
 
     /// The legend box with its top-left corner at `at` (pixels of `area`).
@@ -407,14 +407,7 @@ impl Chart {
         let (pw, ph) = area.dim_in_pixel();
         let (pw, ph) = (pw as i32, ph as i32);
         let text = TextStyle::from((FONT, 16).into_font()).color(&BLACK);
-        let line_h = 22;
-        let widest = |lines: &mut dyn Iterator<Item = &str>| -> Result<i32, String> {
-            let mut w = 0;
-            for l in lines {
-                w = w.max(area.estimate_text_size(l, &text).map_err(e)?.0 as i32);
-            }
-            Ok(w)
-        };
+        let line_h = Self::LEGEND_LINE;
         let place = |corner: Corner, w: i32, h: i32| -> (i32, i32) {
             let x = match corner {
                 Corner::UpperLeft | Corner::LowerLeft => 10,
@@ -438,7 +431,8 @@ impl Chart {
                 Corner::LowerRight => Corner::UpperLeft,
                 Corner::Beside => Corner::LowerRight,
             });
-            let w = widest(&mut self.notes.iter().map(|n| n.as_str()))? + 12;
+            let notes: Vec<&str> = self.notes.iter().map(|n| n.as_str()).collect();
+            let w = widest(area, &notes)? + 12;
             let h = line_h * self.notes.len() as i32 + 8;
             let (x0, y0) = place(opposite, w, h);
             area.draw(&Rectangle::new([(x0, y0), (x0 + w, y0 + h)], WHITE.mix(0.9).filled())).map_err(e)?;
@@ -448,6 +442,16 @@ impl Chart {
         }
         Ok(())
     }
+}
+
+/// The widest of `lines` in the charts' 16 px text, in pixels.
+fn widest(area: &DrawingArea<BitMapBackend<'_>, Shift>, lines: &[&str]) -> Result<i32, String> {
+    let text = TextStyle::from((FONT, 16).into_font());
+    let mut w = 0;
+    for l in lines {
+        w = w.max(area.estimate_text_size(l, &text).map_err(|e| e.to_string())?.0 as i32);
+    }
+    Ok(w)
 }
 
 /// Tick labels: plain decimals for ordinary magnitudes, scientific otherwise.
