@@ -258,3 +258,55 @@ fn a_point_of_one_replica_is_found_in_the_store() {
     assert!(fresh.contains("n0040-plate5x3") && !fresh.contains("no estimate"), "{fresh}");
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `--report-only` reads back a set that has not finished over its first replicas that have
+/// (at least two), as the set of that size it is, and says so; the table of a set read back
+/// that way is the table of the smaller set, number for number.
+#[test]
+fn a_report_reads_back_a_set_that_has_not_finished() {
+    let _g = gpu_lock();
+    let out = scratch("part");
+    let ladder = |extra: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_crater"))
+            .args(["ladder", quick().to_str().unwrap(), "--out", out.to_str().unwrap(), "--plate-check", "0"])
+            .args(user().iter().flat_map(|s| ["--set".to_string(), s.clone()]))
+            .args(extra)
+            .output()
+            .unwrap();
+        let text = format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "{extra:?}: {text}");
+        text
+    };
+    let csv = || std::fs::read_to_string(out.join("ladder.csv")).unwrap();
+    // A point's row: B and x = B/κ (κ = 0.03).
+    let prefix = |b: &str| if b == "15" { "| 15 | 500 | " } else { "| 40 | 1333 | " };
+    let row = |md: &str, b: &str| -> String {
+        md.lines().find(|l| l.starts_with(prefix(b))).unwrap_or_else(|| panic!("no B = {b}: {md}")).to_string()
+    };
+    ladder(&["--rung", "40:15,40:2"]);
+    let two = ladder(&["--rung", "40:15,40:2", "--report-only"]);
+    let two_csv = csv();
+    assert!(!two.contains("planned replicas"), "{two}");
+    // Planned as three: both points read back over their two finished replicas.
+    let part = ladder(&["--rung", "40:15,40:3", "--report-only"]);
+    assert_eq!(csv(), two_csv, "the set read back is the two-replica set");
+    for b in ["15", "40"] {
+        assert!(row(&part, b).contains("2 of 3 planned replicas in the store"), "{part}");
+    }
+    // The third replica at B = 40 only: the job splits by count and the table keeps B order.
+    ladder(&["--rung", "40:40:3"]);
+    let mixed = ladder(&["--rung", "40:15,40:3", "--report-only"]);
+    assert!(row(&mixed, "15").contains("2 of 3 planned") && !row(&mixed, "40").contains("planned"), "{mixed}");
+    let lines: Vec<&str> = mixed.lines().collect();
+    let at = |b: &str| lines.iter().position(|l| l.starts_with(prefix(b))).unwrap();
+    assert!(at("15") < at("40"), "{mixed}");
+    // A set whose replica 0 is missing has no first replicas: left out, the other point kept.
+    let b15 = out.join("n0040/runs").join(crater::campaign::sweep::run_name("copper", 1036.4960283830965));
+    std::fs::remove_dir_all(b15.join("replicas/00")).unwrap();
+    let gap = ladder(&["--rung", "40:15,40:3", "--report-only"]);
+    assert!(
+        !gap.lines().any(|l| l.starts_with(prefix("15"))) && gap.lines().any(|l| l.starts_with(prefix("40"))),
+        "{gap}"
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -138,7 +138,11 @@ pub struct Job {
     pub overrides: Vec<String>,
     /// Its folder inside the ladder's.
     pub dir: PathBuf,
+    /// The replicas its points run (or, cut down by a report of what the store holds, those
+    /// of its points that have finished).
     pub replicas: u32,
+    /// The replicas the rung asked for: `replicas` unless a report reads back fewer.
+    pub planned: u32,
     /// Particles in all (ball + plate) and the ball's, from the first point's set-up.
     pub particles_total: usize,
     pub ball_particles: usize,
@@ -206,6 +210,7 @@ pub fn plan(path: &Path, user: &[String], spec: &LadderSpec) -> Result<Vec<Job>>
                 overrides: set,
                 dir: spec.out.join(name),
                 replicas: r.replicas,
+                planned: r.replicas,
                 particles_total: st.info.ball_particles + st.info.plate_particles,
                 ball_particles: st.info.ball_particles,
             });
@@ -236,6 +241,9 @@ pub struct Point {
     pub kappa: f64,
     /// Impact kinetic energy over the plate's cohesive energy (both in all).
     pub energy_fraction: f64,
+    /// The replicas its rung asked for; more than the row holds where a report read back a
+    /// point whose set has not finished.
+    pub planned: u32,
     pub row: SweepRow,
 }
 
@@ -310,7 +318,8 @@ pub fn energy_fraction(scene: &Scene) -> Result<f64> {
     Ok(ke / (st.info.plate_particles as f64 * e_coh))
 }
 
-/// Runs every job (reusing finished replicas) and returns the points, job by job in B order.
+/// Runs every job (reusing finished replicas) and returns the points, rung by rung (its own
+/// plate, then its check) in B order.
 /// `on_event(job, point index in the job, row)` is called before each point (row `None`) and
 /// after it.
 pub fn run_ladder(
@@ -348,10 +357,14 @@ pub fn run_ladder(
                 x: job.b[k] / kappa,
                 kappa,
                 energy_fraction: energy_fraction(&scene)?,
+                planned: job.planned,
                 row,
             });
         }
     }
+    // Rung by rung, its own plate before its check, B ascending: the plan's order, which a
+    // report of a half-finished store, splitting a job by its points' replica counts, keeps.
+    points.sort_by(|a, b| (a.rung, a.check).cmp(&(b.rung, b.check)).then(a.b.total_cmp(&b.b)));
     Ok(points)
 }
 
@@ -509,7 +522,9 @@ pub fn plate_check<'a>(points: &'a [Point], rung: usize) -> Option<PlateCheck<'a
     // settled.
     let (a, b) = (base.replicas(), big.replicas());
     let d: Vec<f64> = a.iter().zip(&b).filter(|(x, y)| x.1 && y.1).map(|(x, y)| y.0 - x.0).collect();
-    let paired = (a.len() == b.len() && d.len() > 1).then(|| {
+    // (Over the indices both sets hold: a report of a half-finished store may read back fewer
+    // replicas of one set than of the other.)
+    let paired = (d.len() > 1).then(|| {
         let m = crate::replicas::Moments::of(&d);
         Est { value: m.mean, se: m.stderr }
     });
@@ -958,6 +973,9 @@ fn ladder_remark(p: &Point) -> String {
             what.push(format!("{without} without a crater"));
         }
         parts.push(format!("{} of {n} not settled, left out: {}", n - k, what.join("; ")));
+    }
+    if p.planned as usize > n {
+        parts.push(format!("{n} of {} planned replicas in the store", p.planned));
     }
     if !p.usable() && !p.no_crater() {
         parts.push(if p.stderr().is_none() {

@@ -50,8 +50,9 @@ pub struct Args {
     /// finished replicas ran at; `crater bench` measures it).
     #[arg(long)]
     pub rate: Option<f64>,
-    /// Analyse only the replicas already in the store (run nothing; points with missing
-    /// replicas are left out).
+    /// Analyse only the replicas already in the store (run nothing). A point whose replica set
+    /// has not finished is read back over its first replicas that have, if at least two (its
+    /// remark says how many of how many); a point with fewer is left out.
     #[arg(long)]
     pub report_only: bool,
     #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -191,33 +192,58 @@ fn se(r: &campaign::SweepRow) -> String {
     r.stderr().map(|s| format!(" ± {s:.4}")).unwrap_or_default()
 }
 
-/// The jobs cut down to the points whose every replica is in the store.
+/// The jobs cut down to what the store holds: a point whose every replica has finished, or,
+/// of a set not finished yet, its first replicas (at least two) that have, read back as a set
+/// of that size (a replica's run does not depend on the set's size, see
+/// `replicas::same_run`). A job whose points hold different counts splits into one per count.
 fn finished_only(jobs: &[ladder::Job], path: &Path, spec: &ladder::LadderSpec) -> anyhow::Result<Vec<ladder::Job>> {
     let mut out = Vec::new();
     for j in jobs {
-        let mut keep = j.clone();
-        keep.b.clear();
-        keep.speeds.clear();
+        // Replica count → the job cut to the points that hold it.
+        let mut by_count: Vec<ladder::Job> = Vec::new();
         for (k, &b) in j.b.iter().enumerate() {
-            if finished_replicas(j, k, path, spec)?.len() as u32 == j.replicas {
-                keep.b.push(b);
-                keep.speeds.push(j.speeds[k]);
+            let found = finished_replicas(j, k, path, spec)?;
+            // The leading replicas 0, 1, ... that have finished.
+            let n = found.iter().enumerate().take_while(|(i, f)| f.index == *i as u32).count() as u32;
+            if !(n == j.replicas || n >= 2) {
+                continue;
             }
+            let part = match by_count.iter_mut().find(|p| p.replicas == n) {
+                Some(p) => p,
+                None => {
+                    let mut p = j.clone();
+                    p.b.clear();
+                    p.speeds.clear();
+                    if n != j.replicas {
+                        p.replicas = n;
+                        p.overrides.push(format!("run.replicas={n}"));
+                    }
+                    by_count.push(p);
+                    by_count.last_mut().expect("just pushed")
+                }
+            };
+            part.b.push(b);
+            part.speeds.push(j.speeds[k]);
         }
-        if !keep.b.is_empty() {
-            out.push(keep);
-        }
+        out.extend(by_count);
     }
     Ok(out)
 }
 
-/// The store's finished replicas of point `k` of a job: (steps, wall s, particle-steps/s).
+/// A replica the store holds finished.
+struct Finished {
+    index: u32,
+    steps: f64,
+    rate: f64,
+}
+
+/// The store's finished replicas of point `k` of a job, index ascending.
 fn finished_replicas(
     j: &ladder::Job,
     k: usize,
     path: &Path,
     spec: &ladder::LadderSpec,
-) -> anyhow::Result<Vec<(f64, f64, f64)>> {
+) -> anyhow::Result<Vec<Finished>> {
     let dir = j.dir.join("runs").join(campaign::sweep::run_name(&spec.metal, j.speeds[k]));
     let inputs = campaign::sweep::point_inputs(path, &j.overrides, &spec.metal, j.speeds[k], spec.kappa)?;
     let scene = campaign::scene_with(path, &j.overrides, &spec.metal, Some(j.speeds[k]), spec.kappa)?;
@@ -234,7 +260,7 @@ fn finished_replicas(
             (inputs.clone(), dir.clone())
         };
         if let Some((s, _)) = crater::replicas::load_finished(&rdir, &key) {
-            out.push((s.steps as f64, s.wall_s, s.particle_steps_per_s));
+            out.push(Finished { index: r, steps: s.steps as f64, rate: s.particle_steps_per_s });
         }
     }
     Ok(out)
@@ -251,13 +277,18 @@ fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: 
     let mut total = 0.0;
     let mut unknown = 0;
     let mut measured: Vec<Measured> = Vec::new();
-    let mut done: Vec<Vec<Vec<(f64, f64, f64)>>> = Vec::new();
+    let mut done: Vec<Vec<Vec<Finished>>> = Vec::new();
     for j in jobs {
         let mut per = Vec::new();
         for k in 0..j.b.len() {
             let f = finished_replicas(j, k, scene, spec)?;
             for r in &f {
-                measured.push(Measured { ball: j.ball_particles, total: j.particles_total, steps: r.0, rate: r.2 });
+                measured.push(Measured {
+                    ball: j.ball_particles,
+                    total: j.particles_total,
+                    steps: r.steps,
+                    rate: r.rate,
+                });
             }
             per.push(f);
         }
@@ -286,9 +317,9 @@ fn dry_run(jobs: &[ladder::Job], scene: &Path, spec: &ladder::LadderSpec, rate: 
             // Steps: this point's finished replicas, else this job's, else those in its
             // folder at other B, else the nearest resolution's scaled by the step's N^(-1/3).
             let steps = if !have.is_empty() {
-                Some(have.iter().map(|r| r.0).sum::<f64>() / have.len() as f64)
+                Some(have.iter().map(|r| r.steps).sum::<f64>() / have.len() as f64)
             } else {
-                let job: Vec<f64> = done[ji].iter().flatten().map(|r| r.0).collect();
+                let job: Vec<f64> = done[ji].iter().flatten().map(|r| r.steps).collect();
                 if !job.is_empty() {
                     Some(job.iter().sum::<f64>() / job.len() as f64)
                 } else if folder.is_some() {
