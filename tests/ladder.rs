@@ -131,6 +131,29 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
     assert_eq!(r.max_chord.map(|c| c.2), Some(s));
     let md = ladder::markdown(&own, &[r], &spec, &reference, "test");
     assert!(md.contains("Chord slope over B = 15–40 (across the points between): "), "{md}");
+    // A check that passes leaves the rung's point in the curve and says so of its own; one that
+    // fails puts the bigger plate's point in its place and says so of the rung's.
+    let with_check = |shift: f64| -> String {
+        let mut pts: Vec<ladder::Point> = settled.iter().filter(|p| p.rung == 0).cloned().collect();
+        let base: Vec<f64> = pts[1].row.replica_h_over_d().to_vec();
+        let big = pts[2].row.summary.replicas.as_mut().unwrap();
+        big.replica_h_over_d = base.iter().map(|h| h * (1.0 + shift)).collect();
+        let r = ladder::analyse_rung(&pts, 0, &spec, &reference).unwrap();
+        assert_eq!(r.check.as_ref().unwrap().passes(), shift == 0.0, "shift {shift}");
+        ladder::markdown(&pts, &[r], &spec, &reference, "test")
+    };
+    let rows = |md: &str| -> (String, String) {
+        let at_40: Vec<&str> = md.lines().filter(|l| l.starts_with("| 40 | 1333 | ")).collect();
+        let check = at_40.iter().find(|l| l.contains("plate-size check")).unwrap_or_else(|| panic!("{md}"));
+        let own = at_40.iter().find(|l| !l.contains("plate-size check")).unwrap_or_else(|| panic!("{md}"));
+        (own.to_string(), check.to_string())
+    };
+    let (own, check) = rows(&with_check(0.0));
+    assert!(check.contains("not in the curve: the check passes") && !check.contains("replaced"), "{check}");
+    assert!(!own.contains("in the curve"), "{own}");
+    let (own, check) = rows(&with_check(-0.9));
+    assert!(own.contains("replaced in the curve by the bigger plate"), "{own}");
+    assert!(!check.contains("in the curve"), "{check}");
 
     // The analysis, table and figures.
     let rungs: Vec<ladder::RungAnalysis> =

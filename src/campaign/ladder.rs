@@ -808,11 +808,7 @@ pub fn markdown(
                     if remark.is_empty() { "plate-size check".into() } else { format!("plate-size check; {remark}") };
             }
             if !r.curve.iter().any(|q| std::ptr::eq(*q, p)) {
-                remark = if remark.is_empty() {
-                    "replaced in the curve by the bigger plate".into()
-                } else {
-                    format!("{remark}; replaced in the curve by the bigger plate")
-                };
+                remark = join_remark(remark, curve_remark(p));
             }
             s += &format!(
                 "| {} | {:.0} | {}×{} | {} | {} | {settled}/{n} | {:.3} | {:.3} | {:.3} | {:.0} | {:.1} | {} | {} | {} | {} |\n",
@@ -987,6 +983,24 @@ fn ladder_remark(p: &Point) -> String {
         });
     }
     parts.join("; ")
+}
+
+/// Why a point of a rung is not in its curve: a check that passes leaves the rung's own plate
+/// standing; one that fails replaces the rung's point by the bigger plate's.
+fn curve_remark(p: &Point) -> &'static str {
+    if p.check {
+        "not in the curve: the check passes, the rung's own plate stands"
+    } else {
+        "replaced in the curve by the bigger plate"
+    }
+}
+
+fn join_remark(remark: String, more: &str) -> String {
+    if remark.is_empty() {
+        more.to_string()
+    } else {
+        format!("{remark}; {more}")
+    }
 }
 
 fn check_text(c: &PlateCheck) -> String {
