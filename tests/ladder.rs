@@ -289,9 +289,9 @@ fn a_point_of_one_replica_is_found_in_the_store() {
 fn a_report_reads_back_a_set_that_has_not_finished() {
     let _g = gpu_lock();
     let out = scratch("part");
-    let ladder = |extra: &[&str]| {
+    let run = |check: &str, extra: &[&str]| {
         let o = Command::new(env!("CARGO_BIN_EXE_crater"))
-            .args(["ladder", quick().to_str().unwrap(), "--out", out.to_str().unwrap(), "--plate-check", "0"])
+            .args(["ladder", quick().to_str().unwrap(), "--out", out.to_str().unwrap(), "--plate-check", check])
             .args(user().iter().flat_map(|s| ["--set".to_string(), s.clone()]))
             .args(extra)
             .output()
@@ -300,6 +300,7 @@ fn a_report_reads_back_a_set_that_has_not_finished() {
         assert!(o.status.success(), "{extra:?}: {text}");
         text
     };
+    let ladder = |extra: &[&str]| run("0", extra);
     let csv = || std::fs::read_to_string(out.join("ladder.csv")).unwrap();
     // A point's row: B and x = B/κ (κ = 0.03).
     let prefix = |b: &str| if b == "15" { "| 15 | 500 | " } else { "| 40 | 1333 | " };
@@ -331,5 +332,16 @@ fn a_report_reads_back_a_set_that_has_not_finished() {
         !gap.lines().any(|l| l.starts_with(prefix("15"))) && gap.lines().any(|l| l.starts_with(prefix("40"))),
         "{gap}"
     );
+    // A plate-size check read back part-way: its key names the plate after the set's size,
+    // which the cut-down set keeps in place, so the report finds its two replicas and runs
+    // nothing.
+    run("1.5", &["--rung", "40:40:2"]);
+    let checked = run("1.5", &["--rung", "40:15,40:3", "--report-only"]);
+    assert!(checked.contains("[n=40 6×3.75 d] B = 40 ... done earlier"), "{checked}");
+    let check_row = checked
+        .lines()
+        .find(|l| l.starts_with(prefix("40")) && l.contains("plate-size check"))
+        .unwrap_or_else(|| panic!("{checked}"));
+    assert!(check_row.contains("2 of 3 planned replicas in the store"), "{check_row}");
     let _ = std::fs::remove_dir_all(&out);
 }

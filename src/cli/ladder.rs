@@ -215,8 +215,12 @@ fn finished_only(jobs: &[ladder::Job], path: &Path, spec: &ladder::LadderSpec) -
                     p.b.clear();
                     p.speeds.clear();
                     if n != j.replicas {
+                        // The plan's own `run.replicas` (its last, after the user's), set in
+                        // place: the overrides' order is part of a run's key.
+                        let at = p.overrides.iter().rposition(|o| o.starts_with("run.replicas="));
+                        let at = at.expect("a planned job names its replica count");
                         p.replicas = n;
-                        p.overrides.push(format!("run.replicas={n}"));
+                        p.overrides[at] = format!("run.replicas={n}");
                     }
                     by_count.push(p);
                     by_count.last_mut().expect("just pushed")
@@ -225,7 +229,21 @@ fn finished_only(jobs: &[ladder::Job], path: &Path, spec: &ladder::LadderSpec) -
             part.b.push(b);
             part.speeds.push(j.speeds[k]);
         }
-        out.extend(by_count);
+        // A report runs nothing: a point whose cut-down set does not find every replica it
+        // reads back is left out.
+        for mut p in by_count {
+            let (b, speeds) = (std::mem::take(&mut p.b), std::mem::take(&mut p.speeds));
+            for (bk, vk) in b.into_iter().zip(speeds) {
+                let one = ladder::Job { b: vec![bk], speeds: vec![vk], ..p.clone() };
+                if finished_replicas(&one, 0, path, spec)?.len() as u32 == p.replicas {
+                    p.b.push(bk);
+                    p.speeds.push(vk);
+                }
+            }
+            if !p.b.is_empty() {
+                out.push(p);
+            }
+        }
     }
     Ok(out)
 }
