@@ -230,8 +230,12 @@ fn finished_only(jobs: &[ladder::Job], path: &Path, spec: &ladder::LadderSpec) -
             part.speeds.push(j.speeds[k]);
         }
         // A report runs nothing: a point whose cut-down set does not find every replica it
-        // reads back is left out.
+        // reads back is left out. (A full set was found under the plan's own key above.)
         for mut p in by_count {
+            if p.replicas == j.replicas {
+                out.push(p);
+                continue;
+            }
             let (b, speeds) = (std::mem::take(&mut p.b), std::mem::take(&mut p.speeds));
             for (bk, vk) in b.into_iter().zip(speeds) {
                 let one = ladder::Job { b: vec![bk], speeds: vec![vk], ..p.clone() };
