@@ -131,6 +131,28 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
     assert_eq!(r.max_chord.map(|c| c.2), Some(s));
     let md = ladder::markdown(&own, &[r], &spec, &reference, "test");
     assert!(md.contains("Chord slope over B = 15–40 (across the points between): "), "{md}");
+    // κ read off max h/d: with max h/d 0.7 at B = 15 and 1.2 at B = 40 the two points bracket
+    // the stand-in's h/d at B = 15, and κ is their log–log inversion; the table gives it, and
+    // the curve's deviations from the stand-in at that κ.
+    let mut deep = own.clone();
+    for (p, m) in deep.iter_mut().zip([0.7, 1.2]) {
+        p.row.summary.replicas.as_mut().unwrap().max_h_over_d_mean = m;
+    }
+    let r = ladder::analyse_rung(&deep, 0, &spec, &reference).unwrap();
+    let target = reference.h_over_d(15.0).unwrap();
+    let (k, lo, hi) = r.max_kappa.expect("bracketed by max h/d");
+    assert_eq!((lo, hi), (15.0, 40.0));
+    let x = (500.0f64.ln() + (target / 0.7).ln() * (40.0f64 / 15.0).ln() / (1.2f64 / 0.7).ln()).exp();
+    assert!((k.value - 15.0 / x).abs() < 1e-12 * k.value && k.se > 0.0, "{k:?} against {}", 15.0 / x);
+    let (worst, within, of) = ladder::calibrated_deviation(&r, ladder::Depth::Max, &reference, (5.0, 60.0)).unwrap();
+    assert_eq!(of, 2, "B' = {} and {}", 15.0 * k.value / 0.03, 40.0 * k.value / 0.03);
+    let dev = |b: f64, h: f64| h / reference.h_over_d(b * k.value / 0.03).unwrap() - 1.0;
+    let devs = [dev(15.0, 0.7), dev(40.0, 1.2)];
+    assert_eq!(worst, devs.into_iter().max_by(|a, b| a.abs().total_cmp(&b.abs())).unwrap());
+    assert_eq!(within, devs.iter().filter(|d| d.abs() <= 0.1).count());
+    let md = ladder::markdown(&deep, &[r], &spec, &reference, "test");
+    assert!(md.contains("### Read in max h/d"), "{md}");
+    assert!(md.contains(&format!("κ = {:.4} ± {:.4} (between B = 15 and 40)", k.value, k.se)), "{md}");
     // A check that passes leaves the rung's point in the curve and says so of its own; one that
     // fails puts the bigger plate's point in its place and says so of the rung's.
     let with_check = |shift: f64| -> String {

@@ -555,6 +555,10 @@ pub struct RungAnalysis<'a> {
     pub max_chord: Option<(f64, f64, Est)>,
     pub fitted: Option<(Est, f64)>,
     pub kappa: Option<(Est, f64, f64)>,
+    /// κ_N read off max h/d in place of the settled depth (the same interpolation between
+    /// the curve's usable points): the calibration of the depth the plate size moves least.
+    /// Reported beside κ_N, never shipped as a calibration file.
+    pub max_kappa: Option<(Est, f64, f64)>,
     /// The largest x (and its B) at which no replica made a crater.
     pub threshold: Option<(f64, f64)>,
     pub check: Option<PlateCheck<'a>>,
@@ -615,7 +619,9 @@ pub fn analyse_rung<'a>(
         .copied()
         .filter(|p| p.usable && p.b >= spec.slope_range.0 && p.b <= spec.slope_range.1 && p.plate == first.plate)
         .collect();
-    let kappa = reference.h_over_d(spec.calibrate_b).and_then(|t| kappa_n(&obs, spec.calibrate_b, t));
+    let target = reference.h_over_d(spec.calibrate_b);
+    let kappa = target.and_then(|t| kappa_n(&obs, spec.calibrate_b, t));
+    let max_kappa = target.and_then(|t| kappa_n(&max_obs, spec.calibrate_b, t));
     let threshold = curve
         .iter()
         .filter(|p| p.no_crater())
@@ -633,6 +639,7 @@ pub fn analyse_rung<'a>(
         max_chord,
         fitted: fitted_slope(&in_range),
         kappa,
+        max_kappa,
         threshold,
         curve,
         check,
@@ -784,12 +791,28 @@ pub fn markdown(
     }
     s += &trend_text(rungs);
     for r in rungs {
-        if let Some((worst, within, of)) = calibrated_deviation(r, reference, (5.0, 60.0)) {
+        if let Some((worst, within, of)) = calibrated_deviation(r, Depth::Settled, reference, (5.0, 60.0)) {
             s += &format!(
                 "\nAt its own κ_N, the curve of {} lies within 10% of the stand-in at {within} of its {of} used points with B' in 5–60; the largest deviation is {:+.1}%.\n",
                 r.label(),
                 100.0 * worst
             );
+        }
+    }
+    // The same calibration read in the floor's deepest point, the depth the plate size moves
+    // least: its κ, and its curve against the stand-in.
+    if rungs.iter().any(|r| r.max_kappa.is_some()) {
+        s += "\n### Read in max h/d\n\nThe same one-point calibration with max h/d (the floor's deepest point over the run, mean over every replica of a used point) in place of the settled depth. Reported only: the calibration files and figures keep the settled depth.\n";
+        for r in rungs {
+            let Some((k, lo, hi)) = r.max_kappa else { continue };
+            s += &format!("\nThe curve of {}: κ = {} (between B = {lo} and {hi})", r.label(), est(k, 4));
+            if let Some((worst, within, of)) = calibrated_deviation(r, Depth::Max, reference, (5.0, 60.0)) {
+                s += &format!(
+                    "; at that κ it lies within 10% of the stand-in at {within} of its {of} used points with B' in 5–60, the largest deviation {:+.1}%",
+                    100.0 * worst
+                );
+            }
+            s += ".\n";
         }
     }
     for r in rungs {
@@ -873,7 +896,7 @@ pub fn slope_trend(fits: &[(f64, Est)]) -> Option<(Est, f64)> {
     Some((Est { value: l.slope, se: l.slope_se }, n_star))
 }
 
-/// The trend of the fitted slope with resolution, and of the chord slope, one per plate
+/// The trend of the fitted slope with resolution, and of the chord slope of both depths, one per plate
 /// shape (rungs on one plate in ball diameters): a change of plate never passes for a change
 /// of resolution.
 fn trend_text(rungs: &[RungAnalysis]) -> String {
@@ -897,6 +920,11 @@ fn trend_text(rungs: &[RungAnalysis]) -> String {
                 on.iter().filter_map(|r| r.chord.map(|c| (r.ball_particles as f64, c.2))).collect();
             s += &trend_line(&format!("{where_} chord slope over B = {a}–{b}"), &chords);
         }
+        if let Some((a, b, _)) = on.iter().find_map(|r| r.max_chord) {
+            let chords: Vec<(f64, Est)> =
+                on.iter().filter_map(|r| r.max_chord.map(|c| (r.ball_particles as f64, c.2))).collect();
+            s += &trend_line(&format!("{where_} chord slope of max h/d over B = {a}–{b}"), &chords);
+        }
     }
     s
 }
@@ -918,21 +946,37 @@ fn trend_line(what: &str, fits: &[(f64, Est)]) -> String {
     }
 }
 
-/// At the rung's own κ_N: the largest relative deviation from the reference over its used
-/// points with B' = B κ_N/κ inside `range`, how many are within 10%, and of how many.
+/// Which depth a curve is read in: the settled h/d or the floor's deepest point (max h/d).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Depth {
+    Settled,
+    Max,
+}
+
+/// At the rung's own κ_N for that depth (κ_N, or the κ read off max h/d): the largest
+/// relative deviation from the reference over its used points with B' = B κ/κ_scene inside
+/// `range`, how many are within 10%, and of how many.
 pub fn calibrated_deviation(
     r: &RungAnalysis,
+    depth: Depth,
     reference: &ReferenceCurve,
     range: (f64, f64),
 ) -> Option<(f64, usize, usize)> {
-    let (k, _, _) = r.kappa?;
+    let (k, _, _) = match depth {
+        Depth::Settled => r.kappa,
+        Depth::Max => r.max_kappa,
+    }?;
     let devs: Vec<f64> = r
         .curve
         .iter()
         .filter(|p| p.usable())
         .filter_map(|p| {
             let b = p.b * k.value / p.kappa;
-            (b >= range.0 && b <= range.1).then(|| reference.h_over_d(b).map(|h| p.h() / h - 1.0)).flatten()
+            let h = match depth {
+                Depth::Settled => p.h(),
+                Depth::Max => p.max_h().value,
+            };
+            (b >= range.0 && b <= range.1).then(|| reference.h_over_d(b).map(|r| h / r - 1.0)).flatten()
         })
         .collect();
     let worst = devs.iter().copied().max_by(|a, b| a.abs().total_cmp(&b.abs()))?;
@@ -1334,6 +1378,7 @@ mod tests {
             max_chord: None,
             fitted: fitted.map(|v| (Est { value: v, se: 0.05 }, 1.0)),
             kappa: None,
+            max_kappa: None,
             threshold: None,
             check: None,
         }
