@@ -896,9 +896,9 @@ pub fn slope_trend(fits: &[(f64, Est)]) -> Option<(Est, f64)> {
     Some((Est { value: l.slope, se: l.slope_se }, n_star))
 }
 
-/// The trend of the fitted slope with resolution, and of the chord slope of both depths, one per plate
-/// shape (rungs on one plate in ball diameters): a change of plate never passes for a change
-/// of resolution.
+/// The trend of the fitted slope with resolution, and of the chord slope of both depths, one
+/// per plate shape (rungs on one plate in ball diameters): a change of plate never passes for
+/// a change of resolution.
 fn trend_text(rungs: &[RungAnalysis]) -> String {
     let mut plates: Vec<[f64; 2]> = Vec::new();
     for r in rungs {
