@@ -914,16 +914,15 @@ fn trend_text(rungs: &[RungAnalysis]) -> String {
         let fits: Vec<(f64, Est)> =
             on.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
         s += &trend_line(&format!("{where_} fitted slope"), &fits);
-        // Every rung's chord has the spec's two ends.
-        if let Some((a, b, _)) = on.iter().find_map(|r| r.chord) {
-            let chords: Vec<(f64, Est)> =
-                on.iter().filter_map(|r| r.chord.map(|c| (r.ball_particles as f64, c.2))).collect();
-            s += &trend_line(&format!("{where_} chord slope over B = {a}–{b}"), &chords);
-        }
-        if let Some((a, b, _)) = on.iter().find_map(|r| r.max_chord) {
-            let chords: Vec<(f64, Est)> =
-                on.iter().filter_map(|r| r.max_chord.map(|c| (r.ball_particles as f64, c.2))).collect();
-            s += &trend_line(&format!("{where_} chord slope of max h/d over B = {a}–{b}"), &chords);
+        // Every rung's chord has the spec's two ends; the settled depth's, then max h/d's.
+        type Chord = fn(&RungAnalysis) -> Option<(f64, f64, Est)>;
+        let depths: [(&str, Chord); 2] = [("", |r| r.chord), (" of max h/d", |r| r.max_chord)];
+        for (of, chord) in depths {
+            if let Some((a, b, _)) = on.iter().find_map(|r| chord(r)) {
+                let chords: Vec<(f64, Est)> =
+                    on.iter().filter_map(|r| chord(r).map(|c| (r.ball_particles as f64, c.2))).collect();
+                s += &trend_line(&format!("{where_} chord slope{of} over B = {a}–{b}"), &chords);
+            }
         }
     }
     s
