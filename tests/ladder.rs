@@ -170,12 +170,26 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
         let own = at_40.iter().find(|l| !l.contains("plate-size check")).unwrap_or_else(|| panic!("{md}"));
         (own.to_string(), check.to_string())
     };
-    let (own, check) = rows(&with_check(0.0));
+    // The summary's wall time per replica is the rung's own plate's; a bigger plate's point in
+    // the curve gets its own figure beside it, not a share of one mean.
+    let summary_wall = |md: &str| -> String {
+        let summary =
+            md.split("## Summary").nth(1).and_then(|t| t.split("\n## ").next()).unwrap_or_else(|| panic!("{md}"));
+        let row = summary.lines().find(|l| l.starts_with("| 40 | ")).unwrap_or_else(|| panic!("{md}"));
+        row.split(" | ").nth(7).unwrap().to_string()
+    };
+    let md = with_check(0.0);
+    let (own, check) = rows(&md);
     assert!(check.contains("not in the curve: the check passes") && !check.contains("replaced"), "{check}");
     assert!(!own.contains("in the curve"), "{own}");
-    let (own, check) = rows(&with_check(-0.9));
+    assert!(!summary_wall(&md).contains("plate"), "{}", summary_wall(&md));
+    let md = with_check(-0.9);
+    let (own, check) = rows(&md);
     assert!(own.contains("replaced in the curve by the bigger plate"), "{own}");
     assert!(!check.contains("in the curve"), "{check}");
+    let wall = summary_wall(&md);
+    let big_wall = settled[2].wall_per_replica();
+    assert_eq!(wall, format!("{:.0} ({big_wall:.0} at B = 40 on the 6×3.75 d plate)", settled[0].wall_per_replica()));
 
     // The analysis, table and figures.
     let rungs: Vec<ladder::RungAnalysis> =

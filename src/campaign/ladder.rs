@@ -770,10 +770,15 @@ pub fn markdown(
     );
     s += "|---:|---:|---|---|---|---:|---|---:|---|\n";
     for r in rungs {
-        let walls: Vec<f64> = r.curve.iter().map(|p| p.wall_per_replica()).collect();
-        let wall = walls.iter().sum::<f64>() / walls.len().max(1) as f64;
+        // The rung's own plate's points and those a failed check put in the curve differ in
+        // cost by the plates' size: one mean over both would describe neither.
+        let own: Vec<f64> = r.curve.iter().filter(|p| p.plate == r.plate).map(|p| p.wall_per_replica()).collect();
+        let mut wall = format!("{:.0}", own.iter().sum::<f64>() / own.len().max(1) as f64);
+        for p in r.curve.iter().filter(|p| p.plate != r.plate) {
+            wall += &format!(" ({:.0} at B = {} on the {} d plate)", p.wall_per_replica(), p.b, plate_text(p.plate));
+        }
         s += &format!(
-            "| {} | {} | {} | {} | {} | {} | {} | {:.0} | {} |\n",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.particles_requested,
             r.ball_particles,
             plate_text(r.plate),
