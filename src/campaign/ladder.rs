@@ -744,7 +744,13 @@ pub fn csv(points: &[Point]) -> String {
     s
 }
 
+/// `value ± se` with `digits` decimals, or more (up to three more) where the standard error
+/// would round to zero: two close replicas give a small SE, and "± 0.00" would read as none.
 fn est(e: Est, digits: usize) -> String {
+    let (mut digits, most) = (digits, digits + 3);
+    while digits < most && e.se > 0.0 && (e.se * 10f64.powi(digits as i32)).round() == 0.0 {
+        digits += 1;
+    }
     format!("{:.*} ± {:.*}", digits, e.value, digits, e.se)
 }
 
@@ -1263,6 +1269,17 @@ mod tests {
         }
         assert_eq!(job_name(100, None), "n0100");
         assert_eq!(job_name(3000, Some([6.0, 3.75])), "n3000-plate6x3.75");
+    }
+
+    #[test]
+    fn an_estimate_keeps_a_digit_of_its_error() {
+        let e = |value, se| Est { value, se };
+        assert_eq!(est(e(0.3604, 0.0404), 2), "0.36 ± 0.04");
+        assert_eq!(est(e(0.3604, 0.0031), 2), "0.360 ± 0.003");
+        assert_eq!(est(e(0.3604, 0.00004), 2), "0.36040 ± 0.00004");
+        // Three digits more at the most, and an error of zero stays as it is.
+        assert_eq!(est(e(0.3604, 1e-9), 2), "0.36040 ± 0.00000");
+        assert_eq!(est(e(0.3604, 0.0), 2), "0.36 ± 0.00");
     }
 
     /// Points of h/d = c B^s at κ = 0.03, each with a relative error `rel`.
