@@ -190,6 +190,13 @@ fn a_small_ladder_runs_checks_its_plate_and_resumes_from_its_store() {
     let wall = summary_wall(&md);
     let big_wall = settled[2].wall_per_replica();
     assert_eq!(wall, format!("{:.0} ({big_wall:.0} at B = 40 on the 6×3.75 d plate)", settled[0].wall_per_replica()));
+    // A rung of its top B alone whose check fails has no point on its own plate to time.
+    let mut alone: Vec<ladder::Point> = settled.iter().filter(|p| p.rung == 0 && p.b == 40.0).cloned().collect();
+    let base: Vec<f64> = alone[0].row.replica_h_over_d().to_vec();
+    alone[1].row.summary.replicas.as_mut().unwrap().replica_h_over_d = base.iter().map(|h| h * 0.1).collect();
+    let r = ladder::analyse_rung(&alone, 0, &spec, &reference).unwrap();
+    let md = ladder::markdown(&alone, &[r], &spec, &reference, "test");
+    assert_eq!(summary_wall(&md), format!("({big_wall:.0} at B = 40 on the 6×3.75 d plate)"));
 
     // The analysis, table and figures.
     let rungs: Vec<ladder::RungAnalysis> =
