@@ -779,14 +779,14 @@ pub fn markdown(
         // The rung's own plate's points and those a failed check put in the curve differ in
         // cost by the plates' size: one mean over both would describe neither.
         let own: Vec<f64> = r.curve.iter().filter(|p| p.plate == r.plate).map(|p| p.wall_per_replica()).collect();
-        let mut wall = match own.len() {
-            0 => String::new(),
-            n => format!("{:.0} ", own.iter().sum::<f64>() / n as f64),
-        };
-        for p in r.curve.iter().filter(|p| p.plate != r.plate) {
-            wall += &format!("({:.0} at B = {} on the {} d plate) ", p.wall_per_replica(), p.b, plate_text(p.plate));
-        }
-        let wall = wall.trim_end();
+        let wall: Vec<String> = (!own.is_empty())
+            .then(|| format!("{:.0}", own.iter().sum::<f64>() / own.len() as f64))
+            .into_iter()
+            .chain(r.curve.iter().filter(|p| p.plate != r.plate).map(|p| {
+                format!("({:.0} at B = {} on the {} d plate)", p.wall_per_replica(), p.b, plate_text(p.plate))
+            }))
+            .collect();
+        let wall = wall.join(" ");
         s += &format!(
             "| {} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             r.particles_requested,

@@ -116,13 +116,35 @@ pub struct Chart {
     pub size: (u32, u32),
 }
 
-/// Pixel offsets of a polygonal marker's corners (square, triangle).
+/// Pixel offsets of a polygonal marker's corners (square, triangle, and the outline of a
+/// cross, which is how a hollow × is drawn).
 fn outline(shape: Marker, size: u32) -> Vec<(i32, i32)> {
     let s = size as i32;
     match shape {
         Marker::Triangle => {
             let h = (size as f64 * 0.9) as i32;
             vec![(0, -s), (s, h), (-s, h)]
+        }
+        Marker::Cross => {
+            // A plus of arm length `l` and half-width `w`, turned by 45°: its arms' ends
+            // reach the corners of the filled ×'s square.
+            let (l, w) = (size as f64 * std::f64::consts::SQRT_2, (size as f64 / 3.0).max(1.5));
+            let plus = [
+                (w, -l),
+                (w, -w),
+                (l, -w),
+                (l, w),
+                (w, w),
+                (w, l),
+                (-w, l),
+                (-w, w),
+                (-l, w),
+                (-l, -w),
+                (-w, -w),
+                (-w, -l),
+            ];
+            let turn = std::f64::consts::FRAC_1_SQRT_2;
+            plus.iter().map(|&(x, y)| (((x - y) * turn).round() as i32, ((x + y) * turn).round() as i32)).collect()
         }
         _ => vec![(-s, -s), (s, -s), (s, s), (-s, s)],
     }
@@ -139,7 +161,8 @@ macro_rules! with_marker {
                 let $m = |p| EmptyElement::at(p) + Circle::new((0, 0), size, style);
                 $body
             }
-            Marker::Cross => {
+            // A filled × is two strokes; a hollow one, the outline of a cross (below).
+            Marker::Cross if filled => {
                 let s = size as i32;
                 let st = color.stroke_width(2);
                 let $m = |p| {
@@ -625,6 +648,41 @@ mod tests {
         let (left, point) = spans(Corner::UpperRight);
         let point = point.expect("the lower-left point is drawn");
         assert!(left - point > 100, "legend from x = {left}, a point at {point}");
+    }
+
+    /// A hollow × is told from a filled one: it covers more pixels (its outline is wider
+    /// than the two strokes) and leaves its centre unpainted.
+    #[test]
+    fn a_hollow_cross_differs_from_a_filled_one() {
+        let c = Rgb(200, 0, 100);
+        let draw = |filled: bool| {
+            let chart = Chart::new("t", Axis::new("x", Scale::Linear), Axis::new("y", Scale::Linear))
+                .with(Series {
+                    name: String::new(),
+                    points: vec![(0.0, 0.0), (10.0, 10.0)],
+                    style: Style::Markers { shape: Marker::Cross, size: 8, filled },
+                    color: Some(c),
+                })
+                .size(300, 300);
+            let rgb = chart.rgb().unwrap();
+            let mine: Vec<usize> =
+                rgb.chunks_exact(3).enumerate().filter(|(_, p)| *p == [c.0, c.1, c.2]).map(|(i, _)| i).collect();
+            let (x, y) = centroid(&rgb, 300, c).expect("markers drawn");
+            // The first point's centre: the centroid lies between the two points, so look
+            // for the painted pixel nearest the lower-left marker's middle instead.
+            let lower_left = mine.iter().map(|&i| ((i % 300) as f64, (i / 300) as f64)).filter(|p| p.0 < x && p.1 > y);
+            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+            for p in lower_left {
+                (sx, sy, n) = (sx + p.0, sy + p.1, n + 1.0);
+            }
+            let centre = ((sx / n).round() as usize, (sy / n).round() as usize);
+            (mine.len(), mine.contains(&(centre.1 * 300 + centre.0)))
+        };
+        let (filled_px, filled_centre) = draw(true);
+        let (hollow_px, hollow_centre) = draw(false);
+        assert!(filled_centre, "a filled × paints its centre");
+        assert!(!hollow_centre, "a hollow × leaves its centre unpainted");
+        assert!(hollow_px > filled_px, "hollow {hollow_px} px, filled {filled_px} px");
     }
 
     #[test]
