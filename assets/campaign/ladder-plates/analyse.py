@@ -2,11 +2,11 @@
 python3 analyse.py > table.md
 
 The store (../ladder/) holds, for some resolutions and impact parameters B, the same point on
-the quick scene's plate (4 d x 2.5 d, folder n<N>) and on plates 1.5 and 2.25 times wider and
-thicker (n<N>-plate6x3.75, n<N>-plate9x5.625). Replica k of every plate has the same impact
-point (the default seed), so that two plates pair replica by replica. For each point: the mean
-h/d over the settled replicas with its standard error, and E/E_coh, the impact's kinetic
-energy over the plate's cohesive energy. For each pair of plates: the paired difference (mean
+the quick scene's plate (4 d x 2.5 d, folder n<N>) and on plates 1.5, 2.25 and 3 times wider
+and thicker (n<N>-plate6x3.75, n<N>-plate9x5.625, n<N>-plate12x7.5). Replica k of every plate
+has the same impact point (the default seed), so that two plates pair replica by replica. For
+each point: the mean h/d over the settled replicas with its standard error, and E/E_coh, the
+impact's kinetic energy over the plate's cohesive energy. For each pair of plates: the paired difference (mean
 and standard error of replica k against replica k, both settled). For each plate: the local
 slope d ln(h/d) / d ln B between the B it has, its error from the two standard errors (taken as
 independent, as `crater ladder` does)."""
@@ -19,7 +19,8 @@ import os
 base = os.path.dirname(os.path.abspath(__file__))
 store = os.path.join(base, "..", "ladder")
 
-PLATES = [("", "4×2.5", 1.0), ("-plate6x3.75", "6×3.75", 1.5), ("-plate9x5.625", "9×5.625", 2.25)]
+PLATES = [("", "4×2.5", 1.0), ("-plate6x3.75", "6×3.75", 1.5), ("-plate9x5.625", "9×5.625", 2.25),
+          ("-plate12x7.5", "12×7.5", 3.0)]
 
 
 def ms(x):

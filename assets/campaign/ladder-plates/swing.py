@@ -2,7 +2,7 @@
 python3 swing.py > swing.md
 
 For every point the store holds on more than one plate (../ladder/n<N>, n<N>-plate6x3.75,
-n<N>-plate9x5.625), each replica's depth.csv gives the floor's depth h/d against time. Per
+n<N>-plate9x5.625, n<N>-plate12x7.5), each replica's depth.csv gives the floor's depth h/d against time. Per
 replica: the deepest point (max h/d and its time t_max), the shallowest point after it (h_min at
 t_min, the top of the floor's rise, which is the run's end where the floor only springs back
 and settles) and the depth where the run ended (h_end at t_end), and how far the floor came
@@ -20,7 +20,8 @@ import os
 base = os.path.dirname(os.path.abspath(__file__))
 store = os.path.join(base, "..", "ladder")
 C_L = 431.0  # m/s
-PLATES = [("", 2.5, "4×2.5"), ("-plate6x3.75", 3.75, "6×3.75"), ("-plate9x5.625", 5.625, "9×5.625")]
+PLATES = [("", 2.5, "4×2.5"), ("-plate6x3.75", 3.75, "6×3.75"), ("-plate9x5.625", 5.625, "9×5.625"),
+          ("-plate12x7.5", 7.5, "12×7.5")]
 
 
 def ms(x):
