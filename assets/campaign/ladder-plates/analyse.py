@@ -134,8 +134,10 @@ for n in (100, 300, 1000):
             (la, a), (lb, q) = have[i], have[i + 1]
             m, se, k = paired(a, q)
             comb = math.hypot(a["se"], q["se"])
+            # One settled replica on a plate has no standard error, so no distance in SE.
+            apart = "–" if math.isnan(comb) else f"{abs(q['h'] - a['h']) / comb:.1f}"
             print(f"| {n} ({a['ball']}) | {b:g} | {lb} against {la} | {fmt(m, se)} | {k} | "
-                  f"{100 * (q['h'] / a['h'] - 1):+.1f}% | {abs(q['h'] - a['h']) / comb:.1f} | "
+                  f"{100 * (q['h'] / a['h'] - 1):+.1f}% | {apart} | "
                   f"{100 * (q['max'] / a['max'] - 1):+.1f}% | "
                   f"{abs(q['max'] - a['max']) / math.hypot(a['max_se'], q['max_se']):.1f} |")
 
@@ -152,11 +154,13 @@ for n in (100, 300, 1000):
         bs = sorted(b for (n2, l2, b) in points if n2 == n and l2 == label)
         for b1, b2 in zip(bs, bs[1:]):
             p, q = points[(n, label, b1)], points[(n, label, b2)]
-            if p["settled"] >= 2 and q["settled"] >= 2:
-                s, e = slope(p, q, b1, b2)
-                fs, fe = slope(p, q, b1, b2, "front")
+            # The settled depth's and the front's slopes need two settled replicas at both
+            # ends; max h/d's, two replicas of any kind.
+            settled = p["settled"] >= 2 and q["settled"] >= 2
+            if settled or (p["n"] >= 2 and q["n"] >= 2 and p["max"] > 0 and q["max"] > 0):
+                cell = lambda key: fmt(*slope(p, q, b1, b2, key), 2) if settled else "(fewer than 2 settled)"
                 xs, xe = slope(p, q, b1, b2, "max")
-                print(f"| {n} ({p['ball']}) | {label} | {b1:g}–{b2:g} | {fmt(s, e, 2)} | {fmt(fs, fe, 2)} | "
+                print(f"| {n} ({p['ball']}) | {label} | {b1:g}–{b2:g} | {cell('h')} | {cell('front')} | "
                       f"{fmt(xs, xe, 2)} | "
                       f"{p['f']:.2f}–{q['f']:.2f} |")
 
