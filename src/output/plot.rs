@@ -161,7 +161,7 @@ macro_rules! with_marker {
                 let $m = |p| EmptyElement::at(p) + Circle::new((0, 0), size, style);
                 $body
             }
-            // A filled × is two strokes; a hollow one, the outline of a cross (below).
+            // A filled × is two strokes; a hollow one, the outline of a cross (`outline`).
             Marker::Cross if filled => {
                 let s = size as i32;
                 let st = color.stroke_width(2);
@@ -668,8 +668,8 @@ mod tests {
             let mine: Vec<usize> =
                 rgb.chunks_exact(3).enumerate().filter(|(_, p)| *p == [c.0, c.1, c.2]).map(|(i, _)| i).collect();
             let (x, y) = centroid(&rgb, 300, c).expect("markers drawn");
-            // The first point's centre: the centroid lies between the two points, so look
-            // for the painted pixel nearest the lower-left marker's middle instead.
+            // The lower-left marker's centre: the centroid of all its colour lies between the
+            // two markers, so take the centroid of the pixels left of and below that one.
             let lower_left = mine.iter().map(|&i| ((i % 300) as f64, (i / 300) as f64)).filter(|p| p.0 < x && p.1 > y);
             let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
             for p in lower_left {
