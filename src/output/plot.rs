@@ -654,29 +654,20 @@ mod tests {
     /// than the two strokes) and leaves its centre unpainted.
     #[test]
     fn a_hollow_cross_differs_from_a_filled_one() {
-        let c = Rgb(200, 0, 100);
+        // Two markers (the axes need a span), the first in a colour of its own: its pixels'
+        // centroid is its centre.
+        let (c, other) = (Rgb(200, 0, 100), Rgb(0, 100, 200));
         let draw = |filled: bool| {
+            let style = Style::Markers { shape: Marker::Cross, size: 8, filled };
             let chart = Chart::new("t", Axis::new("x", Scale::Linear), Axis::new("y", Scale::Linear))
-                .with(Series {
-                    name: String::new(),
-                    points: vec![(0.0, 0.0), (10.0, 10.0)],
-                    style: Style::Markers { shape: Marker::Cross, size: 8, filled },
-                    color: Some(c),
-                })
+                .with(Series { name: String::new(), points: vec![(0.0, 0.0)], style, color: Some(c) })
+                .with(Series { name: String::new(), points: vec![(10.0, 10.0)], style, color: Some(other) })
                 .size(300, 300);
             let rgb = chart.rgb().unwrap();
-            let mine: Vec<usize> =
-                rgb.chunks_exact(3).enumerate().filter(|(_, p)| *p == [c.0, c.1, c.2]).map(|(i, _)| i).collect();
-            let (x, y) = centroid(&rgb, 300, c).expect("markers drawn");
-            // The lower-left marker's centre: the centroid of all its colour lies between the
-            // two markers, so take the centroid of the pixels left of and below that one.
-            let lower_left = mine.iter().map(|&i| ((i % 300) as f64, (i / 300) as f64)).filter(|p| p.0 < x && p.1 > y);
-            let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-            for p in lower_left {
-                (sx, sy, n) = (sx + p.0, sy + p.1, n + 1.0);
-            }
-            let centre = ((sx / n).round() as usize, (sy / n).round() as usize);
-            (mine.len(), mine.contains(&(centre.1 * 300 + centre.0)))
+            let (x, y) = centroid(&rgb, 300, c).expect("marker drawn");
+            let painted = |i: usize| rgb[3 * i..3 * i + 3] == [c.0, c.1, c.2];
+            let count = (0..rgb.len() / 3).filter(|&i| painted(i)).count();
+            (count, painted(y.round() as usize * 300 + x.round() as usize))
         };
         let (filled_px, filled_centre) = draw(true);
         let (hollow_px, hollow_centre) = draw(false);
