@@ -6,8 +6,8 @@ the quick scene's plate (4 d x 2.5 d, folder n<N>) and on plates 1.5, 2.25 and 3
 and thicker (n<N>-plate6x3.75, n<N>-plate9x5.625, n<N>-plate12x7.5). Replica k of every plate
 has the same impact point (the default seed), so that two plates pair replica by replica. For
 each point: the mean h/d over the settled replicas with its standard error, and E/E_coh, the
-impact's kinetic energy over the plate's cohesive energy. For each pair of plates: the paired difference (mean
-and standard error of replica k against replica k, both settled). For each plate: the local
+impact's kinetic energy over the plate's cohesive energy. For each pair of plates: the paired
+difference (mean and standard error of replica k against replica k, both settled). For each plate: the local
 slope d ln(h/d) / d ln B between the B it has, its error from the two standard errors (taken as
 independent, as `crater ladder` does)."""
 import csv

@@ -2,8 +2,8 @@
 python3 swing.py > swing.md
 
 For every point the store holds on more than one plate (../ladder/n<N>, n<N>-plate6x3.75,
-n<N>-plate9x5.625, n<N>-plate12x7.5), each replica's depth.csv gives the floor's depth h/d against time. Per
-replica: the deepest point (max h/d and its time t_max), the shallowest point after it (h_min at
+n<N>-plate9x5.625, n<N>-plate12x7.5), each replica's depth.csv gives the floor's depth h/d
+against time. Per replica: the deepest point (max h/d and its time t_max), the shallowest point after it (h_min at
 t_min, the top of the floor's rise, which is the run's end where the floor only springs back
 and settles) and the depth where the run ended (h_end at t_end), and how far the floor came
 back down from its rise (h_end − h_min). Per
