@@ -13,23 +13,15 @@ import glob
 import json
 import math
 import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from replica_stats import mean_se_sd as ms  # noqa: E402
 
 base = os.path.dirname(os.path.abspath(__file__))
 store = os.path.join(base, "..", "ladder")
 RUNGS = ["n0100", "n0300", "n1000", "n3000", "n10000"]
 TIMES = [25, 50, 75, 100, 150, 200, 250, 300]
-
-
-def ms(x):
-    """Mean, standard error and standard deviation (nan where undefined)."""
-    n = len(x)
-    if n == 0:
-        return float("nan"), float("nan"), float("nan")
-    m = sum(x) / n
-    if n < 2:
-        return m, float("nan"), float("nan")
-    sd = math.sqrt(sum((v - m) ** 2 for v in x) / (n - 1))
-    return m, sd / math.sqrt(n), sd
 
 
 def fmt(v, k=3):

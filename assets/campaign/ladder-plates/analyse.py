@@ -15,23 +15,16 @@ import glob
 import json
 import math
 import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from replica_stats import mean_se as ms  # noqa: E402
 
 base = os.path.dirname(os.path.abspath(__file__))
 store = os.path.join(base, "..", "ladder")
 
 PLATES = [("", "4×2.5", 1.0), ("-plate6x3.75", "6×3.75", 1.5), ("-plate9x5.625", "9×5.625", 2.25),
           ("-plate12x7.5", "12×7.5", 3.0)]
-
-
-def ms(x):
-    n = len(x)
-    if n == 0:
-        return float('nan'), float('nan')
-    m = sum(x) / n
-    if n < 2:
-        return m, float('nan')
-    sd = math.sqrt(sum((v - m) ** 2 for v in x) / (n - 1))
-    return m, sd / math.sqrt(n)
 
 
 def fmt(m, se, k=3):

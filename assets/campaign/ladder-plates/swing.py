@@ -16,20 +16,16 @@ import glob
 import json
 import math
 import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from replica_stats import mean_se as ms  # noqa: E402
 
 base = os.path.dirname(os.path.abspath(__file__))
 store = os.path.join(base, "..", "ladder")
 C_L = 431.0  # m/s
 PLATES = [("", 2.5, "4×2.5"), ("-plate6x3.75", 3.75, "6×3.75"), ("-plate9x5.625", 5.625, "9×5.625"),
           ("-plate12x7.5", 7.5, "12×7.5")]
-
-
-def ms(x):
-    n = len(x)
-    m = sum(x) / n
-    if n < 2:
-        return m, float("nan")
-    return m, math.sqrt(sum((v - m) ** 2 for v in x) / (n - 1)) / math.sqrt(n)
 
 
 def fmt(v, k=2):

@@ -8,17 +8,12 @@ import glob
 import json
 import math
 import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from replica_stats import mean_se as ms  # noqa: E402
 
 base = os.path.dirname(os.path.abspath(__file__))
-
-
-def ms(x):
-    n = len(x)
-    m = sum(x) / n
-    if n < 2:
-        return m, float('nan')
-    sd = math.sqrt(sum((v - m) ** 2 for v in x) / (n - 1))
-    return m, sd / math.sqrt(n)
 
 
 def last_row(path):

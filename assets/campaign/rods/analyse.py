@@ -1,5 +1,7 @@
 """The rods' table (table.md) from the replica sets beside this file: python3 analyse.py > table.md"""
-import json, glob, math, os
+import json, glob, os, sys
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from replica_stats import mean_se as ms  # noqa: E402
 E_COH = 7.88  # E per particle of the perfect lattice at the default cutoff (docs/campaign.md)
 base = os.path.dirname(os.path.abspath(__file__))
 sets = {}
@@ -8,10 +10,6 @@ for name in ['sphere', 'rod-l1', 'rod-l3']:
     if not reps: continue
     S = [json.load(open(r)) for r in reps]
     sets[name] = S
-def ms(x):
-    n = len(x); m = sum(x)/n
-    if n < 2: return m, float('nan')
-    sd = math.sqrt(sum((v-m)**2 for v in x)/(n-1)); return m, sd/math.sqrt(n)
 print('| projectile | particles (proj / plate) | E/E_coh | replicas settled | h/d | h/L | front/d | deepest h/d | steps/replica | wall s/replica |')
 print('|---|---|---:|---|---|---|---|---|---:|---:|')
 for name, S in sets.items():

@@ -10,6 +10,10 @@ import glob
 import json
 import math
 import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from replica_stats import mean_se as ms  # noqa: E402
 
 base = os.path.dirname(os.path.abspath(__file__))
 
@@ -17,15 +21,6 @@ base = os.path.dirname(os.path.abspath(__file__))
 # Vickers hardness of docs/model.md; HB ~ HV in this range), longitudinal sound speed km/s
 # (handbook values for aluminium 1100 and mild steel).
 REAL = {"aluminium": (2700.0, 26.0, 6.42), "steel": (7850.0, 167.0, 5.90)}
-
-
-def ms(x):
-    n = len(x)
-    m = sum(x) / n
-    if n < 2:
-        return m, float('nan')
-    sd = math.sqrt(sum((v - m) ** 2 for v in x) / (n - 1))
-    return m, sd / math.sqrt(n)
 
 
 def load(d):
