@@ -97,6 +97,26 @@ fn depth_rows(path: &Path) -> Vec<(u64, f64, f64, f64)> {
         .collect()
 }
 
+/// Runs the exported deck in `dir` with LAMMPS (`lmp`, its libraries in `lib`); its wall
+/// time, s. Fails the test, with LAMMPS's output, if LAMMPS fails.
+fn run_deck(lmp: &Path, lib: &Path, dir: &Path) -> f64 {
+    let t = std::time::Instant::now();
+    let out = Command::new(lmp)
+        .args(["-in", "in.crater.lmp", "-log", "log.lammps"])
+        .env("LD_LIBRARY_PATH", lib)
+        .current_dir(dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "LAMMPS failed in {}:\n{}\n{}",
+        dir.display(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    t.elapsed().as_secs_f64()
+}
+
 /// Exports `tests/scenes/good/minimal.toml` with `extra` overrides (on top of a small fixed-step
 /// set-up: about 5000 particles, 0.005 T0, 40 µs), runs the deck with LAMMPS, analyzes its dump
 /// and runs crater on the same scene; asserts that the fronts agree within 0.02 d over the
@@ -125,20 +145,7 @@ fn exported_run_agrees(name: &str, extra: &[&str]) -> (PathBuf, Vec<String>) {
     let mut args = vec!["export", "lammps", "tests/scenes/good/minimal.toml", deck.to_str().unwrap()];
     args.extend_from_slice(set);
     crater(&args);
-    let t = std::time::Instant::now();
-    let out = Command::new(&lmp)
-        .args(["-in", "in.crater.lmp", "-log", "log.lammps"])
-        .env("LD_LIBRARY_PATH", &lib)
-        .current_dir(&deck)
-        .output()
-        .unwrap();
-    let lammps_s = t.elapsed().as_secs_f64();
-    assert!(
-        out.status.success(),
-        "LAMMPS failed:\n{}\n{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let lammps_s = run_deck(&lmp, &lib, &deck);
 
     let dump = deck.join("dump.lammpstrj");
     let mut args = vec![
@@ -232,6 +239,62 @@ fn a_two_metal_deck_run_by_lammps_agrees_and_analyze_checks_its_materials() {
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(err.contains("data.lmp") && err.contains("the ball's mass") && err.contains("another material"), "{err}");
     assert!(!wrong.exists(), "a refused analysis wrote {}", wrong.display());
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+/// A summary.json's value of `key` (a number).
+fn summary_number(dir: &Path, key: &str) -> f64 {
+    let path = dir.join("summary.json");
+    let s: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    s[key].as_f64().unwrap_or_else(|| panic!("no {key} in {}", path.display()))
+}
+
+#[test]
+fn an_oblique_deck_run_by_lammps_gives_crater_s_ricochet() {
+    // 60° at 87 ball particles, 4 replicas to 200 µs: most of the ball leaves upwards. crater's
+    // ricochet against the one `analyze` reads from the exported decks' dumps (velocities in
+    // them; atoms LAMMPS drops counted as escaped). Measured when the test was written: mass
+    // 0.736 ± 0.008 against 0.739 ± 0.024, momentum 0.449 ± 0.008 against 0.448 ± 0.014.
+    let (lmp, lib) = lammps();
+    let tmp = std::env::temp_dir().join(format!("crater-lammps-oblique-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&tmp);
+    let (deck, analysed, ours) = (tmp.join("deck"), tmp.join("analysed"), tmp.join("crater"));
+    let set: Vec<&str> = [
+        "projectile.particles=100",
+        "projectile.angle_deg=60",
+        "run.stop=end_time",
+        "run.end_us=200",
+        "run.replicas=4",
+    ]
+    .iter()
+    .flat_map(|s| ["--set", s])
+    .collect();
+    let scene = "scenes/quick.toml";
+    let with = |head: &[&str]| -> Vec<String> { head.iter().chain(&set).map(|s| s.to_string()).collect() };
+    let args = with(&["export", "lammps", scene, deck.to_str().unwrap()]);
+    crater(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut dumps = Vec::new();
+    for k in 0..4 {
+        let dir = deck.join(format!("replicas/{k:02}"));
+        let text = std::fs::read_to_string(dir.join("in.crater.lmp")).unwrap();
+        assert!(text.contains(" x y z vx vy vz "), "the deck dumps velocities at an angle");
+        run_deck(&lmp, &lib, &dir);
+        dumps.push(dir.join("dump.lammpstrj").to_str().unwrap().to_string());
+    }
+    let mut args = vec!["analyze".to_string()];
+    args.extend(dumps);
+    args.extend(with(&["--scene", scene, "--out", analysed.to_str().unwrap()]));
+    crater(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    let args = with(&["run", scene, "-q", "--out", ours.to_str().unwrap()]);
+    crater(&args.iter().map(String::as_str).collect::<Vec<_>>());
+    for key in ["ricochet_mass_fraction", "ricochet_momentum_fraction"] {
+        let (l, c) = (summary_number(&analysed, key), summary_number(&ours, key));
+        let se_key = format!("{key}_stderr");
+        let se = summary_number(&analysed, &se_key).hypot(summary_number(&ours, &se_key));
+        eprintln!("{key}: LAMMPS {l:.3}, crater {c:.3}, combined standard error {se:.3}");
+        assert!(l > 0.1 && c > 0.1, "a 60° impact at 87 particles ricochets: {l}, {c}");
+        assert!((l - c).abs() <= 3.0 * se, "{key}: LAMMPS {l:.3} against crater {c:.3}, beyond 3 SE ({se:.3})");
+    }
     let _ = std::fs::remove_dir_all(&tmp);
 }
 

@@ -55,6 +55,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
         if a.dumps.len() == 1 {
             let path = &a.dumps[0];
             let out = analyze::analyze_frames(&scene, lammps::run_frames(path)?, &spec, path)?;
+            warn_new(&scene, &out.summary);
             print!("{}", report::summary_table(&out.summary));
             Ok(report::write_run(&a.out, &out).with_context(|| "writing the results")?)
         } else {
@@ -65,6 +66,7 @@ pub fn run(a: Args) -> anyhow::Result<()> {
                     report::write_run(&dir, o)?;
                 }
             }
+            warn_new(&scene, &set.summary);
             let s = set.stats();
             println!(
                 "h/d = {:.4} ± {:.4} (mean ± standard error over {} dumps), front/d = {:.4} ± {:.4}; {} settled",
@@ -93,5 +95,12 @@ pub fn run(a: Args) -> anyhow::Result<()> {
             report::remove_created(&created);
             Err(e)
         }
+    }
+}
+
+/// Prints the summary's warnings that are not the scene's own (those were said at load).
+fn warn_new(scene: &crater::scene::Scene, summary: &crater::record::Summary) {
+    for w in summary.warnings.iter().filter(|w| !scene.warnings.contains(w)) {
+        eprintln!("warning: {w}");
     }
 }

@@ -175,6 +175,71 @@ fn probe(
     d
 }
 
+/// The ricochet read from a dump's frames, as `crater run` measures it at its end
+/// ([`run::ricochet`]): a ball atom counts when it is away (more than the cutoff above the
+/// surface, or lost: LAMMPS drops an atom that leaves crater's grid, where crater marks it
+/// escaped) and moving up. A lost atom keeps the velocity of the last frame that held it, as an
+/// escaped particle in crater flies on unchanged.
+struct Ricochet {
+    /// Each first-frame atom's place among the ball's atoms (None: a plate atom).
+    slot: Vec<Option<u32>>,
+    /// Each ball atom's velocity in the last frame that held it, a/tau.
+    last_vel: Vec<[f64; 3]>,
+    /// (mass share, momentum share) at the latest frame observed, None where a frame had no
+    /// velocities.
+    at_judged: Option<(f64, f64)>,
+}
+
+impl Ricochet {
+    fn new(r: &Reference) -> Self {
+        let mut n = 0u32;
+        let slot = r
+            .ball
+            .iter()
+            .map(|b| {
+                b.then(|| {
+                    n += 1;
+                    n - 1
+                })
+            })
+            .collect();
+        Self { slot, last_vel: vec![[0.0; 3]; n as usize], at_judged: None }
+    }
+
+    /// The ricochet of one frame (`index` as for [`probe`]), from the surface at `surface_z`
+    /// (crater's frame, a) that the probe read of it.
+    #[allow(clippy::too_many_arguments)]
+    fn observe(
+        &mut self,
+        frame: &Frame,
+        index: Option<&[usize]>,
+        r: &Reference,
+        spec: &AnalyzeSpec,
+        surface_z: f64,
+        cutoff: f64,
+        speed: f64,
+    ) {
+        let Some(vel) = frame.vel.as_ref() else {
+            self.at_judged = None;
+            return;
+        };
+        // Every ball atom starts as lost (away, at its last velocity); those the frame holds
+        // are then placed.
+        let mut state: Vec<(bool, [f64; 3])> = self.last_vel.iter().map(|v| (true, *v)).collect();
+        let scale = spec.length_a / spec.time_tau;
+        for (j, (p, v)) in frame.pos.iter().zip(vel).enumerate() {
+            let i = index.map_or(j, |ix| ix[j]);
+            if let Some(k) = self.slot[i] {
+                let v = v.map(|c| c * scale);
+                let z = p[2] * spec.length_a + r.shift[2];
+                self.last_vel[k as usize] = v;
+                state[k as usize] = (z > surface_z + cutoff, v);
+            }
+        }
+        self.at_judged = Some(run::ricochet_of(state, speed));
+    }
+}
+
 /// One dump's analysis: a depth sample per frame and the run's summary, as `crater run` gives.
 /// The frames are streamed: one is held at a time, besides the first one's ids.
 pub fn analyze_frames(
@@ -194,6 +259,7 @@ pub fn analyze_frames(
     let mut samples: Vec<DepthSample> = Vec::new();
     let mut reason = StopReason::EndTime;
     let mut settled_at: Option<usize> = None;
+    let mut ricochet = run::measures_ricochet(scene, &setup).then(|| Ricochet::new(&r));
     for (k, f) in std::iter::once(Ok(first)).chain(frames).enumerate() {
         let f = f?;
         // A frame may lack atoms of the first (lost beyond a fixed boundary: escaped), never
@@ -237,8 +303,15 @@ pub fn analyze_frames(
             effect_reads: Vec::new(),
         };
         samples.push(tracker.observe(&sample)?);
-        if settled_at.is_none() && tracker.stop_reason(f.timestep, time) == Some(StopReason::Settled) {
-            settled_at = Some(k);
+        if settled_at.is_none() {
+            // The ricochet of the frame the run is judged at: the last before it settles.
+            if let Some(rc) = ricochet.as_mut() {
+                let surface_z = tracker.last_depths().map_or(0.0, |(d, _)| d.surface_z);
+                rc.observe(&f, index.as_deref(), &r, spec, surface_z, setup.system.cutoff, setup.info.speed);
+            }
+            if tracker.stop_reason(f.timestep, time) == Some(StopReason::Settled) {
+                settled_at = Some(k);
+            }
         }
     }
     // A dump runs on past the plateau (LAMMPS has no settled rule): the run is judged at the
@@ -255,6 +328,16 @@ pub fn analyze_frames(
     let mut summary = run::summarise(scene, &setup, &tracker, &last, reason, started.elapsed().as_secs_f64());
     summary.adapter = format!("LAMMPS dump {} (crater analyze, CPU f64)", path.display());
     summary.effects = Vec::new();
+    match ricochet.map(|rc| rc.at_judged) {
+        Some(Some((mass, momentum))) => {
+            (summary.ricochet_mass_fraction, summary.ricochet_momentum_fraction) = (Some(mass), Some(momentum))
+        }
+        Some(None) => summary.warnings.push(format!(
+            "{}: the scene measures the ricochet (at an angle, or with the floor map), but the dump has no velocities (vx vy vz), so summary.json has none; a deck that crater exports for this scene dumps them",
+            path.display()
+        )),
+        None => {}
+    }
     Ok(RunOutcome { summary, samples, columns: Vec::new(), files: Vec::new() })
 }
 
@@ -280,12 +363,21 @@ pub fn analyze_replicas(scene: &Scene, dumps: &[std::path::PathBuf], spec: &Anal
 mod tests {
     use super::*;
 
-    #[test]
-    fn atoms_lost_at_a_fixed_boundary_count_as_escaped_and_extra_atoms_are_refused() {
-        let text = "[projectile]\nmetal = \"copper\"\nparticles = 60\nspeed_m_s = 1046\n[run]\nstop = \"end_time\"\nend_us = 40\n";
-        let scene = Scene::from_toml_str(text, "<inline>", &[]).unwrap();
+    /// A 60-particle copper scene run to 40 µs (`projectile_extra` added to its projectile's
+    /// keys): the scene, its set-up and its atoms' LAMMPS types.
+    fn small_scene(projectile_extra: &str) -> (Scene, Setup, Vec<u32>) {
+        let text = format!(
+            "[projectile]\nmetal = \"copper\"\nparticles = 60\nspeed_m_s = 1046\n{projectile_extra}[run]\nstop = \"end_time\"\nend_us = 40\n"
+        );
+        let scene = Scene::from_toml_str(&text, "<inline>", &[]).unwrap();
         let st = setup::build(&scene).unwrap();
         let (types, _) = crate::interop::lammps::atom_types(&st);
+        (scene, st, types)
+    }
+
+    #[test]
+    fn atoms_lost_at_a_fixed_boundary_count_as_escaped_and_extra_atoms_are_refused() {
+        let (scene, st, types) = small_scene("");
         let n = st.system.pos.len();
         let frame = |t: f64, keep: usize| Frame {
             timestep: (t * 100.0) as u64,
@@ -307,5 +399,74 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("holds atoms the first frame does not") && e.contains("synthetic.lammpstrj"), "{e}");
+    }
+
+    #[test]
+    fn at_an_angle_the_ricochet_counts_ball_atoms_above_the_surface_and_lost_ones_moving_up() {
+        let (scene, st, types) = small_scene("angle_deg = 30\n");
+        let ball: Vec<usize> = (0..types.len()).filter(|i| types[*i] == TYPE_BALL).collect();
+        let top = st.system.pos.iter().zip(&types).filter(|(_, t)| **t != TYPE_BALL).map(|(p, _)| p[2] as f64);
+        let top = top.fold(f64::MIN, f64::max);
+        // Frame 0 as set up. Frame 1: ball atoms a, b and c lifted 10 a above the plate and
+        // moving up, d sunk 2 a into the plate and moving up. Frame 2: b and c lost (their
+        // last velocities up), a still above and moving up, d as before, e lifted above but
+        // moving down. (The rest of the ball, still above the plate, moves down.)
+        let (a, b, c, d, e) = (ball[0], ball[1], ball[2], ball[3], ball[4]);
+        let up = |i: usize| -> [f64; 3] {
+            match i {
+                _ if i == a => [0.5, 0.0, 2.0],
+                _ if i == b => [0.0, 0.0, 1.0],
+                _ if i == c => [0.0, 0.5, 1.0],
+                _ if i == d => [0.0, 0.0, 3.0],
+                _ => [0.0, 0.0, -1.0],
+            }
+        };
+        let frame = |t: f64, lifted: &[usize], lost: &[usize], with_vel: bool| {
+            let keep: Vec<usize> = (0..types.len()).filter(|i| !lost.contains(i)).collect();
+            let pos = keep.iter().map(|&i| {
+                let p = st.system.pos[i];
+                let z = match i {
+                    _ if lifted.contains(&i) => top + 10.0,
+                    _ if i == d && t > 0.0 => top - 2.0,
+                    _ => p[2] as f64,
+                };
+                [p[0] as f64, p[1] as f64, z]
+            });
+            let vel = keep.iter().map(|&i| {
+                let v = st.system.vel[i];
+                if t > 0.0 && [a, b, c, d, e].contains(&i) {
+                    up(i)
+                } else {
+                    [v[0], v[1], v[2]].map(f64::from)
+                }
+            });
+            Frame {
+                timestep: (t * 100.0) as u64,
+                time: Some(t),
+                ids: keep.iter().map(|&i| i as u64 + 1).collect(),
+                types: keep.iter().map(|&i| types[i]).collect(),
+                pos: pos.collect(),
+                vel: with_vel.then(|| vel.collect()),
+            }
+        };
+        let frames = |with_vel: bool| {
+            vec![
+                Ok(frame(0.0, &[], &[], with_vel)),
+                Ok(frame(0.5, &[a, b, c], &[], with_vel)),
+                Ok(frame(1.0, &[a, e], &[b, c], with_vel)),
+            ]
+        };
+        let path = Path::new("oblique.lammpstrj");
+        let out = analyze_frames(&scene, frames(true), &AnalyzeSpec::default(), path).unwrap();
+        let n = ball.len() as f64;
+        let mass = out.summary.ricochet_mass_fraction.expect("a ricochet at an angle");
+        assert!((mass - 3.0 / n).abs() < 1e-12, "a, b and c of {n}: {mass}");
+        let p = (0.5f64 * 0.5 + 0.5 * 0.5 + 4.0 * 4.0).sqrt() / (n * st.info.speed);
+        let momentum = out.summary.ricochet_momentum_fraction.unwrap();
+        assert!((momentum - p).abs() < 1e-12 * p, "{momentum} against {p}");
+        // Without velocities there is no ricochet, and the summary says why.
+        let out = analyze_frames(&scene, frames(false), &AnalyzeSpec::default(), path).unwrap();
+        assert!(out.summary.ricochet_mass_fraction.is_none() && out.summary.ricochet_momentum_fraction.is_none());
+        assert!(out.summary.warnings.iter().any(|w| w.contains("oblique.lammpstrj") && w.contains("no velocities")));
     }
 }

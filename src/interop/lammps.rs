@@ -276,8 +276,16 @@ fn deck_commands(
     let every = sys.sample_every.max(1);
     let _ = writeln!(d, "thermo_style custom step time dt pe ke etotal\nthermo       {}", every * 10);
     let _ = writeln!(d, "thermo_modify lost ignore    # an atom leaving crater's grid is escaped: LAMMPS drops it");
-    // Positions (what crater analyze reads) and each type's chemical symbol, for OVITO and ASE.
-    let _ = writeln!(d, "dump         frames all custom {every} {DUMP_FILE} id type element x y z");
+    // Positions (what crater analyze reads) and each type's chemical symbol, for OVITO and ASE;
+    // velocities too where the scene measures the ricochet (at an angle, or with the floor map).
+    if crate::run::measures_ricochet(scene, setup) {
+        let _ = writeln!(
+            d,
+            "dump         frames all custom {every} {DUMP_FILE} id type element x y z vx vy vz    # velocities: for the ricochet"
+        );
+    } else {
+        let _ = writeln!(d, "dump         frames all custom {every} {DUMP_FILE} id type element x y z");
+    }
     let elements: Vec<&str> = (1..=TYPE_BASE + LAYER_BINS as u32)
         .map(|t| if t == TYPE_BALL { setup.info.species[1] } else { setup.info.species[0] })
         .collect();
@@ -739,6 +747,10 @@ mod tests {
         assert!(d.contains("fix          adapt all dt/reset 1 NULL"), "{d}");
         assert!(d.contains("custom 50 dump.lammpstrj id type element x y z\n"), "positions and elements: {d}");
         assert!(d.contains("element Cu Cu Cu Cu"), "each type's chemical symbol: {d}");
+        // At an angle crater measures the ricochet, which needs the velocities.
+        let angled = Scene::from_toml_str(&text.replace("1046\n", "1046\nangle_deg = 30\n"), "<inline>", &[]).unwrap();
+        let a = deck(&angled, &crate::sim::setup::build(&angled).unwrap(), 0, None).input;
+        assert!(a.contains(" id type element x y z vx vy vz "), "velocities for the ricochet: {a}");
         let every = default_dump_every_tau(&scene, &st);
         let window = crate::run::DEFAULT_SETTLE_TRANSITS * st.info.ball_diameter / st.info.speed;
         assert!((every * DUMP_FRAMES_PER_WINDOW - window).abs() < 1e-12 * window);

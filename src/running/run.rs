@@ -404,8 +404,7 @@ fn run_inner(
     for (_, r) in &mut recorders {
         r.finish(&mut sim, &last)?;
     }
-    let ricochet =
-        if map || scene.projectile.angle_deg > 0.0 { Some(ricochet_at_end(&sim, &tracker, setup)?) } else { None };
+    let ricochet = if measures_ricochet(scene, setup) { Some(ricochet_at_end(&sim, &tracker, setup)?) } else { None };
     if let Some(w) = watcher.as_mut() {
         (w.watch)(&sim, units.time_us(sim.time()), &last, true)?;
     }
@@ -466,24 +465,37 @@ fn ricochet_at_end(sim: &Simulation, tracker: &Tracker, setup: &Setup) -> Result
     Ok(ricochet(&pos, &vel, surface_z, setup.system.cutoff, setup.info.speed))
 }
 
+/// Whether a run of the scene measures the ricochet: at an angle, or with the floor map
+/// (summary.json's `ricochet_mass_fraction` and `ricochet_momentum_fraction`).
+pub fn measures_ricochet(scene: &Scene, setup: &Setup) -> bool {
+    setup.system.probe.and_then(|p| p.map).is_some() || scene.projectile.angle_deg > 0.0
+}
+
 /// The ricochet at the end of a run: the shares of the projectile's particles, and of its
 /// initial momentum (`n_ball` particles at `speed`, a/tau), carried by those that leave
 /// upwards: escaped, or higher than `cutoff` above the surface at `surface_z`, and moving up.
 /// The momentum share is the magnitude of their summed momentum over the initial one.
 pub fn ricochet(pos: &[[f32; 4]], vel: &[[f32; 4]], surface_z: f64, cutoff: f64, speed: f64) -> (f64, f64) {
     use crate::sim::params::flags;
+    let ball = pos.iter().zip(vel).filter(|(x, _)| x[3] as u32 & flags::BALL != 0).map(|(x, v)| {
+        let away = x[3] as u32 & flags::ESCAPED != 0 || f64::from(x[2]) > surface_z + cutoff;
+        (away, [v[0], v[1], v[2]].map(f64::from))
+    });
+    ricochet_of(ball, speed)
+}
+
+/// [`ricochet`] of the projectile's particles given as (whether it is away: escaped, or above
+/// the surface by more than the cutoff; its velocity, a/tau): the share of them that are away
+/// and moving up, and the magnitude of their summed momentum over the initial one (as many
+/// particles at `speed`). No particles give (0, 0).
+pub fn ricochet_of(ball: impl IntoIterator<Item = (bool, [f64; 3])>, speed: f64) -> (f64, f64) {
     let (mut n_ball, mut n_up, mut p) = (0usize, 0usize, [0.0f64; 3]);
-    for (x, v) in pos.iter().zip(vel) {
-        let f = x[3] as u32;
-        if f & flags::BALL == 0 {
-            continue;
-        }
+    for (away, v) in ball {
         n_ball += 1;
-        let away = f & flags::ESCAPED != 0 || f64::from(x[2]) > surface_z + cutoff;
         if away && v[2] > 0.0 {
             n_up += 1;
             for k in 0..3 {
-                p[k] += f64::from(v[k]);
+                p[k] += v[k];
             }
         }
     }
