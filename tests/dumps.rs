@@ -158,6 +158,52 @@ fn crater_run_dumps_its_frames_and_analyze_reads_back_the_front() {
 }
 
 #[test]
+fn an_oblique_run_s_dumps_give_back_its_escaped_particles_and_its_ricochet() {
+    // 60° at 87 ball particles to 100 µs: some 50 particles leave the grid. crater's own dumps
+    // keep them where they fly; `analyze` finds them outside the grid's interior, as the run
+    // marked them, so the last frame (the run's end) gives the run's escaped count, front and
+    // ricochet.
+    let out = scratch("oblique-run");
+    let an = scratch("oblique-analyzed");
+    let set = [
+        "--set",
+        "projectile.particles=100",
+        "--set",
+        "projectile.angle_deg=60",
+        "--set",
+        "run.stop=end_time",
+        "--set",
+        "run.end_us=100",
+    ];
+    let mut args = vec!["run", "scenes/quick.toml", "-q", "--dump-every-us", "25", "--out", out.to_str().unwrap()];
+    args.extend_from_slice(&set);
+    let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dumps = out.join("dumps");
+    let mut args =
+        vec!["analyze", dumps.to_str().unwrap(), "--scene", "scenes/quick.toml", "--out", an.to_str().unwrap()];
+    args.extend_from_slice(&set);
+    let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let read =
+        |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
+    let (a, b) = (read(an.join("summary.json")), read(out.join("summary.json")));
+    let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("no {k}: {v}"));
+    let escaped = num(&b, "escaped");
+    assert!(escaped >= 10.0, "the run should eject particles: {escaped}");
+    assert_eq!(num(&a, "escaped"), escaped, "escaped particles from the dumps against the run");
+    let (fa, fb) = (num(&a, "front_over_d"), num(&b, "front_over_d"));
+    assert!((fa - fb).abs() < 1e-4, "front/d {fa} from the dumps against {fb} from the run");
+    // The same particles away from the plate (the surface differs only by the GPU's f32 sum).
+    let (ma, mb) = (num(&a, "ricochet_mass_fraction"), num(&b, "ricochet_mass_fraction"));
+    assert!((ma - mb).abs() < 1e-12 && mb > 0.1, "ricochet mass {ma} from the dumps against {mb}");
+    let (pa, pb) = (num(&a, "ricochet_momentum_fraction"), num(&b, "ricochet_momentum_fraction"));
+    assert!((pa - pb).abs() < 1e-6 * pb, "ricochet momentum {pa} from the dumps against {pb}");
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&an);
+}
+
+#[test]
 fn the_effects_add_displacement_and_broken_bonds_to_the_frames() {
     for format in ["lammps", "xyz"] {
         let out = scratch(&format!("effects-{format}"));

@@ -142,6 +142,7 @@ fn every_command_s_bad_input_exits_2() {
         &["ladder", "scenes/quick.toml", "--rung", "3x", "--out", out],
         &["export", "lammps", "/dev/zero", out],
         &["analyze", "Cargo.toml", "--scene", "scenes/quick.toml", "--out", out],
+        &["analyze", "Cargo.toml", "--scene", "scenes/quick.toml", "--replica", "1", "--out", out],
         &["absorber", "--no-such-option"],
     ];
     for args in cases {

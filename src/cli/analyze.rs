@@ -33,6 +33,11 @@ pub struct Args {
     /// Time step in the dump's time unit, for dumps without `ITEM: TIME`.
     #[arg(long)]
     pub dt: Option<f64>,
+    /// The replica of the scene's `run.replicas` that a single dump ran (its plate's offset,
+    /// and so the grid an escaping atom leaves). Default: the NN of a `replicas/NN/` folder in
+    /// the dump's path, else 0; several dumps are replicas 0, 1, ... in order.
+    #[arg(long)]
+    pub replica: Option<u32>,
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
 }
@@ -46,7 +51,39 @@ pub fn run(a: Args) -> anyhow::Result<()> {
     let scene = load_scene(&a.scene, &a.set)?;
     // With sigma = 1, lengths are in sigma = 2^(-1/6) a and times in sigma sqrt(m/E).
     let (length_a, time_tau) = if a.length == "sigma" { (1.0 / lammps::sigma(), lammps::sigma()) } else { (1.0, 1.0) };
-    let spec = analyze::AnalyzeSpec { ball_type: a.ball_type, length_a, time_tau, dt: a.dt };
+    let replica = match a.replica {
+        Some(_) if a.dumps.len() > 1 => {
+            return Err(usage(
+                "replica",
+                "goes with a single dump: several dumps are replicas 0, 1, ... in order".into(),
+            ))
+        }
+        Some(k) if k >= scene.run.replicas => {
+            return Err(usage(
+                "replica",
+                format!(
+                    "{k} is out of range: the scene has run.replicas = {}, allowed 0 to {}",
+                    scene.run.replicas,
+                    scene.run.replicas - 1
+                ),
+            ))
+        }
+        Some(k) => k,
+        // A single dump in a replica set's folder (replicas/NN/) is that replica, where the
+        // scene has it.
+        None if a.dumps.len() == 1 => match analyze::replica_in_path(&a.dumps[0]) {
+            Some(k) if k < scene.run.replicas => {
+                eprintln!(
+                    "analyzing {} as replica {k} of the scene (from its path; --replica sets it)",
+                    a.dumps[0].display()
+                );
+                k
+            }
+            _ => 0,
+        },
+        None => 0,
+    };
+    let spec = analyze::AnalyzeSpec { ball_type: a.ball_type, length_a, time_tau, dt: a.dt, replica };
     for d in &a.dumps {
         analyze::check_deck(&scene, d, &spec)?;
     }

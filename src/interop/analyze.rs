@@ -25,11 +25,14 @@ pub struct AnalyzeSpec {
     pub time_tau: f64,
     /// The time step, dump time units, for dumps without `ITEM: TIME` (time = step x dt).
     pub dt: Option<f64>,
+    /// The replica of the scene that the dump ran (its plate's offset, and so its grid: an atom
+    /// that leaves the grid's interior is escaped, as in crater).
+    pub replica: u32,
 }
 
 impl Default for AnalyzeSpec {
     fn default() -> Self {
-        Self { ball_type: TYPE_BALL, length_a: 1.0, time_tau: 1.0, dt: None }
+        Self { ball_type: TYPE_BALL, length_a: 1.0, time_tau: 1.0, dt: None, replica: 0 }
     }
 }
 
@@ -75,15 +78,70 @@ pub fn check_deck(scene: &Scene, dump: &Path, spec: &AnalyzeSpec) -> Result<()> 
 
 /// What frame 0 fixes: the shift into crater's frame (the axis through the ball's centre, or
 /// at an angle through the point where its path meets the plate, the plate's top layer at z =
-/// 0), which particles are ball, and the surface-reference band.
+/// 0), which particles are ball, the surface-reference band, and the scene's grid interior in
+/// crater's frame (None where frame 0 does not fit in it: the dump is of another geometry).
 struct Reference {
     shift: [f64; 3],
     ball: Vec<bool>,
     surface_ref: Vec<bool>,
+    interior: Option<Interior>,
 }
 
-fn reference(frame: &Frame, spec: &AnalyzeSpec, nn: f64, angle_deg: f64, path: &Path) -> Result<Reference> {
+/// The grid's interior, [lo, hi) in crater's frame, a: crater marks a particle that leaves it
+/// escaped ([Model](docs/model.md)), and an exported deck's box is this box (LAMMPS drops an
+/// atom that leaves it).
+#[derive(Debug, Clone, Copy)]
+struct Interior {
+    lo: [f64; 3],
+    hi: [f64; 3],
+}
+
+impl Interior {
+    /// Room for the text dump's rounding (`%.9g`) of a particle that sits on the box's face at
+    /// the start, a.
+    const SLACK: f64 = 1e-4;
+
+    fn contains(&self, q: [f64; 3]) -> bool {
+        (0..3).all(|k| q[k] >= self.lo[k] - Self::SLACK && q[k] < self.hi[k] + Self::SLACK)
+    }
+}
+
+/// The shift into crater's frame of a state, from its atoms' positions (a) and whether each is
+/// the ball's: minus the ball's centre (at an angle, the point where its path meets the plate's
+/// top) across, minus the plate's top up.
+fn frame_shift(atoms: impl Iterator<Item = ([f64; 3], bool)>, angle_deg: f64) -> [f64; 3] {
+    let (mut c, mut n_ball, mut top) = ([0.0f64; 3], 0usize, f64::MIN);
+    for (p, b) in atoms {
+        if b {
+            (0..3).for_each(|k| c[k] += p[k]);
+            n_ball += 1;
+        } else {
+            top = top.max(p[2]);
+        }
+    }
+    let n = n_ball.max(1) as f64;
+    let (mut cx, cy, cz) = (c[0] / n, c[1] / n, c[2] / n);
+    if angle_deg > 0.0 {
+        // At an angle the axis is where the ball's path meets the plate's top.
+        cx += (cz - top) * angle_deg.to_radians().tan();
+    }
+    [-cx, -cy, -top]
+}
+
+/// The grid interior of `setup` in crater's frame.
+fn interior(setup: &Setup, angle_deg: f64) -> Interior {
+    use crate::sim::params::flags;
+    let atoms = setup.system.pos.iter().map(|p| ([p[0], p[1], p[2]].map(f64::from), p[3] as u32 & flags::BALL != 0));
+    let shift = frame_shift(atoms, angle_deg);
+    let g = &setup.system.grid;
+    let lo = std::array::from_fn(|k| g.origin[k] + g.cell + shift[k]);
+    let hi = std::array::from_fn(|k| g.origin[k] + (g.dims[k] as f64 - 1.0) * g.cell + shift[k]);
+    Interior { lo, hi }
+}
+
+fn reference(frame: &Frame, spec: &AnalyzeSpec, setup: &Setup, angle_deg: f64, path: &Path) -> Result<Reference> {
     let s = spec.length_a;
+    let nn = setup.info.nn;
     let ball: Vec<bool> = frame.types.iter().map(|t| *t == spec.ball_type).collect();
     let n_ball = ball.iter().filter(|b| **b).count();
     if n_ball == 0 || n_ball == ball.len() {
@@ -94,23 +152,7 @@ fn reference(frame: &Frame, spec: &AnalyzeSpec, nn: f64, angle_deg: f64, path: &
             ball.len()
         )));
     }
-    let (mut cx, mut cy, mut cz) = (0.0, 0.0, 0.0);
-    let mut top = f64::MIN;
-    for (p, b) in frame.pos.iter().zip(&ball) {
-        if *b {
-            cx += p[0] * s;
-            cy += p[1] * s;
-            cz += p[2] * s;
-        } else {
-            top = top.max(p[2] * s);
-        }
-    }
-    let (mut cx, cy, cz) = (cx / n_ball as f64, cy / n_ball as f64, cz / n_ball as f64);
-    if angle_deg > 0.0 {
-        // At an angle the axis is where the ball's path meets the plate's top.
-        cx += (cz - top) * angle_deg.to_radians().tan();
-    }
-    let shift = [-cx, -cy, -top];
+    let shift = frame_shift(frame.pos.iter().zip(&ball).map(|(p, b)| (p.map(|x| x * s), *b)), angle_deg);
     let at = |p: &[f64; 3]| [p[0] * s + shift[0], p[1] * s + shift[1], p[2] * s + shift[2]];
     let half_width = frame.pos.iter().zip(&ball).filter(|(_, b)| !**b).map(|(p, _)| {
         let q = at(p);
@@ -129,13 +171,18 @@ fn reference(frame: &Frame, spec: &AnalyzeSpec, nn: f64, angle_deg: f64, path: &
             !*b && q[2] > -0.25 * nn && r >= 0.7 * half_width && r <= 0.95 * half_width
         })
         .collect();
-    Ok(Reference { shift, ball, surface_ref })
+    let grid = interior(setup, angle_deg);
+    let interior = frame.pos.iter().all(|p| grid.contains(at(p))).then_some(grid);
+    Ok(Reference { shift, ball, surface_ref, interior })
 }
 
 /// The probe's read-out of one frame, computed as `shaders/depth_histogram.wgsl` does.
 /// `index[i]`: frame atom i's position in the first frame (None: the frames hold the same
 /// atoms); `lost`: the first frame's atoms this one lacks, counted as escaped (LAMMPS deletes
-/// an atom that leaves a fixed boundary, as crater's grid marks one escaped).
+/// an atom that leaves a fixed boundary, as crater's grid marks one escaped). `escaped[i]`:
+/// whether first-frame atom i has left the grid's interior, in this frame or before (crater's
+/// own dumps keep such a particle where it flies); an escaped atom is counted and takes no part
+/// in the histograms or the surface, as on the GPU.
 fn probe(
     setup: &Setup,
     r: &Reference,
@@ -143,6 +190,7 @@ fn probe(
     spec: &AnalyzeSpec,
     index: Option<&[usize]>,
     lost: u32,
+    escaped: &mut [bool],
 ) -> ProbeData {
     let cfg = setup.system.probe.expect("a scene's set-up has a probe");
     let n = cfg.n_hist as usize;
@@ -156,6 +204,13 @@ fn probe(
         let x = p[0] * spec.length_a + r.shift[0];
         let y = p[1] * spec.length_a + r.shift[1];
         let z = p[2] * spec.length_a + r.shift[2];
+        if let Some(interior) = &r.interior {
+            escaped[i] |= !interior.contains([x, y, z]);
+        }
+        if escaped[i] {
+            d.escaped += 1;
+            continue;
+        }
         let b = ((z - cfg.hist_z0) / cfg.hist_dz).floor().clamp(0.0, (n - 1) as f64) as usize;
         if let Some(c) = cfg.map.and_then(|m| m.cell_of(x as f32, y as f32)) {
             d.column_hist[c * n + b] += 1;
@@ -206,17 +261,14 @@ impl Ricochet {
         Self { slot, last_vel: vec![[0.0; 3]; n as usize], at_judged: None }
     }
 
-    /// The ricochet of one frame (`index` as for [`probe`]), from the surface at `surface_z`
-    /// (crater's frame, a) that the probe read of it.
-    #[allow(clippy::too_many_arguments)]
+    /// The ricochet of one frame (`index` as for [`probe`]).
     fn observe(
         &mut self,
         frame: &Frame,
         index: Option<&[usize]>,
         r: &Reference,
         spec: &AnalyzeSpec,
-        surface_z: f64,
-        cutoff: f64,
+        away: &Away<'_>,
         speed: f64,
     ) {
         let Some(vel) = frame.vel.as_ref() else {
@@ -233,11 +285,20 @@ impl Ricochet {
                 let v = v.map(|c| c * scale);
                 let z = p[2] * spec.length_a + r.shift[2];
                 self.last_vel[k as usize] = v;
-                state[k as usize] = (z > surface_z + cutoff, v);
+                state[k as usize] = (away.escaped[i] || z > away.surface_z + away.cutoff, v);
             }
         }
         self.at_judged = Some(run::ricochet_of(state, speed));
     }
+}
+
+/// What makes a present ball atom away from the plate for the ricochet: escaped (left the
+/// grid's interior, by first-frame index), or more than `cutoff` above the surface at
+/// `surface_z` (crater's frame, a) that the probe read of the frame.
+struct Away<'a> {
+    surface_z: f64,
+    cutoff: f64,
+    escaped: &'a [bool],
 }
 
 /// One dump's analysis: a depth sample per frame and the run's summary, as `crater run` gives.
@@ -249,10 +310,11 @@ pub fn analyze_frames(
     path: &Path,
 ) -> Result<RunOutcome> {
     let started = std::time::Instant::now();
-    let setup = setup::build(scene)?;
+    let setup = setup::build_replica(scene, spec.replica)?;
     let mut frames = frames.into_iter();
     let first = frames.next().ok_or_else(|| Error::Input(format!("{}: no frames", path.display())))??;
-    let r = reference(&first, spec, setup.info.nn, scene.projectile.angle_deg, path)?;
+    let r = reference(&first, spec, &setup, scene.projectile.angle_deg, path)?;
+    let mut escaped = vec![false; first.ids.len()];
     let first_ids = first.ids.clone();
     let mut first_index: Option<std::collections::HashMap<_, usize>> = None;
     let mut tracker = Tracker::new(scene, &setup)?;
@@ -298,7 +360,7 @@ pub fn analyze_frames(
         let sample = crate::sim::Sample {
             steps: f.timestep,
             time,
-            probe: Some(probe(&setup, &r, &f, spec, index.as_deref(), lost)),
+            probe: Some(probe(&setup, &r, &f, spec, index.as_deref(), lost, &mut escaped)),
             step_displacement: None,
             effect_reads: Vec::new(),
         };
@@ -307,7 +369,8 @@ pub fn analyze_frames(
             // The ricochet of the frame the run is judged at: the last before it settles.
             if let Some(rc) = ricochet.as_mut() {
                 let surface_z = tracker.last_depths().map_or(0.0, |(d, _)| d.surface_z);
-                rc.observe(&f, index.as_deref(), &r, spec, surface_z, setup.system.cutoff, setup.info.speed);
+                let away = Away { surface_z, cutoff: setup.system.cutoff, escaped: &escaped };
+                rc.observe(&f, index.as_deref(), &r, spec, &away, setup.info.speed);
             }
             if tracker.stop_reason(f.timestep, time) == Some(StopReason::Settled) {
                 settled_at = Some(k);
@@ -338,7 +401,22 @@ pub fn analyze_frames(
         )),
         None => {}
     }
+    if r.interior.is_none() {
+        summary.warnings.push(format!(
+            "{}: the first frame has atoms outside the grid of the scene's replica {} (its box, as an exported deck writes it): the dump is of another geometry, so only the atoms it loses count as escaped",
+            path.display(),
+            spec.replica
+        ));
+    }
     Ok(RunOutcome { summary, samples, columns: Vec::new(), files: Vec::new() })
+}
+
+/// The replica a dump's path names: the number after a `replicas` folder in it (as
+/// `crater run` and `crater export lammps` write replica sets, `replicas/NN/`), if any.
+pub fn replica_in_path(path: &Path) -> Option<u32> {
+    let parts: Vec<_> = path.components().map(|c| c.as_os_str().to_string_lossy().into_owned()).collect();
+    let at = parts.iter().rposition(|p| p == "replicas")?;
+    parts.get(at + 1)?.parse().ok()
 }
 
 /// Several dumps of one scene's replicas (in replica order), analyzed and combined as
@@ -346,7 +424,8 @@ pub fn analyze_frames(
 pub fn analyze_replicas(scene: &Scene, dumps: &[std::path::PathBuf], spec: &AnalyzeSpec) -> Result<ReplicaSet> {
     let mut runs = Vec::new();
     for (k, path) in dumps.iter().enumerate() {
-        let out = analyze_frames(scene, crate::interop::lammps::run_frames(path)?, spec, path)?;
+        let spec = AnalyzeSpec { replica: k as u32, ..*spec };
+        let out = analyze_frames(scene, crate::interop::lammps::run_frames(path)?, &spec, path)?;
         runs.push(ReplicaRun {
             index: k as u32,
             summary: out.summary.clone(),
@@ -399,6 +478,38 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("holds atoms the first frame does not") && e.contains("synthetic.lammpstrj"), "{e}");
+    }
+
+    #[test]
+    fn a_replica_set_s_path_names_its_replica() {
+        assert_eq!(replica_in_path(Path::new("out/replicas/03/dumps")), Some(3));
+        assert_eq!(replica_in_path(Path::new("deck/replicas/12/dump.lammpstrj")), Some(12));
+        assert_eq!(replica_in_path(Path::new("replicas/a/dump.lammpstrj")), None);
+        assert_eq!(replica_in_path(Path::new("out/dumps")), None);
+    }
+
+    #[test]
+    fn a_dump_of_another_geometry_keeps_no_escape_rule_and_says_so() {
+        let (scene, st, types) = small_scene("");
+        let frame = |far: f64| Frame {
+            timestep: 0,
+            time: Some(0.0),
+            ids: (1..=types.len() as u64 + 1).collect(),
+            types: types.iter().copied().chain([1]).collect(),
+            // One plate atom more, `far` a beyond the plate's side.
+            pos: st.system.pos.iter().map(|p| [p[0], p[1], p[2]].map(f64::from)).chain([[far, 0.0, -1.0]]).collect(),
+            vel: None,
+        };
+        let path = Path::new("wide.lammpstrj");
+        let warned = |far: f64| {
+            let out = analyze_frames(&scene, vec![Ok(frame(far))], &AnalyzeSpec::default(), path).unwrap();
+            assert_eq!(out.samples[0].escaped, 0);
+            out.summary.warnings.iter().any(|w| w.contains("wide.lammpstrj") && w.contains("another geometry"))
+        };
+        // Inside the grid (by a cell's margin beside the plate) it is the scene's geometry.
+        let w = st.system.pos.iter().map(|p| p[0] as f64).fold(f64::MIN, f64::max);
+        assert!(!warned(w + 1.0));
+        assert!(warned(w + 100.0));
     }
 
     #[test]
