@@ -1221,22 +1221,39 @@ pub fn slope_chart(rungs: &[RungAnalysis], spec: &LadderSpec) -> Chart {
             color: Some(color),
         });
     }
-    let fitted: Vec<(f64, Est)> =
-        rungs.iter().filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e))).collect();
-    for (n, e) in &fitted {
-        c = c.with(Series {
-            name: String::new(),
-            points: vec![(*n, e.value - e.se), (*n, e.value + e.se)],
-            style: Style::Line { width: 2, dashed: false },
-            color: Some(Rgb(0, 0, 0)),
-        });
+    // The fitted slope, one series per plate as above: the scene's plate black, a rung's own
+    // plate grey and named.
+    let mut plates: Vec<Option<[f64; 2]>> = Vec::new();
+    for r in rungs.iter().filter(|r| r.fitted.is_some()) {
+        if !plates.contains(&own(r)) {
+            plates.push(own(r));
+        }
     }
-    if !fitted.is_empty() {
+    plates.sort_by_key(|p| p.is_some());
+    for plate in plates {
+        let fitted: Vec<(f64, Est)> = rungs
+            .iter()
+            .filter(|r| own(r) == plate)
+            .filter_map(|r| r.fitted.map(|(e, _)| (r.ball_particles as f64, e)))
+            .collect();
+        let color = if plate.is_none() { Rgb(0, 0, 0) } else { Rgb(110, 110, 110) };
+        for (n, e) in &fitted {
+            c = c.with(Series {
+                name: String::new(),
+                points: vec![(*n, e.value - e.se), (*n, e.value + e.se)],
+                style: Style::Line { width: 2, dashed: false },
+                color: Some(color),
+            });
+        }
+        let range = format!("fitted over B = {}–{}", spec.slope_range.0, spec.slope_range.1);
         c = c.with(Series {
-            name: format!("fitted over B = {}–{}", spec.slope_range.0, spec.slope_range.1),
+            name: match plate {
+                None => range,
+                Some(p) => format!("{range}, {} d plate", plate_text(p)),
+            },
             points: fitted.iter().map(|(n, e)| (*n, e.value)).collect(),
             style: Style::Markers { shape: Marker::Square, size: 7, filled: false },
-            color: Some(Rgb(0, 0, 0)),
+            color: Some(color),
         });
     }
     // Room above the data for the legend.
@@ -1335,6 +1352,21 @@ mod tests {
         assert!(chord_slope(&moved, (15.0, 40.0)).is_none(), "no chord across plates");
     }
 
+    /// A copper ladder's spec with the default slope range and chord, for the charts.
+    fn chart_spec() -> LadderSpec {
+        LadderSpec {
+            metal: "copper".into(),
+            rungs: Vec::new(),
+            kappa: None,
+            plate_check: None,
+            calibrate_b: 15.0,
+            slope_range: (5.0, 40.0),
+            chord: (15.0, 40.0),
+            out: PathBuf::new(),
+            checkpoint_every_us: None,
+        }
+    }
+
     /// The slope chart draws each rung's chord in the series of its interval, beside a rung
     /// whose neighbouring B are the chord's ends.
     #[test]
@@ -1346,17 +1378,7 @@ mod tests {
         let mut coarse = rung(3000, [4.0, 2.5], false, None);
         coarse.slopes = vec![(15.0, 40.0, e(0.4))];
         coarse.chord = coarse.slopes.first().copied();
-        let spec = LadderSpec {
-            metal: "copper".into(),
-            rungs: Vec::new(),
-            kappa: None,
-            plate_check: None,
-            calibrate_b: 15.0,
-            slope_range: (5.0, 40.0),
-            chord: (15.0, 40.0),
-            out: PathBuf::new(),
-            checkpoint_every_us: None,
-        };
+        let spec = chart_spec();
         let c = slope_chart(&[fine, coarse], &spec);
         let named = |n: &str| c.series.iter().find(|s| s.name == n).unwrap_or_else(|| panic!("no series {n}"));
         let ys = |n: &str| named(n).points.iter().map(|p| p.1).collect::<Vec<_>>();
@@ -1364,6 +1386,18 @@ mod tests {
         assert_eq!(ys("B = 15–25"), vec![0.8]);
         assert_eq!(ys("B = 25–40"), vec![0.6]);
         assert!(c.png().is_ok());
+    }
+
+    /// A fitted slope on a rung's own plate is a series of its own, named by the plate, never a
+    /// point of the scene's plate's series.
+    #[test]
+    fn the_slope_chart_keeps_each_plate_s_fitted_slope_apart() {
+        let (quick, big) = (rung(300, [4.0, 2.5], false, Some(0.9)), rung(3000, [6.0, 3.75], true, Some(0.5)));
+        let c = slope_chart(&[quick, big], &chart_spec());
+        let ys =
+            |n: &str| c.series.iter().find(|s| s.name == n).unwrap_or_else(|| panic!("no series {n}")).points.clone();
+        assert_eq!(ys("fitted over B = 5–40"), vec![(300.0, 0.9)]);
+        assert_eq!(ys("fitted over B = 5–40, 6×3.75 d plate"), vec![(3000.0, 0.5)]);
     }
 
     #[test]
