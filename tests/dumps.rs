@@ -23,6 +23,18 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// Runs `crater` with `args` in the repository's root; fails the test, with its stderr, if
+/// it fails.
+fn crater(args: &[&str]) {
+    let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(args).current_dir(root()).output().unwrap();
+    assert!(o.status.success(), "crater {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// A run's summary.json in `dir`.
+fn summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
 /// Extended XYZ: (species, position, velocity, body) per line after the two header lines.
 #[allow(clippy::type_complexity)]
 fn read_xyz(path: &Path) -> (String, Vec<(String, [f64; 3], [f64; 3], String)>) {
@@ -127,8 +139,7 @@ fn crater_run_dumps_its_frames_and_analyze_reads_back_the_front() {
     let set = common::TINY;
     let mut args = vec!["run", "scenes/quick.toml", "-q", "--dump-every-us", "2", "--out", out.to_str().unwrap()];
     args.extend_from_slice(set);
-    let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    crater(&args);
     let mut files: Vec<PathBuf> = std::fs::read_dir(out.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
     files.sort();
     // 0, 2, ..., 30 µs (samples fall a little after each mark) and the end.
@@ -144,11 +155,8 @@ fn crater_run_dumps_its_frames_and_analyze_reads_back_the_front() {
     let mut args =
         vec!["analyze", dumps.to_str().unwrap(), "--scene", "scenes/quick.toml", "--out", an.to_str().unwrap()];
     args.extend_from_slice(set);
-    let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let read =
-        |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
-    let (a, b) = (read(an.join("summary.json")), read(out.join("summary.json")));
+    crater(&args);
+    let (a, b) = (summary(&an), summary(&out));
     // The last dump is the run's last sample: the same front on the CPU as on the GPU (which
     // sums the surface heights in f32: measured 4e-6 d apart).
     let (fa, fb) = (a["front_over_d"].as_f64().unwrap(), b["front_over_d"].as_f64().unwrap());
@@ -177,17 +185,13 @@ fn an_oblique_run_s_dumps_give_back_its_escaped_particles_and_its_ricochet() {
     ];
     let mut args = vec!["run", "scenes/quick.toml", "-q", "--dump-every-us", "25", "--out", out.to_str().unwrap()];
     args.extend_from_slice(&set);
-    let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    crater(&args);
     let dumps = out.join("dumps");
     let mut args =
         vec!["analyze", dumps.to_str().unwrap(), "--scene", "scenes/quick.toml", "--out", an.to_str().unwrap()];
     args.extend_from_slice(&set);
-    let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(&args).current_dir(root()).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let read =
-        |p: PathBuf| -> serde_json::Value { serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap() };
-    let (a, b) = (read(an.join("summary.json")), read(out.join("summary.json")));
+    crater(&args);
+    let (a, b) = (summary(&an), summary(&out));
     let num = |v: &serde_json::Value, k: &str| v[k].as_f64().unwrap_or_else(|| panic!("no {k}: {v}"));
     let escaped = num(&b, "escaped");
     assert!(escaped >= 10.0, "the run should eject particles: {escaped}");
@@ -226,8 +230,7 @@ fn the_effects_add_displacement_and_broken_bonds_to_the_frames() {
             "--set",
             "effects=[\"displacement\",\"damage\"]",
         ];
-        let o = Command::new(env!("CARGO_BIN_EXE_crater")).args(args).current_dir(root()).output().unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        crater(&args);
         let mut files: Vec<PathBuf> =
             std::fs::read_dir(out.join("dumps")).unwrap().map(|e| e.unwrap().path()).collect();
         files.sort();
